@@ -1,0 +1,1 @@
+"""Shared pieces of the auv-pathfollow graph: the topic/frame contract, conversions, parameter handling."""

@@ -1,0 +1,107 @@
+"""Conversions between the standard messages of SPEC §10 and plain numbers, defined once.
+
+Odometry <-> (position, pitch, yaw, body velocities), JointState <-> actuator values, stamps <-> integer
+nanoseconds, and the DiagnosticArray that every node publishes.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Sequence
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
+from auv_common.interface import (ACTUATOR_JOINTS, BODY_FRAME, NANOSECONDS, PROPELLER, RUDDER, STERN_PLANE,
+                                  WORLD_FRAME)
+
+
+class MessageError(ValueError):
+    """A message that cannot be used: non-finite values, missing fields, wrong names."""
+
+
+def stamp_from_ns(t_ns: int) -> Time:
+    return Time(sec=t_ns // NANOSECONDS, nanosec=t_ns % NANOSECONDS)
+
+
+def ns_from_stamp(stamp: Time) -> int:
+    return stamp.sec * NANOSECONDS + stamp.nanosec
+
+
+def clock_message(t_ns: int) -> Clock:
+    return Clock(clock=stamp_from_ns(t_ns))
+
+
+def odometry_message(x: Sequence[float], t_ns: int) -> Odometry:
+    """Odometry from the plant state [ξ, η, ζ, θ, ψ, u, v, w, q, r]: pose in world_ned, twist in base_link_frd."""
+    msg = Odometry()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    position = msg.pose.pose.position
+    position.x, position.y, position.z = float(x[0]), float(x[1]), float(x[2])
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_pitch_yaw(float(x[3]), float(x[4]))
+    linear, angular = msg.twist.twist.linear, msg.twist.twist.angular
+    linear.x, linear.y, linear.z = float(x[5]), float(x[6]), float(x[7])
+    angular.x, angular.y, angular.z = 0.0, float(x[8]), float(x[9])
+    return msg
+
+
+def state_from_odometry(msg: Odometry) -> tuple[float, ...]:
+    """[ξ, η, ζ, θ, ψ, u, v, w, q, r] from Odometry; MessageError if any value is not finite."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    raw = (p.x, p.y, p.z, o.x, o.y, o.z, o.w, lin.x, lin.y, lin.z, ang.y, ang.z)
+    if not all(math.isfinite(value) for value in raw):
+        raise MessageError("odometry holds a non-finite value")
+    norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
+    if norm < 1e-6:
+        raise MessageError("odometry orientation is not a rotation (zero quaternion)")
+    pitch, yaw = pitch_yaw_from_quaternion(o.x / norm, o.y / norm, o.z / norm, o.w / norm)
+    return (p.x, p.y, p.z, pitch, yaw, lin.x, lin.y, lin.z, ang.y, ang.z)
+
+
+def joint_state_message(
+    propeller_speed: float, stern_plane: float, rudder: float, t_ns: int, effort: Sequence[float] = (0.0, 0.0, 0.0)
+) -> JointState:
+    """/auv/actuators: velocity[0] = n_p (rad/s), position[1] = δ_s, position[2] = δ_r (rad).
+
+    ``effort`` is filled (thrust N, fin moments N·m) rather than left empty: an empty trailing float64
+    sequence carries Fast-CDR padding that some bag readers reject (SPEC §13).
+    """
+    msg = JointState()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.name = list(ACTUATOR_JOINTS)
+    msg.position = [0.0, float(stern_plane), float(rudder)]
+    msg.velocity = [float(propeller_speed), 0.0, 0.0]
+    msg.effort = [float(value) for value in effort]
+    return msg
+
+
+def actuators_from_joint_state(msg: JointState) -> tuple[float, float, float]:
+    """(n_p, δ_s, δ_r) from /auv/actuators, looked up by joint name; MessageError when malformed."""
+    try:
+        index = {name: i for i, name in enumerate(msg.name)}
+        values = (msg.velocity[index[PROPELLER]], msg.position[index[STERN_PLANE]], msg.position[index[RUDDER]])
+    except (KeyError, IndexError) as exc:
+        raise MessageError(f"actuator command lacks {exc} (needs joints {', '.join(ACTUATOR_JOINTS)})") from None
+    if not all(math.isfinite(value) for value in values):
+        raise MessageError(f"actuator command holds a non-finite value {values}")
+    return values
+
+
+def diagnostics_message(
+    t_ns: int, name: str, message: str, values: Iterable[tuple[str, object]], level: int = DiagnosticStatus.OK
+) -> DiagnosticArray:
+    """A DiagnosticArray with one status, its values as strings (floats with repr precision)."""
+    status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id="auv")
+    status.values = [KeyValue(key=key, value=repr(value) if isinstance(value, float) else str(value))
+                     for key, value in values]
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp_from_ns(t_ns)
+    return msg

@@ -1,0 +1,63 @@
+"""The executable tier: start one node, spin it, exit with a meaningful code (STYLE §3).
+
+Exit codes: 0 on a clean stop (finished, SIGINT/SIGTERM), 1 on a run-time failure the node detected
+(for example a lockstep peer that stopped answering), 2 on a configuration error. Errors are one line.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from auv_common.parameters import ConfigurationError
+
+EXIT_OK, EXIT_FAILURE, EXIT_CONFIGURATION = 0, 1, 2
+
+
+class NodeExit(Exception):
+    """Raised from a callback to end the node with ``code``; ``message`` is logged as one line."""
+
+    def __init__(self, code: int, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """rclpy.init, build the node, spin until it exits or the process is told to stop, shut down."""
+    try:
+        rclpy.init(args=sys.argv if args is None else args)
+    except Exception as exc:  # rclpy raises RCLError for an unreadable params file or bad --ros-args
+        reason = str(exc).split(", at /")[0].replace("failed to initialize rcl: ", "")
+        print(f"{name}: cannot start: {reason}", file=sys.stderr)
+        return EXIT_CONFIGURATION
+    node = None
+    try:
+        node = factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+        return EXIT_OK
+    except ConfigurationError as exc:
+        print(f"{name}: configuration error: {exc}", file=sys.stderr)
+        return EXIT_CONFIGURATION
+    except NodeExit as exc:
+        if exc.code == EXIT_OK:
+            node.get_logger().info(str(exc))
+        else:
+            node.get_logger().error(str(exc))
+        return exc.code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return EXIT_OK
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main_for(name: str, factory: Callable[[], Node]) -> None:
+    """``sys.exit(run_node(...))`` for a node module's ``main()``."""
+    sys.exit(run_node(name, factory))

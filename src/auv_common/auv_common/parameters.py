@@ -1,0 +1,122 @@
+"""ROS 2 parameters from spec'd dataclasses (see :mod:`auv_common.fields`).
+
+Each dataclass field becomes one read-only parameter with a descriptor (description with the paper's
+symbol and unit, range). Values from the params file are checked here, before the core sees them, so
+that a bad file ends the node with one line naming the parameter. An integer given for a float
+parameter is accepted as that float (``2`` for ``2.0``); anything else of the wrong type is an error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from typing import Any, TypeVar
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from auv_common.fields import FieldSpec, field_specs
+
+T = TypeVar("T")
+
+# Parameters that rclpy itself declares or reads on every node.
+_RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+class ConfigurationError(ValueError):
+    """A parameter or configuration value that the node cannot run with."""
+
+
+def _descriptor(name: str, spec: FieldSpec, kind: type) -> ParameterDescriptor:
+    text = f"{spec.description} [{spec.symbol}, {spec.unit}]" if spec.symbol else spec.description
+    descriptor = ParameterDescriptor(name=name, description=text, read_only=True)
+    if kind is float and math.isfinite(spec.minimum) and math.isfinite(spec.maximum):
+        descriptor.floating_point_range = [FloatingPointRange(from_value=spec.minimum, to_value=spec.maximum)]
+    elif kind is int and math.isfinite(spec.minimum) and math.isfinite(spec.maximum):
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+    if not descriptor.floating_point_range and not descriptor.integer_range and kind in (float, int):
+        bounds = []
+        if math.isfinite(spec.minimum):
+            bounds.append(f"≥ {spec.minimum}")
+        if math.isfinite(spec.maximum):
+            bounds.append(f"≤ {spec.maximum}")
+        descriptor.additional_constraints = " and ".join(bounds)
+    return descriptor
+
+
+def _field_kind(cls: type, f: dataclasses.Field) -> tuple[type, type | None]:
+    """(scalar type, element type for lists) of a dataclass field from its annotation."""
+    hint = typing.get_type_hints(cls)[f.name]
+    origin = typing.get_origin(hint)
+    if origin in (list, tuple):
+        return list, typing.get_args(hint)[0]
+    return hint, None
+
+
+def _coerce(name: str, value: Any, kind: type, element: type | None) -> Any:
+    def scalar(item: Any, target: type) -> Any:
+        if target is float and isinstance(item, int) and not isinstance(item, bool):
+            return float(item)
+        if target is bool and not isinstance(item, bool) or target is not bool and isinstance(item, bool):
+            raise ConfigurationError(f"parameter '{name}' must be of type {target.__name__}, got {item!r}")
+        if not isinstance(item, target):
+            raise ConfigurationError(f"parameter '{name}' must be of type {target.__name__}, got {item!r}")
+        return item
+
+    if kind is list:
+        if value is None:  # an empty YAML list has no type
+            return []
+        if not isinstance(value, (list, tuple)) and not hasattr(value, "tolist"):
+            raise ConfigurationError(f"parameter '{name}' must be a list of {element.__name__}, got {value!r}")
+        return [scalar(item, element) for item in (value.tolist() if hasattr(value, "tolist") else value)]
+    return scalar(value, kind)
+
+
+_PARAMETER_TYPES = {float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER, bool: Parameter.Type.BOOL,
+                    str: Parameter.Type.STRING}
+_ARRAY_TYPES = {float: Parameter.Type.DOUBLE_ARRAY, int: Parameter.Type.INTEGER_ARRAY,
+                str: Parameter.Type.STRING_ARRAY, bool: Parameter.Type.BOOL_ARRAY}
+
+
+def declare_dataclass(node: Node, cls: type[T], prefix: str = "") -> T:
+    """Declare one read-only parameter per spec'd field of ``cls`` and return the instance they make.
+
+    The defaults are the dataclass defaults; the params file overrides them. Raises ConfigurationError
+    naming the parameter for a wrong type, a non-finite number or a value out of range.
+    """
+    overrides = node._parameter_overrides  # rclpy keeps the params-file values here until declaration
+    values: dict[str, Any] = {}
+    for f, spec in field_specs(cls):
+        name = prefix + f.name
+        kind, element = _field_kind(cls, f)
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        value = default
+        if name in overrides:
+            value = _coerce(name, overrides[name].value, kind, element)
+        try:
+            spec.check(name, value)
+        except ValueError as exc:
+            raise ConfigurationError(f"parameter {exc}") from None
+        if kind is list:
+            parameter_type = _ARRAY_TYPES[element]
+            initial = Parameter(name, parameter_type, list(value)).value if value else parameter_type
+            node.declare_parameter(name, initial, _descriptor(name, spec, element), ignore_override=True)
+        else:
+            node.declare_parameter(name, value, _descriptor(name, spec, kind), ignore_override=True)
+        values[f.name] = tuple(value) if typing.get_origin(typing.get_type_hints(cls)[f.name]) is tuple else value
+    try:
+        return cls(**values)
+    except ValueError as exc:
+        raise ConfigurationError(str(exc)) from None
+
+
+def reject_unknown_parameters(node: Node) -> None:
+    """ConfigurationError naming every parameter in the params file that the node did not declare."""
+    unknown = sorted(name for name in node._parameter_overrides
+                     if not node.has_parameter(name) and name not in _RCLPY_PARAMETERS
+                     and not name.startswith("qos_overrides."))
+    if unknown:
+        raise ConfigurationError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
+                                 f"{', '.join(repr(name) for name in unknown)} for node '{node.get_name()}'")

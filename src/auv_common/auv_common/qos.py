@@ -1,0 +1,18 @@
+"""Named QoS profiles, chosen on purpose (SPEC §10)."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# The lockstep loop: every message must arrive, in order; a deep enough queue that no step is dropped.
+LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# /clock: reliable so that a lockstep recorder sees every tick; rclpy's own time source subscribes best
+# effort, which a reliable publisher serves.
+CLOCK = LOCKSTEP
+# Published once and kept for late joiners (a viewer, the recorder): the path and the obstacles.
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# /diagnostics: status for people and the launcher; reliable so that the mission-end status is not lost.
+DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

@@ -1,0 +1,1 @@
+"""Dynamics controllers: sliding-mode control with input-saturation compensation, and the PID baseline."""

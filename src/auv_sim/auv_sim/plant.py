@@ -1,0 +1,231 @@
+"""The 5-DOF REMUS 100 plant: Prestero's model with roll neglected (SPEC §1, §2).
+
+State x = [ξ, η, ζ, θ, ψ, u, v, w, q, r] (NED position, pitch, yaw; FRD body velocities), the actuator
+inputs held constant over a command period (zero-order hold), fixed-step RK4 at 0.01 s.
+
+The right-hand side and the RK4 loop are compiled with numba when it is installed (a 600 s run takes
+tens of milliseconds instead of about 1.5 s); the same source runs interpreted without it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass
+from typing import Sequence
+
+import numpy as np
+
+from auv_sim.remus100 import Remus100
+from auv_sim.uncertainty import UncertaintySchedule
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a pinned dependency; this keeps the core importable
+    def njit(*_args, **_kwargs):  # type: ignore[no-redef]
+        return lambda function: function
+
+STATE_SIZE = 10
+NANOSECONDS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """Pose η = [ξ, η, ζ, θ, ψ] in NED and velocity ν = [u, v, w, q, r] in the FRD body frame."""
+
+    north: float = 0.0       # ξ, m
+    east: float = 0.0        # η, m
+    down: float = 0.0        # ζ, m (depth)
+    pitch: float = 0.0       # θ, rad, positive nose up
+    yaw: float = 0.0         # ψ, rad, positive clockwise from north
+    surge: float = 0.0       # u, m/s
+    sway: float = 0.0        # v, m/s
+    heave: float = 0.0       # w, m/s
+    pitch_rate: float = 0.0  # q, rad/s
+    yaw_rate: float = 0.0    # r, rad/s
+
+    def as_array(self) -> np.ndarray:
+        return np.array(astuple(self), dtype=np.float64)
+
+    @classmethod
+    def from_sequence(cls, x: Sequence[float]) -> "VehicleState":
+        return cls(*(float(value) for value in x))
+
+    def is_finite(self) -> bool:
+        return all(math.isfinite(value) for value in astuple(self))
+
+
+@dataclass(frozen=True)
+class Actuators:
+    """Propeller speed n_p (rad/s), stern-plane angle δ_s and rudder angle δ_r (rad)."""
+
+    propeller_speed: float = 0.0
+    stern_plane: float = 0.0
+    rudder: float = 0.0
+
+    def is_finite(self) -> bool:
+        return all(math.isfinite(value) for value in astuple(self))
+
+    def saturated(self, vehicle: Remus100) -> "Actuators":
+        """Clip to the actuator limits: 0 ≤ n_p ≤ n_max, |δ_s|, |δ_r| ≤ δ_max."""
+        fin = vehicle.fin_limit
+        return Actuators(
+            min(max(self.propeller_speed, 0.0), vehicle.max_propeller_speed),
+            min(max(self.stern_plane, -fin), fin),
+            min(max(self.rudder, -fin), fin),
+        )
+
+
+def mass_matrix(p: Remus100) -> np.ndarray:
+    """M of SPEC §2: rigid body plus added mass, with the [+] off-diagonal couplings."""
+    mzg = p.mass * p.cg_below_cb
+    return np.array([
+        [p.m11, 0.0, 0.0, mzg, 0.0],
+        [0.0, p.m22, 0.0, 0.0, -p.added_mass_sway_yaw],
+        [0.0, 0.0, p.m33, -p.added_mass_heave_pitch, 0.0],
+        [mzg, 0.0, -p.added_mass_pitch_heave, p.m55, 0.0],
+        [0.0, -p.added_mass_yaw_sway, 0.0, 0.0, p.m66],
+    ])
+
+
+# Layout of the packed coefficient vector that the compiled right-hand side reads.
+(_M22, _M33, _X_UU, _K_P, _X_QQ, _X_RR,
+ _Y_UR, _Y_UV, _Y_VV, _Y_RR, _Y_DR, _MZG,
+ _Z_UQ, _Z_UW, _Z_WW, _Z_QQ, _Z_DS,
+ _M_UW, _M_UQ, _M_QQ, _M_WW, _M_DS, _ZGW,
+ _N_UV, _N_UR, _N_RR, _N_VV, _N_DR, _MINV) = range(29)
+PACKED_SIZE = _MINV + 25
+
+
+def pack_coefficients(p: Remus100) -> np.ndarray:
+    """The plant's coefficients as one float vector, M⁻¹ appended row by row.
+
+    The combined coefficients fold the Munk terms in (SPEC §2): the sway u·r term −m11 + Y_urf is
+    Y_ur − m, the heave u·q term m11 + Z_uqf is Z_uq + m, the pitch u·w term (m33 − m11) + M_uwl is
+    M_uw and the yaw u·v term (m11 − m22) + N_uvl is N_uv.
+    """
+    c = np.zeros(PACKED_SIZE)
+    c[_M22], c[_M33] = p.m22, p.m33
+    c[_X_UU], c[_K_P] = p.surge_drag, p.propeller_thrust
+    c[_X_QQ], c[_X_RR] = p.surge_from_pitch_rate, p.surge_from_yaw_rate
+    c[_Y_UR], c[_Y_UV], c[_Y_VV] = p.sway_from_surge_yaw - p.mass, p.sway_lift, p.sway_crossflow
+    c[_Y_RR], c[_Y_DR], c[_MZG] = p.sway_from_yaw_rate, p.rudder_sway, p.mass * p.cg_below_cb
+    c[_Z_UQ], c[_Z_UW], c[_Z_WW] = p.heave_from_surge_pitch + p.mass, p.heave_lift, p.heave_crossflow
+    c[_Z_QQ], c[_Z_DS] = p.heave_from_pitch_rate, p.sternplane_heave
+    c[_M_UW], c[_M_UQ], c[_M_QQ] = p.pitch_from_surge_heave, p.pitch_damping, p.pitch_crossflow
+    c[_M_WW], c[_M_DS], c[_ZGW] = p.pitch_from_heave, p.sternplane_pitch, p.cg_below_cb * p.weight
+    c[_N_UV], c[_N_UR], c[_N_RR] = p.yaw_from_surge_sway, p.yaw_damping, p.yaw_crossflow
+    c[_N_VV], c[_N_DR] = p.yaw_from_sway, p.rudder_yaw
+    c[_MINV:] = np.linalg.inv(mass_matrix(p)).ravel()
+    return c
+
+
+@njit(cache=True)
+def derivatives_into(x, n_p, delta_s, delta_r, c, out):  # pragma: no cover - compiled
+    """x' = f(x, n_p, δ_s, δ_r): kinematics (1) and M ν' = F (SPEC §2), written into ``out``.
+
+    The inputs are the *applied* (saturated) actuator values.
+    """
+    theta, psi = x[3], x[4]
+    u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
+    cth, sth, cps, sps = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    uu = u * u
+    mzg = c[_MZG]
+    fx = (c[_M22] * v * r - c[_M33] * w * q + c[_X_UU] * u * abs(u) + c[_K_P] * n_p * abs(n_p)
+          + c[_X_QQ] * q * q + c[_X_RR] * r * r)
+    fy = (c[_Y_UR] * u * r + c[_Y_UV] * u * v + c[_Y_VV] * v * abs(v) + c[_Y_RR] * r * abs(r)
+          + c[_Y_DR] * uu * delta_r - mzg * q * r)
+    fz = (c[_Z_UQ] * u * q + c[_Z_UW] * u * w + c[_Z_WW] * w * abs(w) + c[_Z_QQ] * q * abs(q)
+          + c[_Z_DS] * uu * delta_s + mzg * q * q)
+    fm = (c[_M_UW] * u * w + c[_M_UQ] * u * q + c[_M_QQ] * q * abs(q) + c[_M_WW] * w * abs(w)
+          + c[_M_DS] * uu * delta_s - c[_ZGW] * sth + mzg * (v * r - w * q))
+    fn = (c[_N_UV] * u * v + c[_N_UR] * u * r + c[_N_RR] * r * abs(r) + c[_N_VV] * v * abs(v)
+          + c[_N_DR] * uu * delta_r)
+    out[0] = u * cps * cth - v * sps + w * cps * sth
+    out[1] = u * sps * cth + v * cps + w * sps * sth
+    out[2] = -u * sth + w * cth
+    out[3] = q
+    out[4] = r / cth
+    for i in range(5):
+        k = _MINV + 5 * i
+        out[5 + i] = c[k] * fx + c[k + 1] * fy + c[k + 2] * fz + c[k + 3] * fm + c[k + 4] * fn
+
+
+@njit(cache=True)
+def rk4_advance(x, n_p, delta_s, delta_r, c, h, steps):  # pragma: no cover - compiled
+    """``steps`` classical Runge-Kutta steps of length ``h`` with the inputs held; returns a new state."""
+    k1 = np.empty(STATE_SIZE)
+    k2 = np.empty(STATE_SIZE)
+    k3 = np.empty(STATE_SIZE)
+    k4 = np.empty(STATE_SIZE)
+    y = np.empty(STATE_SIZE)
+    x = x.copy()
+    half, sixth = 0.5 * h, h / 6.0
+    for _ in range(steps):
+        derivatives_into(x, n_p, delta_s, delta_r, c, k1)
+        for i in range(STATE_SIZE):
+            y[i] = x[i] + half * k1[i]
+        derivatives_into(y, n_p, delta_s, delta_r, c, k2)
+        for i in range(STATE_SIZE):
+            y[i] = x[i] + half * k2[i]
+        derivatives_into(y, n_p, delta_s, delta_r, c, k3)
+        for i in range(STATE_SIZE):
+            y[i] = x[i] + h * k3[i]
+        derivatives_into(y, n_p, delta_s, delta_r, c, k4)
+        for i in range(STATE_SIZE):
+            x[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return x
+
+
+def derivatives(x: np.ndarray, applied: Actuators, packed: np.ndarray) -> np.ndarray:
+    """x' for a state and applied actuators (for analysis and tests; the integrator calls the kernel)."""
+    out = np.empty(STATE_SIZE)
+    derivatives_into(np.asarray(x, dtype=np.float64), applied.propeller_speed, applied.stern_plane,
+                     applied.rudder, packed, out)
+    return out
+
+
+class Plant:
+    """REMUS 100 plant: actuator saturation, uncertainty schedule, RK4 with zero-order-hold inputs.
+
+    Time is an integer count of nanoseconds so that window edges and step boundaries are exact.
+    """
+
+    def __init__(
+        self,
+        vehicle: Remus100 | None = None,
+        uncertainty: UncertaintySchedule | None = None,
+        integration_step: float = 0.01,
+    ) -> None:
+        self.vehicle = vehicle or Remus100()
+        self.uncertainty = uncertainty or UncertaintySchedule()
+        self.integration_step_ns = round(integration_step * NANOSECONDS)
+        if self.integration_step_ns <= 0:
+            raise ValueError(f"integration_step = {integration_step} must be positive")
+        self._packed: dict[float, np.ndarray] = {}
+
+    def coefficients(self, scale: float) -> np.ndarray:
+        """Packed coefficients of the plant with hydrodynamic coefficients × ``scale`` (cached)."""
+        if scale not in self._packed:
+            self._packed[scale] = pack_coefficients(self.vehicle.scaled(scale))
+        return self._packed[scale]
+
+    def advance(self, x: np.ndarray, command: Actuators, t_ns: int, duration_ns: int) -> np.ndarray:
+        """Integrate from ``t_ns`` over ``duration_ns`` holding ``command`` (saturated here).
+
+        The uncertainty scale is piecewise constant and read at the start of every RK4 step, so a window
+        edge that falls on the integration grid switches the coefficients exactly there.
+        """
+        h_ns = self.integration_step_ns
+        if duration_ns % h_ns:
+            raise ValueError(f"duration {duration_ns} ns is not a multiple of the integration step {h_ns} ns")
+        applied = command.saturated(self.vehicle)
+        h = h_ns / NANOSECONDS
+        remaining, t = duration_ns // h_ns, t_ns
+        while remaining:
+            scale = self.uncertainty.scale_at_ns(t)
+            run = min(remaining, self.uncertainty.steps_until_change(t, h_ns))
+            x = rk4_advance(x, applied.propeller_speed, applied.stern_plane, applied.rudder,
+                            self.coefficients(scale), h, run)
+            remaining -= run
+            t += run * h_ns
+        return x

@@ -1,0 +1,163 @@
+"""The ``simulator`` node: owns simulation time and steps the REMUS 100 plant (SPEC §10).
+
+Lockstep (default): publish /clock and /auv/odom at t_k, wait for the /auv/actuators command stamped
+t_k, integrate to t_{k+1}, repeat. Real-time mode (``realtime_rate`` > 0): the same loop paced by a wall
+clock at ``realtime_rate`` × real time, integrating with the latest command. Either way a command that
+does not come within ``command_timeout`` wall-clock seconds ends the node with exit code 1 and one
+error line, and a non-finite command is rejected (logged, counted) with the last valid one held.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from auv_common import interface, qos
+from auv_common.fields import spec
+from auv_common.messages import (MessageError, actuators_from_joint_state, clock_message, diagnostics_message,
+                                 ns_from_stamp, odometry_message)
+from auv_common.node_main import EXIT_FAILURE, EXIT_OK, NodeExit, main_for
+from auv_common.parameters import declare_dataclass, reject_unknown_parameters
+from auv_sim.plant import NANOSECONDS, Actuators
+from auv_sim.remus100 import Remus100
+from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """How the node paces the simulation and when it gives up."""
+
+    realtime_rate: float = spec(0.0, "", "×", "0: lockstep; > 0: paced at this multiple of real time",
+                                minimum=0.0, maximum=1000.0)
+    command_timeout: float = spec(10.0, "", "s (wall)", "longest wait for an actuator command before failing",
+                                  minimum=0.01, maximum=3600.0)
+    startup_timeout: float = spec(30.0, "", "s (wall)", "longest wait for the graph before the first step",
+                                  minimum=0.01, maximum=3600.0)
+    min_odometry_subscribers: int = spec(1, "", "", "subscribers /auv/odom must have before the first step",
+                                         minimum=0, maximum=100)
+    max_time: float = spec(0.0, "", "s", "stop (exit 0) at this simulation time; 0: run until stopped",
+                           minimum=0.0, maximum=1e6)
+    diagnostics_period: float = spec(1.0, "", "s", "simulation time between /diagnostics messages",
+                                     minimum=0.01, maximum=3600.0)
+
+
+class SimulatorNode(Node):
+    """rclpy wrapper around :class:`auv_sim.simulation.Simulation`."""
+
+    def __init__(self) -> None:
+        super().__init__("simulator")
+        self.loop = declare_dataclass(self, LoopSettings)
+        settings = declare_dataclass(self, SimulationSettings)
+        vehicle = declare_dataclass(self, Remus100, prefix="vehicle.")
+        reject_unknown_parameters(self)
+        self.simulation = Simulation(settings, vehicle)
+        self.max_steps = round(self.loop.max_time / settings.step_period) if self.loop.max_time else None
+        self.diagnostics_every = max(1, round(self.loop.diagnostics_period / settings.step_period))
+
+        self.clock_pub = self.create_publisher(ClockMsg, interface.CLOCK, qos.CLOCK)
+        self.odom_pub = self.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
+        self.diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(JointState, interface.ACTUATORS, self.on_command, qos.LOCKSTEP)
+
+        self.started = False
+        self.stale_commands = 0
+        self.last_command_wall = time.monotonic()
+        self.created_wall = time.monotonic()
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self.on_watchdog, clock=wall)
+        self.pace_timer = None
+        if self.loop.realtime_rate > 0.0:
+            self.pace_timer = self.create_timer(settings.step_period / self.loop.realtime_rate, self.on_pace,
+                                                clock=wall, autostart=False)
+        mode = f"real time × {self.loop.realtime_rate:g}" if self.pace_timer else "lockstep"
+        self.get_logger().info(f"REMUS 100 simulator ready ({mode}, step {settings.step_period:g} s)")
+
+    # -- the loop ---------------------------------------------------------------------------------------
+    def publish_state(self) -> None:
+        t_ns = self.simulation.time_ns
+        self.clock_pub.publish(clock_message(t_ns))
+        self.odom_pub.publish(odometry_message(self.simulation.state, t_ns))
+        if self.simulation.step_index % self.diagnostics_every == 0:
+            self.publish_diagnostics()
+
+    def advance(self, command: Actuators | None) -> None:
+        try:
+            self.simulation.step(command)
+        except DivergedError as exc:
+            raise NodeExit(EXIT_FAILURE, str(exc)) from None
+        if self.max_steps is not None and self.simulation.step_index >= self.max_steps:
+            self.publish_state()
+            raise NodeExit(EXIT_OK, f"reached max_time = {self.loop.max_time:g} s")
+        self.publish_state()
+
+    def on_command(self, msg: JointState) -> None:
+        self.last_command_wall = time.monotonic()
+        try:
+            command: Actuators | None = Actuators(*actuators_from_joint_state(msg))
+        except MessageError as exc:
+            command = None
+            self.simulation.rejected_commands += 1
+            self.get_logger().warn(f"rejected actuator command: {exc}; holding the last valid one",
+                                   throttle_duration_sec=1.0)
+        if self.pace_timer is not None:  # real time: the latest valid command is held until the next tick
+            if command is not None:
+                self.simulation.held_command = command
+            return
+        if not self.started or ns_from_stamp(msg.header.stamp) != self.simulation.time_ns:
+            self.stale_commands += 1
+            return
+        self.advance(command)
+
+    def on_pace(self) -> None:
+        self.advance(None)
+
+    def on_watchdog(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            if (self.odom_pub.get_subscription_count() >= self.loop.min_odometry_subscribers
+                    and self.count_publishers(interface.ACTUATORS) >= 1):
+                self.started = True
+                self.last_command_wall = now
+                self.publish_state()
+                if self.pace_timer is not None:
+                    self.pace_timer.reset()
+            elif now - self.created_wall > self.loop.startup_timeout:
+                raise NodeExit(EXIT_FAILURE, f"no actuator publisher and {self.loop.min_odometry_subscribers} "
+                                             f"odometry subscriber(s) within startup_timeout = "
+                                             f"{self.loop.startup_timeout:g} s")
+            return
+        if now - self.last_command_wall > self.loop.command_timeout:
+            t = self.simulation.time_ns / NANOSECONDS
+            raise NodeExit(EXIT_FAILURE, f"no actuator command on {interface.ACTUATORS} for t = {t:.2f} s within "
+                                         f"command_timeout = {self.loop.command_timeout:g} s; stopping")
+
+    def publish_diagnostics(self) -> None:
+        sim = self.simulation
+        t = sim.time_ns / NANOSECONDS
+        applied = sim.applied
+        level = DiagnosticStatus.WARN if sim.rejected_commands else DiagnosticStatus.OK
+        self.diag_pub.publish(diagnostics_message(sim.time_ns, "auv_sim/simulator", "running", [
+            ("time", t),
+            ("step", sim.step_index),
+            ("uncertainty_scale", sim.plant.uncertainty.scale_at_ns(sim.time_ns)),
+            ("rejected_commands", sim.rejected_commands),
+            ("stale_commands", self.stale_commands),
+            ("applied_propeller_speed", applied.propeller_speed),
+            ("applied_stern_plane", applied.stern_plane),
+            ("applied_rudder", applied.rudder),
+        ], level))
+
+
+def main() -> None:
+    main_for("simulator", SimulatorNode)
+
+
+if __name__ == "__main__":
+    main()

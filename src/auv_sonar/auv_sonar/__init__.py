@@ -1,0 +1,1 @@
+"""Synthetic 61-beam forward-looking sonar node (ray casting against spheres, cylinders and boxes)."""
