@@ -96,10 +96,10 @@ def actuators_from_joint_state(msg: JointState) -> tuple[float, float, float]:
 
 
 def diagnostics_message(
-    t_ns: int, name: str, message: str, values: Iterable[tuple[str, object]], level: int = DiagnosticStatus.OK
+    t_ns: int, name: str, message: str, values: Iterable[tuple[str, object]], level: bytes = DiagnosticStatus.OK
 ) -> DiagnosticArray:
     """A DiagnosticArray with one status, its values as strings (floats with repr precision)."""
-    status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id="auv")
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id="auv")
     status.values = [KeyValue(key=key, value=repr(value) if isinstance(value, float) else str(value))
                      for key, value in values]
     msg = DiagnosticArray(status=[status])

@@ -10,6 +10,7 @@ import sys
 from typing import Callable
 
 import rclpy
+import yaml
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -26,10 +27,32 @@ class NodeExit(Exception):
         self.code = code
 
 
+def _unreadable_params_file(args: list[str]) -> str | None:
+    """A one-line reason if a ``--params-file`` argument is missing or not YAML (rcl's own error is noisy)."""
+    for flag, path in zip(args, args[1:]):
+        if flag != "--params-file":
+            continue
+        try:
+            with open(path, encoding="utf-8") as stream:
+                yaml.safe_load(stream)
+        except OSError as exc:
+            return f"cannot read params file {path}: {exc.strerror}"
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" line {mark.line + 1}" if mark is not None else ""
+            return f"params file {path}{where} is not valid YAML: {getattr(exc, 'problem', None) or exc}"
+    return None
+
+
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """rclpy.init, build the node, spin until it exits or the process is told to stop, shut down."""
+    args = sys.argv if args is None else args
+    problem = _unreadable_params_file(args)
+    if problem:
+        print(f"{name}: {problem}", file=sys.stderr)
+        return EXIT_CONFIGURATION
     try:
-        rclpy.init(args=sys.argv if args is None else args)
+        rclpy.init(args=args)
     except Exception as exc:  # rclpy raises RCLError for an unreadable params file or bad --ros-args
         reason = str(exc).split(", at /")[0].replace("failed to initialize rcl: ", "")
         print(f"{name}: cannot start: {reason}", file=sys.stderr)

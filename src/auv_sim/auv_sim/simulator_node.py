@@ -64,7 +64,7 @@ class SimulatorNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, interface.CLOCK, qos.CLOCK)
         self.odom_pub = self.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
         self.diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.create_subscription(JointState, interface.ACTUATORS, self.on_command, qos.LOCKSTEP)
+        self.command_sub = self.create_subscription(JointState, interface.ACTUATORS, self.on_command, qos.LOCKSTEP)
 
         self.started = False
         self.stale_commands = 0
@@ -121,8 +121,10 @@ class SimulatorNode(Node):
     def on_watchdog(self) -> None:
         now = time.monotonic()
         if not self.started:
+            # matched endpoints, not just discovered ones: a reliable writer that has matched its readers
+            # delivers every message, so the first odometry cannot be lost
             if (self.odom_pub.get_subscription_count() >= self.loop.min_odometry_subscribers
-                    and self.count_publishers(interface.ACTUATORS) >= 1):
+                    and self.command_sub.get_publisher_count() >= 1):
                 self.started = True
                 self.last_command_wall = now
                 self.publish_state()

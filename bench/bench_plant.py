@@ -1,0 +1,48 @@
+"""Simulated seconds per wall second of the pure REMUS 100 plant (issue 2 goal: ≥ 1000×).
+
+A 600 s manoeuvre at 0.02 s commands (RK4 at 0.01 s): a fin doublet and a turn at cruise speed, the way
+the simulator node calls the plant (one `Plant.advance` per command). The first call compiles or loads
+the numba kernel; that start-up is reported apart.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+
+from auv_sim.plant import Actuators, Plant, VehicleState
+
+STEP_NS = 20_000_000
+DURATION = 600.0
+
+
+def manoeuvre(t: float) -> Actuators:
+    rudder = math.radians(10.0) * math.sin(2 * math.pi * t / 60.0)
+    planes = math.radians(5.0) * math.sin(2 * math.pi * t / 40.0)
+    return Actuators(101.6 if t < 300 else 140.0, planes, rudder)
+
+
+def run_once(plant: Plant) -> float:
+    commands = [manoeuvre(k * 0.02) for k in range(round(DURATION / 0.02))]
+    x = VehicleState(surge=1.0).as_array()
+    start = time.perf_counter()
+    for k, command in enumerate(commands):
+        x = plant.advance(x, command, k * STEP_NS, STEP_NS)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    started = time.perf_counter()
+    plant = Plant()
+    plant.advance(VehicleState().as_array(), Actuators(), 0, STEP_NS)
+    warm_up = time.perf_counter() - started
+    walls = [run_once(plant) for _ in range(5)]
+    wall = statistics.median(walls)
+    print(f"plant: {DURATION:.0f} s manoeuvre in {wall * 1e3:.1f} ms (median of 5) = "
+          f"{DURATION / wall:,.0f}× real time; {wall / (DURATION / 0.02) * 1e6:.2f} µs per 0.02 s step; "
+          f"kernel start-up {warm_up:.2f} s")
+
+
+if __name__ == "__main__":
+    main()

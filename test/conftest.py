@@ -1,0 +1,139 @@
+"""Shared test fixtures: isolated ROS domains, node processes that are always cleaned up, a test node.
+
+Every topic-level test runs its processes on a ROS_DOMAIN_ID of its own with discovery limited to this
+host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), and the suite fails if any process is left behind.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Iterator
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config"
+PARAMS_FILE = CONFIG / "params.yaml"
+PAPER_SCENARIO = CONFIG / "scenarios" / "paper.yaml"
+
+# The ament index of the venv (SPEC §13) and localhost-only discovery, for this process and its children.
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["PATH"] = f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"
+
+_domains = itertools.count()
+_spawned: list[subprocess.Popen] = []
+
+
+def next_domain_id() -> int:
+    """A domain id for one test: spread by process id so that concurrent suites do not collide (1-100)."""
+    return 1 + (os.getpid() * 13 + next(_domains)) % 100
+
+
+@pytest.fixture
+def domain_id() -> int:
+    return next_domain_id()
+
+
+class NodeProcesses:
+    """Starts node executables on one domain; stops (SIGINT, then SIGKILL) whatever is left at teardown."""
+
+    def __init__(self, domain: int, log_dir: Path) -> None:
+        self.domain = domain
+        self.log_dir = log_dir
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+        self.started: list[subprocess.Popen] = []
+
+    def start(self, command: list[str], name: str | None = None) -> subprocess.Popen:
+        name = name or Path(command[0]).name
+        out = open(self.log_dir / f"{name}-{len(self.started)}.log", "w+")
+        proc = subprocess.Popen(command, env=self.env, stdout=out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        proc.log = out  # type: ignore[attr-defined]
+        self.started.append(proc)
+        _spawned.append(proc)
+        return proc
+
+    @staticmethod
+    def output(proc: subprocess.Popen) -> str:
+        proc.log.flush()  # type: ignore[attr-defined]
+        proc.log.seek(0)  # type: ignore[attr-defined]
+        return proc.log.read()  # type: ignore[attr-defined]
+
+    def stop_all(self) -> None:
+        for proc in self.started:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        deadline = time.monotonic() + 5.0
+        for proc in self.started:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+            proc.log.close()  # type: ignore[attr-defined]
+
+
+@pytest.fixture
+def processes(domain_id: int, tmp_path: Path) -> Iterator[NodeProcesses]:
+    manager = NodeProcesses(domain_id, tmp_path)
+    yield manager
+    manager.stop_all()
+
+
+class ClientNode:
+    """An rclpy node in the test process, on the test's domain, with its own context and executor."""
+
+    def __init__(self, domain: int, name: str = "test_client") -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros_node(domain_id: int) -> Iterator[ClientNode]:
+    client = ClientNode(domain_id)
+    yield client
+    client.close()
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """No test may leave a node process behind."""
+    leftover = [proc for proc in _spawned if proc.poll() is None]
+    for proc in leftover:
+        os.killpg(proc.pid, signal.SIGKILL)
+    if leftover:
+        print(f"\nERROR: {len(leftover)} node process(es) were left running: "
+              f"{[proc.args for proc in leftover]}", file=sys.stderr)
+        session.exitstatus = 1

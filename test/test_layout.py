@@ -1,0 +1,68 @@
+"""The workspace is a real colcon/ament_python workspace and `ros2 run` finds the node executables."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+from auv_common.ament import executable_path
+from conftest import REPO
+
+PACKAGES = ["auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control"]
+EXECUTABLES = {"auv_sim": ["simulator"]}
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_is_an_ament_python_package(package):
+    root = REPO / "src" / package
+    manifest = ET.parse(root / "package.xml").getroot()
+    assert manifest.get("format") == "3"
+    assert manifest.findtext("name") == package
+    assert manifest.find("export").findtext("build_type") == "ament_python"
+    assert "rclpy" in {dep.text for dep in manifest.findall("exec_depend")} or package == "auv_common"
+    assert (root / "resource" / package).is_file()
+    assert (root / "setup.py").is_file() and (root / package / "__init__.py").is_file()
+    setup_cfg = (root / "setup.cfg").read_text()
+    assert f"install_scripts=$base/lib/{package}" in setup_cfg and f"script_dir=$base/lib/{package}" in setup_cfg
+    # installed by make setup: the ament index marker and the manifest
+    assert get_package_prefix(package) == os.environ["AMENT_PREFIX_PATH"].split(os.pathsep)[0]
+    assert (Path(get_package_share_directory(package)) / "package.xml").is_file()
+
+
+@pytest.mark.parametrize("package, executable", [(p, e) for p, exes in EXECUTABLES.items() for e in exes])
+def test_ros2_run_lookup_finds_an_executable_that_starts_the_node(package, executable, tmp_path):
+    path = executable_path(package, executable)  # get_package_prefix + lib/<package>/<executable>
+    assert Path(path) == Path(sys.prefix) / "lib" / package / executable
+    assert shutil.which(executable) == str(Path(sys.prefix) / "bin" / executable)  # also on PATH in the venv
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"{executable}:\n  ros__parameters:\n    no_such_parameter: 1.0\n")
+    for command in ([path], [executable]):
+        result = subprocess.run(command + ["--ros-args", "--params-file", str(bad)], capture_output=True,
+                                text=True, timeout=60, env=dict(os.environ, ROS_DOMAIN_ID="99"))
+        assert result.returncode == 2
+        assert "no_such_parameter" in result.stderr  # the node itself read the file and named the key
+
+
+def test_colcon_builds_the_workspace_into_lib_package(tmp_path):
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    result = subprocess.run(
+        [sys.executable, "-m", "colcon", "build", "--base-paths", str(REPO / "src"),
+         "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install")],
+        cwd=tmp_path, capture_output=True, text=True, timeout=300, env=env)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    for package in PACKAGES:
+        prefix = tmp_path / "install" / package
+        assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
+        assert (prefix / "share" / package / "package.xml").is_file()
+    for package, executables in EXECUTABLES.items():
+        for executable in executables:
+            path = tmp_path / "install" / package / "lib" / package / executable
+            assert path.is_file() and os.access(path, os.X_OK), path
+    assert not list((REPO / "src").glob("*/build")), "colcon must not build inside the source tree"
