@@ -40,6 +40,7 @@ test: setup
 bench: setup
 	$(RUN_ENV) $(PY) bench/bench_plant.py
 	$(RUN_ENV) $(PY) bench/bench_simulator_lockstep.py
+	$(RUN_ENV) $(PY) bench/bench_sonar.py
 
 clean:
 	rm -rf $(VENV) build install log runs

@@ -63,3 +63,23 @@ simulator:
       propeller_thrust: 0.00015698  # k_p, N s², thrust per n_p|n_p| (n_p in rad/s)
       max_propeller_speed: 157.08  # n_max, rad/s, propeller speed limit (1500 rpm)
       fin_limit: 0.4363323129985824  # δ_max, rad, stern-plane and rudder limit (paper ±25°; Prestero's hardware ±13.6° = 0.2374)
+
+sonar:
+  ros__parameters:
+    use_sim_time: true
+    beams: 61  # s, number of beams
+    field_of_view: 3.141592653589793  # rad, angle between the outermost beams
+    range_min: 0.1  # m, closest measurable range; closer hits read −inf
+    range_max: 100.0  # m, maximum range; no return reads +inf
+    scan_period: 0.5  # s, time between scans
+    range_noise: 0.0  # σ, m, standard deviation of Gaussian range noise (0: off)
+    dropout_probability: 0.0  # probability that a returning beam reads no return
+    seed: 0  # seed of the noise and dropout generator
+    sphere_centers: []  # m, ξ, η, ζ of each sphere, concatenated
+    sphere_radii: []  # r, m, radius of each sphere
+    cylinder_centers: []  # m, ξ, η of each vertical cylinder's axis, concatenated
+    cylinder_radii: []  # m, radius of each cylinder
+    cylinder_tops: []  # m, depth of each cylinder's top
+    cylinder_bottoms: []  # m, depth of each cylinder's bottom
+    box_lower_corners: []  # m, ξ, η, ζ of each box's lower corner, concatenated
+    box_upper_corners: []  # m, ξ, η, ζ of each box's upper corner, concatenated

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 import pytest
+from hypothesis import settings as hypothesis_settings
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
@@ -26,6 +27,10 @@ PAPER_SCENARIO = CONFIG / "scenarios" / "paper.yaml"
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["PATH"] = f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"
+
+# Property tests explore the same examples on every run, so that CI is reproducible.
+hypothesis_settings.register_profile("auv", derandomize=True, deadline=None)
+hypothesis_settings.load_profile("auv")
 
 _domains = itertools.count()
 _spawned: list[subprocess.Popen] = []

@@ -13,9 +13,14 @@ from auv_common.fields import field_specs
 from auv_sim.remus100 import Remus100
 from auv_sim.simulation import SimulationSettings
 from auv_sim.simulator_node import LoopSettings
+from auv_sonar.sonar import SonarSettings
+from auv_sonar.world import WorldParameters
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 
-NODE_SECTIONS = {"simulator": [("", LoopSettings), ("", SimulationSettings), ("vehicle.", Remus100)]}
+NODE_SECTIONS = {
+    "simulator": [("", LoopSettings), ("", SimulationSettings), ("vehicle.", Remus100)],
+    "sonar": [("", SonarSettings), ("", WorldParameters)],
+}
 RCLPY_PARAMETERS = {"use_sim_time"}
 
 

@@ -16,7 +16,7 @@ from auv_common.ament import executable_path
 from conftest import REPO
 
 PACKAGES = ["auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control"]
-EXECUTABLES = {"auv_sim": ["simulator"]}
+EXECUTABLES = {"auv_sim": ["simulator"], "auv_sonar": ["sonar"]}
 
 
 @pytest.mark.parametrize("package", PACKAGES)

@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
+        (f"lib/{PACKAGE}", ["lib/sonar"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -16,5 +18,5 @@ setup(
     maintainer_email="auv-pathfollow@example.org",
     description="Synthetic 61-beam forward-looking sonar node (ray casting against spheres, cylinders and boxes).",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["sonar = auv_sonar.sonar_node:main"]},
 )

@@ -13,11 +13,11 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, LaserScan
 
 from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
 from auv_common.interface import (ACTUATOR_JOINTS, BODY_FRAME, NANOSECONDS, PROPELLER, RUDDER, STERN_PLANE,
-                                  WORLD_FRAME)
+                                  SONAR_FRAME, WORLD_FRAME)
 
 
 class MessageError(ValueError):
@@ -105,3 +105,31 @@ def diagnostics_message(
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = stamp_from_ns(t_ns)
     return msg
+
+
+def laser_scan_message(ranges: Sequence[float], t_ns: int, angle_increment: float, range_min: float,
+                       range_max: float, scan_period: float) -> LaserScan:
+    """/auv/sonar: the fan symmetric about the bow in sonar_frd, +inf for no return (REP 117).
+
+    ``intensities`` carries 1.0 for a return and 0.0 for none, so that the message has no empty
+    trailing sequence.
+    """
+    msg = LaserScan()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = SONAR_FRAME
+    half = 0.5 * angle_increment * (len(ranges) - 1)
+    msg.angle_min, msg.angle_max, msg.angle_increment = -half, half, angle_increment
+    msg.time_increment = 0.0
+    msg.scan_time = scan_period
+    msg.range_min, msg.range_max = range_min, range_max
+    msg.ranges = [float(r) for r in ranges]
+    msg.intensities = [1.0 if math.isfinite(r) else 0.0 for r in msg.ranges]
+    return msg
+
+
+def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float]:
+    """(ranges, angle_min, angle_increment); ±inf are valid (REP 117), NaN is a MessageError."""
+    if any(math.isnan(r) for r in msg.ranges) or not (math.isfinite(msg.angle_min)
+                                                      and math.isfinite(msg.angle_increment)):
+        raise MessageError("sonar scan holds NaN")
+    return list(msg.ranges), msg.angle_min, msg.angle_increment
