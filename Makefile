@@ -4,7 +4,7 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-PACKAGES := auv_common auv_sim auv_sonar auv_guidance auv_control
+PACKAGES := auv_common auv_sim auv_sonar auv_guidance auv_control auv_bringup
 PACKAGE_FILES := $(shell find $(addprefix src/,$(PACKAGES)) -type f \
 	-not -path '*/build/*' -not -path '*.egg-info*' -not -path '*/__pycache__/*' 2>/dev/null)
 # The nodes find their packages through the ament index of the venv (SPEC §13).
@@ -28,6 +28,9 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 	$(PY) -m pip install --disable-pip-version-check --quiet --no-deps --no-build-isolation \
 		--force-reinstall $(addprefix ./src/,$(PACKAGES))
 	rm -rf $(addsuffix /build,$(addprefix src/,$(PACKAGES))) src/*/*.egg-info
+	@echo "compiling the numba kernels into their cache (once per install)"
+	$(PY) -c 'from auv_sim.simulation import Simulation, SimulationSettings; Simulation(SimulationSettings()); \
+		from auv_guidance.mpc import ModelPredictiveGuidance; ModelPredictiveGuidance()'
 	touch $@
 
 run: setup

@@ -83,3 +83,37 @@ sonar:
     cylinder_bottoms: []  # m, depth of each cylinder's bottom
     box_lower_corners: []  # m, ξ, η, ζ of each box's lower corner, concatenated
     box_upper_corners: []  # m, ξ, η, ζ of each box's upper corner, concatenated
+
+guidance:
+  ros__parameters:
+    use_sim_time: true
+    method: mpc  # kinematic law: 'los' (LOS + backstepping) or 'mpc'
+    period: 0.1  # T, s, guidance period, also the MPC sample time
+    surge_speed: 1.0  # u_d, m/s, desired surge speed
+    acceptance_radius: 10.0  # R_k, m, radius of the sphere of acceptance
+    waypoints: []  # p_k, m, ξ, η, ζ of each waypoint, concatenated (world_ned)
+    use_sonar: true  # wait for and use /auv/sonar scans (false: no obstacle avoidance)
+    scan_timeout: 5.0  # s (wall), longest wait for a due scan before stepping without it
+    los:
+      pitch_lookahead: 10.0  # Δθ, m, vertical look-ahead distance
+      yaw_lookahead: 10.0  # Δψ, m, lateral look-ahead distance
+      pitch_gain: 0.2  # k_q, 1/s, pitch backstepping gain
+      yaw_gain: 0.2  # k_r, 1/s, yaw backstepping gain
+    mpc:
+      pitch_lag: 1.0  # T1, s, time constant of the modelled pitch-rate loop (15)
+      yaw_lag: 1.0  # T2, s, time constant of the modelled yaw-rate loop (15)
+      prediction_horizon: 8  # Np, steps, prediction horizon
+      control_horizon: 3  # Nc, steps, control horizon (moves after it are zero)
+      state_weights: [2.0, 2.0, 2.0, 2.0, 1.0, 1.0]  # Q, diagonal of Q for [ȳ_e, z̄_e, θ_e, ψ_e, q, r]
+      input_weights: [2.0, 2.0]  # R, diagonal of R for [q_d, r_d]
+      max_pitch_rate: 0.15  # u_max,1, rad/s, bound on q_d
+      max_yaw_rate: 0.2  # u_max,2, rad/s, bound on r_d
+      stability_constraint: true  # impose the stability constraint (28)
+      stability_penalty: 10.0  # ρ, L1 exact-penalty weight of the stability constraint
+      forced_failure_rate: 0.0  # fault injection: fraction of QP solves made to fail (tests only)
+      forced_failure_seed: 0  # seed of the fault injection
+    avoidance:
+      safe_distance: 2.0  # y_es, m, safe distance kept between the vehicle and an obstacle
+      run_split_distance: 3.0  # m, adjacent hits farther apart than this plus ρ·Δψ_b belong to different obstacles
+      association_gate: 8.0  # m, largest centroid shift between scans for the same obstacle
+      resolution_margin: false  # add half the beam spacing at the hit range, ρ·Δψ_b/2, to the offsets

@@ -10,6 +10,11 @@ import pytest
 import yaml
 
 from auv_common.fields import field_specs
+from auv_guidance.avoidance import AvoidanceSettings
+from auv_guidance.guidance import GuidanceSettings
+from auv_guidance.guidance_node import SonarInput
+from auv_guidance.los import LosGains
+from auv_guidance.mpc import MpcSettings
 from auv_sim.remus100 import Remus100
 from auv_sim.simulation import SimulationSettings
 from auv_sim.simulator_node import LoopSettings
@@ -20,6 +25,8 @@ from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 NODE_SECTIONS = {
     "simulator": [("", LoopSettings), ("", SimulationSettings), ("vehicle.", Remus100)],
     "sonar": [("", SonarSettings), ("", WorldParameters)],
+    "guidance": [("", GuidanceSettings), ("", SonarInput), ("los.", LosGains), ("mpc.", MpcSettings),
+                 ("avoidance.", AvoidanceSettings)],
 }
 RCLPY_PARAMETERS = {"use_sim_time"}
 

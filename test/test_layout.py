@@ -15,8 +15,8 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 from auv_common.ament import executable_path
 from conftest import REPO
 
-PACKAGES = ["auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control"]
-EXECUTABLES = {"auv_sim": ["simulator"], "auv_sonar": ["sonar"]}
+PACKAGES = ["auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup"]
+EXECUTABLES = {"auv_sim": ["simulator"], "auv_sonar": ["sonar"], "auv_guidance": ["guidance"]}
 
 
 @pytest.mark.parametrize("package", PACKAGES)

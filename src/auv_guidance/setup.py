@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
+        (f"lib/{PACKAGE}", ["lib/guidance"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -16,5 +18,5 @@ setup(
     maintainer_email="auv-pathfollow@example.org",
     description="Waypoint path following guidance: path-frame errors, LOS and MPC kinematic laws, real-time obstacle penalty.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["guidance = auv_guidance.guidance_node:main"]},
 )

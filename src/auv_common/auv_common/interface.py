@@ -15,6 +15,7 @@ SETPOINT = "/auv/setpoint"
 PATH_ERROR = "/auv/path_error"
 AVOIDANCE = "/auv/avoidance"
 ACTUATORS = "/auv/actuators"
+ATTITUDE_REFERENCE = "/auv/attitude_reference"  # LOS references for the PID baseline (JointState)
 DIAGNOSTICS = "/diagnostics"
 
 # frames (REP 103 suffixes: NED world, FRD body)
@@ -27,5 +28,12 @@ PROPELLER = "propeller"      # velocity: n_p, rad/s
 STERN_PLANE = "stern_plane"  # position: δ_s, rad
 RUDDER = "rudder"            # position: δ_r, rad
 ACTUATOR_JOINTS = (PROPELLER, STERN_PLANE, RUDDER)
+
+# /auv/attitude_reference joint names: position = reference angle, velocity = its rate (rad, rad/s)
+PITCH_ERROR_REFERENCE = "pitch_error"  # θ_ed, θ_ed'
+YAW_ERROR_REFERENCE = "yaw_error"      # ψ_ed, ψ_ed'
+PATH_PITCH = "path_pitch"              # θ_F of the active leg
+PATH_YAW = "path_yaw"                  # ψ_F of the active leg
+ATTITUDE_REFERENCE_JOINTS = (PITCH_ERROR_REFERENCE, YAW_ERROR_REFERENCE, PATH_PITCH, PATH_YAW)
 
 NANOSECONDS = 1_000_000_000

@@ -11,13 +11,14 @@ from typing import Iterable, Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
 
 from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
-from auv_common.interface import (ACTUATOR_JOINTS, BODY_FRAME, NANOSECONDS, PROPELLER, RUDDER, STERN_PLANE,
-                                  SONAR_FRAME, WORLD_FRAME)
+from auv_common.interface import (ACTUATOR_JOINTS, ATTITUDE_REFERENCE_JOINTS, BODY_FRAME, NANOSECONDS,
+                                  PROPELLER, RUDDER, SONAR_FRAME, STERN_PLANE, WORLD_FRAME)
 
 
 class MessageError(ValueError):
@@ -133,3 +134,94 @@ def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float]:
                                                       and math.isfinite(msg.angle_increment)):
         raise MessageError("sonar scan holds NaN")
     return list(msg.ranges), msg.angle_min, msg.angle_increment
+
+
+def setpoint_message(surge: float, pitch_rate: float, yaw_rate: float, pitch_rate_rate: float,
+                     yaw_rate_rate: float, t_ns: int) -> TwistStamped:
+    """/auv/setpoint: linear.x = u_d, angular.y = q_d, angular.z = r_d (SPEC §10).
+
+    linear.y and linear.z carry the setpoint's rate of change q_d', r_d' (rad/s²), the v_d' of the SMC:
+    from the MPC plan, (u_{k+1|k} − u_{k|k}) / T, or the analytic derivative of the LOS law (14).
+    """
+    msg = TwistStamped()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = BODY_FRAME
+    msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z = float(surge), float(pitch_rate_rate), \
+        float(yaw_rate_rate)
+    msg.twist.angular.y, msg.twist.angular.z = float(pitch_rate), float(yaw_rate)
+    return msg
+
+
+def setpoint_from_message(msg: TwistStamped) -> tuple[float, float, float, float, float]:
+    """(u_d, q_d, r_d, q_d', r_d'); MessageError if any is not finite."""
+    t = msg.twist
+    values = (t.linear.x, t.angular.y, t.angular.z, t.linear.y, t.linear.z)
+    if not all(math.isfinite(v) for v in values):
+        raise MessageError(f"setpoint holds a non-finite value {values}")
+    return values
+
+
+def path_error_message(along: float, cross: float, vertical: float, pitch: float, yaw: float, t_ns: int,
+                       frame_id: str) -> PoseStamped:
+    """/auv/path_error: (x_e, y_e, z_e) and the orientation from (θ_e, ψ_e) in the active leg's frame."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = float(along), float(cross), float(vertical)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_pitch_yaw(float(pitch), float(yaw))
+    return msg
+
+
+def avoidance_message(cross_offset: float, vertical_offset: float, t_ns: int, frame_id: str) -> PointStamped:
+    """/auv/avoidance: the obstacle penalty (0, y_ed, z_ed) in the active leg's frame."""
+    msg = PointStamped()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = frame_id
+    msg.point.y, msg.point.z = float(cross_offset), float(vertical_offset)
+    return msg
+
+
+def attitude_reference_message(pitch_reference: float, yaw_reference: float, pitch_reference_rate: float,
+                               yaw_reference_rate: float, path_pitch: float, path_yaw: float,
+                               t_ns: int) -> JointState:
+    """/auv/attitude_reference (LOS + PID): joints [pitch_error, yaw_error, path_pitch, path_yaw].
+
+    position = [θ_ed, ψ_ed, θ_F, ψ_F] (rad), velocity = [θ_ed', ψ_ed', 0, 0] (rad/s); effort is zeros
+    (filled, see joint_state_message).
+    """
+    msg = JointState()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.name = list(ATTITUDE_REFERENCE_JOINTS)
+    msg.position = [float(pitch_reference), float(yaw_reference), float(path_pitch), float(path_yaw)]
+    msg.velocity = [float(pitch_reference_rate), float(yaw_reference_rate), 0.0, 0.0]
+    msg.effort = [0.0, 0.0, 0.0, 0.0]
+    return msg
+
+
+def attitude_reference_from_message(msg: JointState) -> tuple[float, float, float, float, float, float]:
+    """(θ_ed, ψ_ed, θ_ed', ψ_ed', θ_F, ψ_F); MessageError when malformed or non-finite."""
+    try:
+        index = {name: i for i, name in enumerate(msg.name)}
+        pitch_i, yaw_i = index[ATTITUDE_REFERENCE_JOINTS[0]], index[ATTITUDE_REFERENCE_JOINTS[1]]
+        values = (msg.position[pitch_i], msg.position[yaw_i], msg.velocity[pitch_i], msg.velocity[yaw_i],
+                  msg.position[index[ATTITUDE_REFERENCE_JOINTS[2]]], msg.position[index[ATTITUDE_REFERENCE_JOINTS[3]]])
+    except (KeyError, IndexError) as exc:
+        raise MessageError(f"attitude reference lacks {exc}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise MessageError(f"attitude reference holds a non-finite value {values}")
+    return values
+
+
+def path_message(waypoints: Sequence[Sequence[float]], t_ns: int) -> Path:
+    """/auv/path: the waypoints as poses in world_ned."""
+    msg = Path()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    for north, east, down in waypoints:
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = float(north), float(east), float(down)
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg

@@ -11,15 +11,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from typing import Any, TypeVar
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from auv_common.fields import FieldSpec, field_specs
-
-T = TypeVar("T")
 
 # Parameters that rclpy itself declares or reads on every node.
 _RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
@@ -80,12 +78,28 @@ _ARRAY_TYPES = {float: Parameter.Type.DOUBLE_ARRAY, int: Parameter.Type.INTEGER_
                 str: Parameter.Type.STRING_ARRAY, bool: Parameter.Type.BOOL_ARRAY}
 
 
-def declare_dataclass(node: Node, cls: type[T], prefix: str = "") -> T:
-    """Declare one read-only parameter per spec'd field of ``cls`` and return the instance they make.
+def declare_dataclasses(node: Node, *groups: tuple[type, str]) -> list[Any]:
+    """Declare the parameters of every (dataclass, name prefix) group, then build the instances.
 
-    The defaults are the dataclass defaults; the params file overrides them. Raises ConfigurationError
-    naming the parameter for a wrong type, a non-finite number or a value out of range.
+    Every field becomes one read-only parameter; the defaults are the dataclass defaults and the params
+    file overrides them. The order of the checks is the one that gives the clearest message: a wrong
+    type, a non-finite number or a value out of range names its parameter at once; then any parameter
+    in the file that no group declares (a typo) is reported before the values are checked against each
+    other. Raises ConfigurationError.
     """
+    declared = [(cls, _declare_fields(node, cls, prefix)) for cls, prefix in groups]
+    reject_unknown_parameters(node)
+    instances = []
+    for cls, values in declared:
+        try:
+            instances.append(cls(**values))
+        except ValueError as exc:
+            raise ConfigurationError(str(exc)) from None
+    return instances
+
+
+def _declare_fields(node: Node, cls: type, prefix: str) -> dict[str, Any]:
+    """Declare one read-only parameter per spec'd field of ``cls``; return the field values."""
     overrides = node._parameter_overrides  # rclpy keeps the params-file values here until declaration
     values: dict[str, Any] = {}
     for f, spec in field_specs(cls):
@@ -106,10 +120,7 @@ def declare_dataclass(node: Node, cls: type[T], prefix: str = "") -> T:
         else:
             node.declare_parameter(name, value, _descriptor(name, spec, kind), ignore_override=True)
         values[f.name] = tuple(value) if typing.get_origin(typing.get_type_hints(cls)[f.name]) is tuple else value
-    try:
-        return cls(**values)
-    except ValueError as exc:
-        raise ConfigurationError(str(exc)) from None
+    return values
 
 
 def reject_unknown_parameters(node: Node) -> None:

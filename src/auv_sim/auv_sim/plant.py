@@ -15,14 +15,9 @@ from typing import Sequence
 
 import numpy as np
 
+from auv_common.jit import njit
 from auv_sim.remus100 import Remus100
 from auv_sim.uncertainty import UncertaintySchedule
-
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a pinned dependency; this keeps the core importable
-    def njit(*_args, **_kwargs):  # type: ignore[no-redef]
-        return lambda function: function
 
 STATE_SIZE = 10
 NANOSECONDS = 1_000_000_000

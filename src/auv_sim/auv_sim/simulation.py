@@ -65,6 +65,7 @@ class Simulation:
         self.state: np.ndarray = settings.initial_state().as_array()
         self.held_command = Actuators()  # at rest: propeller stopped, fins centred
         self.rejected_commands = 0
+        self.plant.advance(self.state, self.held_command, 0, self.plant.integration_step_ns)  # compile the kernel now
 
     @property
     def time_ns(self) -> int:

@@ -24,7 +24,7 @@ from auv_common.fields import spec
 from auv_common.messages import (MessageError, actuators_from_joint_state, clock_message, diagnostics_message,
                                  ns_from_stamp, odometry_message)
 from auv_common.node_main import EXIT_FAILURE, EXIT_OK, NodeExit, main_for
-from auv_common.parameters import declare_dataclass, reject_unknown_parameters
+from auv_common.parameters import declare_dataclasses
 from auv_sim.plant import NANOSECONDS, Actuators
 from auv_sim.remus100 import Remus100
 from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
@@ -53,10 +53,8 @@ class SimulatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__("simulator")
-        self.loop = declare_dataclass(self, LoopSettings)
-        settings = declare_dataclass(self, SimulationSettings)
-        vehicle = declare_dataclass(self, Remus100, prefix="vehicle.")
-        reject_unknown_parameters(self)
+        self.loop, settings, vehicle = declare_dataclasses(
+            self, (LoopSettings, ""), (SimulationSettings, ""), (Remus100, "vehicle."))
         self.simulation = Simulation(settings, vehicle)
         self.max_steps = round(self.loop.max_time / settings.step_period) if self.loop.max_time else None
         self.diagnostics_every = max(1, round(self.loop.diagnostics_period / settings.step_period))

@@ -19,7 +19,7 @@ from auv_common import interface, qos
 from auv_common.messages import (MessageError, diagnostics_message, laser_scan_message, ns_from_stamp,
                                  state_from_odometry)
 from auv_common.node_main import main_for
-from auv_common.parameters import ConfigurationError, declare_dataclass, reject_unknown_parameters
+from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_sonar.sonar import ScanSchedule, Sonar, SonarSettings
 from auv_sonar.world import ObstacleWorld, WorldParameters
 
@@ -56,12 +56,11 @@ class SonarNode(Node):
 
     def __init__(self) -> None:
         super().__init__("sonar")
-        settings = declare_dataclass(self, SonarSettings)
+        settings, world = declare_dataclasses(self, (SonarSettings, ""), (WorldParameters, ""))
         try:
-            self.world = declare_dataclass(self, WorldParameters).world()
+            self.world = world.world()
         except ValueError as exc:
             raise ConfigurationError(str(exc)) from None
-        reject_unknown_parameters(self)
         self.sonar = Sonar(settings)
         self.schedule = ScanSchedule(round(settings.scan_period * NANOSECONDS))
         self.scan_pub = self.create_publisher(LaserScan, interface.SONAR, qos.LOCKSTEP)

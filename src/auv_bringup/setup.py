@@ -1,0 +1,20 @@
+from setuptools import setup
+
+PACKAGE = "auv_bringup"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE],
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="auv-pathfollow maintainers",
+    maintainer_email="auv-pathfollow@example.org",
+    description="Bringing up the whole graph: the launcher, the MCAP recorder and replayer, and the report.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": []},
+)

@@ -1,0 +1,249 @@
+"""Sliding-mode control of v_a = [u, q, r] with input-saturation compensation (SPEC §6, eq. (31)–(36)).
+
+The nominal model (32), with Prestero's combined coefficients M_uw, N_uv where the paper writes the Munk
+terms (m33 − m11), (m11 − m22):
+
+    v_a' = C_a v_a + G_a + D_a τ̄_a + b_a
+    C_a v_a = [ (d11 u − m33 w q + m22 v r)/m11,  (M_uw u w + d55 q)/m55,  (N_uv u v + d66 r)/m66 ]
+    G_a = [0, −z_g W sin θ / m55, 0],   D_a = diag(k_p/m11, M_uuδs u²/m55, N_uuδr u²/m66)
+
+the auxiliary system (34) driven by the saturation deficit Δτ_a = τ̄_a − τ_a (33),
+
+    λ1' = −c1 λ1 + λ2,   λ2' = −c2 λ2 + D_a Δτ_a
+
+the sliding variables (35) and the control law (36),
+
+    z1 = ∫(v_d − v_a) dt + λ1,   z1' = v_d − v_a + λ1',   z2 = c3 z1 + z1',   z3 = c4 z1 + z2
+    τ_a = D_a⁻¹ ( (c3 + c4) z1' + v_d' − C_a v_a − G_a − c1 λ1' − c2 λ2 + (1/(2γ²) + ½ + c5) z3 )
+
+with τ_a = [n_p|n_p|, δ_s, δ_r], so n_p = sign(τ_a,1) √|τ_a,1|. Substituting (36) into (32) gives
+z3' = −(1/(2γ²) + ½ + c5) z3 − b_a: the model error b_a is the only thing that moves z3.
+
+This module also holds what the PID baseline (:mod:`auv_control.pid`) shares with it: the result type,
+the start-up gate and the safe command.
+
+References: X. Yao et al., Sensors 20(3), 795, 2020, section 3.2; T. Prestero, MIT MS thesis, 2001.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from auv_common.fields import spec, validate
+from auv_sim.plant import STATE_SIZE, Actuators, VehicleState
+from auv_sim.remus100 import Remus100
+
+CONTROL_PERIOD = 0.02  # s, the dynamics controller's period (SPEC §6 "Rates"), one lockstep step
+STARTUP_SPEED_FRACTION = 0.8  # start-up ends when u ≥ 0.8 u_d (SPEC §6 "Start-up")
+STARTUP_MIN_SURGE = 0.3  # m/s, D_a uses max(u², 0.3²): at rest the fins have no authority (SPEC §6)
+PITCH, YAW = 1, 2  # channels of v_a = [u, q, r] that the start-up rule holds
+
+_THETA, _U, _V, _W, _Q, _R = 3, 5, 6, 7, 8, 9  # indices into the plant state [ξ, η, ζ, θ, ψ, u, v, w, q, r]
+
+StateLike = VehicleState | Sequence[float] | np.ndarray
+
+
+@dataclass(frozen=True)
+class SmcGains:
+    """Gains of (34)–(36), SPEC §8: one entry per channel of v_a = [u, q, r] (the paper's diagonal matrices)."""
+
+    lambda1_decay: list[float] = spec([1.0, 1.0, 1.0], "c1", "1/s", "decay rate of λ1 in the auxiliary system (34)",
+                                      minimum=1e-6, maximum=1e3)
+    lambda2_decay: list[float] = spec([1.0, 1.0, 1.0], "c2", "1/s", "decay rate of λ2 in the auxiliary system (34)",
+                                      minimum=1e-6, maximum=1e3)
+    z2_gain: list[float] = spec([0.1, 0.1, 0.1], "c3", "1/s", "sliding variable z2 = c3 z1 + z1' (35)",
+                                minimum=1e-6, maximum=1e3)
+    z3_gain: list[float] = spec([0.5, 0.5, 0.5], "c4", "1/s", "sliding variable z3 = c4 z1 + z2 (35)",
+                                minimum=1e-6, maximum=1e3)
+    reaching_gain: list[float] = spec([1.0, 1.0, 1.0], "c5", "1/s", "feedback of z3 in the control law (36)",
+                                      minimum=1e-6, maximum=1e3)
+    attenuation: float = spec(0.2, "γ", "", "disturbance attenuation level; (36) adds (1/(2γ²) + ½) z3",
+                              minimum=1e-3, maximum=1e3)
+
+    def __post_init__(self) -> None:
+        validate(self)
+        for name in ("lambda1_decay", "lambda2_decay", "z2_gain", "z3_gain", "reaching_gain"):
+            if len(getattr(self, name)) != 3:
+                raise ValueError(f"'{name}' needs 3 values (u, q, r), got {len(getattr(self, name))}")
+
+    def reaching_rate(self) -> np.ndarray:
+        """1/(2γ²) + ½ + c5, the rate at which (36) drives z3 to zero (14 s⁻¹ with the paper's gains)."""
+        return 1.0 / (2.0 * self.attenuation ** 2) + 0.5 + np.asarray(self.reaching_gain, dtype=float)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One step of a dynamics controller.
+
+    ``commanded`` is the law's output before saturation (τ_a of (33) for the SMC, (37) for the PID);
+    ``applied`` is what the actuators may receive, always finite and inside the limits. ``rejected``:
+    an input or the result was not finite, and ``applied`` is the safe command (fins centred,
+    propeller at trim). ``starting_up``: the start-up rule of SPEC §6 held this step.
+    """
+
+    commanded: Actuators
+    applied: Actuators
+    rejected: bool = False
+    starting_up: bool = False
+
+    def saturated(self) -> tuple[bool, bool, bool]:
+        """(propeller, stern plane, rudder): did saturation change the command (SPEC §11 saturation rate)."""
+        return (self.commanded.propeller_speed != self.applied.propeller_speed,
+                self.commanded.stern_plane != self.applied.stern_plane,
+                self.commanded.rudder != self.applied.rudder)
+
+
+class StartupGate:
+    """SPEC §6 start-up rule: closed from rest until u ≥ 0.8 u_d is first reached, then open for good.
+
+    Latched, because a turn that slows the vehicle below 0.8 u_d mid-mission must not zero q_d, r_d.
+    """
+
+    def __init__(self) -> None:
+        self.open = False
+
+    def update(self, surge: float, surge_setpoint: float) -> bool:
+        if not self.open and surge >= STARTUP_SPEED_FRACTION * surge_setpoint:
+            self.open = True
+        return self.open
+
+
+def safe_command(vehicle: Remus100, surge_setpoint: float) -> Actuators:
+    """Fins centred and the propeller at the trim speed n_0 for ``surge_setpoint``, inside the limits."""
+    trim = vehicle.trim_propeller_speed(surge_setpoint) if math.isfinite(surge_setpoint) else 0.0
+    return Actuators(trim if math.isfinite(trim) else vehicle.max_propeller_speed, 0.0, 0.0).saturated(vehicle)
+
+
+def state_vector(state: StateLike) -> np.ndarray:
+    """The plant state [ξ, η, ζ, θ, ψ, u, v, w, q, r] as a float array (ValueError if it has the wrong size)."""
+    x = state.as_array() if isinstance(state, VehicleState) else np.asarray(state, dtype=np.float64)
+    if x.shape != (STATE_SIZE,):
+        raise ValueError(f"the vehicle state needs {STATE_SIZE} values, got shape {x.shape}")
+    return x
+
+
+def _relative_expm1(x: float) -> float:
+    """(eˣ − 1)/x, continuous at x = 0."""
+    return math.expm1(x) / x if x != 0.0 else 1.0
+
+
+class SlidingModeController:
+    """SMC of [u, q, r] with the auxiliary system (34), stepped once per controller period.
+
+    Its own states — the integral ∫(v_d − v_a) dt and λ1, λ2 — advance over ``period`` with the error
+    and the saturation deficit held (zero-order hold), the auxiliary system discretised exactly.
+    """
+
+    def __init__(self, gains: SmcGains | None = None, vehicle: Remus100 | None = None,
+                 period: float = CONTROL_PERIOD) -> None:
+        if not (math.isfinite(period) and period > 0.0):
+            raise ValueError(f"period = {period} must be a positive number of seconds")
+        self.gains = gains or SmcGains()
+        self.vehicle = vehicle or Remus100()  # the nominal model: never the uncertain plant
+        self.period = period
+        c1, c2 = np.asarray(self.gains.lambda1_decay, float), np.asarray(self.gains.lambda2_decay, float)
+        self._c1, self._c2 = c1, c2
+        self._c34 = np.asarray(self.gains.z2_gain, float) + np.asarray(self.gains.z3_gain, float)
+        self._reaching = self.gains.reaching_rate()
+        # Exact zero-order-hold discretisation of (34), per channel:
+        #   λ2⁺ = a2 λ2 + b2 f,   λ1⁺ = a1 λ1 + φ λ2 + ψ f,   f = D_a Δτ_a held over the period.
+        h = period
+        self._a1, self._a2 = np.exp(-c1 * h), np.exp(-c2 * h)
+        self._b2 = -np.expm1(-c2 * h) / c2
+        self._phi = self._a1 * h * np.array([_relative_expm1((a - b) * h) for a, b in zip(c1, c2)])
+        self._psi = (-np.expm1(-c1 * h) / c1 - self._phi) / c2
+        self._last_surge_setpoint = 0.0  # for the safe command's trim when u_d itself is not finite
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to rest: integral and auxiliary states zero, start-up rule armed."""
+        self.integral = np.zeros(3)   # ∫(v_d − v_a) dt
+        self.lambda1 = np.zeros(3)    # λ1 of (34)
+        self.lambda2 = np.zeros(3)    # λ2 of (34)
+        self.gate = StartupGate()
+
+    # -- the nominal model (32) --------------------------------------------------------------------
+    def model_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(C_a v_a, G_a, D_a diagonal) of (32) at the state x."""
+        p = self.vehicle
+        theta = x[_THETA]
+        u, v, w, q, r = x[_U], x[_V], x[_W], x[_Q], x[_R]
+        d11 = p.surge_drag * abs(u)
+        d55 = p.pitch_damping * u + p.pitch_crossflow * abs(q)
+        d66 = p.yaw_damping * u + p.yaw_crossflow * abs(r)
+        c_v = np.array([
+            (d11 * u - p.m33 * w * q + p.m22 * v * r) / p.m11,
+            (p.pitch_from_surge_heave * u * w + d55 * q) / p.m55,
+            (p.yaw_from_surge_sway * u * v + d66 * r) / p.m66,
+        ])
+        g = np.array([0.0, -p.cg_below_cb * p.weight * math.sin(theta) / p.m55, 0.0])
+        # at rest D_a is singular; max(u², 0.3²) keeps the fin channels invertible (SPEC §6 start-up)
+        uu = max(u * u, STARTUP_MIN_SURGE * STARTUP_MIN_SURGE)
+        d = np.array([p.propeller_thrust / p.m11, p.sternplane_pitch * uu / p.m55, p.rudder_yaw * uu / p.m66])
+        return c_v, g, d
+
+    # -- one controller period --------------------------------------------------------------------
+    def step(self, state: StateLike, setpoint: Sequence[float], setpoint_rate: Sequence[float]) -> ControlOutput:
+        """τ_a by (36) for the measured ``state``, v_d = ``setpoint`` = [u_d, q_d, r_d] and
+        v_d' = ``setpoint_rate`` — supplied by the guidance, never a difference of successive setpoints
+        (q_d depends on the measured q, so that difference would act as derivative feedback, SPEC §6).
+        """
+        x = state_vector(state)
+        v_d = np.asarray(setpoint, dtype=np.float64).reshape(3)
+        v_d_rate = np.asarray(setpoint_rate, dtype=np.float64).reshape(3)
+        if math.isfinite(v_d[0]):
+            self._last_surge_setpoint = float(v_d[0])
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v_d)) and np.all(np.isfinite(v_d_rate))):
+            return self._rejected()
+        try:
+            with np.errstate(all="ignore"):
+                return self._law(x, v_d, v_d_rate)
+        except (ArithmeticError, ValueError):  # math.sin of an overflowing angle and the like
+            return self._rejected()
+
+    def _law(self, x: np.ndarray, v_d: np.ndarray, v_d_rate: np.ndarray) -> ControlOutput:
+        cruising = self.gate.update(float(x[_U]), float(v_d[0]))
+        if not cruising:
+            # hold q_d = r_d = 0 and v_d' = 0 until the fins have authority (SPEC §6 start-up)
+            v_d = np.array([v_d[0], 0.0, 0.0])
+            v_d_rate = np.zeros(3)
+        v_a = np.array([x[_U], x[_Q], x[_R]])
+        c_v, g, d = self.model_terms(x)
+
+        error = v_d - v_a
+        lambda1_rate = -self._c1 * self.lambda1 + self.lambda2
+        if not cruising:
+            lambda1_rate[PITCH:] = 0.0  # frozen states do not move
+        z1 = self.integral + self.lambda1
+        z1_rate = error + lambda1_rate
+        z3 = self._c34 * z1 + z1_rate                       # c4 z1 + c3 z1 + z1'
+        tau = (self._c34 * z1_rate + v_d_rate - c_v - g - self._c1 * lambda1_rate - self._c2 * self.lambda2
+               + self._reaching * z3) / d                    # (36)
+
+        commanded = Actuators(float(np.sign(tau[0]) * np.sqrt(abs(tau[0]))), float(tau[1]), float(tau[2]))
+        applied = commanded.saturated(self.vehicle)
+        tau_applied = np.array([applied.propeller_speed * abs(applied.propeller_speed),
+                                applied.stern_plane, applied.rudder])
+        forcing = d * (tau_applied - tau)                     # D_a Δτ_a of (34)
+
+        integral = self.integral + self.period * error
+        lambda2 = self._a2 * self.lambda2 + self._b2 * forcing
+        lambda1 = self._a1 * self.lambda1 + self._phi * self.lambda2 + self._psi * forcing
+        if not cruising:  # freeze the pitch and yaw integrators (SMC's ∫ and λ) during start-up
+            integral[PITCH:] = self.integral[PITCH:]
+            lambda1[PITCH:], lambda2[PITCH:] = self.lambda1[PITCH:], self.lambda2[PITCH:]
+
+        if not (commanded.is_finite() and np.all(np.isfinite(integral)) and np.all(np.isfinite(lambda1))
+                and np.all(np.isfinite(lambda2))):
+            return self._rejected()
+        self.integral, self.lambda1, self.lambda2 = integral, lambda1, lambda2
+        return ControlOutput(commanded, applied, rejected=False, starting_up=not cruising)
+
+    def _rejected(self) -> ControlOutput:
+        """The safe command; the controller's states stay as they were (a bad sample must not enter ∫ or λ)."""
+        safe = safe_command(self.vehicle, self._last_surge_setpoint)
+        return ControlOutput(safe, safe, rejected=True, starting_up=not self.gate.open)

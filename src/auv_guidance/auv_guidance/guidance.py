@@ -1,0 +1,124 @@
+"""One guidance step: leg bookkeeping, path-frame errors, obstacle penalty, then the LOS or MPC law.
+
+This is the ROS-free half of the guidance node. The output is the setpoint of the dynamics controller
+(u_d, q_d, r_d) with its rate of change (v_d'), the path-frame errors, the penalty (y_ed, z_ed), and
+what the diagnostics and the PID baseline need.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from auv_common.fields import spec, validate
+from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance
+from auv_guidance.los import LosCommand, LosGains, los_law
+from auv_guidance.mpc import ModelPredictiveGuidance, MpcSettings
+from auv_guidance.path import PathErrors, WaypointPath, path_errors
+
+METHODS = ("los", "mpc")
+
+
+@dataclass(frozen=True)
+class GuidanceSettings:
+    """The mission the guidance follows (the launcher fills these from the scenario)."""
+
+    method: str = spec("mpc", "", "", "kinematic law: 'los' (LOS + backstepping) or 'mpc'")
+    period: float = spec(0.1, "T", "s", "guidance period, also the MPC sample time", minimum=1e-3, maximum=10.0)
+    surge_speed: float = spec(1.0, "u_d", "m/s", "desired surge speed", minimum=0.01, maximum=10.0)
+    acceptance_radius: float = spec(10.0, "R_k", "m", "radius of the sphere of acceptance", minimum=0.01,
+                                    maximum=1e4)
+    waypoints: list[float] = spec([], "p_k", "m", "ξ, η, ζ of each waypoint, concatenated (world_ned)")
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.method not in METHODS:
+            raise ValueError(f"'method' = {self.method!r} is not one of {', '.join(METHODS)}")
+        if len(self.waypoints) % 3 or len(self.waypoints) < 6:
+            raise ValueError(f"'waypoints' needs at least two waypoints of 3 values each, got "
+                             f"{len(self.waypoints)} values")
+
+    def waypoint_array(self) -> np.ndarray:
+        return np.asarray(self.waypoints, dtype=float).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class GuidanceOutput:
+    surge_speed: float            # u_d
+    pitch_rate: float             # q_d
+    yaw_rate: float               # r_d
+    pitch_rate_rate: float        # q_d' (v_d' for the SMC: from the MPC plan or analytic for LOS)
+    yaw_rate_rate: float          # r_d'
+    errors: PathErrors
+    cross_offset: float           # y_ed
+    vertical_offset: float        # z_ed
+    leg: int                      # k (leg k runs from waypoint k to waypoint k + 1)
+    leg_switched: bool
+    complete: bool
+    path_pitch: float             # θ_F
+    path_yaw: float               # ψ_F
+    los: LosCommand               # LOS attitude references (the PID baseline's input)
+    qp_status: str                # "los" for the LOS law; MPC: inactive | exact | capped | off | fallback
+    stability_value: float        # g of (28)
+    multiplier: float             # λ
+    qp_solves: int
+
+
+class Guidance:
+    """The kinematic controller of the paper for one vehicle and one waypoint mission."""
+
+    def __init__(self, settings: GuidanceSettings, los_gains: LosGains | None = None,
+                 mpc_settings: MpcSettings | None = None, avoidance: AvoidanceSettings | None = None,
+                 mpc: ModelPredictiveGuidance | None = None) -> None:
+        self.settings = settings
+        self.path = WaypointPath(settings.waypoint_array(), settings.acceptance_radius)
+        self.los_gains = los_gains or LosGains()
+        self.avoidance = ObstacleAvoidance(avoidance or AvoidanceSettings())
+        self.mpc = (mpc or ModelPredictiveGuidance(mpc_settings, settings.period)) if settings.method == "mpc" else None
+        self.cross_offset = 0.0
+        self.fallbacks = 0
+
+    def step(self, state: Sequence[float], scan: tuple[Sequence[float], Sequence[float]] | None = None
+             ) -> GuidanceOutput:
+        """The setpoint for the measured state [ξ, η, ζ, θ, ψ, u, v, w, q, r].
+
+        ``scan`` = (ranges, beam angles relative to the heading) when a sonar scan was taken at this
+        state; the penalty y_ed is updated from it (after any leg switch) and held between scans.
+        """
+        north, east, down, pitch, yaw, surge, sway, heave, q, r = (float(v) for v in state)
+        switched = self.path.update((north, east, down))
+        if switched:  # every latch is cleared at a leg switch
+            self.avoidance.reset()
+            self.cross_offset = 0.0
+        if scan is not None and not self.path.complete:
+            leg = self.path.leg
+            self.cross_offset = self.avoidance.update(scan[0], scan[1], north, east, yaw, leg.index,
+                                                      leg.start[0], leg.start[1], leg.path_yaw)
+        leg = self.path.leg
+        errors = path_errors(leg, (north, east, down), pitch, yaw)
+        vertical_offset = self.avoidance.vertical_offset
+        los = los_law(self.los_gains, errors, self.cross_offset, vertical_offset, pitch, leg.path_pitch,
+                      surge, sway, heave, q, r)
+        common = dict(surge_speed=self.settings.surge_speed, errors=errors, cross_offset=self.cross_offset,
+                      vertical_offset=vertical_offset, leg=leg.index, leg_switched=switched,
+                      complete=self.path.complete, path_pitch=leg.path_pitch, path_yaw=leg.path_yaw, los=los)
+        if self.mpc is None:
+            return GuidanceOutput(pitch_rate=los.pitch_rate, yaw_rate=los.yaw_rate,
+                                  pitch_rate_rate=los.pitch_rate_rate, yaw_rate_rate=los.yaw_rate_rate,
+                                  qp_status="los", stability_value=math.nan, multiplier=0.0, qp_solves=0, **common)
+        x = np.array([errors.cross_track - self.cross_offset, errors.vertical - vertical_offset,
+                      errors.pitch, errors.yaw, q, r])
+        result = self.mpc.solve(x, surge, pitch, leg.path_pitch)
+        if result.solved:
+            first, rates = result.first_move, (result.next_move - result.first_move) / self.settings.period
+        else:  # never an exception: the LOS law clipped to the box, counted
+            self.fallbacks += 1
+            first = self.mpc.clip(np.array([los.pitch_rate, los.yaw_rate]))
+            rates = np.array([los.pitch_rate_rate, los.yaw_rate_rate])
+        return GuidanceOutput(pitch_rate=float(first[0]), yaw_rate=float(first[1]),
+                              pitch_rate_rate=float(rates[0]), yaw_rate_rate=float(rates[1]),
+                              qp_status=result.stability_status, stability_value=result.stability_value,
+                              multiplier=result.multiplier, qp_solves=result.solves, **common)

@@ -1,0 +1,354 @@
+"""The obstacle penalty y_ed: the paper's Steps 3–5 and SPEC §5's conflict-and-latch rule.
+
+Hand cases use a north-pointing leg from the origin (ψ_F = 0), so that a hit's cross-track offset y_ec is
+its east coordinate, and "walls": hits on a line across the path D metres ahead of the vehicle, beam
+31 + j reading D / cos(3j°) at the offset D tan(3j°). The paper's cases scan its own obstacles with the
+real sonar core along legs 6 → 7 and 8 → 9 of config/scenarios/paper.yaml.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+import yaml
+
+from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, choose_offset, split_runs
+from auv_sonar.sonar import Sonar
+from auv_sonar.world import ObstacleWorld, Sphere
+from conftest import PAPER_SCENARIO
+
+SCENARIO = yaml.safe_load(PAPER_SCENARIO.read_text())
+Y_ES = float(SCENARIO["safe_distance"])
+WAYPOINTS = np.array(SCENARIO["waypoints"], dtype=float)       # p_1 … p_10 of the paper
+PAPER_WORLD = ObstacleWorld(spheres=tuple(Sphere(tuple(map(float, o["center"])), float(o["radius"]))
+                                          for o in SCENARIO["obstacles"]))
+SONAR = Sonar()
+ANGLES = SONAR.relative_angles
+CENTRE = 30                                   # the beam straight ahead
+SPACING = ANGLES[1] - ANGLES[0]               # Δψ_b = 3°
+NO_RETURN = np.full(len(ANGLES), np.inf)
+
+
+def wall(distance: float, beams: range) -> np.ndarray:
+    """Ranges of hits on a line across a north-pointing path, ``distance`` ahead, on beams 31 + j."""
+    ranges = NO_RETURN.copy()
+    for j in beams:
+        ranges[CENTRE + j] = distance / math.cos(j * SPACING)
+    return ranges
+
+
+def offset(distance: float, j: int) -> float:
+    """y_ec of the wall hit on beam 31 + j, for a vehicle on the path."""
+    return distance * math.tan(j * SPACING)
+
+
+def scan_north(avoidance: ObstacleAvoidance, ranges: np.ndarray, north: float = 0.0, east: float = 0.0,
+               leg: int = 0) -> float:
+    """One update for a vehicle heading north at (ξ, η) on the leg from the origin towards north."""
+    return avoidance.update(ranges, ANGLES, north, east, 0.0, leg, 0.0, 0.0, 0.0)
+
+
+# ---- Steps 3–5 ---------------------------------------------------------------------------------------
+
+def test_obstacle_right_of_path_beyond_safe_distance_needs_no_penalty():
+    assert choose_offset([2.5, 4.0, 6.0], 2.0) == 0.0
+
+
+def test_obstacle_right_of_path_within_safe_distance_passes_left():
+    assert choose_offset([1.0, 3.0, 6.0], 2.0) == pytest.approx(1.0 - 2.0)
+
+
+def test_obstacle_left_of_path_beyond_safe_distance_needs_no_penalty():
+    assert choose_offset([-7.0, -2.5], 2.0) == 0.0
+
+
+def test_obstacle_left_of_path_within_safe_distance_passes_right():
+    assert choose_offset([-4.0, -0.5], 2.0) == pytest.approx(-0.5 + 2.0)
+
+
+def test_obstacle_on_path_reaching_farther_left_passes_right():
+    # the paper's obstacle 1 seen from leg 6 -> 7: y_ec spans -6.4 ... +3.6
+    assert choose_offset([-6.4, -1.4, 3.6], 2.0) == pytest.approx(3.6 + 2.0)
+
+
+def test_obstacle_on_path_reaching_farther_right_passes_left():
+    assert choose_offset([-1.5, 0.5, 4.0], 2.0) == pytest.approx(-1.5 - 2.0)
+
+
+def test_obstacle_centred_on_path_passes_right_on_a_tie():
+    assert choose_offset([-3.0, 3.0], 2.0) == pytest.approx(5.0)
+
+
+def test_obstacle_touching_the_path_counts_as_on_it():
+    assert choose_offset([0.0, 2.0], 2.0) == pytest.approx(-2.0)   # |0| < |2|: left
+    assert choose_offset([-2.0, 0.0], 2.0) == pytest.approx(2.0)   # right
+
+
+def test_no_offsets_give_no_penalty():
+    assert choose_offset([], 2.0) == 0.0
+
+
+# ---- segmentation ------------------------------------------------------------------------------------
+
+def test_scan_splits_into_runs_at_missing_beams_and_at_jumps_between_hits():
+    ranges = np.array([5.0, 5.0, 5.0, np.inf, 5.0, 5.0, 20.0, 20.0, 20.0, np.nan, 20.0])
+    points = np.array([[0, 0], [1, 0], [2, 0], [np.nan, np.nan], [4, 0], [5, 0],
+                       [5, 10],             # 10 m from its neighbour > 3 + 20 · 0.05 = 4: a new obstacle
+                       [5, 13.9],           # 3.9 m < 4: the same obstacle
+                       [5, 17.9], [np.nan, np.nan], [5, 18.9]], dtype=float)
+    runs = split_runs(ranges, points, 0.05, 3.0)
+    assert [run.tolist() for run in runs] == [[0, 1, 2], [4, 5], [6, 7, 8], [10]]
+    assert split_runs(np.full(4, np.inf), np.full((4, 2), np.nan), 0.05, 3.0) == []
+
+
+def test_settings_are_range_checked_and_default_to_the_scenario_safe_distance():
+    assert AvoidanceSettings().safe_distance == Y_ES
+    with pytest.raises(ValueError, match="safe_distance"):
+        AvoidanceSettings(safe_distance=-1.0)
+    with pytest.raises(ValueError, match="association_gate"):
+        AvoidanceSettings(association_gate=math.nan)
+
+
+def test_ranges_and_beam_angles_must_match():
+    with pytest.raises(ValueError, match="61 ranges for 3 beam angles"):
+        ObstacleAvoidance().update(NO_RETURN, ANGLES[:3], 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)
+
+
+# ---- conflict ----------------------------------------------------------------------------------------
+
+def test_empty_scan_gives_no_penalty_and_no_vertical_offset_ever():
+    avoidance = ObstacleAvoidance()
+    assert scan_north(avoidance, NO_RETURN) == 0.0
+    assert not avoidance.latched and avoidance.side == 0 and avoidance.latches == 0
+    assert avoidance.vertical_offset == 0.0
+
+
+def test_no_conflict_when_the_obstacle_is_clear_of_the_band():
+    avoidance = ObstacleAvoidance()
+    right = wall(20.0, range(3, 6))                      # y_ec = 3.17, 4.29, 5.43 > y_es
+    left = wall(20.0, range(-5, -2))
+    assert offset(20.0, 3) > Y_ES
+    assert scan_north(avoidance, right) == 0.0
+    assert scan_north(avoidance, left) == 0.0
+    assert scan_north(avoidance, np.minimum(left, right)) == 0.0   # a gap on the path between two
+    assert not avoidance.latched and avoidance.latches == 0
+
+
+def test_abeam_hits_inside_the_band_are_not_ahead_and_do_not_conflict():
+    ranges = NO_RETURN.copy()
+    ranges[[0, -1]] = 1.5                                # the ±90° beams: y_ec = ∓1.5, x_ec = x_e
+    avoidance = ObstacleAvoidance()
+    assert scan_north(avoidance, ranges) == 0.0
+    assert not avoidance.latched
+
+
+def test_first_conflict_latches_the_side_of_steps_3_to_5():
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, wall(20.0, range(-1, 3)))   # y_ec = -1.05, 0, 1.05, 2.10: mixed
+    assert y_ed == pytest.approx(offset(20.0, -1) - Y_ES)    # |min| < |max|: pass left
+    assert avoidance.latched and avoidance.side == -1 and avoidance.latches == 1
+    assert avoidance.cross_offset == y_ed
+    assert avoidance.obstacle_centroid == pytest.approx((20.0, np.mean([offset(20.0, j) for j in range(-1, 3)])))
+
+
+def test_latched_side_holds_when_the_visible_arc_shifts_to_the_other_side():
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, wall(20.0, range(-1, 3)))
+    shifted = wall(19.5, range(-3, 1))                       # y_ec = -3.09 … 0: afresh this passes right
+    assert choose_offset([offset(19.5, j) for j in range(-3, 1)], Y_ES) > 0.0
+    y_ed = scan_north(avoidance, shifted, north=0.5)
+    assert avoidance.side == -1
+    assert y_ed == pytest.approx(offset(19.5, -3) - Y_ES)    # recomputed from the latched side
+
+
+def test_latched_penalty_never_shrinks():
+    avoidance = ObstacleAvoidance()
+    first = scan_north(avoidance, wall(20.0, range(-1, 3)))
+    narrower = wall(19.5, range(0, 3))                       # min y_ec = 0 would ask for only -y_es
+    assert scan_north(avoidance, narrower, north=0.5) == first
+    assert avoidance.latched
+
+
+# ---- release -----------------------------------------------------------------------------------------
+
+def test_release_once_the_latched_obstacle_has_no_hit_ahead():
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, wall(20.0, range(-1, 3)))
+    abeam = NO_RETURN.copy()
+    abeam[-1] = 1.0                                          # the same obstacle, now only beside the vehicle
+    assert scan_north(avoidance, abeam, north=20.0) == 0.0
+    assert not avoidance.latched and avoidance.side == 0 and avoidance.releases == 1
+
+
+def test_release_when_the_latched_obstacle_is_not_seen_at_all():
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, wall(20.0, range(-1, 3)))
+    assert scan_north(avoidance, NO_RETURN) == 0.0
+    assert not avoidance.latched and avoidance.releases == 1
+
+
+def test_released_obstacle_is_not_latched_again_on_the_same_leg():
+    avoidance = ObstacleAvoidance()
+    obstacle = wall(20.0, range(-1, 3))
+    scan_north(avoidance, obstacle)
+    scan_north(avoidance, NO_RETURN)
+    assert scan_north(avoidance, obstacle) == 0.0
+    assert not avoidance.latched and avoidance.latches == 1
+    # an obstacle elsewhere (its centroid 20 m from the released one, beyond the gate) still latches
+    assert scan_north(avoidance, wall(40.0, range(-1, 3))) == pytest.approx(offset(40.0, -1) - Y_ES)
+    assert avoidance.latches == 2
+
+
+def test_leg_switch_clears_the_latch():
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, wall(20.0, range(-1, 3)), leg=3)
+    assert avoidance.latched
+    assert scan_north(avoidance, NO_RETURN, leg=4) == 0.0
+    assert not avoidance.latched and avoidance.side == 0
+    assert avoidance.releases == 0                           # a cleared latch was not a release
+
+
+def test_released_obstacle_latches_again_after_a_leg_switch():
+    avoidance = ObstacleAvoidance()
+    obstacle = wall(20.0, range(-1, 3))
+    scan_north(avoidance, obstacle, leg=3)
+    scan_north(avoidance, NO_RETURN, leg=3)
+    assert scan_north(avoidance, obstacle, leg=3) == 0.0
+    assert scan_north(avoidance, obstacle, leg=4) == pytest.approx(offset(20.0, -1) - Y_ES)
+    assert avoidance.latched and avoidance.latches == 2
+
+
+def test_nearest_of_two_conflicting_obstacles_governs_and_the_other_latches_when_it_is_released():
+    near = wall(20.0, range(1, 3))             # y_ec = 1.05, 2.10: right of the path, pass left
+    far = wall(40.0, range(-1, 1))             # y_ec = -2.10, 0: on the path, pass right
+    avoidance = ObstacleAvoidance()
+    assert scan_north(avoidance, np.minimum(near, far)) == pytest.approx(offset(20.0, 1) - Y_ES)
+    assert avoidance.side == -1
+    # the near one drops out of view: released, and in the same scan the far one latches
+    assert scan_north(avoidance, far) == pytest.approx(0.0 + Y_ES)
+    assert avoidance.side == 1 and avoidance.releases == 1 and avoidance.latches == 2
+
+
+# ---- -inf and the resolution margin ------------------------------------------------------------------
+
+def test_negative_infinity_beams_are_hits_at_zero_range():
+    # a vehicle 1 m right of the path touching something ahead: the hits are at the vehicle, y_ec = 1
+    touching = NO_RETURN.copy()
+    touching[CENTRE - 1:CENTRE + 2] = -np.inf
+    avoidance = ObstacleAvoidance()
+    assert scan_north(avoidance, touching, east=1.0) == pytest.approx(1.0 - Y_ES)   # Step 3, pass left
+    assert avoidance.latched
+    # on the abeam beams a zero-range hit is beside the vehicle, not ahead of it
+    beside = NO_RETURN.copy()
+    beside[[0, -1]] = -np.inf
+    assert scan_north(ObstacleAvoidance(), beside, east=1.0) == 0.0
+    # a -inf beam between two close returns keeps them one obstacle
+    ranges, points = np.array([0.5, 0.0, 0.5]), np.array([[0.5, -0.03], [0.0, 0.0], [0.5, 0.03]])
+    assert len(split_runs(ranges, points, SPACING, 3.0)) == 1
+
+
+def test_resolution_margin_widens_the_extreme_offsets_by_half_the_beam_spacing_at_range():
+    # a vehicle 1 m left of the path (η = -1) sees a hit straight ahead at 20 m: y_ec = -1, Step 4
+    ahead = NO_RETURN.copy()
+    ahead[CENTRE] = 20.0
+    half = 20.0 * SPACING / 2.0                              # ρ·Δψ_b/2 = π/6 m
+    assert scan_north(ObstacleAvoidance(), ahead, east=-1.0) == pytest.approx(-1.0 + Y_ES)
+    widened = ObstacleAvoidance(AvoidanceSettings(resolution_margin=True))
+    assert scan_north(widened, ahead, east=-1.0) == pytest.approx(-1.0 + half + Y_ES)
+
+
+# ---- the paper's obstacles ---------------------------------------------------------------------------
+
+@dataclass
+class Scan:
+    along: float                  # the vehicle's x_e on the leg (m)
+    penalty: float                # y_ed after this scan (m)
+    side: int
+    clearance: float              # from the vehicle to the nearest obstacle surface when it scanned (m)
+    fresh: float                  # Steps 3–5 from this scan's hits on ``obstacle`` alone (m)
+
+
+def paper_pass(first: int, obstacle: int) -> tuple[ObstacleAvoidance, list[Scan]]:
+    """Leg ``first`` → ``first`` + 1 (the paper's numbering) at 1 m/s, a scan every 0.5 s.
+
+    The vehicle heads along the leg and holds the cross-track error y_e = y_ed of the previous scan, an
+    ideal follower of the penalty: it starts on the path and passes the obstacle as the guidance asks.
+    """
+    start, end = WAYPOINTS[first - 1], WAYPOINTS[first]
+    psi_f = math.atan2(end[1] - start[1], end[0] - start[0])
+    along = np.array([math.cos(psi_f), math.sin(psi_f)])
+    normal = np.array([-math.sin(psi_f), math.cos(psi_f)])
+    depth = start[2]
+    centre, radius = PAPER_WORLD.spheres[obstacle].center, PAPER_WORLD.spheres[obstacle].radius
+    avoidance = ObstacleAvoidance(AvoidanceSettings(safe_distance=Y_ES))
+    scans = []
+    for x_e in np.arange(0.0, np.linalg.norm(end[:2] - start[:2]), 0.5):
+        north, east = start[:2] + x_e * along + avoidance.cross_offset * normal
+        ranges = SONAR.scan(PAPER_WORLD, north, east, depth, psi_f)
+        hits = np.isfinite(ranges)
+        angles = psi_f + ANGLES[hits]
+        points = np.column_stack((north + ranges[hits] * np.cos(angles), east + ranges[hits] * np.sin(angles)))
+        on_obstacle = points[np.hypot(points[:, 0] - centre[0], points[:, 1] - centre[1]) < radius + 1e-6]
+        offsets = (on_obstacle - start[:2]) @ normal                              # Step 2
+        clearance = PAPER_WORLD.distance_to_surface((north, east, depth))
+        penalty = avoidance.update(ranges, ANGLES, north, east, psi_f, first, start[0], start[1], psi_f)
+        scans.append(Scan(x_e, penalty, avoidance.side, clearance, choose_offset(offsets, Y_ES)))
+    return avoidance, scans
+
+
+def centre_along(first: int, obstacle: int) -> float:
+    """x_e of the obstacle's centre on leg ``first`` → ``first`` + 1."""
+    start, end = WAYPOINTS[first - 1, :2], WAYPOINTS[first, :2]
+    centre = np.array(PAPER_WORLD.spheres[obstacle].center[:2])
+    return float((centre - start) @ (end - start) / np.linalg.norm(end - start))
+
+
+def first_release(scans: list[Scan]) -> int:
+    """Index of the first scan without a latch after the first one with a latch."""
+    latched = next(i for i, s in enumerate(scans) if s.side != 0)
+    return next(i for i in range(latched, len(scans)) if scans[i].side == 0)
+
+
+@pytest.fixture(scope="module")
+def obstacle_1_pass() -> tuple[ObstacleAvoidance, list[Scan]]:
+    return paper_pass(6, 0)
+
+
+def test_paper_obstacle_1_from_leg_6_to_7_is_passed_on_the_right_at_about_5_6_m(obstacle_1_pass):
+    avoidance, scans = obstacle_1_pass
+    latched = [s for s in scans if s.side != 0]
+    assert scans[0].side == 1                                   # 44 m away, at the first scan
+    assert all(s.side == 1 for s in latched)
+    penalties = [s.penalty for s in latched]
+    assert penalties == sorted(penalties)                       # never shrinking
+    assert max(penalties) == pytest.approx(3.6 + Y_ES, abs=0.6)
+    assert min(s.clearance for s in latched) == pytest.approx(Y_ES, abs=0.1)   # on a level leg: about y_es
+
+
+def test_paper_obstacle_1_latch_holds_the_side_that_a_fresh_choice_would_flip(obstacle_1_pass):
+    # passing right, the vehicle sees more of the obstacle's right flank, until Steps 3–5 afresh say left
+    _, scans = obstacle_1_pass
+    flipped = [s for s in scans if s.side == 1 and s.fresh < 0.0]
+    assert flipped and all(s.penalty > 5.0 for s in flipped)
+
+
+def test_paper_obstacle_1_is_released_once_behind_and_stays_released(obstacle_1_pass):
+    avoidance, scans = obstacle_1_pass
+    released = first_release(scans)
+    x_c = centre_along(6, 0)
+    assert x_c < scans[released].along <= x_c + PAPER_WORLD.spheres[0].radius
+    assert all(s.penalty == 0.0 for s in scans[released:])     # obstacle 2 is seen but far off the leg
+    assert avoidance.latches == avoidance.releases == 1
+
+
+def test_paper_obstacle_2_from_leg_8_to_9_is_passed_on_the_left_at_about_minus_1_m():
+    avoidance, scans = paper_pass(8, 1)
+    latched = [s for s in scans if s.side != 0]
+    assert latched and all(s.side == -1 for s in latched)
+    assert min(s.penalty for s in latched) == pytest.approx(1.0 - Y_ES, abs=0.1)   # min y_ec = 131 - 130
+    released = first_release(scans)
+    assert scans[released].along > centre_along(8, 1)
+    assert avoidance.latches == avoidance.releases == 1

@@ -1,0 +1,384 @@
+"""The ROS-free dynamics controllers on the pure plant: SMC (SPEC §6), PID (SPEC §7), reference lag (SPEC §6).
+
+The controllers always use the nominal REMUS 100; the plant is nominal or has every hydrodynamic
+coefficient × 1.2 or × 0.8 (the paper's uncertainty b, SPEC §8).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from auv_control.pid import AttitudeReference, PidController, PidGains
+from auv_control.reference import ReferenceLag, ReferenceLagSettings
+from auv_control.smc import ControlOutput, SlidingModeController, SmcGains
+from auv_sim.plant import Actuators, Plant, VehicleState
+from auv_sim.remus100 import Remus100
+
+STEP_NS = 20_000_000  # the dynamics controller's 0.02 s
+DT = 0.02
+THETA, PSI, U, V, W, Q, R = 3, 4, 5, 6, 7, 8, 9
+NOMINAL = Remus100()
+FIN = NOMINAL.fin_limit
+CRUISE = VehicleState(surge=1.0).as_array()
+ZERO_RATE = (0.0, 0.0, 0.0)
+
+
+class Loop:
+    """A controller closing the loop on the pure plant, 0.02 s per step, with a log of every step."""
+
+    def __init__(self, controller, plant_scale: float = 1.0, x: np.ndarray | None = None) -> None:
+        self.controller = controller
+        self.plant = Plant(NOMINAL.scaled(plant_scale))
+        self.x = VehicleState().as_array() if x is None else x.copy()
+        self.k = 0
+        self.times: list[float] = []
+        self.states: list[np.ndarray] = []
+        self.outputs: list[ControlOutput] = []
+        self.lambdas: list[np.ndarray] = []
+
+    def run(self, seconds: float, *args) -> "Loop":
+        for _ in range(round(seconds / DT)):
+            out = self.controller.step(self.x, *args)
+            self.x = self.plant.advance(self.x, out.commanded, self.k * STEP_NS, STEP_NS)
+            self.k += 1
+            self.times.append(self.k * DT)
+            self.states.append(self.x)
+            self.outputs.append(out)
+            if isinstance(self.controller, SlidingModeController):
+                self.lambdas.append(np.concatenate([self.controller.lambda1, self.controller.lambda2]))
+        return self
+
+    def window(self, start: float, end: float) -> np.ndarray:
+        """States logged for start < t ≤ end."""
+        t = np.array(self.times)
+        return np.array(self.states)[(t > start + 1e-9) & (t <= end + 1e-9)]
+
+    def saturation_fraction(self, start: float, end: float) -> np.ndarray:
+        t = np.array(self.times)
+        chosen = [o.saturated() for o, ti in zip(self.outputs, t) if start + 1e-9 < ti <= end + 1e-9]
+        return np.mean(np.array(chosen, dtype=float), axis=0)
+
+
+def within_limits(command: Actuators, vehicle: Remus100 = NOMINAL) -> bool:
+    return (command.is_finite() and 0.0 <= command.propeller_speed <= vehicle.max_propeller_speed
+            and abs(command.stern_plane) <= vehicle.fin_limit and abs(command.rudder) <= vehicle.fin_limit)
+
+
+# --- gains ---------------------------------------------------------------------------------------------
+
+def test_gain_defaults_are_the_paper_table():
+    smc = SmcGains()
+    assert (smc.lambda1_decay, smc.lambda2_decay, smc.reaching_gain) == ([1.0] * 3, [1.0] * 3, [1.0] * 3)
+    assert (smc.z2_gain, smc.z3_gain, smc.attenuation) == ([0.1] * 3, [0.5] * 3, 0.2)
+    np.testing.assert_allclose(smc.reaching_rate(), 14.0)  # 1/(2γ²) + ½ + c5, SPEC §6
+    pid = PidGains()
+    assert [getattr(pid, f.name) for f in dataclasses.fields(pid)] == [20.0, 3.0, 8.0, 2.0, 0.1, 2.0, 2.0, 0.1, 2.0]
+    with pytest.raises(ValueError, match="z3_gain"):
+        SmcGains(z3_gain=[0.5, 0.5])
+    with pytest.raises(ValueError, match="attenuation"):
+        SmcGains(attenuation=0.0)
+
+
+# --- SMC: the law, by hand -----------------------------------------------------------------------------
+
+def test_first_smc_step_is_law_36_worked_out_from_the_nominal_model():
+    p = NOMINAL
+    theta, u, v, w, q, r = 0.1, 1.2, 0.01, -0.02, 0.01, 0.02
+    x = VehicleState(pitch=theta, surge=u, sway=v, heave=w, pitch_rate=q, yaw_rate=r)
+    v_d, v_d_rate = np.array([1.0, 0.03, 0.05]), np.array([0.0, 0.01, -0.02])
+    # (32) with the combined M_uw, N_uv; all controller states zero, so z1 = 0, λ' = 0, z1' = z3 = e
+    c_v = np.array([(p.surge_drag * abs(u) * u - p.m33 * w * q + p.m22 * v * r) / p.m11,
+                    (p.pitch_from_surge_heave * w * u + (p.pitch_damping * u + p.pitch_crossflow * abs(q)) * q) / p.m55,
+                    (p.yaw_from_surge_sway * v * u + (p.yaw_damping * u + p.yaw_crossflow * abs(r)) * r) / p.m66])
+    g = np.array([0.0, -p.cg_below_cb * p.weight * math.sin(theta) / p.m55, 0.0])
+    d = np.array([p.propeller_thrust / p.m11, p.sternplane_pitch * u * u / p.m55, p.rudder_yaw * u * u / p.m66])
+    e = v_d - np.array([u, q, r])
+    tau = ((0.1 + 0.5) * e + v_d_rate - c_v - g + 14.0 * e) / d
+    out = SlidingModeController().step(x, v_d, v_d_rate)
+    assert not out.rejected and not out.starting_up
+    assert out.commanded.propeller_speed == pytest.approx(math.copysign(math.sqrt(abs(tau[0])), tau[0]), rel=1e-12)
+    assert out.commanded.stern_plane == pytest.approx(tau[1], rel=1e-12)
+    assert out.commanded.rudder == pytest.approx(tau[2], rel=1e-12)
+    assert out.applied == out.commanded.saturated(p)
+
+
+def test_setpoint_rate_enters_as_feedforward_not_as_a_difference_of_setpoints():
+    x = VehicleState(surge=1.0)
+    plain = SlidingModeController().step(x, (1.0, 0.0, 0.05), ZERO_RATE)
+    fed = SlidingModeController().step(x, (1.0, 0.0, 0.05), (0.0, 0.0, 0.1))
+    d_r = NOMINAL.rudder_yaw / NOMINAL.m66
+    assert fed.commanded.rudder - plain.commanded.rudder == pytest.approx(0.1 / d_r, rel=1e-9)
+    # a setpoint that jumps between steps with v_d' = 0 adds no derivative kick: the second step of a
+    # controller that saw r_d = 0 first commands the same as a fresh controller would, but for its ∫
+    smc = SlidingModeController()
+    smc.step(x, (1.0, 0.0, 0.0), ZERO_RATE)
+    jumped = smc.step(x, (1.0, 0.0, 0.05), ZERO_RATE)
+    assert jumped.commanded.rudder == pytest.approx(plain.commanded.rudder, rel=1e-9)
+
+
+def test_startup_holds_pitch_and_yaw_demand_and_freezes_their_integrators():
+    at_rest = VehicleState()
+    held = SlidingModeController()
+    out = held.step(at_rest, (1.0, 0.1, 0.2), (0.0, 1.0, 1.0))
+    reference = SlidingModeController().step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
+    assert out.starting_up and out.commanded == reference.commanded
+    for _ in range(50):
+        held.step(VehicleState(surge=0.5, pitch_rate=0.01, yaw_rate=-0.02), (1.0, 0.1, 0.2), ZERO_RATE)
+    assert held.integral[1:].tolist() == [0.0, 0.0]
+    assert held.lambda1[1:].tolist() == [0.0, 0.0] and held.lambda2[1:].tolist() == [0.0, 0.0]
+    assert held.integral[0] > 0.0  # the surge channel integrates from the start
+    out = held.step(VehicleState(surge=0.8), (1.0, 0.1, 0.2), ZERO_RATE)  # u ≥ 0.8 u_d: start-up over
+    assert not out.starting_up and held.integral[2] == pytest.approx(0.2 * DT)
+    out = held.step(VehicleState(surge=0.5), (1.0, 0.1, 0.2), ZERO_RATE)
+    assert not out.starting_up  # latched: a slow-down mid-mission does not re-arm it
+
+
+def test_smc_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
+    smc = SlidingModeController()
+    smc.step(CRUISE, (1.0, 0.0, 0.0), ZERO_RATE)
+    states = (smc.integral.copy(), smc.lambda1.copy(), smc.lambda2.copy())
+    out = smc.step(VehicleState(surge=float("nan")), (1.0, 0.0, 0.0), ZERO_RATE)
+    assert out.rejected
+    assert out.applied == out.commanded == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+    for before, after in zip(states, (smc.integral, smc.lambda1, smc.lambda2)):
+        assert np.array_equal(before, after)  # the bad sample did not enter ∫ or λ
+    assert smc.step(CRUISE, (1.0, math.inf, 0.0), ZERO_RATE).rejected
+    assert smc.step(CRUISE, (1.0, 0.0, 0.0), (0.0, 0.0, -math.inf)).rejected
+    assert not smc.step(CRUISE, (1.0, 0.0, 0.0), ZERO_RATE).rejected
+
+
+# --- SMC on the plant ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
+def test_smc_tracks_steps_in_surge_pitch_rate_and_yaw_rate(plant_scale):
+    smc = SlidingModeController()
+    loop = Loop(smc, plant_scale)
+    loop.run(50.0, (1.0, 0.0, 0.0), ZERO_RATE)                # from rest to u_d = 1 m/s
+    loop.run(15.0, (1.0, 0.0, 0.05), ZERO_RATE)               # a starboard turn
+    loop.run(10.0, (1.0, 0.02, 0.05), ZERO_RATE)              # climbing while turning
+    surge = loop.window(45.0, 50.0)[:, U]
+    turn = loop.window(60.0, 65.0)
+    climb = loop.window(70.0, 75.0)
+    assert np.max(np.abs(surge - 1.0)) < 0.01
+    assert np.max(np.abs(turn[:, R] - 0.05)) < 1e-3 and np.max(np.abs(turn[:, U] - 1.0)) < 0.01
+    assert np.max(np.abs(climb[:, R] - 0.05)) < 1e-3 and np.max(np.abs(climb[:, Q] - 0.02)) < 1e-3
+    # the raw step in r_d (measured: 5.5 % overshoot) is inside 5 % after 3 s, the q_d step after 0.2 s
+    assert np.max(np.abs(loop.window(53.0, 65.0)[:, R] - 0.05)) < 0.0025
+    assert np.max(np.abs(loop.window(65.2, 75.0)[:, Q] - 0.02)) < 0.001
+    # once cruising the stern plane never saturates, the rudder only for the instant of the raw step
+    saturated = loop.saturation_fraction(50.0, 75.0)
+    assert saturated[1] == 0.0 and saturated[2] * 25.0 <= 0.1
+    states = np.array(loop.states)
+    assert np.max(np.abs(states[:, [V, W]])) < 0.1     # sway and heave stay small (SPEC §3.3 of the paper)
+    assert all(within_limits(o.applied) for o in loop.outputs)
+
+
+def test_smc_keeps_lambda_bounded_and_z1_small_while_the_rudder_saturates():
+    smc = SlidingModeController()
+    loop = Loop(smc, x=CRUISE)
+    loop.run(10.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    loop.run(10.0, (1.0, 0.0, 0.5), ZERO_RATE)    # about 2.4 × the full-rudder turn rate at 1 m/s
+    saturated = loop.saturation_fraction(10.0, 20.0)
+    assert saturated[2] > 0.99                     # the rudder is at its limit the whole time
+    achieved = loop.window(12.0, 20.0)[:, R]
+    assert np.all((0.18 < achieved) & (achieved < 0.23))   # the full-rudder turn, about 5 m radius
+    lam = np.array(loop.lambdas)
+    # λ1 takes up ∫(r_d − r) — the deficit of an infeasible demand grows linearly, 0.29 rad/s × 10 s —
+    # so that z1 = ∫ + λ1, the only error the law sees, stays small: no wind-up into z1
+    assert np.max(np.abs(lam[:, [2, 5]])) < 0.5 * 10.0
+    assert abs(smc.integral[2] + smc.lambda1[2]) < 0.02
+    loop.run(40.0, (1.0, 0.0, 0.05), ZERO_RATE)   # back to a feasible demand
+    final = loop.window(50.0, 60.0)[:, R]
+    assert np.max(np.abs(final - 0.05)) < 1e-3    # recovers and tracks again
+    assert np.max(np.abs(np.array(loop.lambdas)[-1])) < 1e-3
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "SPEC §6 as written: λ1 hides the wound-up ∫(v_d − v_a) during saturation and releases it afterwards; "
+    "after 10 s of r_d = 0.5 the rudder stays saturated ~17 s longer and r settles ~23 s after the drop"))
+def test_smc_recovers_from_rudder_saturation_within_five_seconds():
+    loop = Loop(SlidingModeController(), x=CRUISE)
+    loop.run(10.0, (1.0, 0.0, 0.5), ZERO_RATE)
+    loop.run(5.0, (1.0, 0.0, 0.05), ZERO_RATE)
+    assert abs(loop.x[R] - 0.05) < 0.0025
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "SPEC §6 as written: from rest the propeller saturates for ~10 s while the surge ∫ winds up; "
+    "u overshoots to ~1.45 m/s and needs ~34 s to settle within 2 %"))
+def test_smc_accelerates_from_rest_with_less_than_ten_percent_overshoot():
+    loop = Loop(SlidingModeController()).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    assert np.max(np.array(loop.states)[:, U]) < 1.1
+
+
+# --- PID -----------------------------------------------------------------------------------------------
+
+def test_pid_propeller_is_trim_minus_gains_with_a_backward_difference():
+    pid = PidController()
+    n0 = NOMINAL.trim_propeller_speed(1.0)
+    first = pid.step(VehicleState(surge=1.0), 1.0, AttitudeReference())
+    assert first.commanded == Actuators(n0, 0.0, 0.0)          # on speed, level, no history: trim
+    second = pid.step(VehicleState(surge=1.01), 1.0, AttitudeReference())
+    # −k_pp (u − u_d) − k_ip ∫ − k_dp u',  ∫ = 0 (the first step's error was 0),  u' = 0.01 / 0.02
+    assert second.commanded.propeller_speed == pytest.approx(n0 - 20.0 * 0.01 - 0.0 - 8.0 * 0.01 / DT, rel=1e-12)
+    third = pid.step(VehicleState(surge=1.01), 1.0, AttitudeReference())
+    assert third.commanded.propeller_speed == pytest.approx(n0 - 20.0 * 0.01 - 3.0 * 0.01 * DT, rel=1e-12)
+
+
+def test_pid_fin_signs_follow_the_fin_coefficients():
+    cruise = VehicleState(surge=1.0, pitch=0.1, yaw=0.4)      # nose up, heading right of ψ_F = 0.3
+    ref = AttitudeReference(path_yaw=0.3)
+    out = PidController().step(cruise, 1.0, ref)
+    # Prestero: M_uuδs, N_uuδr < 0, so δ_s > 0 (nose down) and δ_r > 0 (nose to port), as (37) is written
+    assert out.commanded.stern_plane == pytest.approx(2.0 * 0.1)
+    assert out.commanded.rudder == pytest.approx(2.0 * 0.1)
+    flipped = dataclasses.replace(NOMINAL, sternplane_pitch=6.15, rudder_yaw=6.15)
+    mirrored = PidController(vehicle=flipped).step(cruise, 1.0, ref)
+    assert mirrored.commanded.stern_plane == pytest.approx(-0.2) and mirrored.commanded.rudder == pytest.approx(-0.2)
+    # the moment each fin makes has the stabilising sign either way
+    for vehicle, result in ((NOMINAL, out), (flipped, mirrored)):
+        assert vehicle.sternplane_pitch * result.commanded.stern_plane < 0.0
+        assert vehicle.rudder_yaw * result.commanded.rudder < 0.0
+
+
+def test_pid_path_frame_errors_use_the_leg_angles():
+    # a climbing leg (θ_F = 0.2 > 0, ζ decreasing), heading across ±π: ψ − ψ_F wraps
+    ref = AttitudeReference(path_pitch=0.2, path_yaw=math.pi - 0.05)
+    x = VehicleState(surge=1.0, pitch=0.25, yaw=-math.pi + 0.05, yaw_rate=0.01)
+    out = PidController().step(x, 1.0, ref)
+    psi_e = math.cos(0.2) * 0.1
+    psi_e_rate = 0.01 * math.cos(0.2) / math.cos(0.25)
+    assert out.commanded.stern_plane == pytest.approx(2.0 * 0.05)
+    assert out.commanded.rudder == pytest.approx(2.0 * psi_e + 2.0 * psi_e_rate)
+
+
+def test_pid_integrators_hold_while_the_fins_saturate_and_during_startup():
+    pid = PidController()
+    for _ in range(100):  # start-up: u < 0.8 u_d, the fin integrators hold
+        out = pid.step(VehicleState(surge=0.5, pitch=0.01, yaw=0.01), 1.0, AttitudeReference())
+    assert out.starting_up and pid.pitch_integral == 0.0 and pid.yaw_integral == 0.0
+    assert pid.speed_integral == pytest.approx(-0.5 * 100 * DT)  # the propeller loop is never held
+    big_error = VehicleState(surge=1.0, yaw=1.0)  # 2 × 1 rad ≫ the 25° fin limit
+    for _ in range(250):
+        out = pid.step(big_error, 1.0, AttitudeReference())
+        assert out.saturated()[2] and out.applied.rudder == FIN
+    assert pid.yaw_integral == 0.0  # clamped: 5 s at the limit wound nothing up
+    out = pid.step(VehicleState(surge=1.0, yaw=-0.01), 1.0, AttitudeReference())
+    assert not out.saturated()[2] and pid.yaw_integral == pytest.approx(-0.01 * DT)
+
+
+@pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
+def test_pid_turns_onto_a_level_leg_and_holds_it(plant_scale):
+    # ψ_F = 0.3 rad, θ_F = 0, LOS references held at zero: heading → ψ_F, pitch → 0, from rest
+    loop = Loop(PidController(), plant_scale)
+    loop.run(60.0, 1.0, AttitudeReference(path_yaw=0.3))
+    late = loop.window(40.0, 60.0)
+    assert np.max(np.abs(late[:, PSI] - 0.3)) < 2e-3
+    assert np.max(np.abs(late[:, THETA])) < 1e-3
+    states = np.array(loop.states)
+    assert np.max(states[:, PSI]) < 0.3 + 0.06  # overshoot below 20 % of the heading step
+    # the paper's propeller gains on n_p in rad/s are soft (SPEC §8): u overshoots, then creeps back
+    assert np.max(states[:, U]) < 1.2 and loop.x[U] < np.max(states[:, U]) - 0.02
+    assert all(within_limits(o.applied) for o in loop.outputs)
+
+
+def test_pid_holds_cruise_speed_through_the_turn():
+    loop = Loop(PidController(), x=CRUISE).run(40.0, 1.0, AttitudeReference(path_yaw=0.3))
+    states = np.array(loop.states)
+    assert np.max(np.abs(states[:, U] - 1.0)) < 0.03  # measured: a 2.2 % dip at full rudder
+    # inside 2 % of the 0.3 rad heading step after 21 s; the k_ir = 0.1 integral leaves a slow tail
+    late = loop.window(21.0, 40.0)
+    assert np.max(np.abs(late[:, PSI] - 0.3)) < 0.006 and np.max(np.abs(late[:, THETA])) < 1e-3
+
+
+def test_pid_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
+    pid = PidController()
+    out = pid.step(CRUISE, 1.0, AttitudeReference(yaw_reference_rate=math.nan))
+    assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+    out = pid.step(CRUISE, math.inf, AttitudeReference())
+    assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+    assert (pid.speed_integral, pid.pitch_integral, pid.yaw_integral) == (0.0, 0.0, 0.0)
+
+
+# --- reference lag -------------------------------------------------------------------------------------
+
+def test_reference_lag_matches_the_analytic_first_order_step_response():
+    lag = ReferenceLag(ReferenceLagSettings(pitch_time_constant=1.0, yaw_time_constant=0.5))
+    for k in range(300):
+        t = k * DT
+        out = lag.step(0.1, -0.2)
+        assert out.pitch_rate == pytest.approx(0.1 * (1.0 - math.exp(-t / 1.0)), abs=1e-14)
+        assert out.yaw_rate == pytest.approx(-0.2 * (1.0 - math.exp(-t / 0.5)), abs=1e-14)
+        assert out.pitch_acceleration == pytest.approx(0.1 / 1.0 * math.exp(-t / 1.0), abs=1e-13)
+        assert out.yaw_acceleration == pytest.approx(-0.2 / 0.5 * math.exp(-t / 0.5), abs=1e-13)
+
+
+def test_reference_lag_holds_the_last_finite_input():
+    lag = ReferenceLag()
+    for _ in range(10):
+        lag.step(0.1, 0.1)
+    clean = ReferenceLag()
+    for _ in range(10):
+        clean.step(0.1, 0.1)
+    assert lag.step(math.nan, math.inf) == clean.step(0.1, 0.1)
+
+
+# --- property: nothing outside the limits, never a NaN -------------------------------------------------
+
+anything = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                     st.floats(-2.0, 2.0),
+                     st.sampled_from([0.0, 1.0, 1e-300, 1e6, -1e6, 1e300, -1e300]))
+plausible = st.floats(-2.0, 2.0)
+values = st.one_of(anything, plausible)
+states = st.lists(values, min_size=10, max_size=10)
+triples = st.lists(values, min_size=3, max_size=3)
+
+
+@settings(max_examples=150)
+@given(st.lists(st.tuples(states, triples, triples), min_size=1, max_size=6))
+def test_smc_never_applies_a_command_outside_the_limits(steps):
+    smc = SlidingModeController()
+    for state, setpoint, rate in steps:
+        out = smc.step(state, setpoint, rate)
+        assert within_limits(out.applied) and out.commanded.is_finite()
+        if not all(math.isfinite(v) for v in [*state, *setpoint, *rate]):
+            assert out.rejected and out.applied.stern_plane == 0.0 and out.applied.rudder == 0.0
+        assert np.all(np.isfinite(smc.integral)) and np.all(np.isfinite(smc.lambda1))
+        assert np.all(np.isfinite(smc.lambda2))
+
+
+@settings(max_examples=150)
+@given(st.lists(st.tuples(states, values, st.lists(values, min_size=6, max_size=6)), min_size=1, max_size=6))
+def test_pid_never_applies_a_command_outside_the_limits(steps):
+    pid = PidController()
+    for state, surge_setpoint, reference in steps:
+        out = pid.step(state, surge_setpoint, AttitudeReference(*reference))
+        assert within_limits(out.applied) and out.commanded.is_finite()
+        if not all(math.isfinite(v) for v in [*state, surge_setpoint, *reference]):
+            assert out.rejected and out.applied.stern_plane == 0.0 and out.applied.rudder == 0.0
+        assert all(math.isfinite(v) for v in (pid.speed_integral, pid.pitch_integral, pid.yaw_integral))
+
+
+@settings(max_examples=100)
+@given(st.lists(st.tuples(values, values), min_size=1, max_size=8))
+def test_reference_lag_output_is_always_finite(inputs):
+    lag = ReferenceLag()
+    for q_d, r_d in inputs:
+        out = lag.step(q_d, r_d)
+        assert all(math.isfinite(v) for v in dataclasses.astuple(out))
+
+
+def test_finite_inputs_whose_result_overflows_are_rejected_too():
+    smc = SlidingModeController()
+    out = smc.step(VehicleState(surge=1.0, sway=1e300, yaw_rate=1e300), (1.0, 0.0, 0.0), ZERO_RATE)
+    assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+    assert not np.any(smc.integral) and not np.any(smc.lambda1) and not np.any(smc.lambda2)
+    pid = PidController()
+    out = pid.step(VehicleState(surge=1.0, pitch=math.pi / 2, yaw_rate=1e300), 1.0, AttitudeReference())
+    assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
