@@ -34,8 +34,8 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 	touch $@
 
 run: setup
-	@echo "make run: the paper scenario needs the launcher (issue 6); running the plant checks meanwhile"
-	$(RUN_ENV) $(PY) bench/bench_plant.py
+	@echo "make run: the paper scenario with the three methods, cores in one process (the recorded DDS graph comes with issue 6)"
+	cd bench && $(RUN_ENV) ../$(PY) mission_loop.py
 
 test: setup
 	$(RUN_ENV) $(PY) -m pytest $(PYTEST_ARGS)
@@ -44,6 +44,7 @@ bench: setup
 	$(RUN_ENV) $(PY) bench/bench_plant.py
 	$(RUN_ENV) $(PY) bench/bench_simulator_lockstep.py
 	$(RUN_ENV) $(PY) bench/bench_sonar.py
+	cd bench && $(RUN_ENV) ../$(PY) bench_guidance.py
 
 clean:
 	rm -rf $(VENV) build install log runs

@@ -280,7 +280,8 @@ class ModelPredictiveGuidance:
     def _solve_box(self, e: np.ndarray, f: np.ndarray) -> np.ndarray | None:
         if self.settings.forced_failure_rate > 0.0 and self._fault_rng.random() < self.settings.forced_failure_rate:
             return None
-        return self.solver.solve(2.0 * e, 2.0 * f, self._lower, self._upper)
+        # min Uᵀ E U + 2 Fᵀ U has the minimiser of ½ Uᵀ E U + Fᵀ U: hand E and F over unscaled
+        return self.solver.solve(e, f, self._lower, self._upper)
 
     def solve(self, x: np.ndarray, surge: float, pitch: float, path_pitch: float) -> MpcResult:
         """One MPC step from the error state ``x`` (measured surge u and pitch θ in A_k)."""

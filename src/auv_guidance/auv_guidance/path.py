@@ -30,6 +30,21 @@ class Leg:
     rotation: np.ndarray     # R_IF, eq. (8): world_ned -> path frame
     length: float
 
+    @property
+    def rotation_rows(self) -> tuple[tuple[float, float, float], ...]:
+        return self._rows
+
+    @property
+    def cos_path_pitch(self) -> float:
+        return self._cos_pitch
+
+    def __post_init__(self) -> None:
+        # the hot path reads these as plain floats
+        object.__setattr__(self, "_rows", tuple(tuple(float(v) for v in row) for row in self.rotation))
+        object.__setattr__(self, "_cos_pitch", math.cos(self.path_pitch))
+        object.__setattr__(self, "start_point", tuple(float(v) for v in self.start))
+        object.__setattr__(self, "end_point", tuple(float(v) for v in self.end))
+
     @classmethod
     def between(cls, index: int, start: Sequence[float], end: Sequence[float]) -> "Leg":
         p, q = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
@@ -61,10 +76,13 @@ class PathErrors:
 
 
 def path_errors(leg: Leg, position: Sequence[float], pitch: float, yaw: float) -> PathErrors:
-    """Eqs. (6) and (8)."""
-    x_e, y_e, z_e = leg.rotation @ (np.asarray(position, dtype=float) - leg.start)
-    return PathErrors(float(x_e), float(y_e), float(z_e), pitch - leg.path_pitch,
-                      math.cos(leg.path_pitch) * wrap_angle(yaw - leg.path_yaw))
+    """Eqs. (6) and (8). Plain float arithmetic: it runs every guidance step."""
+    start = leg.start_point
+    d = (float(position[0]) - start[0], float(position[1]) - start[1], float(position[2]) - start[2])
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = leg.rotation_rows
+    return PathErrors(r00 * d[0] + r01 * d[1] + r02 * d[2], r10 * d[0] + r11 * d[1] + r12 * d[2],
+                      r20 * d[0] + r21 * d[1] + r22 * d[2], pitch - leg.path_pitch,
+                      leg.cos_path_pitch * wrap_angle(yaw - leg.path_yaw))
 
 
 def error_rates(errors: PathErrors, surge: float, sway: float, heave: float) -> tuple[float, float]:
@@ -103,12 +121,13 @@ class WaypointPath:
         A waypoint p_{k+1} is reached inside its acceptance sphere, or once the along-track distance
         x_e passes the leg's length. Accepting the last waypoint completes the mission.
         """
-        p = np.asarray(position, dtype=float)
+        north, east, down = (float(v) for v in position)
         switched = False
         while not self.complete:
             leg = self.leg
-            inside = np.linalg.norm(p - leg.end) <= self.acceptance_radius
-            passed = float(leg.rotation[0] @ (p - leg.start)) >= leg.length
+            end, start, (r00, r01, r02) = leg.end_point, leg.start_point, leg.rotation_rows[0]
+            inside = math.dist((north, east, down), end) <= self.acceptance_radius
+            passed = r00 * (north - start[0]) + r01 * (east - start[1]) + r02 * (down - start[2]) >= leg.length
             if not (inside or passed):
                 break
             if self.active == len(self.legs) - 1:
