@@ -12,6 +12,7 @@ simulator:
     command_timeout: 10.0  # s (wall), longest wait for an actuator command before failing
     startup_timeout: 30.0  # s (wall), longest wait for the graph before the first step
     min_odometry_subscribers: 1  # subscribers /auv/odom must have before the first step
+    min_clock_subscribers: 0  # subscribers /clock must have before the first step (the launcher counts the nodes on sim time and the recorder)
     max_time: 0.0  # s, stop (exit 0) at this simulation time; 0: run until stopped
     diagnostics_period: 1.0  # s, simulation time between /diagnostics messages
     step_period: 0.02  # s, command period: the dynamics controller's rate, one lockstep step
@@ -117,3 +118,80 @@ guidance:
       run_split_distance: 3.0  # m, adjacent hits farther apart than this plus ρ·Δψ_b belong to different obstacles
       association_gate: 8.0  # m, largest centroid shift between scans for the same obstacle
       resolution_margin: false  # add half the beam spacing at the hit range, ρ·Δψ_b/2, to the offsets
+
+controller:
+  ros__parameters:
+    use_sim_time: true
+    method: smc  # dynamics controller: 'smc' (sliding mode, SPEC §6) or 'pid' (baseline, §7)
+    period: 0.02  # s, controller period: one command per odometry (the simulator's step_period)
+    reference_lag: true  # SMC only: q_d, r_d through the MPC's lag (15) first (SPEC §6 mpc_reference_lag); false for LOS+SMC
+    guidance_period: 0.1  # T, s, guidance period: odometry stamped on a multiple of it waits for the setpoint of that stamp
+    setpoint_timeout: 2.0  # s (wall), longest wait for a due setpoint before the safe command
+    diagnostics_period: 1.0  # s, simulation time between /diagnostics messages
+    # SPEC §8 (the paper's Table 2); (35) as written unless conditional_integration
+    smc:
+      lambda1_decay: [1.0, 1.0, 1.0]  # c1, 1/s, decay rate of λ1 in the auxiliary system (34)
+      lambda2_decay: [1.0, 1.0, 1.0]  # c2, 1/s, decay rate of λ2 in the auxiliary system (34)
+      z2_gain: [0.1, 0.1, 0.1]  # c3, 1/s, sliding variable z2 = c3 z1 + z1' (35)
+      z3_gain: [0.5, 0.5, 0.5]  # c4, 1/s, sliding variable z3 = c4 z1 + z2 (35)
+      reaching_gain: [1.0, 1.0, 1.0]  # c5, 1/s, feedback of z3 in the control law (36)
+      attenuation: 0.2  # γ, disturbance attenuation level; (36) adds (1/(2γ²) + ½) z3
+      conditional_integration: false  # anti-windup: hold a channel's ∫(v_d − v_a) while its actuator saturates that way (false: (35) as written)
+    # SPEC §8 (the paper's Table 2). The paper does not state the unit of n_p for these gains: with n_p in
+    # rad/s and the trim n_0 ≈ 101.6 rad/s (SPEC §7) they work as given; the speed loop is soft but harmless.
+    pid:
+      propeller_proportional: 20.0  # k_pp, rad/s per m/s, surge speed error gain
+      propeller_integral: 3.0  # k_ip, rad/s per m, integral of the surge speed error
+      propeller_derivative: 8.0  # k_dp, rad/s per m/s², surge acceleration gain
+      stern_plane_proportional: 2.0  # k_ps, rad/rad, pitch error gain
+      stern_plane_integral: 0.1  # k_is, 1/s, integral of the pitch error
+      stern_plane_derivative: 2.0  # k_ds, s, pitch error rate gain
+      rudder_proportional: 2.0  # k_pr, rad/rad, heading error gain
+      rudder_integral: 0.1  # k_ir, 1/s, integral of the heading error
+      rudder_derivative: 2.0  # k_dr, s, heading error rate gain
+    # the reference lag's T1, T2: keep them equal to the guidance's mpc.pitch_lag and mpc.yaw_lag
+    lag:
+      pitch_time_constant: 1.0  # T1, s, pitch-rate inner-loop time constant of the MPC model (15)
+      yaw_time_constant: 1.0  # T2, s, yaw-rate inner-loop time constant of the MPC model (15)
+    # the nominal vehicle of the control laws: the simulator's values (its plant alone carries the uncertainty)
+    vehicle:
+      mass: 30.48  # m, kg, vehicle mass
+      weight: 299.0  # W, N, weight, equal to buoyancy B
+      cg_below_cb: 0.0196  # z_g, m, centre of gravity below centre of buoyancy
+      inertia_pitch: 3.45  # I_y, kg m^2, pitch moment of inertia
+      inertia_yaw: 3.45  # I_z, kg m^2, yaw moment of inertia
+      added_mass_surge: -0.93  # X_u̇, kg, surge added mass
+      added_mass_sway: -35.5  # Y_v̇, kg, sway added mass
+      added_mass_heave: -35.5  # Z_ẇ, kg, heave added mass
+      added_mass_sway_yaw: 1.93  # Y_ṙ, kg m, sway force from yaw acceleration
+      added_mass_yaw_sway: 1.93  # N_v̇, kg m, yaw moment from sway acceleration
+      added_mass_heave_pitch: -1.93  # Z_q̇, kg m, heave force from pitch acceleration
+      added_mass_pitch_heave: -1.93  # M_ẇ, kg m, pitch moment from heave acceleration
+      added_inertia_pitch: -4.88  # M_q̇, kg m^2, pitch added inertia
+      added_inertia_yaw: -4.88  # N_ṙ, kg m^2, yaw added inertia
+      surge_drag: -1.62  # X_u|u|, kg/m, axial drag
+      surge_from_pitch_rate: -1.93  # X_qq, kg m, surge force from q²
+      surge_from_yaw_rate: -1.93  # X_rr, kg m, surge force from r²
+      sway_crossflow: -1310.0  # Y_v|v|, kg/m, sway cross-flow drag
+      heave_crossflow: -131.0  # Z_w|w|, kg/m, heave cross-flow drag
+      pitch_crossflow: -188.0  # M_q|q|, kg m^2, pitch rotational drag
+      yaw_crossflow: -94.0  # N_r|r|, kg m^2, yaw rotational drag
+      sway_from_yaw_rate: 0.632  # Y_r|r|, kg, sway force from r|r|
+      heave_from_pitch_rate: -0.632  # Z_q|q|, kg, heave force from q|q|
+      pitch_from_heave: 3.18  # M_w|w|, kg, pitch moment from w|w|
+      yaw_from_sway: -3.18  # N_v|v|, kg, yaw moment from v|v|
+      sway_lift: -28.6  # Y_uv, kg/m, body and fin lift in sway
+      heave_lift: -28.6  # Z_uw, kg/m, body and fin lift in heave
+      sway_from_surge_yaw: 5.22  # Y_ur, kg, combined u·r sway coefficient
+      heave_from_surge_pitch: -5.22  # Z_uq, kg, combined u·q heave coefficient
+      pitch_from_surge_heave: 24.0  # M_uw, kg, combined u·w pitch coefficient
+      yaw_from_surge_sway: -24.0  # N_uv, kg, combined u·v yaw coefficient
+      pitch_damping: -2.0  # M_uq, kg m, pitch damping from u·q
+      yaw_damping: -2.0  # N_ur, kg m, yaw damping from u·r
+      rudder_sway: 9.64  # Y_uuδr, kg/(m rad), sway force per u²δ_r
+      rudder_yaw: -6.15  # N_uuδr, kg/rad, yaw moment per u²δ_r
+      sternplane_heave: -9.64  # Z_uuδs, kg/(m rad), heave force per u²δ_s
+      sternplane_pitch: -6.15  # M_uuδs, kg/rad, pitch moment per u²δ_s
+      propeller_thrust: 0.00015698  # k_p, N s², thrust per n_p|n_p| (n_p in rad/s)
+      max_propeller_speed: 157.08  # n_max, rad/s, propeller speed limit (1500 rpm)
+      fin_limit: 0.4363323129985824  # δ_max, rad, stern-plane and rudder limit (paper ±25°; Prestero's hardware ±13.6° = 0.2374)

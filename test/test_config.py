@@ -10,6 +10,11 @@ import pytest
 import yaml
 
 from auv_common.fields import field_specs
+from auv_control.controller import ControllerSettings
+from auv_control.controller_node import GuidanceInput
+from auv_control.pid import PidGains
+from auv_control.reference import ReferenceLagSettings
+from auv_control.smc import SmcGains
 from auv_guidance.avoidance import AvoidanceSettings
 from auv_guidance.guidance import GuidanceSettings
 from auv_guidance.guidance_node import SonarInput
@@ -27,6 +32,8 @@ NODE_SECTIONS = {
     "sonar": [("", SonarSettings), ("", WorldParameters)],
     "guidance": [("", GuidanceSettings), ("", SonarInput), ("los.", LosGains), ("mpc.", MpcSettings),
                  ("avoidance.", AvoidanceSettings)],
+    "controller": [("", ControllerSettings), ("", GuidanceInput), ("smc.", SmcGains), ("pid.", PidGains),
+                   ("lag.", ReferenceLagSettings), ("vehicle.", Remus100)],
 }
 RCLPY_PARAMETERS = {"use_sim_time"}
 

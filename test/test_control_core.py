@@ -6,6 +6,7 @@ coefficient × 1.2 or × 0.8 (the paper's uncertainty b, SPEC §8).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 
@@ -14,6 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from auv_control.controller import ControllerSettings, DynamicsController, Setpoint, actuator_efforts
 from auv_control.pid import AttitudeReference, PidController, PidGains
 from auv_control.reference import ReferenceLag, ReferenceLagSettings
 from auv_control.smc import ControlOutput, SlidingModeController, SmcGains
@@ -217,6 +219,72 @@ def test_smc_accelerates_from_rest_with_less_than_ten_percent_overshoot():
     assert np.max(np.array(loop.states)[:, U]) < 1.1
 
 
+def test_conditional_integration_holds_a_channel_only_while_it_saturates_that_way():
+    at_rest = VehicleState()
+    paper, held = SlidingModeController(), SlidingModeController(SmcGains(conditional_integration=True))
+    for _ in range(50):  # from rest the propeller is at n_max and u_d − u > 0 would wind the surge ∫ up
+        out = held.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
+        paper.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
+        assert out.saturated()[0] and out.applied.propeller_speed == NOMINAL.max_propeller_speed
+    assert held.integral[0] == 0.0 and paper.integral[0] == pytest.approx(50 * DT)
+    fast = VehicleState(surge=1.3)  # above u_d: the law asks for reverse thrust, clipped to 0, and ∫ holds too
+    out = held.step(fast, (1.0, 0.0, 0.0), ZERO_RATE)
+    assert out.commanded.propeller_speed < 0.0 == out.applied.propeller_speed and held.integral[0] == 0.0
+    held.integral[0] = 5.0  # wound up: saturated at n_max while u > u_d, so integrating unwinds it
+    out = held.step(VehicleState(surge=1.05), (1.0, 0.0, 0.0), ZERO_RATE)
+    assert out.saturated()[0] and held.integral[0] == pytest.approx(5.0 - 0.05 * DT)
+    for _ in range(50):  # at cruise an infeasible r_d holds the rudder at its limit: the yaw ∫ holds
+        out = held.step(CRUISE, (1.0, 0.0, 0.5), ZERO_RATE)
+        assert out.saturated()[2]
+    assert held.integral[2] == 0.0 and held.integral[1] == 0.0
+
+
+@pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
+def test_conditional_integration_cuts_the_startup_surge_overshoot(plant_scale):
+    # the paper's law (the xfail test above): u overshoots ~45 % and needs ~34 s to settle within 2 %
+    paper = Loop(SlidingModeController(), plant_scale).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    assert np.max(np.array(paper.states)[:, U]) > 1.4
+    # measured with conditional integration: ~1 % overshoot, inside 2 % after 8–12 s
+    loop = Loop(SlidingModeController(SmcGains(conditional_integration=True)), plant_scale)
+    loop.run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    assert np.max(np.array(loop.states)[:, U]) < 1.03
+    assert np.max(np.abs(loop.window(15.0, 40.0)[:, U] - 1.0)) < 0.02
+    assert all(within_limits(o.applied) for o in loop.outputs)
+
+
+# --- the controller as the node runs it ----------------------------------------------------------------
+
+def test_reference_lag_rests_while_the_smc_starts_up():
+    controller = DynamicsController(ControllerSettings(method="smc", reference_lag=True))
+    turn = Setpoint(1.0, 0.0, 0.05)
+    for _ in range(100):
+        out = controller.step(VehicleState(surge=0.5), turn)
+        assert out.starting_up
+    assert copy.deepcopy(controller.lag).step(0.0, 0.05) == ReferenceLag().step(0.0, 0.05)  # still at rest
+    out = controller.step(VehicleState(surge=0.9), turn)  # u ≥ 0.8 u_d: the lag starts from zero now
+    assert not out.starting_up
+    after = copy.deepcopy(controller.lag).step(0.0, 0.05)
+    assert after.yaw_rate == pytest.approx(0.05 * -math.expm1(-DT / 1.0), rel=1e-12)
+    # the SMC saw r_d = 0 (the lag's output at its first step) with r_d' = 0.05 / T2
+    reference = SlidingModeController()
+    for _ in range(100):
+        reference.step(VehicleState(surge=0.5), (1.0, 0.0, 0.0), ZERO_RATE)
+    assert out.commanded == reference.step(VehicleState(surge=0.9), (1.0, 0.0, 0.0), (0.0, 0.0, 0.05)).commanded
+
+
+def test_controller_safe_command_and_efforts():
+    controller = DynamicsController(ControllerSettings(method="pid"))
+    assert controller.needs_attitude_reference and controller.starting_up
+    assert controller.safe(None).applied == Actuators(0.0, 0.0, 0.0)  # before any setpoint: stopped
+    safe = controller.safe(1.0)
+    assert safe.rejected and safe.applied == safe.commanded == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+    thrust, pitch_moment, yaw_moment = actuator_efforts(NOMINAL, Actuators(100.0, 0.1, -0.2), 1.5)
+    assert thrust == pytest.approx(1.5698e-4 * 100.0 ** 2)
+    assert (pitch_moment, yaw_moment) == pytest.approx((-6.15 * 2.25 * 0.1, -6.15 * 2.25 * -0.2))
+    with pytest.raises(ValueError, match="method"):
+        ControllerSettings(method="mpc")
+
+
 # --- PID -----------------------------------------------------------------------------------------------
 
 def test_pid_propeller_is_trim_minus_gains_with_a_backward_difference():
@@ -340,10 +408,11 @@ states = st.lists(values, min_size=10, max_size=10)
 triples = st.lists(values, min_size=3, max_size=3)
 
 
+@pytest.mark.parametrize("conditional_integration", [False, True])
 @settings(max_examples=150)
 @given(st.lists(st.tuples(states, triples, triples), min_size=1, max_size=6))
-def test_smc_never_applies_a_command_outside_the_limits(steps):
-    smc = SlidingModeController()
+def test_smc_never_applies_a_command_outside_the_limits(conditional_integration, steps):
+    smc = SlidingModeController(SmcGains(conditional_integration=conditional_integration))
     for state, setpoint, rate in steps:
         out = smc.step(state, setpoint, rate)
         assert within_limits(out.applied) and out.commanded.is_finite()

@@ -16,7 +16,8 @@ from auv_common.ament import executable_path
 from conftest import REPO
 
 PACKAGES = ["auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup"]
-EXECUTABLES = {"auv_sim": ["simulator"], "auv_sonar": ["sonar"], "auv_guidance": ["guidance"]}
+EXECUTABLES = {"auv_sim": ["simulator"], "auv_sonar": ["sonar"], "auv_guidance": ["guidance"],
+               "auv_control": ["controller"], "auv_bringup": ["recorder"]}
 
 
 @pytest.mark.parametrize("package", PACKAGES)

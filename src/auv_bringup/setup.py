@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
+        (f"lib/{PACKAGE}", ["lib/recorder"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -16,5 +18,7 @@ setup(
     maintainer_email="auv-pathfollow@example.org",
     description="Bringing up the whole graph: the launcher, the MCAP recorder and replayer, and the report.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["auv-launch = auv_bringup.launch:main",
+                                      "recorder = auv_bringup.recorder_node:main",
+                                      "auv-replay = auv_bringup.replay:main"]},
 )

@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
+        (f"lib/{PACKAGE}", ["lib/controller"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -16,5 +18,5 @@ setup(
     maintainer_email="auv-pathfollow@example.org",
     description="Dynamics controllers: sliding-mode control with input-saturation compensation, and the PID baseline.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["controller = auv_control.controller_node:main"]},
 )

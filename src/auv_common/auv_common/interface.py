@@ -15,8 +15,26 @@ SETPOINT = "/auv/setpoint"
 PATH_ERROR = "/auv/path_error"
 AVOIDANCE = "/auv/avoidance"
 ACTUATORS = "/auv/actuators"
+ACTUATORS_COMMANDED = "/auv/actuators_commanded"  # the same command before saturation (JointState, same layout)
 ATTITUDE_REFERENCE = "/auv/attitude_reference"  # LOS references for the PID baseline (JointState)
 DIAGNOSTICS = "/diagnostics"
+
+# What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): SPEC §10's
+# topics plus the LOS references and the unsaturated command, which the report needs.
+RECORDED_TOPICS = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    ODOMETRY: "nav_msgs/msg/Odometry",
+    SONAR: "sensor_msgs/msg/LaserScan",
+    OBSTACLES: "visualization_msgs/msg/MarkerArray",
+    PATH: "nav_msgs/msg/Path",
+    SETPOINT: "geometry_msgs/msg/TwistStamped",
+    PATH_ERROR: "geometry_msgs/msg/PoseStamped",
+    AVOIDANCE: "geometry_msgs/msg/PointStamped",
+    ACTUATORS: "sensor_msgs/msg/JointState",
+    ACTUATORS_COMMANDED: "sensor_msgs/msg/JointState",
+    ATTITUDE_REFERENCE: "sensor_msgs/msg/JointState",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
 
 # frames (REP 103 suffixes: NED world, FRD body)
 WORLD_FRAME = "world_ned"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from auv_common import interface
+
 # The lockstep loop: every message must arrive, in order; a deep enough queue that no step is dropped.
 LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -16,3 +18,19 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 # /diagnostics: status for people and the launcher; reliable so that the mission-end status is not lost.
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+# The profile each topic's publisher uses (what a recorder subscribes with and a bag offers on replay).
+TOPIC_QOS = {
+    interface.CLOCK: CLOCK,
+    interface.ODOMETRY: LOCKSTEP,
+    interface.SONAR: LOCKSTEP,
+    interface.OBSTACLES: LATCHED,
+    interface.PATH: LATCHED,
+    interface.SETPOINT: LOCKSTEP,
+    interface.PATH_ERROR: LOCKSTEP,
+    interface.AVOIDANCE: LOCKSTEP,
+    interface.ACTUATORS: LOCKSTEP,
+    interface.ACTUATORS_COMMANDED: LOCKSTEP,
+    interface.ATTITUDE_REFERENCE: LOCKSTEP,
+    interface.DIAGNOSTICS: DIAGNOSTICS,
+}

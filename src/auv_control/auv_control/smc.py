@@ -19,6 +19,12 @@ the sliding variables (35) and the control law (36),
 with τ_a = [n_p|n_p|, δ_s, δ_r], so n_p = sign(τ_a,1) √|τ_a,1|. Substituting (36) into (32) gives
 z3' = −(1/(2γ²) + ½ + c5) z3 − b_a: the model error b_a is the only thing that moves z3.
 
+Option ``conditional_integration`` (off by default: the paper's law as written): a channel's
+∫(v_d − v_a) holds while that channel's actuator is saturated and integrating would push it further
+out. As written, the auxiliary system only hides the wound-up integral in λ1 while the actuator
+saturates and releases it afterwards: from rest the propeller saturates for ~10 s and u overshoots by
+~45 %; with the option the overshoot is ~1 % (test_control_core).
+
 This module also holds what the PID baseline (:mod:`auv_control.pid`) shares with it: the result type,
 the start-up gate and the safe command.
 
@@ -28,7 +34,7 @@ References: X. Yao et al., Sensors 20(3), 795, 2020, section 3.2; T. Prestero, M
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 from typing import Sequence
 
 import numpy as np
@@ -63,6 +69,8 @@ class SmcGains:
                                       minimum=1e-6, maximum=1e3)
     attenuation: float = spec(0.2, "γ", "", "disturbance attenuation level; (36) adds (1/(2γ²) + ½) z3",
                               minimum=1e-3, maximum=1e3)
+    conditional_integration: bool = spec(False, "", "", "anti-windup: hold a channel's ∫(v_d − v_a) while its "
+                                         "actuator saturates that way (false: (35) as written)")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -231,6 +239,15 @@ class SlidingModeController:
         forcing = d * (tau_applied - tau)                     # D_a Δτ_a of (34)
 
         integral = self.integral + self.period * error
+        if self.gains.conditional_integration:
+            # ∂τ_i/∂∫_i = (1/(2γ²) + ½ + c5)(c3 + c4)/d_i: the step moves τ_i the way of sign(d_i)·e_i. Hold
+            # ∫_i while its actuator is beyond a limit and the step would push it further out; it unwinds as
+            # soon as the error turns (standard conditional integration). Compared on the actuator values, not
+            # on τ: τ − τ̄ carries rounding for an unsaturated propeller
+            push = np.sign(d) * error
+            beyond = np.subtract(astuple(commanded), astuple(applied))
+            held = ((beyond > 0.0) & (push > 0.0)) | ((beyond < 0.0) & (push < 0.0))
+            integral[held] = self.integral[held]
         lambda2 = self._a2 * self.lambda2 + self._b2 * forcing
         lambda1 = self._a1 * self.lambda1 + self._phi * self.lambda2 + self._psi * forcing
         if not cruising:  # freeze the pitch and yaw integrators (SMC's ∫ and λ) during start-up

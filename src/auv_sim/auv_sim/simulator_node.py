@@ -42,6 +42,8 @@ class LoopSettings:
                                   minimum=0.01, maximum=3600.0)
     min_odometry_subscribers: int = spec(1, "", "", "subscribers /auv/odom must have before the first step",
                                          minimum=0, maximum=100)
+    min_clock_subscribers: int = spec(0, "", "", "subscribers /clock must have before the first step (the "
+                                      "launcher counts the nodes on sim time and the recorder)", minimum=0, maximum=100)
     max_time: float = spec(0.0, "", "s", "stop (exit 0) at this simulation time; 0: run until stopped",
                            minimum=0.0, maximum=1e6)
     diagnostics_period: float = spec(1.0, "", "s", "simulation time between /diagnostics messages",
@@ -122,6 +124,7 @@ class SimulatorNode(Node):
             # matched endpoints, not just discovered ones: a reliable writer that has matched its readers
             # delivers every message, so the first odometry cannot be lost
             if (self.odom_pub.get_subscription_count() >= self.loop.min_odometry_subscribers
+                    and self.clock_pub.get_subscription_count() >= self.loop.min_clock_subscribers
                     and self.command_sub.get_publisher_count() >= 1):
                 self.started = True
                 self.last_command_wall = now

@@ -1,0 +1,442 @@
+"""``auv-launch``: the whole graph as separate processes, in lockstep, recorded to MCAP (SPEC §10, §12).
+
+    auv-launch --scenario FILE [--params FILE] [--method los_pid|los_smc|mpc_smc] [--bag OUT.mcap]
+               [--realtime RATE] [--max-time S] [--set NODE.PARAMETER=VALUE ...]
+
+It validates the scenario and the params file first (one line naming the key, exit 2), writes one
+params file per node (config/params.yaml plus the scenario), starts the recorder, sonar, guidance and
+controller through their installed executables on the current ROS_DOMAIN_ID, waits until they have
+discovered each other, then starts the simulator, which owns time. It shows progress on a terminal,
+stops every process when the mission completes or max-time is reached and prints a one-line summary
+(exit 0). When a node dies or stops answering it stops the rest, keeps the bag, names the node and
+exits 1; Ctrl-C does the same with exit 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import os
+import signal
+import struct
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from auv_bringup.scenario import Scenario, ScenarioError, load_scenario
+
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
+# (node name, package, executable); the simulator is started last: it owns time
+NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"),
+         ("guidance", "auv_guidance", "guidance"), ("controller", "auv_control", "controller"),
+         ("simulator", "auv_sim", "simulator"))
+ON_SIM_TIME = ("recorder", "sonar", "guidance", "controller")
+ODOMETRY_SUBSCRIBERS = ("recorder", "sonar", "guidance", "controller")  # + this launcher's monitor
+MISSION_COMPLETE = "mission complete"
+
+
+class LaunchError(Exception):
+    def __init__(self, code: int, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+# -- configuration -----------------------------------------------------------------------------------------
+def _set(tree: dict, dotted: str, value: Any) -> None:
+    """tree[a][b][c] = value for 'a.b.c', creating the levels."""
+    *parents, leaf = dotted.split(".")
+    for key in parents:
+        tree = tree.setdefault(key, {})
+    tree[leaf] = value
+
+
+def _floats(values) -> list[float]:
+    return [float(v) for v in values]
+
+
+def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, realtime: float,
+                    max_time: float, overrides: list[tuple[str, str, Any]]) -> dict[str, dict]:
+    """{node: ros__parameters} from the params file, the scenario and the command line."""
+    law, controller = METHODS[method]
+    params = {}
+    for node, _, _ in NODES:
+        section = base.get(node, {})
+        params[node] = copy.deepcopy(section.get("ros__parameters", {})) if isinstance(section, dict) else {}
+    for node in ON_SIM_TIME:
+        params[node]["use_sim_time"] = True
+    sim = params["simulator"]
+    sim.update({
+        "use_sim_time": False,
+        "initial_position": _floats(scenario.start_position), "initial_pitch": scenario.start_pitch,
+        "initial_yaw": scenario.start_yaw,
+        "uncertainty_start": _floats(w.start for w in scenario.uncertainty),
+        "uncertainty_end": _floats(w.end for w in scenario.uncertainty),
+        "uncertainty_scale": _floats(w.scale for w in scenario.uncertainty),
+        "min_odometry_subscribers": len(ODOMETRY_SUBSCRIBERS) + 1,
+        "min_clock_subscribers": len(ON_SIM_TIME),
+        "realtime_rate": float(realtime), "max_time": float(max_time),
+    })
+    params["sonar"].update({"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
+                            "sphere_radii": _floats(o.radius for o in scenario.obstacles)})
+    guidance = params["guidance"]
+    guidance.update({"method": law, "surge_speed": scenario.surge_speed,
+                     "acceptance_radius": scenario.acceptance_radius,
+                     "waypoints": _floats(v for p in scenario.waypoints for v in p)})
+    _set(guidance, "avoidance.safe_distance", scenario.safe_distance)
+    ctrl = params["controller"]
+    ctrl["method"] = controller
+    ctrl["reference_lag"] = law == "mpc"  # the MPC's modelled inner-loop lag (SPEC §6); off for LOS
+    if "vehicle" in sim:  # the controllers' nominal model is the plant's nominal model: one source
+        ctrl["vehicle"] = copy.deepcopy(sim["vehicle"])
+    mpc = guidance.get("mpc", {})
+    for lag, source in (("pitch_time_constant", "pitch_lag"), ("yaw_time_constant", "yaw_lag")):
+        if source in mpc:  # the reference lag is the MPC's modelled inner loop (15): the same T1, T2
+            _set(ctrl, f"lag.{lag}", mpc[source])
+    if "period" in guidance:
+        ctrl["guidance_period"] = guidance["period"]
+    if not realtime:
+        # In lockstep a slow step is not a fault: nobody may fall back to a substitute answer (that would
+        # break determinism); a dead or stuck node is the launcher's to detect.
+        sim["command_timeout"] = 120.0
+        ctrl["setpoint_timeout"] = 120.0
+        guidance["scan_timeout"] = 120.0
+    params["recorder"]["output"] = str(bag)
+    for node, name, value in overrides:
+        if node not in params:
+            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: no node '{node}' "
+                                          f"(nodes: {', '.join(n for n, _, _ in NODES)})")
+        _set(params[node], name, value)
+    return params
+
+
+def _parse_override(text: str) -> tuple[str, str, Any]:
+    key, sep, value = text.partition("=")
+    node, dot, name = key.partition(".")
+    if not sep or not dot or not name:
+        raise LaunchError(EXIT_USAGE, f"--set {text!r}: expected NODE.PARAMETER=VALUE")
+    try:
+        return node, name, yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise LaunchError(EXIT_USAGE, f"--set {text!r}: the value is not YAML") from None
+
+
+def _load_params(path: Path) -> dict:
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise LaunchError(EXIT_USAGE, f"{path}: cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise LaunchError(EXIT_USAGE, f"{path.name}{where}: not valid YAML") from None
+    if not isinstance(data, dict):
+        raise LaunchError(EXIT_USAGE, f"{path.name}: not a ROS 2 params file (a mapping of node sections)")
+    unknown = [key for key in data if key not in {n for n, _, _ in NODES}]
+    if unknown:
+        raise LaunchError(EXIT_USAGE, f"{path.name}: {unknown[0]}: unknown node section "
+                                      f"(nodes: {', '.join(n for n, _, _ in NODES)})")
+    return data
+
+
+# -- processes --------------------------------------------------------------------------------------------
+@dataclass
+class NodeProcess:
+    name: str
+    command: list[str]
+    log_path: Path
+    process: subprocess.Popen | None = None
+    log: Any = None
+
+    def start(self, env: dict) -> None:
+        self.log = open(self.log_path, "w")
+        self.process = subprocess.Popen(self.command, env=env, stdout=self.log, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def exit_code(self) -> int | None:
+        return None if self.process is None else self.process.poll()
+
+    def last_line(self) -> str:
+        try:
+            lines = [line.strip() for line in self.log_path.read_text(errors="replace").splitlines() if line.strip()]
+        except OSError:
+            return ""
+        errors = [line for line in lines if "[ERROR]" in line or "error" in line.lower()]
+        return (errors or lines or [""])[-1]
+
+    def stop(self, timeout: float) -> None:
+        if self.process is None:
+            return
+        if self.process.poll() is None:
+            try:
+                os.killpg(self.process.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+            try:
+                self.process.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
+        if self.log is not None:
+            self.log.close()
+            self.log = None
+
+
+# -- the monitor: this process's view of the graph --------------------------------------------------------
+def _stamp(data: bytes) -> int:
+    """Header.stamp (or Clock.clock) in ns from a CDR payload: int32 sec, uint32 nanosec after 4 bytes."""
+    sec, nanosec = struct.unpack_from("<iI", data, 4) if data[1] == 1 else struct.unpack_from(">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+@dataclass
+class Progress:
+    stamps: dict = field(default_factory=dict)        # topic -> last stamp (ns)
+    progress_wall: float = field(default_factory=time.monotonic)
+    time_s: float = 0.0
+    leg: str = "?"
+    legs: str = "?"
+    to_go: float = math.nan
+    complete: bool = False
+    messages: int = 0
+    first_odometry_wall: float | None = None
+
+
+class Monitor:
+    """An rclpy node in the launcher: progress, completion and which node stopped answering."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState, LaserScan
+        from geometry_msgs.msg import TwistStamped
+
+        from auv_common import interface, qos
+
+        self.interface = interface
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("auv_launch_monitor", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.progress = Progress()
+        for topic, kind in ((interface.ODOMETRY, Odometry), (interface.SONAR, LaserScan),
+                            (interface.SETPOINT, TwistStamped), (interface.ACTUATORS, JointState)):
+            self.node.create_subscription(kind, topic, self._stamper(topic), qos.LOCKSTEP, raw=True)
+        self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, qos.DIAGNOSTICS)
+
+    def _stamper(self, topic: str):
+        def on_message(data: bytes) -> None:
+            t = _stamp(data)
+            p = self.progress
+            if topic == self.interface.ODOMETRY and t != p.stamps.get(topic):
+                p.progress_wall = time.monotonic()
+                p.time_s = t / 1e9
+                if p.first_odometry_wall is None:
+                    p.first_odometry_wall = p.progress_wall
+            p.stamps[topic] = t
+            p.messages += 1
+        return on_message
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name == "auv_guidance/guidance":
+                values = {kv.key: kv.value for kv in status.values}
+                self.progress.leg, self.progress.legs = values.get("leg", "?"), values.get("legs", "?")
+                try:
+                    self.progress.to_go = float(values.get("distance_to_go", "nan"))
+                except ValueError:
+                    pass
+                if status.message == MISSION_COMPLETE:
+                    self.progress.complete = True
+
+    def nodes_seen(self) -> set[str]:
+        return set(self.node.get_node_names())
+
+    def spin(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, deadline - time.monotonic())))
+
+    def stalled_node(self, guidance_period_ns: int, scan_period_ns: int) -> str:
+        """The node whose answer for the current step is missing."""
+        s, i = self.progress.stamps, self.interface
+        t = s.get(i.ODOMETRY, -1)
+        if t % guidance_period_ns == 0:
+            if t % scan_period_ns == 0 and s.get(i.SONAR, -1) < t:
+                return "sonar"
+            if s.get(i.SETPOINT, -1) < t:
+                return "guidance"
+        if s.get(i.ACTUATORS, -1) < t:
+            return "controller"
+        return "simulator"
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+# -- the run ------------------------------------------------------------------------------------------------
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="auv-launch", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", required=True, type=Path, help="scenario YAML (config/scenarios/paper.yaml)")
+    parser.add_argument("--params", type=Path, default=Path("config/params.yaml"), help="ROS 2 params file")
+    parser.add_argument("--method", choices=sorted(METHODS), default="mpc_smc")
+    parser.add_argument("--bag", type=Path, help="output MCAP (default runs/<scenario>-<method>.mcap)")
+    parser.add_argument("--realtime", type=float, metavar="RATE", help="pace the loop at RATE × real time")
+    parser.add_argument("--max-time", type=float, metavar="S", help="stop at this simulation time (s)")
+    parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAMETER=VALUE",
+                        help="override one node parameter (repeatable)")
+    parser.add_argument("--stall-timeout", type=float, default=15.0, metavar="S",
+                        help="wall seconds without progress before a node counts as stuck")
+    return parser.parse_args(argv)
+
+
+def run(argv: list[str] | None = None) -> int:
+    args = _arguments(argv)
+    scenario = load_scenario(args.scenario)
+    base = _load_params(args.params)
+    if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
+        raise LaunchError(EXIT_USAGE, f"--realtime {args.realtime}: must be a positive rate")
+    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
+        raise LaunchError(EXIT_USAGE, f"--max-time {args.max_time}: must be a positive time")
+    max_time = args.max_time or scenario.max_time
+    bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    work = bag.with_suffix(".d")
+    (work / "logs").mkdir(parents=True, exist_ok=True)
+    overrides = [_parse_override(text) for text in args.set]
+    params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides)
+    from auv_common.ament import executable_path
+
+    processes = {}
+    for name, package, executable in NODES:
+        params_file = work / f"{name}.yaml"
+        params_file.write_text(yaml.safe_dump({name: {"ros__parameters": params[name]}}, sort_keys=False))
+        try:
+            path = executable_path(package, executable)
+        except FileNotFoundError as exc:
+            raise LaunchError(EXIT_USAGE, str(exc)) from None
+        processes[name] = NodeProcess(name, [path, "--ros-args", "--params-file", str(params_file)],
+                                      work / "logs" / f"{name}.log")
+    if bag.exists():
+        bag.unlink()
+    env = dict(os.environ)
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    guidance_period_ns = round(float(params["guidance"].get("period", 0.1)) * 1e9)
+    scan_period_ns = round(float(params["sonar"].get("scan_period", 0.5)) * 1e9)
+    tty = sys.stderr.isatty()
+    started_wall = time.monotonic()
+    monitor = Monitor()
+    interrupted = False
+    outcome = None
+    try:
+        for name in ("recorder", "sonar", "guidance", "controller"):
+            processes[name].start(env)
+        _wait_for_nodes(monitor, processes, {"recorder", "sonar", "guidance", "controller"}, 60.0)
+        monitor.spin(0.3)  # let the endpoints match before time starts
+        processes["simulator"].start(env)
+        last_draw = 0.0
+        while True:
+            monitor.spin(0.05)
+            p = monitor.progress
+            if p.complete:
+                outcome = "mission complete"
+                break
+            sim_code = processes["simulator"].exit_code()
+            if sim_code == 0:
+                outcome = f"max-time {max_time:g} s reached"
+                break
+            for name, proc in processes.items():
+                code = proc.exit_code()
+                if code is not None and not (name == "simulator" and code == 0):
+                    stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns) if name == "simulator" else name
+                    reason = proc.last_line()
+                    if name == "simulator" and stuck != "simulator":
+                        raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
+                                                        f"(the simulator gave up: {reason})")
+                    raise LaunchError(EXIT_FAILURE, f"node '{name}' died (exit code {code}) at t = {p.time_s:.2f} s"
+                                                    + (f": {reason}" if reason else ""))
+            if p.stamps and time.monotonic() - p.progress_wall > args.stall_timeout:
+                stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns)
+                raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
+                                                f"(no progress for {args.stall_timeout:g} s)")
+            if tty and time.monotonic() - last_draw > 0.25:
+                last_draw = time.monotonic()
+                wall = time.monotonic() - started_wall
+                sys.stderr.write(f"\r  t = {p.time_s:7.1f} s   leg {p.leg}/{p.legs}   to go {p.to_go:6.1f} m   "
+                                 f"wall {wall:6.1f} s ")
+                sys.stderr.flush()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if tty:
+            sys.stderr.write("\n")
+        _stop_all(processes)
+        monitor.close()
+    wall = time.monotonic() - started_wall
+    if interrupted:
+        raise LaunchError(EXIT_INTERRUPTED, f"interrupted at t = {monitor.progress.time_s:.2f} s; bag kept: {bag}")
+    p = monitor.progress
+    startup = (p.first_odometry_wall or time.monotonic()) - started_wall
+    loop_wall = max(1e-9, p.progress_wall - (p.first_odometry_wall or p.progress_wall))
+    print(f"auv-launch: {scenario.name} {args.method}: {outcome} at t = {p.time_s:.2f} s; {wall:.1f} s wall "
+          f"(graph start-up {startup:.1f} s, loop {p.time_s / loop_wall:.1f}× real time); bag {bag}")
+    return EXIT_OK
+
+
+def _wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while True:
+        for name in names:
+            code = processes[name].exit_code()
+            if code is not None:
+                reason = processes[name].last_line()
+                raise LaunchError(EXIT_FAILURE if code != 2 else EXIT_USAGE,
+                                  f"node '{name}' exited at start-up (exit code {code})" + (f": {reason}" if reason else ""))
+        missing = names - monitor.nodes_seen()
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(sorted(missing))} not discovered within {timeout:g} s")
+        monitor.spin(0.1)
+
+
+def _stop_all(processes: dict) -> None:
+    """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes."""
+    order = ["simulator", "sonar", "guidance", "controller", "recorder"]
+    for name in order[:-1]:
+        proc = processes[name].process
+        if proc is not None and proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    for name in order[:-1]:
+        processes[name].stop(timeout=5.0)
+    time.sleep(0.2)
+    processes["recorder"].stop(timeout=10.0)
+
+
+def main(argv: list[str] | None = None) -> None:
+    try:
+        code = run(argv)
+    except (ScenarioError, LaunchError) as exc:
+        print(f"auv-launch: {exc}", file=sys.stderr)
+        code = getattr(exc, "code", EXIT_USAGE)
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

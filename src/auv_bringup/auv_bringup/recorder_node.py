@@ -1,0 +1,280 @@
+"""The ``recorder`` node: every topic of the graph into one rosbag2-compatible MCAP file (SPEC §10, §13).
+
+It runs in a process of its own, as rosbag2's recorder does, and subscribes to each recorded topic with
+``raw=True``, so what it writes is exactly the CDR that went over the wire.
+
+Times: log time and publish time are simulation time. A /clock message is logged at the time it carries;
+any other message at the simulation time when it was received -- the value of the last /clock received
+before it, looked up by the middleware's reception stamp, i.e. what a sim-time clock read on its arrival,
+however late the callback runs -- or, before the first /clock, at the stamp of its own header (all our
+messages but Clock begin with a std_msgs/Header; a MarkerArray's stamp is its first marker's). /clock is
+subscribed to as the time base even when it is not recorded; ``use_sim_time`` plays no part.
+
+Crash safety: :class:`~auv_bringup.bag.BagWriter` writes each chunk as soon as it is complete, and the
+recorder also closes the chunk in progress once per wall-clock second, so a recorder killed with SIGKILL
+leaves a file readable up to its last complete chunk (at most about a second lost). SIGINT and SIGTERM
+stop it gracefully: it keeps recording until its subscriptions have been quiet for a moment (at most
+:data:`DRAIN_LIMIT`), then finishes the file (summary, footer).
+
+/diagnostics, once per wall-clock second: the message count per topic, and ``ready`` = whether every
+recorded topic's subscription has matched at least one publisher (``unmatched`` lists those that have not).
+"""
+
+from __future__ import annotations
+
+import bisect
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile
+
+from auv_bringup.bag import BagError, BagWriter
+from auv_bringup.message_types import message_class, stamp_ns
+from auv_common import interface, qos
+from auv_common.fields import spec
+from auv_common.messages import diagnostics_message
+from auv_common.node_main import EXIT_OK, NodeExit, main_for
+from auv_common.parameters import ConfigurationError, declare_dataclasses
+
+FLUSH_PERIOD = 1.0         # s (wall): the chunk in progress is closed at least this often
+DIAGNOSTICS_PERIOD = 1.0   # s (wall)
+# The subscriptions queue deeper than the publishers (LOCKSTEP keeps 100): the loop does not wait for the
+# recorder, so a recorder that falls behind for a moment must buffer, not lose, what it has not written.
+QUEUE_DEPTH = 5000
+BATCH = 100                # messages a callback takes from its subscription at most
+DRAIN_QUIET = 0.2          # s (wall) without a message after SIGINT/SIGTERM before the file is finished
+DRAIN_LIMIT = 2.0          # s (wall) at most between the signal and finishing the file
+_CLOCK_TYPE = interface.RECORDED_TOPICS[interface.CLOCK]
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    """What to record and where."""
+
+    output: str = spec("", "", "", "the .mcap file to write (required; an existing file is replaced)")
+    topics: tuple[str, ...] = spec(tuple(interface.RECORDED_TOPICS), "", "",
+                                   "topics to record, each one of auv_common.interface.RECORDED_TOPICS "
+                                   "(default: all of them)")
+
+    def __post_init__(self) -> None:
+        if not self.output:
+            raise ValueError("parameter 'output' is required: the .mcap file to write")
+        if not self.topics:
+            raise ValueError("parameter 'topics' is empty: nothing to record")
+        unknown = [topic for topic in self.topics if topic not in interface.RECORDED_TOPICS]
+        if unknown:
+            raise ValueError(f"parameter 'topics': {', '.join(repr(t) for t in unknown)} not recordable "
+                             f"(known: {', '.join(interface.RECORDED_TOPICS)})")
+
+
+def subscription_qos(offered: QoSProfile) -> QoSProfile:
+    """The publisher's profile with a deeper queue (QUEUE_DEPTH): compatible, and nothing is dropped in a burst."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(offered.depth, QUEUE_DEPTH),
+                      reliability=offered.reliability, durability=offered.durability)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# simulation time by reception time (no rclpy)
+
+class ReceptionClock:
+    """Simulation time by reception time: the value of the last /clock received at or before a given moment.
+
+    The middleware stamps every sample with the wall time it was received; looking the simulation time up by
+    that stamp, rather than reading the clock when a callback gets round to the message, keeps a log time
+    right when the recorder runs behind the graph. Holds the last :data:`KEEP` ticks.
+    """
+
+    KEEP = 4096
+
+    def __init__(self) -> None:
+        self._received: list[int] = []  # wall ns, in reception order
+        self._values: list[int] = []    # simulation ns
+        self._trimmed = False
+
+    @property
+    def latest(self) -> int | None:
+        return self._values[-1] if self._values else None
+
+    def add(self, received_ns: int, value_ns: int) -> None:
+        if self._received and received_ns < self._received[-1]:
+            received_ns = self._received[-1]  # keep the lookup sorted should two stamps tie out of order
+        self._received.append(received_ns)
+        self._values.append(value_ns)
+        if len(self._values) > 2 * self.KEEP:
+            del self._received[:-self.KEEP], self._values[:-self.KEEP]
+            self._trimmed = True
+
+    def at(self, received_ns: int) -> int | None:
+        """Simulation time at wall time ``received_ns`` (0: unknown, take the latest); None before the first /clock."""
+        if not self._values:
+            return None
+        if received_ns <= 0:  # a middleware that does not stamp receptions: as of now
+            return self._values[-1]
+        index = bisect.bisect_right(self._received, received_ns) - 1
+        if index < 0:
+            return self._values[0] if self._trimmed else None  # older than what is kept: the oldest kept
+        return self._values[index]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the node
+
+class RecorderNode(Node):
+    """Subscribes (raw) to the recorded topics and writes every message with :class:`BagWriter`."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        (self.settings,) = declare_dataclasses(self, (RecorderSettings, ""))
+        topics = list(dict.fromkeys(self.settings.topics))  # in the given order, each once
+        types = {topic: interface.RECORDED_TOPICS[topic] for topic in topics}
+        try:
+            classes = {topic: message_class(type_name) for topic, type_name in types.items()}
+            clock_class = message_class(interface.RECORDED_TOPICS[interface.CLOCK])
+        except LookupError as exc:
+            raise ConfigurationError(str(exc)) from None
+
+        self.path = Path(self.settings.output)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.writer = BagWriter(self.path)
+        except OSError as exc:
+            raise ConfigurationError(f"parameter 'output': cannot create {self.path.parent} ({exc.strerror})") from None
+        except BagError as exc:
+            raise ConfigurationError(f"parameter 'output': {exc}") from None
+        try:
+            for topic in topics:
+                self.writer.add_topic(topic, types[topic], qos.TOPIC_QOS[topic])
+        except BagError as exc:
+            self.writer.close()
+            raise ConfigurationError(str(exc)) from None
+
+        self.counts = dict.fromkeys(topics, 0)
+        self.sim_clock = ReceptionClock()
+        self.last_message_wall = time.monotonic()
+        self.stop_requested_wall: float | None = None
+        self.record_clock = interface.CLOCK in topics
+        # /clock is the time base, subscribed to whether or not it is recorded
+        self.clock_sub = self.create_subscription(clock_class, interface.CLOCK, self.on_clock,
+                                                  subscription_qos(qos.TOPIC_QOS[interface.CLOCK]), raw=True)
+        self.subscriptions_by_topic = {interface.CLOCK: self.clock_sub} if self.record_clock else {}
+        for topic in topics:
+            if topic != interface.CLOCK:
+                self.subscriptions_by_topic[topic] = self.create_subscription(
+                    classes[topic], topic, self._recorder_for(topic, types[topic]),
+                    subscription_qos(qos.TOPIC_QOS[topic]), raw=True)
+        self.diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(FLUSH_PERIOD, self.on_flush, clock=wall)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics, clock=wall)
+        self.create_timer(0.05, self.on_stop_check, clock=wall)
+        self.get_logger().info(f"recording {len(topics)} topic(s) to {self.path}")
+
+    # the message path: a callback records its message, then takes what else is already queued on the same
+    # subscription (up to BATCH), which spares the executor's per-message overhead when the graph runs fast
+
+    def on_clock(self, cdr: bytes, info: dict) -> None:
+        t_ns = stamp_ns(cdr, _CLOCK_TYPE)
+        self.sim_clock.add(info.get("received_timestamp", 0), t_ns)
+        if self.record_clock:
+            self.writer.write(interface.CLOCK, cdr, t_ns, t_ns)
+            self.counts[interface.CLOCK] += 1
+            self.last_message_wall = time.monotonic()
+
+    def _drain_clock(self) -> None:
+        """Takes every /clock already received, so that the reception clock is up to date."""
+        sub = self.clock_sub
+        with sub.handle:
+            while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                self.on_clock(*taken)
+
+    def _recorder_for(self, topic: str, type_name: str):
+        write = self.writer.write
+        counts = self.counts
+
+        def record(cdr: bytes, info: dict) -> None:
+            self._drain_clock()
+            t_ns = self.sim_clock.at(info.get("received_timestamp", 0))
+            if t_ns is None:  # before the first /clock
+                t_ns = stamp_ns(cdr, type_name)
+            write(topic, cdr, t_ns, t_ns)
+            counts[topic] += 1
+
+        def on_message(cdr: bytes, info: dict) -> None:
+            record(cdr, info)
+            sub = self.subscriptions_by_topic[topic]
+            with sub.handle:
+                for _ in range(BATCH - 1):
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    record(*taken)
+            self.last_message_wall = time.monotonic()
+
+        return on_message
+
+    def on_flush(self) -> None:
+        self.writer.flush_chunk()
+
+    def unmatched_topics(self) -> list[str]:
+        return [topic for topic, sub in self.subscriptions_by_topic.items() if sub.get_publisher_count() < 1]
+
+    def publish_diagnostics(self) -> None:
+        unmatched = self.unmatched_topics()
+        ready = not unmatched
+        values: list[tuple[str, object]] = [("ready", ready), ("unmatched", " ".join(unmatched)),
+                                            ("output", str(self.path)), ("messages", self.writer.message_count)]
+        values += list(self.counts.items())
+        self.diag_pub.publish(diagnostics_message(
+            self.sim_clock.latest or 0, "auv_bringup/recorder",
+            "recording" if ready else "waiting for publishers",
+            values, DiagnosticStatus.OK if ready else DiagnosticStatus.WARN))
+
+    # stopping: a signal only asks; the timer finishes once the subscriptions are drained
+
+    def request_stop(self) -> None:
+        if self.stop_requested_wall is None:
+            self.stop_requested_wall = time.monotonic()
+        else:  # a second signal: stop now
+            self.stop_requested_wall = time.monotonic() - DRAIN_LIMIT
+
+    def on_stop_check(self) -> None:
+        if self.stop_requested_wall is None:
+            return
+        now = time.monotonic()
+        if now - self.last_message_wall >= DRAIN_QUIET or now - self.stop_requested_wall >= DRAIN_LIMIT:
+            raise NodeExit(EXIT_OK, f"recorder stopped: {self.writer.message_count} messages in {self.path}")
+
+    def destroy_node(self) -> None:
+        """Finishes the bag (summary and footer) on every way out of the node, then destroys it."""
+        writer = getattr(self, "writer", None)
+        if writer is not None:
+            writer.close()
+        super().destroy_node()
+
+
+def _recorder_stopping_on_signals() -> RecorderNode:
+    """The node, with SIGINT and SIGTERM turned into a graceful stop instead of rclpy's immediate shutdown.
+
+    rclpy's own handlers shut the context down and raise KeyboardInterrupt wherever the main thread is -- maybe
+    in the middle of writing a message; these only set a flag that the node's timer acts on.
+    """
+    import rclpy.signals
+
+    node = RecorderNode()
+    rclpy.signals.uninstall_signal_handlers()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: node.request_stop())
+    return node
+
+
+def main() -> None:
+    main_for("recorder", _recorder_stopping_on_signals)
+
+
+if __name__ == "__main__":
+    main()

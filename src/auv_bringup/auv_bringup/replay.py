@@ -1,0 +1,287 @@
+"""``auv-replay``: publishes a recorded bag with its original timing, scaled, and /clock (SPEC §12).
+
+    auv-replay BAG [--rate R] [--topics T ...] [--loop] [--no-clock] [--wait S]
+
+Each message goes out as the CDR bytes it was recorded as (``Publisher.publish(bytes)``), on a publisher of
+the type its schema names and of the QoS its channel offered (``offered_qos_profiles``: reliability,
+durability and queue depth; an unknown history or depth 0, as rosbag2 records some publishers, gives a
+queue of :data:`DEFAULT_DEPTH`). A message logged at t is published at wall time t0 + (t - t_first) / R.
+
+/clock: the bag's log time, which the recorder keeps in simulation time. Before the first message of each
+new log time, a rosgraph_msgs/Clock with that time; while waiting for the next message, ticks at
+:data:`CLOCK_RATE` on the wall clock with the bag time reached so far (never past the next message). The bag's
+own /clock channel is not replayed: the generated clock replaces it. ``--no-clock`` publishes no /clock at
+all (nor the recorded one, unless ``--topics`` names /clock).
+
+Before playing it waits (at most ``--wait`` S, default :data:`MATCH_TIMEOUT`) for every publisher to match
+a subscriber, and at the end (at most :data:`ACK_TIMEOUT`) for reliable subscribers to acknowledge what was
+sent. ``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
+
+Exit codes: 0 when the bag has been played; 2 on bad input, with one line on stderr: a missing or
+unreadable file, a file that is not MCAP, a topic named by --topics that the bag does not hold, a selected
+topic of a message type that is not installed (leave it out with --topics); a truncated bag (its writer was
+killed) is played up to its last complete chunk after one line saying so, and then also exits 2;
+130 on Ctrl-C (143 on SIGTERM).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, NoReturn
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from auv_bringup.bag import BagError, BagMessage, BagReader, qos_from_yaml
+from auv_bringup.message_types import message_class
+from auv_common import interface
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 130, 143
+MATCH_TIMEOUT = 2.0   # s (wall): longest wait for subscribers before playing
+ACK_TIMEOUT = 2.0     # s (wall): longest wait at the end for reliable subscribers to acknowledge
+CLOCK_RATE = 100.0    # Hz (wall): /clock ticks between messages
+DEFAULT_DEPTH = 100   # queue of a publisher whose recorded history is unknown (as the project's LOCKSTEP)
+PROG = "auv-replay"
+
+
+class ReplayError(Exception):
+    """Bad input; the message is one line."""
+
+
+class _Terminated(Exception):
+    """SIGTERM."""
+
+
+# ------------------------------------------------------------------------------------------------------------
+# what to play (no rclpy beyond QoS)
+
+@dataclass(frozen=True)
+class Track:
+    """One topic to play: its type, the class that publishes it, the QoS to offer."""
+
+    topic: str
+    type_name: str
+    message_class: type
+    qos: QoSProfile
+
+
+def publisher_qos(offered_yaml: str) -> tuple[QoSProfile, str | None]:
+    """(the profile to publish with, a warning or None) from a channel's ``offered_qos_profiles``.
+
+    Reliability, durability and the depth of a keep-last queue come from the offer; what the offer leaves
+    unknown or to the system's default becomes reliable, volatile, keep-last :data:`DEFAULT_DEPTH`.
+    """
+    warning = None
+    try:
+        offered = qos_from_yaml(offered_yaml)
+    except BagError as exc:
+        offered = QoSProfile(depth=DEFAULT_DEPTH, history=HistoryPolicy.UNKNOWN)
+        warning = f"{exc}; publishing reliable, volatile, depth {DEFAULT_DEPTH}"
+    if offered.history == HistoryPolicy.KEEP_ALL:
+        history, depth = HistoryPolicy.KEEP_ALL, offered.depth
+    elif offered.history == HistoryPolicy.KEEP_LAST and offered.depth > 0:
+        history, depth = HistoryPolicy.KEEP_LAST, offered.depth
+    else:
+        history, depth = HistoryPolicy.KEEP_LAST, DEFAULT_DEPTH
+    reliability = offered.reliability
+    if reliability not in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT):
+        reliability = ReliabilityPolicy.RELIABLE
+    durability = offered.durability
+    if durability not in (DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL):
+        durability = DurabilityPolicy.VOLATILE
+    return QoSProfile(history=history, depth=depth, reliability=reliability, durability=durability), warning
+
+
+def select_tracks(bag: Path, channels: dict[str, tuple[str, str]], topics: list[str] | None,
+                  clock: bool) -> tuple[list[Track], list[str]]:
+    """(the tracks to play, warning lines) from the bag's {topic: (type, QoS YAML)}; ReplayError on bad input."""
+    if topics is not None:
+        missing = [topic for topic in dict.fromkeys(topics) if topic not in channels]
+        if missing:
+            held = ", ".join(sorted(channels)) or "none"
+            raise ReplayError(f"{bag}: no topic {', '.join(missing)} in the bag (it holds: {held})")
+    wanted = list(channels) if topics is None else list(dict.fromkeys(topics))
+    # the recorded /clock is replaced by the generated one; with --no-clock it is played only if asked for
+    if clock or topics is None:
+        wanted = [topic for topic in wanted if topic != interface.CLOCK]
+    tracks, warnings = [], []
+    for topic in wanted:
+        type_name, offered = channels[topic]
+        try:
+            cls = message_class(type_name)
+        except LookupError as exc:
+            raise ReplayError(f"{bag}: {topic}: {exc}; leave the topic out with --topics") from None
+        profile, warning = publisher_qos(offered)
+        if warning:
+            warnings.append(f"{topic}: {warning}")
+        tracks.append(Track(topic, type_name, cls, profile))
+    return tracks, warnings
+
+
+# ------------------------------------------------------------------------------------------------------------
+# timing (no rclpy)
+
+@dataclass(frozen=True)
+class Timeline:
+    """Bag time <-> wall time for one pass: bag time ``start_ns`` is played at wall time ``start_wall``."""
+
+    rate: float
+    start_ns: int
+    start_wall: float
+
+    def wall_at(self, t_ns: int) -> float:
+        return self.start_wall + (t_ns - self.start_ns) * 1e-9 / self.rate
+
+    def bag_at(self, wall: float) -> int:
+        return self.start_ns + int((wall - self.start_wall) * self.rate * 1e9)
+
+
+def play_pass(messages: Iterable[BagMessage], rate: float, publish: Callable[[BagMessage], None],
+              publish_clock: Callable[[int], None] | None, now: Callable[[], float] = time.monotonic,
+              sleep: Callable[[float], None] = time.sleep) -> int:
+    """Publishes one pass of ``messages`` (in log-time order) on their schedule; returns how many."""
+    timeline = None
+    last_clock = -1
+    count = 0
+    tick = 1.0 / CLOCK_RATE
+    for message in messages:
+        t_ns = message.log_time_ns
+        if timeline is None:
+            timeline = Timeline(rate, t_ns, now())
+        deadline = timeline.wall_at(t_ns)
+        while (remaining := deadline - now()) > 0:
+            sleep(min(remaining, tick))
+            if publish_clock is not None:
+                reached = timeline.bag_at(now())
+                if last_clock < reached < t_ns:
+                    publish_clock(reached)
+                    last_clock = reached
+        if publish_clock is not None and t_ns > last_clock:
+            publish_clock(t_ns)
+            last_clock = t_ns
+        publish(message)
+        count += 1
+    return count
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the command
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:  # one line, not usage + error
+        self.exit(EXIT_BAD_INPUT, f"{PROG}: {message} (see {PROG} --help)\n")
+
+
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
+    parser = _Parser(prog=PROG, description="Publishes a recorded bag with its original timing (scaled) and /clock.")
+    parser.add_argument("bag", metavar="BAG", type=Path, help="the .mcap file (as auv-launch --bag records it)")
+    parser.add_argument("--rate", type=float, default=1.0, metavar="R", help="play R times as fast (default 1)")
+    parser.add_argument("--topics", nargs="+", metavar="T", help="play only these topics (default: all)")
+    parser.add_argument("--loop", action="store_true", help="play again from the start until Ctrl-C")
+    parser.add_argument("--no-clock", action="store_true", help="publish no /clock")
+    parser.add_argument("--wait", type=float, default=MATCH_TIMEOUT, metavar="S",
+                        help=f"wait at most S wall seconds for subscribers before playing (default {MATCH_TIMEOUT:g})")
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        parser.error(f"--rate {args.rate:g}: must be a positive number")
+    if not (math.isfinite(args.wait) and args.wait >= 0):
+        parser.error(f"--wait {args.wait:g}: must be a non-negative number of seconds")
+    return args
+
+
+def _warn(text: str) -> None:
+    print(f"{PROG}: warning: {text}", file=sys.stderr, flush=True)
+
+
+def _on_sigterm(*_: object) -> NoReturn:
+    raise _Terminated
+
+
+def run(argv: list[str] | None = None) -> int:
+    args = _arguments(argv)
+    try:
+        reader = BagReader(args.bag)
+    except BagError as exc:
+        raise ReplayError(str(exc)) from None
+    with reader:
+        if reader.truncated:
+            _warn(f"{reader.problem}; playing what is readable")
+        tracks, warnings = select_tracks(args.bag, reader.channels(), args.topics, clock=not args.no_clock)
+        for warning in warnings:
+            _warn(warning)
+        topics = [track.topic for track in tracks]
+        if not topics or reader.message_count == 0:
+            print(f"{PROG}: {args.bag}: no messages to play", flush=True)
+            return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
+        played = _play(reader, tracks, args)
+    print(f"{PROG}: played {played} messages from {args.bag}", flush=True)
+    return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
+
+
+def _play(reader: BagReader, tracks: list[Track], args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.duration import Duration
+    from rosgraph_msgs.msg import Clock
+
+    from auv_common import qos
+    from auv_common.messages import clock_message
+
+    try:
+        rclpy.init(args=[], signal_handler_options=rclpy.SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
+    except Exception as exc:  # RCLError, e.g. for a ROS_DOMAIN_ID out of range
+        reason = str(exc).split(", at /")[0].splitlines()[0]
+        raise ReplayError(f"cannot start ROS 2: {reason}") from None
+    node = rclpy.create_node("auv_replay")
+    try:
+        publishers = {track.topic: node.create_publisher(track.message_class, track.topic, track.qos)
+                      for track in tracks}
+        clock_pub = None if args.no_clock else node.create_publisher(Clock, interface.CLOCK, qos.CLOCK)
+        everyone = list(publishers.values()) + ([clock_pub] if clock_pub is not None else [])
+        deadline = time.monotonic() + args.wait
+        while time.monotonic() < deadline and any(pub.get_subscription_count() < 1 for pub in everyone):
+            time.sleep(0.02)
+
+        def publish(message: BagMessage) -> None:
+            publishers[message.topic].publish(message.data)
+
+        publish_clock = None if clock_pub is None else (lambda t_ns: clock_pub.publish(clock_message(t_ns)))
+        topics = list(publishers)
+        print(f"{PROG}: playing {args.bag}: {len(topics)} topic(s) at {args.rate:g}x"
+              + (", looping" if args.loop else "") + ("" if clock_pub is None else ", with /clock"), flush=True)
+        played = 0
+        while True:
+            played += play_pass(reader.messages(topics), args.rate, publish, publish_clock)
+            if not args.loop:
+                break
+        deadline = time.monotonic() + ACK_TIMEOUT
+        for pub in everyone:
+            pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+        return played
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(argv: list[str] | None = None) -> None:
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        code = run(argv)
+    except ReplayError as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        code = EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    except _Terminated:
+        print(f"{PROG}: terminated", file=sys.stderr)
+        code = EXIT_TERMINATED
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,164 @@
+"""The scenario file (SPEC §12): loading, validation, and its translation into node parameters.
+
+Every problem is reported as one line naming the file and the key, before any node starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+REQUIRED = ("name", "surge_speed", "acceptance_radius", "safe_distance", "max_time", "start", "waypoints")
+OPTIONAL = ("obstacles", "uncertainty")
+START_KEYS = ("position", "pitch", "yaw")
+OBSTACLE_KEYS = ("center", "radius")
+WINDOW_KEYS = ("start", "end", "scale")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    center: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Window:
+    start: float
+    end: float
+    scale: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    surge_speed: float
+    acceptance_radius: float
+    safe_distance: float
+    max_time: float
+    start_position: tuple[float, float, float]
+    start_pitch: float
+    start_yaw: float
+    waypoints: tuple[tuple[float, float, float], ...]
+    obstacles: tuple[Obstacle, ...]
+    uncertainty: tuple[Window, ...]
+
+
+class _Checker:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, problem: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {key}: {problem}")
+
+    def number(self, key: str, value: Any, minimum: float = -math.inf, positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(key, f"must be finite, got {value}")
+        if positive and value <= 0.0:
+            raise self.fail(key, f"must be positive, got {value:g}")
+        if value < minimum:
+            raise self.fail(key, f"must be at least {minimum:g}, got {value:g}")
+        return value
+
+    def point(self, key: str, value: Any) -> tuple[float, float, float]:
+        if not isinstance(value, (list, tuple)) or len(value) != 3:
+            raise self.fail(key, f"must be a list of 3 numbers [ξ, η, ζ], got {value!r}")
+        return tuple(self.number(f"{key}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
+
+    def mapping(self, key: str, value: Any, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"must be a mapping, got {value!r}")
+        unknown = [k for k in value if k not in required + optional]
+        if unknown:
+            raise self.fail(f"{key}.{unknown[0]}" if key else str(unknown[0]),
+                            f"unknown key (expected {', '.join(required + optional)})")
+        missing = [k for k in required if k not in value]
+        if missing:
+            raise self.fail(f"{key}.{missing[0]}" if key else missing[0], "missing")
+        return value
+
+    def sequence(self, key: str, value: Any) -> list:
+        if not isinstance(value, list):
+            raise self.fail(key, f"must be a list, got {value!r}")
+        return value
+
+
+def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
+    """Validate a loaded scenario document; ScenarioError names the first problem."""
+    c = _Checker(source)
+    top = c.mapping("", data, REQUIRED, OPTIONAL)
+    name = top["name"]
+    if not isinstance(name, str) or not name.strip() or any(ch in name for ch in "/\\\0"):
+        raise c.fail("name", f"must be a non-empty string usable in a file name, got {name!r}")
+    surge = c.number("surge_speed", top["surge_speed"], positive=True)
+    radius = c.number("acceptance_radius", top["acceptance_radius"], positive=True)
+    safe = c.number("safe_distance", top["safe_distance"], minimum=0.0)
+    max_time = c.number("max_time", top["max_time"], positive=True)
+    start = c.mapping("start", top["start"], START_KEYS)
+    position = c.point("start.position", start["position"])
+    pitch = c.number("start.pitch", start["pitch"])
+    yaw = c.number("start.yaw", start["yaw"])
+    if abs(pitch) >= 1.4:
+        raise c.fail("start.pitch", f"must lie within ±1.4 rad, got {pitch:g}")
+
+    raw_waypoints = c.sequence("waypoints", top["waypoints"])
+    if len(raw_waypoints) < 2:
+        raise c.fail("waypoints", f"needs at least two waypoints, got {len(raw_waypoints)}")
+    waypoints = tuple(c.point(f"waypoints[{i}]", p) for i, p in enumerate(raw_waypoints))
+    for i, (a, b) in enumerate(zip(waypoints, waypoints[1:])):
+        length = math.dist(a, b)
+        if length == 0.0:
+            raise c.fail(f"waypoints[{i + 1}]", f"repeats waypoints[{i}]: a leg of zero length")
+        if radius >= length:
+            raise c.fail("acceptance_radius", f"{radius:g} m is not shorter than leg {i + 1} "
+                                              f"(waypoints[{i}] → waypoints[{i + 1}], {length:.2f} m)")
+
+    obstacles = []
+    for i, raw in enumerate(c.sequence("obstacles", top.get("obstacles", []))):
+        o = c.mapping(f"obstacles[{i}]", raw, OBSTACLE_KEYS)
+        obstacle = Obstacle(c.point(f"obstacles[{i}].center", o["center"]),
+                            c.number(f"obstacles[{i}].radius", o["radius"], positive=True))
+        if math.dist(obstacle.center, position) <= obstacle.radius:
+            raise c.fail(f"obstacles[{i}]", "contains the start position")
+        obstacles.append(obstacle)
+
+    windows = []
+    for i, raw in enumerate(c.sequence("uncertainty", top.get("uncertainty", []))):
+        w = c.mapping(f"uncertainty[{i}]", raw, WINDOW_KEYS)
+        window = Window(c.number(f"uncertainty[{i}].start", w["start"], minimum=0.0),
+                        c.number(f"uncertainty[{i}].end", w["end"], minimum=0.0),
+                        c.number(f"uncertainty[{i}].scale", w["scale"], positive=True))
+        if window.end <= window.start:
+            raise c.fail(f"uncertainty[{i}].end", f"must be after start ({window.start:g} s), got {window.end:g}")
+        if windows and window.start < windows[-1].end:
+            raise c.fail(f"uncertainty[{i}].start", "windows must be in time order and must not overlap")
+        windows.append(window)
+
+    return Scenario(name.strip(), surge, radius, safe, max_time, position, pitch, yaw, waypoints,
+                    tuple(obstacles), tuple(windows))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; ScenarioError (one line) for anything wrong with it."""
+    source = Path(path).name
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ScenarioError(f"{source}{where}: not valid YAML: {getattr(exc, 'problem', None) or exc}") from None
+    return parse_scenario(data, source)

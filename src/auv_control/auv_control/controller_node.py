@@ -1,0 +1,284 @@
+"""The ``controller`` node: the dynamics controller, SMC (SPEC §6) or the PID baseline (SPEC §7).
+
+Event-driven on /auv/odom, in lockstep with the simulator: every odometry gets exactly one command on
+/auv/actuators (JointState: velocity[0] = n_p, position[1] = δ_s, position[2] = δ_r; effort = thrust
+k_p n_p|n_p| in N and the fin moments M_uuδs u²δ_s, N_uuδr u²δ_r in N·m), stamped with the odometry's
+time, in the order the odometry came. The same command before saturation goes out on
+/auv/actuators_commanded (same layout), so that saturation rates (SPEC §11) can be computed from a bag.
+
+Waiting rule. Odometry stamped on a multiple of ``guidance_period`` (0.1 s) is a guidance step: the
+guidance answers it, and the command waits for the /auv/setpoint stamped with that same time (and, for
+the PID, the /auv/attitude_reference of that time), so that lockstep runs are deterministic. Setpoints
+and references are buffered by stamp, so they may arrive before or after their odometry; the odometry
+in between is answered at once with the setpoint held from the last guidance step. A setpoint or
+reference that is not finite is rejected (logged, counted) but still counts as the guidance's answer:
+the step goes on with the last valid one held.
+
+Safe command. If a due setpoint (or reference) has not come within ``setpoint_timeout`` wall-clock
+seconds, that odometry is answered with the safe command — fins centred, propeller at the trim speed
+for the held u_d, or stopped (n_p = 0) if no valid setpoint has come yet — and a warning on
+/diagnostics. The node then keeps going: until the guidance is heard again it answers every odometry
+at once with the safe command (no more waiting, so a real-time run survives a slow or finished
+guidance), after which the laws resume with the newest setpoint. Odometry that is not finite, an
+off-step odometry before any setpoint, and a law result that is not finite get the safe command too;
+the laws' states never see a rejected value.
+
+Reference lag (``reference_lag``, SMC only, default true): (q_d, r_d) pass through the MPC's inner-loop
+lag (15) before the SMC — SPEC §6's ``mpc_reference_lag``. The node cannot tell which law the guidance
+runs, so the launcher sets it false for LOS+SMC; its time constants ``lag.*`` must be the MPC's T1, T2.
+The SMC's gains are ``smc.*`` (``smc.conditional_integration`` adds anti-windup to (35)), the PID's
+``pid.*``, the nominal vehicle ``vehicle.*`` (the simulator's defaults; never the uncertain plant).
+
+/diagnostics, every ``diagnostics_period`` of simulation time and on events (a rejected input, a safe
+command, a timeout): method, starting_up (SPEC §6 start-up rule), the counters of rejected inputs, safe
+commands and timeouts, and how often each actuator saturated.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from auv_common import interface, qos
+from auv_common.fields import spec
+from auv_common.messages import (MessageError, attitude_reference_from_message, diagnostics_message,
+                                 joint_state_message, ns_from_stamp, setpoint_from_message, state_from_odometry)
+from auv_common.node_main import main_for
+from auv_common.parameters import ConfigurationError, declare_dataclasses
+from auv_control.controller import ControllerSettings, DynamicsController, Setpoint, actuator_efforts
+from auv_control.pid import AttitudeReference, PidGains
+from auv_control.reference import ReferenceLagSettings
+from auv_control.smc import ControlOutput, SmcGains
+from auv_sim.remus100 import Remus100
+
+NANOSECONDS = interface.NANOSECONDS
+_SURGE = 5  # index of u in the state [ξ, η, ζ, θ, ψ, u, v, w, q, r]
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class GuidanceInput:
+    """When the node waits for the guidance, and how long."""
+
+    guidance_period: float = spec(0.1, "T", "s", "guidance period: odometry stamped on a multiple of it waits for "
+                                  "the setpoint of that stamp", minimum=1e-3, maximum=10.0)
+    setpoint_timeout: float = spec(2.0, "", "s (wall)", "longest wait for a due setpoint before the safe command",
+                                   minimum=0.01, maximum=3600.0)
+    diagnostics_period: float = spec(1.0, "", "s", "simulation time between /diagnostics messages",
+                                     minimum=0.01, maximum=3600.0)
+
+
+class StampedInput(Generic[T]):
+    """Messages buffered by stamp and taken in stamp order as the odometry reaches them.
+
+    ``value`` is the newest valid one taken (held between guidance steps), ``stamp`` the newest stamp
+    taken, valid or not (a rejected message still answers its step).
+    """
+
+    def __init__(self) -> None:
+        self.pending: dict[int, T | None] = {}
+        self.value: T | None = None
+        self.stamp = -1
+
+    def put(self, t_ns: int, value: T | None) -> None:
+        if t_ns > self.stamp:  # older than what is held: obsolete
+            self.pending[t_ns] = value
+
+    def take_until(self, t_ns: int) -> None:
+        for stamp in sorted(s for s in self.pending if s <= t_ns):
+            value = self.pending.pop(stamp)
+            if stamp > self.stamp:
+                self.stamp = stamp
+                if value is not None:
+                    self.value = value
+
+
+class ControllerNode(Node):
+    """rclpy wrapper around :class:`auv_control.controller.DynamicsController`."""
+
+    def __init__(self) -> None:
+        super().__init__("controller")
+        self.inputs, settings, smc, pid, lag, vehicle = declare_dataclasses(
+            self, (GuidanceInput, ""), (ControllerSettings, ""), (SmcGains, "smc."), (PidGains, "pid."),
+            (ReferenceLagSettings, "lag."), (Remus100, "vehicle."))
+        self.period_ns = round(settings.period * NANOSECONDS)
+        self.guidance_period_ns = round(self.inputs.guidance_period * NANOSECONDS)
+        if self.guidance_period_ns % self.period_ns:
+            raise ConfigurationError(f"'guidance_period' = {self.inputs.guidance_period:g} s is not a multiple of "
+                                     f"'period' = {settings.period:g} s")
+        try:
+            controller = DynamicsController(settings, smc, pid, lag, vehicle)
+        except ValueError as exc:
+            raise ConfigurationError(str(exc)) from None
+        self.controller = controller
+        self.diagnostics_ns = round(self.inputs.diagnostics_period * NANOSECONDS)
+        self.next_diagnostics_ns = 0
+
+        self.odometry: deque[tuple[int, tuple[float, ...] | None]] = deque()  # waiting to be answered, in order
+        self.last_odometry_ns = -1
+        self.waiting_since: float | None = None  # wall time the head of the queue began to wait
+        self.setpoints: StampedInput[Setpoint] = StampedInput()
+        self.references: StampedInput[AttitudeReference] = StampedInput()
+        self.required = {"setpoint", "reference"} if controller.needs_attitude_reference else {"setpoint"}
+        self.stale = False  # a due setpoint timed out and the guidance has not been heard since
+        self.heard: set[str] = set()
+        self.event = False  # something worth an immediate /diagnostics message happened
+        self.counters = {"commands": 0, "rejected_odometry": 0, "rejected_setpoints": 0, "rejected_references": 0,
+                         "rejected_results": 0, "out_of_order_odometry": 0, "setpoint_timeouts": 0,
+                         "safe_commands": 0, "saturated_propeller": 0, "saturated_stern_plane": 0,
+                         "saturated_rudder": 0}
+
+        self.command_pub = self.create_publisher(JointState, interface.ACTUATORS, qos.LOCKSTEP)
+        self.commanded_pub = self.create_publisher(JointState, interface.ACTUATORS_COMMANDED, qos.LOCKSTEP)
+        self.diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(Odometry, interface.ODOMETRY, self.on_odometry, qos.LOCKSTEP)
+        self.create_subscription(TwistStamped, interface.SETPOINT, self.on_setpoint, qos.LOCKSTEP)
+        if controller.needs_attitude_reference:
+            self.create_subscription(JointState, interface.ATTITUDE_REFERENCE, self.on_reference, qos.LOCKSTEP)
+        self.create_timer(0.05, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        lag_text = f", reference lag {'on' if controller.lag is not None else 'off'}" if controller.smc is not None else ""
+        self.get_logger().info(f"controller ready: {settings.method.upper()}{lag_text}, period {settings.period:g} s, "
+                               f"waits for the setpoint every {self.inputs.guidance_period:g} s")
+
+    # -- inputs -----------------------------------------------------------------------------------------
+    def on_odometry(self, msg: Odometry) -> None:
+        t_ns = ns_from_stamp(msg.header.stamp)
+        if t_ns <= self.last_odometry_ns:
+            self.counters["out_of_order_odometry"] += 1
+            return
+        self.last_odometry_ns = t_ns
+        try:
+            state: tuple[float, ...] | None = state_from_odometry(msg)
+        except MessageError as exc:
+            state = None
+            self.reject("rejected_odometry", f"rejected odometry at t = {t_ns / NANOSECONDS:.2f} s: {exc}; "
+                                             f"safe command")
+        self.odometry.append((t_ns, state))
+        self.answer_ready()
+
+    def on_setpoint(self, msg: TwistStamped) -> None:
+        t_ns = ns_from_stamp(msg.header.stamp)
+        try:
+            setpoint: Setpoint | None = Setpoint(*setpoint_from_message(msg))
+        except MessageError as exc:
+            setpoint = None
+            self.reject("rejected_setpoints", f"rejected setpoint at t = {t_ns / NANOSECONDS:.2f} s: {exc}; "
+                                              f"holding the last valid one")
+        self.setpoints.put(t_ns, setpoint)
+        self.hear("setpoint")
+
+    def on_reference(self, msg: JointState) -> None:
+        t_ns = ns_from_stamp(msg.header.stamp)
+        try:
+            reference: AttitudeReference | None = AttitudeReference(*attitude_reference_from_message(msg))
+        except MessageError as exc:
+            reference = None
+            self.reject("rejected_references", f"rejected attitude reference at t = {t_ns / NANOSECONDS:.2f} s: "
+                                               f"{exc}; holding the last valid one")
+        self.references.put(t_ns, reference)
+        self.hear("reference")
+
+    def reject(self, counter: str, text: str) -> None:
+        self.counters[counter] += 1
+        self.event = True
+        self.get_logger().warn(text, throttle_duration_sec=1.0)
+
+    def hear(self, kind: str) -> None:
+        self.heard.add(kind)
+        if self.stale and self.required <= self.heard:
+            self.stale = False
+            self.get_logger().info("the guidance answers again; control resumes")
+        self.answer_ready()
+
+    def on_watchdog(self) -> None:
+        if self.waiting_since is not None:
+            self.answer_ready()
+
+    # -- the step ---------------------------------------------------------------------------------------
+    def answered(self, t_ns: int) -> bool:
+        """The guidance's messages for the guidance step ``t_ns`` have come (valid or not)."""
+        return self.setpoints.stamp == t_ns and ("reference" not in self.required or self.references.stamp == t_ns)
+
+    def answer_ready(self) -> None:
+        """Answer the queued odometry in order, up to the first guidance step still waiting for its setpoint."""
+        while self.odometry:
+            t_ns, state = self.odometry[0]
+            self.setpoints.take_until(t_ns)
+            self.references.take_until(t_ns)
+            due = state is not None and t_ns % self.guidance_period_ns == 0
+            if due and not self.stale and not self.answered(t_ns):
+                now = time.monotonic()
+                if self.waiting_since is None:
+                    self.waiting_since = now
+                if now - self.waiting_since <= self.inputs.setpoint_timeout:
+                    return  # wait for the guidance's answer to this odometry
+                self.time_out(t_ns)
+            self.odometry.popleft()
+            self.waiting_since = None
+            self.answer(t_ns, state)
+
+    def time_out(self, t_ns: int) -> None:
+        self.counters["setpoint_timeouts"] += 1
+        self.stale, self.event = True, True
+        self.heard.clear()
+        missing = "setpoint and attitude reference" if "reference" in self.required else "setpoint"
+        self.get_logger().warn(f"no {missing} for t = {t_ns / NANOSECONDS:.2f} s within setpoint_timeout = "
+                               f"{self.inputs.setpoint_timeout:g} s; safe command until the guidance answers again")
+
+    def answer(self, t_ns: int, state: tuple[float, ...] | None) -> None:
+        held = self.setpoints.value
+        reference = self.references.value
+        if state is None or self.stale or held is None or (reference is None and "reference" in self.required):
+            out = self.controller.safe(held.surge_speed if held is not None else None)
+        else:
+            out = self.controller.step(state, held, reference)
+            if out.rejected:
+                self.reject("rejected_results", f"the {self.controller.settings.method.upper()} law gave a "
+                                                f"non-finite result at t = {t_ns / NANOSECONDS:.2f} s; safe command")
+        if out.rejected:
+            self.counters["safe_commands"] += 1
+            self.event = True
+        self.publish(out, t_ns, state[_SURGE] if state is not None else 0.0)
+
+    def publish(self, out: ControlOutput, t_ns: int, surge: float) -> None:
+        vehicle = self.controller.vehicle
+        for publisher, command in ((self.commanded_pub, out.commanded), (self.command_pub, out.applied)):
+            publisher.publish(joint_state_message(command.propeller_speed, command.stern_plane, command.rudder,
+                                                  t_ns, actuator_efforts(vehicle, command, surge)))
+        self.counters["commands"] += 1
+        for name, saturated in zip(("propeller", "stern_plane", "rudder"), out.saturated()):
+            self.counters[f"saturated_{name}"] += int(saturated)
+        if self.event or t_ns >= self.next_diagnostics_ns:
+            self.event = False
+            self.next_diagnostics_ns = (t_ns // self.diagnostics_ns + 1) * self.diagnostics_ns
+            self.publish_diagnostics(t_ns)
+
+    def publish_diagnostics(self, t_ns: int) -> None:
+        c = self.controller
+        degraded = self.stale or any(v for k, v in self.counters.items()
+                                     if k.startswith(("rejected", "setpoint_timeouts", "safe", "out_of_order")))
+        level = DiagnosticStatus.WARN if degraded else DiagnosticStatus.OK
+        message = "safe command: no setpoint" if self.stale else "controlling"
+        values = [
+            ("time", t_ns / NANOSECONDS), ("method", c.settings.method), ("reference_lag", c.lag is not None),
+            ("starting_up", c.starting_up), ("stale", self.stale),
+        ] + list(self.counters.items())
+        self.diag_pub.publish(diagnostics_message(t_ns, "auv_control/controller", message, values, level))
+
+
+def main() -> None:
+    main_for("controller", ControllerNode)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,414 @@
+"""The recorder and auv-replay as real processes (SPEC §10, §12, §13): what a test node publishes is in the bag
+in simulation time and readable by two independent readers, a killed recorder leaves a readable bag, and a
+replayed bag arrives byte for byte, in order, on its (scaled) timing, with /clock following the bag time."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from mcap.reader import make_reader
+from mcap.writer import Writer
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+
+from auv_bringup.bag import BagReader, BagWriter, message_definition, qos_to_yaml
+from auv_bringup.message_types import message_class, stamp_ns
+from auv_common import interface, qos
+from auv_common.ament import executable_path
+from auv_common.messages import (clock_message, joint_state_message, laser_scan_message, ns_from_stamp,
+                                 odometry_message)
+
+STEP_NS = 20_000_000  # the lockstep period
+SECOND = interface.NANOSECONDS
+TYPES = interface.RECORDED_TOPICS
+DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # a test subscriber that drops nothing
+
+
+def recorder_command(bag: Path, *parameters: str) -> list[str]:
+    command = [executable_path("auv_bringup", "recorder"), "--ros-args", "-p", f"output:={bag}"]
+    for parameter in parameters:
+        command += ["-p", parameter]
+    return command
+
+
+def state(k: int) -> list[float]:
+    return [0.5 * k, -0.25 * k, 2.0, 0.01, 0.1 * math.sin(k), 1.0, 0.0, 0.01, 0.001, -0.002]
+
+
+def scan(k: int, t_ns: int):
+    ranges = [math.inf] * 61
+    ranges[30] = 40.0 - 0.1 * k
+    return laser_scan_message(ranges, t_ns, math.radians(3.0), 0.5, 100.0, 0.5)
+
+
+def path_message(stamp_ns_: int) -> PathMsg:
+    path = PathMsg()
+    path.header.frame_id = interface.WORLD_FRAME
+    path.header.stamp.sec, path.header.stamp.nanosec = divmod(stamp_ns_, SECOND)
+    for north, east in ((10.0, 0.0), (10.0, 30.0)):
+        pose = PoseStamped()
+        pose.pose.position.x, pose.pose.position.y = north, east
+        path.poses.append(pose)
+    return path
+
+
+def recorder_status(diagnostics: list[DiagnosticArray]) -> list[dict[str, str]]:
+    return [{kv.key: kv.value for kv in status.values} for d in diagnostics for status in d.status
+            if status.name == "auv_bringup/recorder"]
+
+
+def by_topic(messages) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for m in messages:
+        out.setdefault(m.topic, []).append(m)
+    return out
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the pieces without processes
+
+def test_stamps_are_read_from_the_cdr_of_clock_header_messages_and_marker_arrays():
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    assert stamp_ns(serialize_message(clock_message(12 * SECOND + 345)), TYPES[interface.CLOCK]) == 12 * SECOND + 345
+    assert stamp_ns(serialize_message(odometry_message(state(1), 7 * SECOND + 1)), TYPES[interface.ODOMETRY]) \
+        == 7 * SECOND + 1
+    marker = Marker()
+    marker.header.stamp.sec, marker.header.stamp.nanosec = 3, 5
+    markers = TYPES[interface.OBSTACLES]
+    assert stamp_ns(serialize_message(MarkerArray(markers=[marker])), markers) == 3 * SECOND + 5
+    assert stamp_ns(serialize_message(MarkerArray()), markers) == 0
+    assert stamp_ns(b"\x00\x00\x00\x00\x00\x00\x00\x02\x00\x00\x00\x07", "rosgraph_msgs/msg/Clock") == 2 * SECOND + 7
+    assert stamp_ns(b"\x00\x01\x00", "rosgraph_msgs/msg/Clock") == 0 and stamp_ns(b"junk-junk-junk", "x/msg/Y") == 0
+
+
+def test_reception_clock_gives_the_last_tick_received_at_or_before_a_reception():
+    from auv_bringup.recorder_node import ReceptionClock
+
+    clock = ReceptionClock()
+    assert clock.at(100) is None and clock.latest is None
+    for received, value in ((100, 0), (200, STEP_NS), (300, 2 * STEP_NS)):
+        clock.add(received, value)
+    assert [clock.at(r) for r in (99, 100, 150, 200, 299, 1000)] == [None, 0, 0, STEP_NS, STEP_NS, 2 * STEP_NS]
+    assert clock.at(0) == clock.latest == 2 * STEP_NS  # no reception stamp: as of now
+
+
+def test_unknown_message_types_are_one_line_lookup_errors_naming_the_type():
+    assert message_class("nav_msgs/msg/Odometry") is Odometry
+    for name in ("no_such_msgs/msg/Thing", "nav_msgs/msg/NoSuch", "Odometry", "os/msg/path"):
+        with pytest.raises(LookupError) as error:
+            message_class(name)
+        assert name in str(error.value) and "\n" not in str(error.value)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the recorder
+
+def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_bag_on_sigint(
+        processes, ros_node, tmp_path):
+    bag = tmp_path / "recorded.mcap"
+    node = ros_node.node
+    streamed = (interface.CLOCK, interface.ODOMETRY, interface.ACTUATORS, interface.SONAR, interface.PATH)
+    pubs = {topic: node.create_publisher(message_class(TYPES[topic]), topic, qos.TOPIC_QOS[topic])
+            for topic in streamed}
+    path = serialize_message(path_message(1 * SECOND))
+    pubs[interface.PATH].publish(path)  # before the recorder exists: transient local brings it late
+    diagnostics: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics.append, qos.DIAGNOSTICS)
+    recorder = processes.start(recorder_command(bag, "use_sim_time:=true"))  # as the launcher starts it
+
+    def matched() -> bool:
+        return (all(pub.get_subscription_count() >= 1 for pub in pubs.values())
+                and pubs[interface.CLOCK].get_subscription_count() >= 2)  # the time source and the recorder's own
+
+    assert ros_node.spin_until(matched, 20.0), processes.output(recorder)
+
+    # before the first /clock there is no simulation time yet: the header stamp is the log time
+    early = serialize_message(odometry_message(state(-1), 3 * SECOND))
+    pubs[interface.ODOMETRY].publish(early)
+    assert ros_node.spin_until(lambda: any(s.get(interface.ODOMETRY) == "1" and s.get(interface.PATH) == "1"
+                                           for s in recorder_status(diagnostics)), 10.0), processes.output(recorder)
+    status = recorder_status(diagnostics)[-1]
+    assert status["ready"] == "False" and interface.SETPOINT in status["unmatched"].split()
+
+    sent: dict[str, list[bytes]] = {topic: [] for topic in streamed}
+    sent[interface.PATH].append(path)
+    sent[interface.ODOMETRY].append(early)
+
+    def publish(topic: str, message) -> None:
+        # serialized here: CDR padding bytes are not deterministic, so compare the very bytes that were sent
+        data = serialize_message(message)
+        pubs[topic].publish(data)
+        sent[topic].append(data)
+
+    start = 10 * SECOND
+    steps = 60
+    for k in range(steps):
+        t = start + k * STEP_NS
+        publish(interface.CLOCK, clock_message(t))
+        ros_node.spin_for(0.004)
+        publish(interface.ODOMETRY, odometry_message(state(k), t))
+        publish(interface.ACTUATORS, joint_state_message(120.0, 0.01 * k, -0.02, t, effort=(8.5, 0.1 * k, -0.3)))
+        if k % 10 == 0:
+            publish(interface.SONAR, scan(k, t))
+        ros_node.spin_for(0.004)
+
+    # ready once every recorded topic has a publisher
+    others = [node.create_publisher(message_class(TYPES[topic]), topic, qos.TOPIC_QOS[topic])
+              for topic in TYPES if topic not in streamed and topic != interface.DIAGNOSTICS]
+    assert others
+    assert ros_node.spin_until(lambda: any(s["ready"] == "True" and s[interface.ODOMETRY] == str(steps + 1)
+                                           for s in recorder_status(diagnostics)), 10.0), recorder_status(diagnostics)[-1]
+
+    os.killpg(recorder.pid, signal.SIGINT)
+    assert recorder.wait(timeout=15.0) == 0, processes.output(recorder)
+
+    with BagReader(bag) as reader:
+        assert not reader.truncated, reader.problem
+        assert reader.channels() == {topic: (TYPES[topic], qos_to_yaml(qos.TOPIC_QOS[topic])) for topic in TYPES}
+        got = by_topic(reader.messages())
+    for topic in streamed:
+        assert [m.data for m in got[topic]] == sent[topic], topic  # every message, the bytes of the wire, in order
+    assert all(m.log_time_ns == m.publish_time_ns for ms in got.values() for m in ms)
+    assert [m.log_time_ns for m in got[interface.CLOCK]] == [start + k * STEP_NS for k in range(steps)]
+    assert got[interface.PATH][0].log_time_ns == 1 * SECOND and got[interface.ODOMETRY][0].log_time_ns == 3 * SECOND
+    # the others: the simulation time when they arrived, i.e. the /clock published just before them (and
+    # stamped with the same time); a step's slack for a middleware that delivers out of order under load
+    offsets = [m.log_time_ns - stamp_ns(m.data, TYPES[topic]) for topic in (interface.ODOMETRY, interface.ACTUATORS,
+               interface.SONAR) for m in got[topic][1 if topic == interface.ODOMETRY else 0:]]
+    assert len(offsets) == 2 * steps + 6 and all(abs(offset) <= STEP_NS for offset in offsets), offsets
+    assert offsets.count(0) >= 0.9 * len(offsets), offsets
+    assert got[interface.DIAGNOSTICS]  # its own status
+
+    # two independent readers decode every message
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+
+    total = sum(len(ms) for ms in got.values())
+    with open(bag, "rb") as f:
+        decoded = list(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert len(decoded) == total
+    scans = [value for _, channel, _, value in decoded if channel.topic == interface.SONAR]
+    assert len(scans) == 6 and math.isinf(scans[0].ranges[0]) and scans[1].ranges[30] == pytest.approx(39.0)
+    odometry = [value for _, channel, _, value in decoded if channel.topic == interface.ODOMETRY]
+    assert [o.pose.pose.position.x for o in odometry] == [0.5 * k for k in range(-1, steps)]
+    with AnyReader([bag]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == TYPES
+        values = [(c.topic, reader.deserialize(raw, c.msgtype)) for c, _, raw in reader.messages()]
+    assert len(values) == total
+    joints = [v for topic, v in values if topic == interface.ACTUATORS]
+    assert list(joints[5].name) == list(interface.ACTUATOR_JOINTS) and joints[5].position[1] == pytest.approx(0.05)
+    assert any(math.isinf(r) for topic, v in values if topic == interface.SONAR for r in v.ranges)
+
+
+def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_complete_chunk_sigterm_finishes_it(
+        processes, ros_node, tmp_path):
+    node = ros_node.node
+    odom = node.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
+    clock = node.create_publisher(Clock, interface.CLOCK, qos.CLOCK)
+    topics = f"topics:=[{interface.CLOCK}, {interface.ODOMETRY}]"
+    killed = processes.start(recorder_command(tmp_path / "killed.mcap", topics), name="recorder-killed")
+    terminated = processes.start(recorder_command(tmp_path / "terminated.mcap", topics), name="recorder-terminated")
+    assert ros_node.spin_until(lambda: odom.get_subscription_count() >= 2 and clock.get_subscription_count() >= 2,
+                               20.0), processes.output(killed) + processes.output(terminated)
+    # 10 Hz for 2.5 s: ~20 kB, less than one chunk -- only the once-a-second flush puts it on disk
+    sent = 25
+    for k in range(sent):
+        clock.publish(clock_message(k * 5 * STEP_NS))
+        odom.publish(odometry_message(state(k), k * 5 * STEP_NS))
+        ros_node.spin_for(0.1)
+    assert killed.poll() is None and terminated.poll() is None, processes.output(killed)
+    os.killpg(killed.pid, signal.SIGKILL)
+    os.killpg(terminated.pid, signal.SIGTERM)
+    killed.wait(timeout=5.0)
+    assert terminated.wait(timeout=10.0) == 0, processes.output(terminated)
+
+    def positions(reader: BagReader) -> list[float]:
+        return [deserialize_message(m.data, Odometry).pose.pose.position.x
+                for m in reader.messages([interface.ODOMETRY])]
+
+    with BagReader(tmp_path / "killed.mcap") as reader:
+        assert reader.truncated and "truncated" in reader.problem
+        readable = positions(reader)
+    assert len(readable) >= 1
+    assert readable == [0.5 * k for k in range(len(readable))]  # a prefix: nothing lost in the middle
+    with BagReader(tmp_path / "terminated.mcap") as reader:
+        assert not reader.truncated, reader.problem
+        assert positions(reader) == [0.5 * k for k in range(sent)]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# auv-replay
+
+REPLAYED = (interface.CLOCK, interface.ODOMETRY, interface.ACTUATORS, interface.SONAR, interface.PATH)
+
+
+def write_bag(path: Path, seconds: float = 2.0, **writer_options) -> list[tuple[str, bytes, int]]:
+    """A lockstep-shaped bag (the path once, /clock, /auv/odom, /auv/actuators every step, a scan every 0.5 s)
+    starting at t = 100 s; returns what was written, (topic, cdr, log time), in written order."""
+    written = []
+    with BagWriter(path, **writer_options) as writer:
+        for topic in REPLAYED:
+            writer.add_topic(topic, TYPES[topic], qos.TOPIC_QOS[topic])
+
+        def write(topic: str, message, t: int) -> None:
+            data = serialize_message(message)
+            writer.write(topic, data, t)
+            written.append((topic, data, t))
+
+        start = 100 * SECOND
+        write(interface.PATH, path_message(start), start)
+        for k in range(round(seconds * SECOND / STEP_NS)):
+            t = start + k * STEP_NS
+            write(interface.CLOCK, clock_message(t), t)
+            write(interface.ODOMETRY, odometry_message(state(k), t), t)
+            write(interface.ACTUATORS, joint_state_message(120.0, 0.01 * k, -0.02, t, effort=(8.5, 0.0, -0.3)), t)
+            if k % 25 == 0:
+                write(interface.SONAR, scan(k, t), t)
+    return written
+
+
+class Listener:
+    """Raw subscriptions on the replayed topics: (bytes, wall arrival time in s) per topic, and the /clock values."""
+
+    def __init__(self, node) -> None:
+        self.received: dict[str, list[tuple[bytes, float]]] = {topic: [] for topic in REPLAYED}
+        self.clock: list[int] = []
+        for topic in REPLAYED:
+            profile = qos.LATCHED if topic == interface.PATH else DEEP
+            node.create_subscription(message_class(TYPES[topic]), topic, self._on(topic), profile, raw=True)
+
+    def _on(self, topic: str):
+        def on_message(data: bytes, info: dict) -> None:
+            # the middleware's reception stamp: arrival times even when this process spins late
+            self.received[topic].append((data, info["received_timestamp"] * 1e-9))
+            if topic == interface.CLOCK:
+                self.clock.append(ns_from_stamp(deserialize_message(data, Clock).clock))
+        return on_message
+
+    def data(self, topic: str) -> list[bytes]:
+        return [data for data, _ in self.received[topic]]
+
+    def span(self, topic: str) -> float:
+        times = [t for _, t in self.received[topic]]
+        return times[-1] - times[0]
+
+
+def replay(processes, ros_node, bag: Path, *options: str, timeout: float = 30.0) -> subprocess.Popen:
+    # --wait: on a loaded machine discovery can take longer than the default 2 s
+    proc = processes.start(["auv-replay", str(bag), "--wait", "20", *options], name="auv-replay")
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        ros_node.spin_for(0.02)
+    ros_node.spin_for(0.3)
+    assert proc.poll() is not None, f"auv-replay still running: {processes.output(proc)}"
+    return proc
+
+
+def test_replay_publishes_the_recorded_bytes_in_order_on_scaled_timing_with_clock_then_loops_until_ctrl_c(
+        processes, ros_node, tmp_path):
+    bag = tmp_path / "played.mcap"
+    written = write_bag(bag, seconds=2.0)
+    listener = Listener(ros_node.node)
+    proc = replay(processes, ros_node, bag, "--rate", "4")
+    assert proc.returncode == 0, processes.output(proc)
+    for topic in REPLAYED[1:]:
+        assert listener.data(topic) == [data for t, data, _ in written if t == topic], topic
+    # 1.98 s of bag time at 4x: about half a second (loose bounds: no tight timing here)
+    assert 0.3 < listener.span(interface.ODOMETRY) < 1.5, listener.span(interface.ODOMETRY)
+    # /clock is generated from the log times: monotonic, over the bag's span, every message time present
+    log_times = sorted({t for _, _, t in written})
+    assert listener.clock == sorted(listener.clock)
+    assert listener.clock[0] == log_times[0] and listener.clock[-1] == log_times[-1]
+    assert set(log_times) <= set(listener.clock)
+    assert deserialize_message(listener.data(interface.CLOCK)[0], Clock)  # generated, well-formed
+
+    # --loop plays it again, until Ctrl-C: exit 130
+    for values in listener.received.values():
+        values.clear()
+    steps = sum(1 for t, _, _ in written if t == interface.ODOMETRY)
+    looping = processes.start(["auv-replay", str(bag), "--rate", "10", "--loop", "--wait", "20"],
+                              name="auv-replay-loop")
+    assert ros_node.spin_until(lambda: len(listener.received[interface.ODOMETRY]) > steps + 10, 20.0), \
+        processes.output(looping)
+    os.killpg(looping.pid, signal.SIGINT)
+    assert looping.wait(timeout=10.0) == 130, processes.output(looping)
+    odometry = listener.data(interface.ODOMETRY)
+    assert odometry[steps:steps + 10] == odometry[:10]  # the second pass repeats the first
+    assert "Traceback" not in processes.output(looping)
+
+
+def test_replay_of_selected_topics_without_clock_at_real_time(processes, ros_node, tmp_path):
+    bag = tmp_path / "selected.mcap"
+    written = write_bag(bag, seconds=2.0)
+    listener = Listener(ros_node.node)
+    proc = replay(processes, ros_node, bag, "--topics", interface.ODOMETRY, interface.SONAR, "--no-clock")
+    assert proc.returncode == 0, processes.output(proc)
+    assert listener.data(interface.ODOMETRY) == [data for t, data, _ in written if t == interface.ODOMETRY]
+    assert len(listener.data(interface.SONAR)) == 4
+    assert listener.received[interface.CLOCK] == [] and listener.received[interface.ACTUATORS] == []
+    assert listener.received[interface.PATH] == []
+    assert 1.2 < listener.span(interface.ODOMETRY) < 4.0, listener.span(interface.ODOMETRY)  # 1.98 s at 1x
+
+
+def run_replay(domain: int, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    return subprocess.run(["auv-replay", *args], capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def assert_one_line_error(result: subprocess.CompletedProcess, *words: str) -> None:
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    assert "Traceback" not in result.stderr + result.stdout
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("auv-replay: ") and all(word in lines[0] for word in words), lines[0]
+
+
+def test_replay_rejects_bad_input_with_one_line_and_exit_2(tmp_path, domain_id):
+    assert_one_line_error(run_replay(domain_id, str(tmp_path / "missing.mcap")), "missing.mcap", "cannot read")
+    text = tmp_path / "notes.mcap"
+    text.write_text("not a bag\n")
+    assert_one_line_error(run_replay(domain_id, str(text)), "notes.mcap", "not an MCAP file")
+    assert_one_line_error(run_replay(domain_id, str(text), "--rate", "0"), "--rate")
+
+    bag = tmp_path / "whole.mcap"
+    write_bag(bag, seconds=1.0, chunk_size=4096)
+    assert_one_line_error(run_replay(domain_id, str(bag), "--topics", "/no/such/topic"), "/no/such/topic")
+    data = bag.read_bytes()
+    with BagReader(bag) as reader:
+        complete = sum(1 for m in reader.messages() if m.topic != interface.CLOCK)  # /clock: generated instead
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:len(data) // 4])  # inside the chunks
+    result = run_replay(domain_id, str(cut), "--rate", "100")  # plays what is readable, says so, exit 2
+    assert_one_line_error(result, "cut.mcap", "truncated", "playing what is readable")
+    played = int(result.stdout.split("played ")[1].split()[0])
+    assert 0 < played < complete, result.stdout
+
+    # a message type that is not installed: one line naming it, unless --topics leaves the topic out
+    unknown = tmp_path / "unknown.mcap"
+    with open(unknown, "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        odometry = writer.register_schema("nav_msgs/msg/Odometry", "ros2msg",
+                                          message_definition("nav_msgs/msg/Odometry").encode())
+        thing = writer.register_schema("no_such_msgs/msg/Thing", "ros2msg", b"float64 x\n")
+        offered = {"offered_qos_profiles": qos_to_yaml(qos.LOCKSTEP)}
+        odom_channel = writer.register_channel(interface.ODOMETRY, "cdr", odometry, offered)
+        thing_channel = writer.register_channel("/thing", "cdr", thing, offered)
+        writer.add_message(odom_channel, 0, serialize_message(odometry_message(state(0), 0)), 0)
+        writer.add_message(thing_channel, 0, b"\x00\x01\x00\x00" + bytes(8), 0)
+        writer.finish()
+    assert_one_line_error(run_replay(domain_id, str(unknown)), "no_such_msgs/msg/Thing", "/thing")
+    result = run_replay(domain_id, str(unknown), "--topics", interface.ODOMETRY, "--no-clock")
+    assert result.returncode == 0 and result.stderr == "", result.stderr
