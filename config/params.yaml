@@ -13,6 +13,7 @@ simulator:
     startup_timeout: 30.0  # s (wall), longest wait for the graph before the first step
     min_odometry_subscribers: 1  # subscribers /auv/odom must have before the first step
     min_clock_subscribers: 0  # subscribers /clock must have before the first step (the launcher counts the nodes on sim time and the recorder)
+    wait_for_start: false  # also wait for the launcher's /auv/start (it sends it once every node's endpoints are discovered, so that no first message is lost)
     max_time: 0.0  # s, stop (exit 0) at this simulation time; 0: run until stopped
     diagnostics_period: 1.0  # s, simulation time between /diagnostics messages
     step_period: 0.02  # s, command period: the dynamics controller's rate, one lockstep step

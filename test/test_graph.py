@@ -93,13 +93,22 @@ def test_paper_mission_completes_through_the_process_graph_without_collision(tmp
     assert math.dist(track[-1], scenario["waypoints"][-1]) <= scenario["acceptance_radius"] + 0.5
 
 
-def test_shortened_mission_twice_gives_byte_identical_odometry_and_a_complete_bag(tmp_path):
-    scenario = short_scenario(tmp_path)
-    bags = [tmp_path / "a.mcap", tmp_path / "b.mcap"]
-    for bag in bags:
-        code, out, err = launch(tmp_path, scenario, "mpc_smc", bag)
-        assert code == 0, err[-3000:]
-        assert "mission complete" in out
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory) -> Path:
+    """One shortened MPC+SMC mission through the graph, shared by the tests below."""
+    tmp_path = tmp_path_factory.mktemp("short")
+    bag = tmp_path / "a.mcap"
+    code, out, err = launch(tmp_path, short_scenario(tmp_path), "mpc_smc", bag)
+    assert code == 0, err[-3000:]
+    assert "mission complete" in out
+    return bag
+
+
+def test_shortened_mission_twice_gives_byte_identical_odometry_and_a_complete_bag(tmp_path, short_run):
+    bags = [short_run, tmp_path / "b.mcap"]
+    code, out, err = launch(tmp_path, short_scenario(tmp_path), "mpc_smc", bags[1])
+    assert code == 0, err[-3000:]
+    assert "mission complete" in out
     payloads = []
     for bag in bags:
         with BagReader(bag) as reader:
@@ -128,7 +137,7 @@ def test_bag_decodes_with_two_independent_readers(tmp_path):
     with open(bag, "rb") as f:
         for _, channel, _, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
-    assert counts[interface.ODOMETRY] >= 1000 and counts[interface.ATTITUDE_REFERENCE] >= 190
+    assert counts[interface.ODOMETRY] >= 1000 and counts[interface.ATTITUDE_REFERENCE] >= 190, counts
     from rosbags.highlevel import AnyReader
 
     with AnyReader([bag]) as reader:
@@ -136,7 +145,7 @@ def test_bag_decodes_with_two_independent_readers(tmp_path):
         for connection, _, raw in reader.messages():
             reader.deserialize(raw, connection.msgtype)
             n += 1
-    assert n == sum(counts.values())
+    assert n == sum(counts.values()), (n, counts)
 
 
 @pytest.mark.parametrize("victim", ["guidance", "controller"])
@@ -161,3 +170,29 @@ def test_killing_a_node_stops_the_launcher_naming_it_and_keeps_a_readable_bag(tm
     assert f"'{victim}'" in err and len(err.strip().splitlines()) == 1
     with BagReader(bag) as reader:
         assert sum(1 for _ in reader.messages([interface.ODOMETRY])) > 10
+
+
+def test_replaying_odometry_and_sonar_into_a_fresh_guidance_reproduces_the_setpoints(short_run, processes, ros_node):
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.serialization import deserialize_message
+
+    from auv_common import qos
+    from auv_common.ament import executable_path
+
+    with BagReader(short_run) as reader:
+        recorded = [deserialize_message(m.data, TwistStamped) for m in reader.messages([interface.SETPOINT])]
+    received: list[TwistStamped] = []
+    sub = ros_node.node.create_subscription(TwistStamped, interface.SETPOINT, received.append, qos.LOCKSTEP)
+    params = short_run.with_suffix(".d") / "guidance.yaml"
+    processes.start([executable_path("auv_guidance", "guidance"), "--ros-args", "--params-file", str(params)])
+    assert ros_node.spin_until(lambda: sub.get_publisher_count() >= 1, 30.0)
+    replay = processes.start(["auv-replay", str(short_run), "--rate", "20", "--topics", interface.ODOMETRY,
+                              interface.SONAR, "--wait", "20"])
+    assert ros_node.spin_until(lambda: len(received) >= len(recorded) or replay.poll() is not None, 120.0)
+    ros_node.spin_until(lambda: len(received) >= len(recorded), 10.0)
+    assert replay.wait(timeout=30) == 0, processes.output(replay)
+    assert len(received) == len(recorded) > 500
+    for a, b in zip(received, recorded):
+        assert a.header.stamp == b.header.stamp
+        assert (a.twist.angular.y, a.twist.angular.z, a.twist.linear.y, a.twist.linear.z) == \
+            (b.twist.angular.y, b.twist.angular.z, b.twist.linear.y, b.twist.linear.z)  # identical, not close

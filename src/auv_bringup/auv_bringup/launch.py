@@ -37,7 +37,10 @@ METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mp
 NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"),
          ("guidance", "auv_guidance", "guidance"), ("controller", "auv_control", "controller"),
          ("simulator", "auv_sim", "simulator"))
-ON_SIM_TIME = ("recorder", "sonar", "guidance", "controller")
+# The nodes work from the stamps of the messages they answer, not from their own clock, and the recorder
+# reads /clock itself to log in simulation time: use_sim_time's TimeSource would cost every node one
+# more /clock callback per step for nothing.
+ON_SIM_TIME: tuple[str, ...] = ()
 ODOMETRY_SUBSCRIBERS = ("recorder", "sonar", "guidance", "controller")  # + this launcher's monitor
 MISSION_COMPLETE = "mission complete"
 
@@ -69,8 +72,8 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
     for node, _, _ in NODES:
         section = base.get(node, {})
         params[node] = copy.deepcopy(section.get("ros__parameters", {})) if isinstance(section, dict) else {}
-    for node in ON_SIM_TIME:
-        params[node]["use_sim_time"] = True
+    for node in ("sonar", "guidance", "controller", "recorder"):
+        params[node]["use_sim_time"] = node in ON_SIM_TIME
     sim = params["simulator"]
     sim.update({
         "use_sim_time": False,
@@ -80,8 +83,8 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
         "uncertainty_end": _floats(w.end for w in scenario.uncertainty),
         "uncertainty_scale": _floats(w.scale for w in scenario.uncertainty),
         "min_odometry_subscribers": len(ODOMETRY_SUBSCRIBERS) + 1,
-        "min_clock_subscribers": len(ON_SIM_TIME),
-        "realtime_rate": float(realtime), "max_time": float(max_time),
+        "min_clock_subscribers": 1,  # the recorder
+        "realtime_rate": float(realtime), "max_time": float(max_time), "wait_for_start": True,
     })
     params["sonar"].update({"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
                             "sphere_radii": _floats(o.radius for o in scenario.obstacles)})
@@ -216,8 +219,6 @@ class Monitor:
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
-        from sensor_msgs.msg import JointState, LaserScan
-        from geometry_msgs.msg import TwistStamped
 
         from auv_common import interface, qos
 
@@ -228,9 +229,11 @@ class Monitor:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.progress = Progress()
-        for topic, kind in ((interface.ODOMETRY, Odometry), (interface.SONAR, LaserScan),
-                            (interface.SETPOINT, TwistStamped), (interface.ACTUATORS, JointState)):
-            self.node.create_subscription(kind, topic, self._stamper(topic), qos.LOCKSTEP, raw=True)
+        self._start_pub = None
+        # one lockstep topic only (each subscription costs every node a delivery per step); which node
+        # answered which step comes from the diagnostics the sonar and the guidance publish per step
+        self.node.create_subscription(Odometry, interface.ODOMETRY, self._stamper(interface.ODOMETRY), qos.LOCKSTEP,
+                                      raw=True)
         self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, qos.DIAGNOSTICS)
 
     def _stamper(self, topic: str):
@@ -247,7 +250,9 @@ class Monitor:
         return on_message
 
     def _on_diagnostics(self, msg) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         for status in msg.status:
+            self.progress.stamps[status.name] = max(stamp, self.progress.stamps.get(status.name, -1))
             if status.name == "auv_guidance/guidance":
                 values = {kv.key: kv.value for kv in status.values}
                 self.progress.leg, self.progress.legs = values.get("leg", "?"), values.get("legs", "?")
@@ -257,6 +262,16 @@ class Monitor:
                     pass
                 if status.message == MISSION_COMPLETE:
                     self.progress.complete = True
+
+    def start_time(self) -> None:
+        """Tell the simulator that the graph is wired (transient local: it gets it whenever it matches)."""
+        from std_msgs.msg import Empty
+
+        from auv_common import qos
+
+        if self._start_pub is None:
+            self._start_pub = self.node.create_publisher(Empty, self.interface.START, qos.LATCHED)
+        self._start_pub.publish(Empty())
 
     def nodes_seen(self) -> set[str]:
         return set(self.node.get_node_names())
@@ -268,16 +283,14 @@ class Monitor:
 
     def stalled_node(self, guidance_period_ns: int, scan_period_ns: int) -> str:
         """The node whose answer for the current step is missing."""
-        s, i = self.progress.stamps, self.interface
-        t = s.get(i.ODOMETRY, -1)
-        if t % guidance_period_ns == 0:
-            if t % scan_period_ns == 0 and s.get(i.SONAR, -1) < t:
-                return "sonar"
-            if s.get(i.SETPOINT, -1) < t:
-                return "guidance"
-        if s.get(i.ACTUATORS, -1) < t:
-            return "controller"
-        return "simulator"
+        s = self.progress.stamps
+        t = s.get(self.interface.ODOMETRY, -1)
+        due = t - t % guidance_period_ns  # the latest guidance step
+        if due % scan_period_ns == 0 and s.get("auv_sonar/sonar", -1) < due:
+            return "sonar"
+        if s.get("auv_guidance/guidance", -1) < due:
+            return "guidance"
+        return "controller"  # the simulator waits for the controller's answer on every step
 
     def close(self) -> None:
         import rclpy
@@ -342,11 +355,14 @@ def run(argv: list[str] | None = None) -> int:
     interrupted = False
     outcome = None
     try:
-        for name in ("recorder", "sonar", "guidance", "controller"):
+        # all at once; time starts when every endpoint of the loop is discovered (/auv/start), so that no
+        # first message is lost to a reader its writer has not matched yet
+        for name in ("recorder", "sonar", "guidance", "controller", "simulator"):
             processes[name].start(env)
-        _wait_for_nodes(monitor, processes, {"recorder", "sonar", "guidance", "controller"}, 60.0)
-        monitor.spin(0.3)  # let the endpoints match before time starts
-        processes["simulator"].start(env)
+        _wait_for_nodes(monitor, processes, {"recorder", "sonar", "guidance", "controller", "simulator"}, 60.0)
+        _wait_for_endpoints(monitor, processes, expected_endpoints(args.method), 60.0)
+        monitor.spin(0.2)  # discovery seen here is a few packets ahead of matching elsewhere
+        monitor.start_time()
         last_draw = 0.0
         while True:
             monitor.spin(0.05)
@@ -394,6 +410,35 @@ def run(argv: list[str] | None = None) -> int:
     print(f"auv-launch: {scenario.name} {args.method}: {outcome} at t = {p.time_s:.2f} s; {wall:.1f} s wall "
           f"(graph start-up {startup:.1f} s, loop {p.time_s / loop_wall:.1f}× real time); bag {bag}")
     return EXIT_OK
+
+
+def expected_endpoints(method: str) -> dict[str, tuple[int, int]]:
+    """topic -> (publishers, subscribers) the wired graph has (the monitor's own subscriptions included)."""
+    from auv_common import interface as i
+
+    law, controller = METHODS[method]
+    return {
+        i.CLOCK: (1, 1), i.ODOMETRY: (1, 5), i.SONAR: (1, 2), i.SETPOINT: (1, 2), i.ACTUATORS: (1, 2),
+        i.ACTUATORS_COMMANDED: (1, 1), i.PATH_ERROR: (1, 1), i.AVOIDANCE: (1, 1),
+        i.ATTITUDE_REFERENCE: (1, 2 if controller == "pid" else 1), i.DIAGNOSTICS: (5, 2),
+    }
+
+
+def _wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, tuple[int, int]],
+                        timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while True:
+        missing = [f"{topic} ({p}/{s_})" for topic, (p, s_) in expected.items()
+                   if monitor.node.count_publishers(topic) < p or monitor.node.count_subscribers(topic) < s_]
+        if not missing:
+            return
+        for name, proc in processes.items():
+            if proc.exit_code() is not None:
+                raise LaunchError(EXIT_FAILURE, f"node '{name}' exited at start-up (exit code {proc.exit_code()})"
+                                                f": {proc.last_line()}")
+        if time.monotonic() > deadline:
+            raise LaunchError(EXIT_FAILURE, f"the graph is not wired after {timeout:g} s: {', '.join(missing)}")
+        monitor.spin(0.05)
 
 
 def _wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout: float) -> None:

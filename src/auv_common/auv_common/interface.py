@@ -18,6 +18,7 @@ ACTUATORS = "/auv/actuators"
 ACTUATORS_COMMANDED = "/auv/actuators_commanded"  # the same command before saturation (JointState, same layout)
 ATTITUDE_REFERENCE = "/auv/attitude_reference"  # LOS references for the PID baseline (JointState)
 DIAGNOSTICS = "/diagnostics"
+START = "/auv/start"  # std_msgs/Empty from the launcher (transient local): the graph is wired, time may start
 
 # What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): SPEC §10's
 # topics plus the LOS references and the unsaturated command, which the report needs.

@@ -7,8 +7,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from auv_common import interface
 
 # The lockstep loop: every message must arrive, in order; a deep enough queue that no step is dropped.
+# Transient local: discovery is pairwise, so a reader can match its writer a moment after the first
+# message went out (two nodes started together may see each other only at the next discovery round);
+# the writer then hands it the messages it missed instead of the loop stalling on a lost first step.
+# A publisher into the loop must offer transient local too (a volatile writer does not match these
+# readers).
 LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # /clock: reliable so that a lockstep recorder sees every tick; rclpy's own time source subscribes best
 # effort, which a reliable publisher serves.
 CLOCK = LOCKSTEP

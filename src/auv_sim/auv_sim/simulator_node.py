@@ -18,6 +18,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty
 
 from auv_common import interface, qos
 from auv_common.fields import spec
@@ -44,6 +45,8 @@ class LoopSettings:
                                          minimum=0, maximum=100)
     min_clock_subscribers: int = spec(0, "", "", "subscribers /clock must have before the first step (the "
                                       "launcher counts the nodes on sim time and the recorder)", minimum=0, maximum=100)
+    wait_for_start: bool = spec(False, "", "", "also wait for the launcher's /auv/start (it sends it once every "
+                                "node's endpoints are discovered, so that no first message is lost)")
     max_time: float = spec(0.0, "", "s", "stop (exit 0) at this simulation time; 0: run until stopped",
                            minimum=0.0, maximum=1e6)
     diagnostics_period: float = spec(1.0, "", "s", "simulation time between /diagnostics messages",
@@ -67,6 +70,9 @@ class SimulatorNode(Node):
         self.command_sub = self.create_subscription(JointState, interface.ACTUATORS, self.on_command, qos.LOCKSTEP)
 
         self.started = False
+        self.start_received = not self.loop.wait_for_start
+        if self.loop.wait_for_start:
+            self.create_subscription(Empty, interface.START, self.on_start, qos.LATCHED)
         self.stale_commands = 0
         self.last_command_wall = time.monotonic()
         self.created_wall = time.monotonic()
@@ -115,6 +121,9 @@ class SimulatorNode(Node):
             return
         self.advance(command)
 
+    def on_start(self, _msg: Empty) -> None:
+        self.start_received = True
+
     def on_pace(self) -> None:
         self.advance(None)
 
@@ -123,7 +132,8 @@ class SimulatorNode(Node):
         if not self.started:
             # matched endpoints, not just discovered ones: a reliable writer that has matched its readers
             # delivers every message, so the first odometry cannot be lost
-            if (self.odom_pub.get_subscription_count() >= self.loop.min_odometry_subscribers
+            if (self.start_received
+                    and self.odom_pub.get_subscription_count() >= self.loop.min_odometry_subscribers
                     and self.clock_pub.get_subscription_count() >= self.loop.min_clock_subscribers
                     and self.command_sub.get_publisher_count() >= 1):
                 self.started = True
