@@ -33,9 +33,16 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 		from auv_guidance.mpc import ModelPredictiveGuidance; ModelPredictiveGuidance()'
 	touch $@
 
+# the paper scenario through the node graph, one bag per method (and MPC+SMC without the reference lag,
+# the paper's plain variant); kept on this host unless the caller chose otherwise
+LAUNCH := $(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/auv-launch \
+	--scenario config/scenarios/paper.yaml --params config/params.yaml
+
 run: setup
-	@echo "make run: the paper scenario with the three methods, cores in one process (the recorded DDS graph comes with issue 6)"
-	cd bench && $(RUN_ENV) ../$(PY) mission_loop.py
+	@mkdir -p runs
+	for method in los_pid los_smc mpc_smc; do \
+		$(LAUNCH) --method $$method --bag runs/paper-$$method.mcap || exit 1; done
+	$(LAUNCH) --method mpc_smc --set controller.reference_lag=false --bag runs/paper-mpc_smc_plain.mcap
 
 test: setup
 	$(RUN_ENV) $(PY) -m pytest $(PYTEST_ARGS)
@@ -45,6 +52,7 @@ bench: setup
 	$(RUN_ENV) $(PY) bench/bench_simulator_lockstep.py
 	$(RUN_ENV) $(PY) bench/bench_sonar.py
 	cd bench && $(RUN_ENV) ../$(PY) bench_guidance.py
+	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_graph.py
 
 clean:
 	rm -rf $(VENV) build install log runs

@@ -41,6 +41,16 @@ def next_domain_id() -> int:
     return 1 + (os.getpid() * 13 + next(_domains)) % 100
 
 
+def node_command(package: str, executable: str, *overrides: str, params_file: Path = PARAMS_FILE) -> list[str]:
+    """The node as `ros2 run PACKAGE EXECUTABLE --ros-args --params-file … -p NAME:=VALUE …` would start it."""
+    from auv_common.ament import executable_path
+
+    command = [executable_path(package, executable), "--ros-args", "--params-file", str(params_file)]
+    for override in overrides:
+        command += ["-p", override]
+    return command
+
+
 @pytest.fixture
 def domain_id() -> int:
     return next_domain_id()

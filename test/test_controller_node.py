@@ -21,7 +21,7 @@ from auv_control.reference import ReferenceLag
 from auv_control.smc import SlidingModeController
 from auv_sim.plant import Actuators
 from auv_sim.remus100 import Remus100
-from conftest import PARAMS_FILE
+from conftest import node_command
 
 STEP_NS = 20_000_000       # the controller's period, one lockstep step
 GUIDANCE_STEPS = 5         # the guidance answers every fifth odometry (T = 0.1 s)
@@ -31,10 +31,7 @@ TRIM = NOMINAL.trim_propeller_speed(1.0)
 
 
 def controller_command(*overrides: str) -> list[str]:
-    command = [executable_path("auv_control", "controller"), "--ros-args", "--params-file", str(PARAMS_FILE)]
-    for override in overrides:
-        command += ["-p", override]
-    return command
+    return node_command("auv_control", "controller", *overrides)
 
 
 class Peer:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
@@ -15,17 +14,14 @@ from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import laser_scan_message, ns_from_stamp, odometry_message
 from auv_guidance.guidance import Guidance, GuidanceSettings
-from conftest import PARAMS_FILE
+from conftest import PARAMS_FILE, node_command
 
 STEP_NS = 20_000_000
 WAYPOINTS = "waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0, 100.0, 100.0, 5.0]"
 
 
 def guidance_command(*overrides: str) -> list[str]:
-    command = [executable_path("auv_guidance", "guidance"), "--ros-args", "--params-file", str(PARAMS_FILE)]
-    for override in (WAYPOINTS,) + overrides:
-        command += ["-p", override]
-    return command
+    return node_command("auv_guidance", "guidance", WAYPOINTS, *overrides)
 
 
 class Peer:

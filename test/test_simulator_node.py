@@ -16,16 +16,13 @@ from auv_common.ament import executable_path
 from auv_common.messages import joint_state_message, ns_from_stamp, state_from_odometry
 from auv_sim.plant import Actuators
 from auv_sim.simulation import Simulation, SimulationSettings
-from conftest import PARAMS_FILE
+from conftest import node_command
 
 STEP_NS = 20_000_000
 
 
 def simulator_command(*overrides: str) -> list[str]:
-    args = [executable_path("auv_sim", "simulator"), "--ros-args", "--params-file", str(PARAMS_FILE)]
-    for override in overrides:
-        args += ["-p", override]
-    return args
+    return node_command("auv_sim", "simulator", *overrides)
 
 
 class LockstepPeer:
