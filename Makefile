@@ -43,6 +43,8 @@ run: setup
 	for method in los_pid los_smc mpc_smc; do \
 		$(LAUNCH) --method $$method --bag runs/paper-$$method.mcap || exit 1; done
 	$(LAUNCH) --method mpc_smc --set controller.reference_lag=false --bag runs/paper-mpc_smc_plain.mcap
+	$(RUN_ENV) $(VENV)/bin/auv-report runs/paper-los_pid.mcap runs/paper-los_smc.mcap runs/paper-mpc_smc.mcap \
+		runs/paper-mpc_smc_plain.mcap --out runs/report --publish docs/report --readme README.md
 
 test: setup
 	$(RUN_ENV) $(PY) -m pytest $(PYTEST_ARGS)

@@ -20,5 +20,6 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": ["auv-launch = auv_bringup.launch:main",
                                       "recorder = auv_bringup.recorder_node:main",
-                                      "auv-replay = auv_bringup.replay:main"]},
+                                      "auv-replay = auv_bringup.replay:main",
+                                      "auv-report = auv_bringup.report:main"]},
 )
