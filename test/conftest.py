@@ -95,6 +95,21 @@ class NodeProcesses:
             proc.log.close()  # type: ignore[attr-defined]
 
 
+def params_file_error(processes: "NodeProcesses", tmp_path: Path, package: str, executable: str,
+                      content: str) -> str:
+    """Start the node on a params file holding ``content``; it must exit 2 with exactly one line: that line."""
+    from auv_common.ament import executable_path
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(content)
+    proc = processes.start([executable_path(package, executable), "--ros-args", "--params-file", str(bad)])
+    assert proc.wait(timeout=30) == 2
+    lines = [line for line in processes.output(proc).splitlines() if line.strip()]
+    assert len(lines) == 1, lines
+    assert "Traceback" not in lines[0]
+    return lines[0]
+
+
 @pytest.fixture
 def processes(domain_id: int, tmp_path: Path) -> Iterator[NodeProcesses]:
     manager = NodeProcesses(domain_id, tmp_path)

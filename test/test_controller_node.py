@@ -12,7 +12,6 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from auv_common import interface, qos
-from auv_common.ament import executable_path
 from auv_common.messages import (attitude_reference_message, ns_from_stamp, odometry_message, setpoint_message,
                                  state_from_odometry)
 from auv_control.controller import Setpoint
@@ -21,7 +20,7 @@ from auv_control.reference import ReferenceLag
 from auv_control.smc import SlidingModeController
 from auv_sim.plant import Actuators
 from auv_sim.remus100 import Remus100
-from conftest import node_command
+from conftest import node_command, params_file_error
 
 STEP_NS = 20_000_000       # the controller's period, one lockstep step
 GUIDANCE_STEPS = 5         # the guidance answers every fifth odometry (T = 0.1 s)
@@ -304,10 +303,4 @@ def test_a_late_setpoint_gives_the_safe_command_and_the_loop_keeps_going(process
     ("controller:\n  ros__parameters:\n    vehicle:\n      fin_limit: 2.0\n", "vehicle.fin_limit"),
 ])
 def test_controller_rejects_an_invalid_params_file_naming_the_key(processes, tmp_path, content, named):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(content)
-    proc = processes.start([executable_path("auv_control", "controller"), "--ros-args", "--params-file", str(bad)])
-    assert proc.wait(timeout=20) == 2
-    lines = [line for line in processes.output(proc).splitlines() if line.strip()]
-    assert len(lines) == 1, lines
-    assert named in lines[0] and "Traceback" not in lines[0]
+    assert named in params_file_error(processes, tmp_path, "auv_control", "controller", content)

@@ -26,7 +26,7 @@ from mcap.writer import Writer
 from rclpy.serialization import serialize_message
 
 from auv_bringup.bag import BagWriter
-from auv_bringup.report import (Claim, MissionData, evaluate_claims, load_mission, method_bags, metrics,
+from auv_bringup.report import (MissionData, evaluate_claims, load_mission, method_bags, metrics,
                                 tracking_mask)
 from auv_common import interface, qos
 from auv_common.messages import (avoidance_message, diagnostics_message, joint_state_message, odometry_message,

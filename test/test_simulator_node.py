@@ -12,11 +12,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from auv_common import interface, qos
-from auv_common.ament import executable_path
 from auv_common.messages import joint_state_message, ns_from_stamp, state_from_odometry
 from auv_sim.plant import Actuators
 from auv_sim.simulation import Simulation, SimulationSettings
-from conftest import node_command
+from conftest import node_command, params_file_error
 
 STEP_NS = 20_000_000
 
@@ -103,14 +102,7 @@ def test_simulator_exits_nonzero_when_no_command_arrives(processes, ros_node):
     ("simulator:\n  ros__parameters:\n    initial_position: [1.0, 2.0\n", "params file"),
 ])
 def test_simulator_rejects_an_invalid_params_file_naming_the_problem(processes, tmp_path, content, named):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(content)
-    sim = processes.start([executable_path("auv_sim", "simulator"), "--ros-args", "--params-file", str(bad)])
-    assert sim.wait(timeout=20) == 2
-    lines = [line for line in processes.output(sim).splitlines() if line.strip()]
-    assert len(lines) == 1, lines
-    assert named in lines[0]
-    assert "Traceback" not in lines[0]
+    assert named in params_file_error(processes, tmp_path, "auv_sim", "simulator", content)
 
 
 def test_realtime_mode_paces_the_loop_and_holds_the_latest_command(processes, ros_node):
