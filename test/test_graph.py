@@ -148,27 +148,36 @@ def test_bag_decodes_with_two_independent_readers(tmp_path):
     assert n == sum(counts.values()), (n, counts)
 
 
-@pytest.mark.parametrize("victim", ["guidance", "controller"])
-def test_killing_a_node_stops_the_launcher_naming_it_and_keeps_a_readable_bag(tmp_path, victim):
+@pytest.mark.parametrize("victim, how", [("simulator", signal.SIGKILL), ("sonar", signal.SIGKILL),
+                                         ("guidance", signal.SIGKILL), ("controller", signal.SIGKILL),
+                                         ("recorder", signal.SIGKILL), ("guidance", signal.SIGSTOP),
+                                         ("controller", signal.SIGSTOP)])
+def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_bag(tmp_path, victim, how):
     scenario = short_scenario(tmp_path)
     bag = tmp_path / "k.mcap"
-    proc = launch(tmp_path, scenario, "mpc_smc", bag, wait=False)
-    log = bag.with_suffix(".d") / "logs" / "simulator.log"
-    deadline = time.monotonic() + 60
-    while not (log.exists() and "ready" in log.read_text()) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(3.0)  # mid-run
+    proc = launch(tmp_path, scenario, "mpc_smc", bag, "--stall-timeout", "4", wait=False)
+    deadline = time.monotonic() + 90
+    while not (bag.exists() and bag.stat().st_size > 60_000) and time.monotonic() < deadline:
+        time.sleep(0.2)  # mid-run: the recorder flushes its chunks at least once a second
+    assert bag.exists() and bag.stat().st_size > 60_000, "the mission did not start"
     pids = subprocess.run(["pgrep", "-f", f"{bag.with_suffix('.d')}/{victim}.yaml"], capture_output=True,
                           text=True).stdout.split()
     assert pids, "victim not found"
     killed = time.monotonic()
     for pid in pids:
-        os.kill(int(pid), signal.SIGKILL)
-    out, err = proc.communicate(timeout=60)
+        os.kill(int(pid), how)
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        for pid in pids:  # a stopped process must be able to take the launcher's SIGINT, then be gone
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
     assert proc.returncode == 1
     assert time.monotonic() - killed < 20.0
-    assert f"'{victim}'" in err and len(err.strip().splitlines()) == 1
-    with BagReader(bag) as reader:
+    assert f"'{victim}'" in err and len(err.strip().splitlines()) == 1, err
+    with BagReader(bag) as reader:  # complete, or (recorder killed) readable up to its last chunk
         assert sum(1 for _ in reader.messages([interface.ODOMETRY])) > 10
 
 
@@ -196,3 +205,17 @@ def test_replaying_odometry_and_sonar_into_a_fresh_guidance_reproduces_the_setpo
         assert a.header.stamp == b.header.stamp
         assert (a.twist.angular.y, a.twist.angular.z, a.twist.linear.y, a.twist.linear.z) == \
             (b.twist.angular.y, b.twist.angular.z, b.twist.linear.y, b.twist.linear.z)  # identical, not close
+
+
+@pytest.mark.slow
+def test_paper_mission_completes_with_a_tenth_of_the_qp_solves_failing(tmp_path):
+    bag = tmp_path / "paper-faults.mcap"
+    code, out, err = launch(tmp_path, PAPER_SCENARIO, "mpc_smc", bag, "--set", "guidance.mpc.forced_failure_rate=0.1",
+                            "--set", "guidance.mpc.forced_failure_seed=7")
+    assert code == 0, err[-3000:]
+    status = guidance_status(bag)
+    assert status["message"] == "mission complete"
+    assert int(status["qp_failures"]) > 300  # ~10 % of ~4350 guidance steps fell back to the clipped LOS law
+    scenario = yaml.safe_load(PAPER_SCENARIO.read_text())
+    world = ObstacleWorld(spheres=tuple(Sphere(tuple(o["center"]), o["radius"]) for o in scenario["obstacles"]))
+    assert min(world.distance_to_surface(p) for p in odometry_track(bag)[::5]) > 0.0

@@ -377,14 +377,16 @@ def run(argv: list[str] | None = None) -> int:
             for name, proc in processes.items():
                 code = proc.exit_code()
                 if code is not None and not (name == "simulator" and code == 0):
-                    stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns) if name == "simulator" else name
                     reason = proc.last_line()
-                    if name == "simulator" and stuck != "simulator":
+                    # the simulator gives up (exit 1) when its command does not come: name who is stuck
+                    gave_up = name == "simulator" and code == 1 and "no actuator command" in reason
+                    stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns) if gave_up else name
+                    if gave_up:
                         raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
                                                         f"(the simulator gave up: {reason})")
                     raise LaunchError(EXIT_FAILURE, f"node '{name}' died (exit code {code}) at t = {p.time_s:.2f} s"
                                                     + (f": {reason}" if reason else ""))
-            if p.stamps and time.monotonic() - p.progress_wall > args.stall_timeout:
+            if p.first_odometry_wall is not None and time.monotonic() - p.progress_wall > args.stall_timeout:
                 stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns)
                 raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
                                                 f"(no progress for {args.stall_timeout:g} s)")
