@@ -509,12 +509,8 @@ class BagReader:
         if opcode == Opcode.HEADER:
             header = Header.read(_stream(body))
             self.profile, self.library = header.profile, header.library
-        elif opcode == Opcode.SCHEMA:
-            schema = Schema.read(_stream(body))
-            self._schemas[schema.id] = schema
-        elif opcode == Opcode.CHANNEL:
-            channel = Channel.read(_stream(body))
-            self._channels[channel.id] = channel
+        elif self._register(opcode, body):
+            pass
         elif opcode == Opcode.MESSAGE:
             channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body)
             self._blocks.append(_Block(offset, length, False, log_time, {channel_id}, 1))
@@ -528,14 +524,22 @@ class BagReader:
                     block.channel_ids.add(channel_id)
                     block.start_time = min(block.start_time, log_time)
                     block.message_count += 1
-                elif inner == Opcode.SCHEMA:
-                    schema = Schema.read(_stream(inner_body))
-                    self._schemas[schema.id] = schema
-                elif inner == Opcode.CHANNEL:
-                    channel = Channel.read(_stream(inner_body))
-                    self._channels[channel.id] = channel
+                else:
+                    self._register(inner, inner_body)
             if block.message_count:
                 self._blocks.append(block)
+
+    def _register(self, opcode: int, body: bytes) -> bool:
+        """Keep a Schema or Channel record (found at the top level or inside a chunk); False for others."""
+        if opcode == Opcode.SCHEMA:
+            schema = Schema.read(_stream(body))
+            self._schemas[schema.id] = schema
+        elif opcode == Opcode.CHANNEL:
+            channel = Channel.read(_stream(body))
+            self._channels[channel.id] = channel
+        else:
+            return False
+        return True
 
     def _cut(self, position: int, where: str) -> None:
         self.truncated = True

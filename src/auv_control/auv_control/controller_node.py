@@ -167,26 +167,24 @@ class ControllerNode(Node):
         self.answer_ready()
 
     def on_setpoint(self, msg: TwistStamped) -> None:
-        t_ns = ns_from_stamp(msg.header.stamp)
-        try:
-            setpoint: Setpoint | None = Setpoint(*setpoint_from_message(msg))
-        except MessageError as exc:
-            setpoint = None
-            self.reject("rejected_setpoints", f"rejected setpoint at t = {t_ns / NANOSECONDS:.2f} s: {exc}; "
-                                              f"holding the last valid one")
-        self.setpoints.put(t_ns, setpoint)
-        self.hear("setpoint")
+        self.take(msg, lambda m: Setpoint(*setpoint_from_message(m)), self.setpoints, "rejected_setpoints",
+                  "setpoint", "setpoint")
 
     def on_reference(self, msg: JointState) -> None:
+        self.take(msg, lambda m: AttitudeReference(*attitude_reference_from_message(m)), self.references,
+                  "rejected_references", "attitude reference", "reference")
+
+    def take(self, msg, convert, store, counter: str, what: str, kind: str) -> None:
+        """Buffer a guidance message by its stamp; a malformed one is stored as None (the last valid one holds)."""
         t_ns = ns_from_stamp(msg.header.stamp)
         try:
-            reference: AttitudeReference | None = AttitudeReference(*attitude_reference_from_message(msg))
+            value = convert(msg)
         except MessageError as exc:
-            reference = None
-            self.reject("rejected_references", f"rejected attitude reference at t = {t_ns / NANOSECONDS:.2f} s: "
-                                               f"{exc}; holding the last valid one")
-        self.references.put(t_ns, reference)
-        self.hear("reference")
+            value = None
+            self.reject(counter, f"rejected {what} at t = {t_ns / NANOSECONDS:.2f} s: {exc}; "
+                                 f"holding the last valid one")
+        store.put(t_ns, value)
+        self.hear(kind)
 
     def reject(self, counter: str, text: str) -> None:
         self.counters[counter] += 1
