@@ -84,6 +84,7 @@ class NodeProcesses:
     def stop_all(self) -> None:
         for proc in self.started:
             if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGCONT)  # a test may have stopped it
                 os.killpg(proc.pid, signal.SIGINT)
         deadline = time.monotonic() + 5.0
         for proc in self.started:
@@ -93,6 +94,16 @@ class NodeProcesses:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
             proc.log.close()  # type: ignore[attr-defined]
+
+
+def node_statuses(into: list) -> Callable:
+    """A /diagnostics callback that keeps the nodes' own statuses in ``into``, not their heartbeats."""
+    from auv_common.interface import HEARTBEAT_PREFIX
+
+    def on_diagnostics(msg) -> None:
+        if not all(status.name.startswith(HEARTBEAT_PREFIX) for status in msg.status):
+            into.append(msg)
+    return on_diagnostics
 
 
 def params_file_error(processes: "NodeProcesses", tmp_path: Path, package: str, executable: str,

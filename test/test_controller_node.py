@@ -20,7 +20,7 @@ from auv_control.reference import ReferenceLag
 from auv_control.smc import SlidingModeController
 from auv_sim.plant import Actuators
 from auv_sim.remus100 import Remus100
-from conftest import node_command, params_file_error
+from conftest import node_command, node_statuses, params_file_error
 
 STEP_NS = 20_000_000       # the controller's period, one lockstep step
 GUIDANCE_STEPS = 5         # the guidance answers every fifth odometry (T = 0.1 s)
@@ -47,7 +47,7 @@ class Peer:
         self.commanded_sub = node.create_subscription(JointState, interface.ACTUATORS_COMMANDED,
                                                       self.commanded.append, qos.LOCKSTEP)
         self.diagnostics_sub = node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS,
-                                                        self.diagnostics.append, qos.DIAGNOSTICS)
+                                                        node_statuses(self.diagnostics), qos.DIAGNOSTICS)
         self.odom = node.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
         self.setpoint = node.create_publisher(TwistStamped, interface.SETPOINT, qos.LOCKSTEP)
         self.reference = node.create_publisher(JointState, interface.ATTITUDE_REFERENCE, qos.LOCKSTEP)

@@ -148,10 +148,8 @@ def test_bag_decodes_with_two_independent_readers(tmp_path):
     assert n == sum(counts.values()), (n, counts)
 
 
-@pytest.mark.parametrize("victim, how", [("simulator", signal.SIGKILL), ("sonar", signal.SIGKILL),
-                                         ("guidance", signal.SIGKILL), ("controller", signal.SIGKILL),
-                                         ("recorder", signal.SIGKILL), ("guidance", signal.SIGSTOP),
-                                         ("controller", signal.SIGSTOP)])
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "stopped"])
+@pytest.mark.parametrize("victim", ["simulator", "sonar", "guidance", "controller", "recorder"])
 def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_bag(tmp_path, victim, how):
     scenario = short_scenario(tmp_path)
     bag = tmp_path / "k.mcap"

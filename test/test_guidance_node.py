@@ -14,7 +14,7 @@ from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import laser_scan_message, ns_from_stamp, odometry_message
 from auv_guidance.guidance import Guidance, GuidanceSettings
-from conftest import PARAMS_FILE, node_command
+from conftest import PARAMS_FILE, node_command, node_statuses
 
 STEP_NS = 20_000_000
 WAYPOINTS = "waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0, 100.0, 100.0, 5.0]"
@@ -40,7 +40,7 @@ class Peer:
         node.create_subscription(PointStamped, interface.AVOIDANCE, self.avoidance.append, qos.LOCKSTEP)
         node.create_subscription(JointState, interface.ATTITUDE_REFERENCE, self.references.append, qos.LOCKSTEP)
         self.diagnostics_sub = node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS,
-                                                        self.diagnostics.append, qos.DIAGNOSTICS)
+                                                        node_statuses(self.diagnostics), qos.DIAGNOSTICS)
         node.create_subscription(Path, interface.PATH, self.paths.append, qos.LATCHED)
         self.odom = node.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
         self.scan = node.create_publisher(LaserScan, interface.SONAR, qos.LOCKSTEP)

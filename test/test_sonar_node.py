@@ -15,7 +15,7 @@ from auv_common.ament import executable_path
 from auv_common.messages import ns_from_stamp, odometry_message
 from auv_sonar.sonar import Sonar
 from auv_sonar.world import ObstacleWorld, Sphere
-from conftest import PARAMS_FILE
+from conftest import PARAMS_FILE, node_statuses
 
 STEP_NS = 20_000_000
 PAPER_OBSTACLES = ["sphere_centers:=[72.0, 0.0, 28.0, 136.0, 0.0, 28.0]", "sphere_radii:=[5.0, 5.0]"]
@@ -30,7 +30,7 @@ def test_sonar_answers_odometry_with_scans_on_the_grid_and_ignores_bad_odometry(
     scans: list[LaserScan] = []
     diagnostics: list[DiagnosticArray] = []
     node.create_subscription(LaserScan, interface.SONAR, scans.append, qos.LOCKSTEP)
-    node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics.append, qos.DIAGNOSTICS)
+    node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, node_statuses(diagnostics), qos.DIAGNOSTICS)
     odom = node.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
     assert ros_node.spin_until(lambda: odom.get_subscription_count() >= 1, 20.0), processes.output(sonar)
 

@@ -4,12 +4,16 @@
                [--realtime RATE] [--max-time S] [--set NODE.PARAMETER=VALUE ...]
 
 It validates the scenario and the params file first (one line naming the key, exit 2), writes one
-params file per node (config/params.yaml plus the scenario), starts the recorder, sonar, guidance and
-controller through their installed executables on the current ROS_DOMAIN_ID, waits until they have
-discovered each other, then starts the simulator, which owns time. It shows progress on a terminal,
-stops every process when the mission completes or max-time is reached and prints a one-line summary
-(exit 0). When a node dies or stops answering it stops the rest, keeps the bag, names the node and
-exits 1; Ctrl-C does the same with exit 130.
+params file per node (config/params.yaml plus the scenario), starts the five nodes through their installed
+executables on the current ROS_DOMAIN_ID, waits until every endpoint of the graph is matched, then lets
+the simulator, which owns time, start (/auv/start). It shows progress on a terminal, stops every process
+when the mission completes or max-time is reached and prints a one-line summary (exit 0).
+
+Supervision: a node that exits, or whose heartbeat (interface.HEARTBEAT_PREFIX) has been silent for
+``--stall-timeout`` wall seconds -- stopped (SIGSTOP), hung, or stuck in a callback, the recorder included,
+which the loop does not wait for -- or a loop that has made no progress for as long, makes the launcher
+stop the rest, keep the bag, name the node and exit 1; Ctrl-C does the same with exit 130. A stopped
+process is continued before it is told to stop, so that the recorder can still finish its file.
 """
 
 from __future__ import annotations
@@ -25,11 +29,12 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import yaml
 
 from auv_bringup.scenario import Scenario, ScenarioError, load_scenario
+from auv_common.interface import HEARTBEAT_PERIOD
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
@@ -43,6 +48,7 @@ NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"
 ON_SIM_TIME: tuple[str, ...] = ()
 ODOMETRY_SUBSCRIBERS = ("recorder", "sonar", "guidance", "controller")  # + this launcher's monitor
 MISSION_COMPLETE = "mission complete"
+HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
 
 
 class LaunchError(Exception):
@@ -173,14 +179,20 @@ class NodeProcess:
         errors = [line for line in lines if "[ERROR]" in line or "error" in line.lower()]
         return (errors or lines or [""])[-1]
 
+    def interrupt(self) -> None:
+        """SIGINT to the process group, continued first: a stopped process cannot take it."""
+        if self.process is not None and self.process.poll() is None:
+            try:
+                os.killpg(self.process.pid, signal.SIGCONT)
+                os.killpg(self.process.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
     def stop(self, timeout: float) -> None:
         if self.process is None:
             return
         if self.process.poll() is None:
-            try:
-                os.killpg(self.process.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
+            self.interrupt()
             try:
                 self.process.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
@@ -209,6 +221,7 @@ class Progress:
     complete: bool = False
     messages: int = 0
     first_odometry_wall: float | None = None
+    heard: dict = field(default_factory=dict)         # node name -> wall time of its last heartbeat
 
 
 class Monitor:
@@ -252,6 +265,9 @@ class Monitor:
     def _on_diagnostics(self, msg) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         for status in msg.status:
+            if status.name.startswith(self.interface.HEARTBEAT_PREFIX):
+                self.progress.heard[status.name[len(self.interface.HEARTBEAT_PREFIX):]] = time.monotonic()
+                continue
             self.progress.stamps[status.name] = max(stamp, self.progress.stamps.get(status.name, -1))
             if status.name == "auv_guidance/guidance":
                 values = {kv.key: kv.value for kv in status.values}
@@ -281,8 +297,18 @@ class Monitor:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=max(0.0, min(0.05, deadline - time.monotonic())))
 
+    def silent_node(self, names: Iterable[str], since_wall: float, timeout: float) -> tuple[str, float] | None:
+        """The node whose heartbeat is the oldest, and for how long it has been silent, if longer than ``timeout``.
+
+        A node not heard at all counts from ``since_wall``.
+        """
+        now = time.monotonic()
+        silence = {name: now - self.progress.heard.get(name, since_wall) for name in names}
+        name = max(silence, key=silence.__getitem__)
+        return (name, silence[name]) if silence[name] > timeout else None
+
     def stalled_node(self, guidance_period_ns: int, scan_period_ns: int) -> str:
-        """The node whose answer for the current step is missing."""
+        """The node whose answer for the current step is missing (its heartbeat says it is alive)."""
         s = self.progress.stamps
         t = s.get(self.interface.ODOMETRY, -1)
         due = t - t % guidance_period_ns  # the latest guidance step
@@ -363,6 +389,7 @@ def run(argv: list[str] | None = None) -> int:
         _wait_for_endpoints(monitor, processes, expected_endpoints(args.method), 60.0)
         monitor.spin(0.2)  # discovery seen here is a few packets ahead of matching elsewhere
         monitor.start_time()
+        started_time_wall = time.monotonic()
         last_draw = 0.0
         while True:
             monitor.spin(0.05)
@@ -386,8 +413,14 @@ def run(argv: list[str] | None = None) -> int:
                                                         f"(the simulator gave up: {reason})")
                     raise LaunchError(EXIT_FAILURE, f"node '{name}' died (exit code {code}) at t = {p.time_s:.2f} s"
                                                     + (f": {reason}" if reason else ""))
+            silent = monitor.silent_node(processes, started_time_wall, args.stall_timeout)
+            if silent:  # stopped, hung or stuck in a callback: no heartbeat, whether or not the loop goes on
+                raise LaunchError(EXIT_FAILURE, f"node '{silent[0]}' stopped answering at t = {p.time_s:.2f} s "
+                                                f"(no heartbeat for {silent[1]:.1f} s)")
             if p.first_odometry_wall is not None and time.monotonic() - p.progress_wall > args.stall_timeout:
-                stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns)
+                # alive but not answering: the oldest heartbeat, if it is late, else the missing answer
+                late = monitor.silent_node(processes, started_time_wall, HEARTBEAT_LATE)
+                stuck = late[0] if late else monitor.stalled_node(guidance_period_ns, scan_period_ns)
                 raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
                                                 f"(no progress for {args.stall_timeout:g} s)")
             if tty and time.monotonic() - last_draw > 0.25:
@@ -464,12 +497,7 @@ def _stop_all(processes: dict) -> None:
     """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes."""
     order = ["simulator", "sonar", "guidance", "controller", "recorder"]
     for name in order[:-1]:
-        proc = processes[name].process
-        if proc is not None and proc.poll() is None:
-            try:
-                os.killpg(proc.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
+        processes[name].interrupt()
     for name in order[:-1]:
         processes[name].stop(timeout=5.0)
     time.sleep(0.2)

@@ -20,6 +20,11 @@ ATTITUDE_REFERENCE = "/auv/attitude_reference"  # LOS references for the PID bas
 DIAGNOSTICS = "/diagnostics"
 START = "/auv/start"  # std_msgs/Empty from the launcher (transient local): the graph is wired, time may start
 
+# Liveness: every node publishes, on its wall clock, a /diagnostics status named HEARTBEAT_PREFIX + its node
+# name, whatever the loop is doing; a node that is stopped, hung or busy in one callback falls silent.
+HEARTBEAT_PREFIX = "heartbeat/"
+HEARTBEAT_PERIOD = 0.5  # s (wall)
+
 # What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): SPEC §10's
 # topics plus the LOS references and the unsaturated command, which the report needs.
 RECORDED_TOPICS = {

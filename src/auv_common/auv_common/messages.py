@@ -17,8 +17,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
 
 from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
-from auv_common.interface import (ACTUATOR_JOINTS, ATTITUDE_REFERENCE_JOINTS, BODY_FRAME, NANOSECONDS,
-                                  PROPELLER, RUDDER, SONAR_FRAME, STERN_PLANE, WORLD_FRAME)
+from auv_common.interface import (ACTUATOR_JOINTS, ATTITUDE_REFERENCE_JOINTS, BODY_FRAME, HEARTBEAT_PREFIX,
+                                  NANOSECONDS, PROPELLER, RUDDER, SONAR_FRAME, STERN_PLANE, WORLD_FRAME)
 
 
 class MessageError(ValueError):
@@ -106,6 +106,11 @@ def diagnostics_message(
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = stamp_from_ns(t_ns)
     return msg
+
+
+def heartbeat_message(node_name: str, t_ns: int) -> DiagnosticArray:
+    """The liveness status of node ``node_name`` (see interface.HEARTBEAT_PREFIX), stamped with its clock."""
+    return diagnostics_message(t_ns, HEARTBEAT_PREFIX + node_name, "alive", ())
 
 
 def laser_scan_message(ranges: Sequence[float], t_ns: int, angle_increment: float, range_min: float,

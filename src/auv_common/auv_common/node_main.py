@@ -1,5 +1,8 @@
 """The executable tier: start one node, spin it, exit with a meaningful code (STYLE §3).
 
+Every node gets a heartbeat here (interface.HEARTBEAT_PREFIX): a /diagnostics status on a steady wall-clock
+timer, so that a supervisor can tell a node that is stopped or hung from one that is waiting for its input.
+
 Exit codes: 0 on a clean stop (finished, SIGINT/SIGTERM), 1 on a run-time failure the node detected
 (for example a lockstep peer that stopped answering), 2 on a configuration error. Errors are one line.
 """
@@ -11,9 +14,13 @@ from typing import Callable
 
 import rclpy
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from auv_common import interface, qos
+from auv_common.messages import heartbeat_message
 from auv_common.parameters import ConfigurationError
 
 EXIT_OK, EXIT_FAILURE, EXIT_CONFIGURATION = 0, 1, 2
@@ -44,6 +51,19 @@ def _unreadable_params_file(args: list[str]) -> str | None:
     return None
 
 
+def start_heartbeat(node: Node) -> None:
+    """Publish the node's heartbeat every HEARTBEAT_PERIOD wall seconds (on its own /diagnostics publisher)."""
+    publisher = next((p for p in node.publishers if p.topic_name == interface.DIAGNOSTICS), None)
+    if publisher is None:
+        publisher = node.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
+    name = node.get_name()
+
+    def beat() -> None:
+        publisher.publish(heartbeat_message(name, node.get_clock().now().nanoseconds))
+
+    node.create_timer(interface.HEARTBEAT_PERIOD, beat, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """rclpy.init, build the node, spin until it exits or the process is told to stop, shut down."""
     args = sys.argv if args is None else args
@@ -60,6 +80,7 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     node = None
     try:
         node = factory()
+        start_heartbeat(node)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
