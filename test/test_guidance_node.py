@@ -119,3 +119,33 @@ def test_guidance_rejects_too_few_waypoints(processes, tmp_path):
                             str(PARAMS_FILE), "-p", "waypoints:=[1.0, 2.0, 3.0]"])
     assert proc.wait(timeout=30) == 2
     assert "waypoints" in processes.output(proc)
+
+
+def test_non_finite_odometry_and_scans_are_rejected_and_the_step_waits_for_valid_ones(processes, ros_node):
+    proc = processes.start(guidance_command("method:=mpc"))
+    peer = Peer(ros_node)
+    peer.wait_matched()
+    nan, clear = math.nan, [math.inf] * 61
+    bad_scans = [laser_scan_message([nan] + clear[1:], 0, math.radians(3.0), 0.1, 100.0, 0.5),
+                 laser_scan_message(clear, 0, math.nan, 0.1, 100.0, 0.5),   # angle_increment
+                 laser_scan_message(clear, 0, math.radians(3.0), 0.1, 100.0, math.nan),  # scan_time
+                 laser_scan_message(clear, 0, math.radians(3.0), 0.1, 100.0, math.inf)]
+    peer.odom.publish(odometry_message([nan] + state_at(0)[1:], 0))
+    peer.odom.publish(odometry_message(state_at(0)[:5] + [math.inf] + state_at(0)[6:], 0))
+    for scan in bad_scans:
+        peer.scan.publish(scan)
+    ros_node.spin_for(0.5)
+    assert peer.setpoints == [] and proc.poll() is None  # nothing valid yet: no step, no crash
+    peer.odom.publish(odometry_message(state_at(0), 0))
+    ros_node.spin_for(0.3)
+    assert peer.setpoints == [], "stepped on a rejected scan"
+    peer.send_scan(0, clear)
+    assert ros_node.spin_until(lambda: len(peer.setpoints) == 1, 10.0)
+    expected = Guidance(GuidanceSettings(method="mpc", waypoints=[0, 0, 5, 100, 0, 5, 100, 100, 5])).step(
+        state_at(0), (clear, [0.0] * 61))
+    assert peer.setpoints[0].twist.angular.z == pytest.approx(expected.yaw_rate, abs=1e-12)
+    assert ros_node.spin_until(lambda: any(
+        {kv.key: kv.value for kv in d.status[0].values}.get("rejected_scans") == "4" for d in peer.diagnostics), 5.0)
+    keys = {kv.key: kv.value for kv in peer.diagnostics[-1].status[0].values}
+    assert (keys["rejected_odometry"], keys["rejected_scans"]) == ("2", "4")
+    assert proc.poll() is None

@@ -58,9 +58,12 @@ def test_simulator_steps_once_per_command_and_matches_the_pure_model(processes, 
     peer = LockstepPeer(ros_node)
     peer.wait_for(1)
     sequence = commands(60)
-    sequence[20] = Actuators(float("nan"), 0.0, 0.0)  # rejected: the previous command is held
     for k, command in enumerate(sequence):
         assert ns_from_stamp(peer.odometry[k].header.stamp) == k * STEP_NS
+        if k == 20:  # a non-finite command is rejected and does not take the step: time waits for a valid one
+            peer.send(Actuators(float("nan"), 0.0, math.inf), k * STEP_NS)
+            ros_node.spin_for(0.5)
+            assert len(peer.odometry) == k + 1
         peer.send(command, k * STEP_NS)
         peer.wait_for(k + 2)
     peer.send(sequence[-1], 3 * STEP_NS)  # stale stamp: must not advance time
@@ -72,7 +75,6 @@ def test_simulator_steps_once_per_command_and_matches_the_pure_model(processes, 
     expected = [model.state]
     for command in sequence:
         expected.append(model.step(command))
-    assert model.rejected_commands == 1
     for msg, x in zip(peer.odometry, expected):
         p = msg.pose.pose.position
         assert (p.x, p.y, p.z) == (x[0], x[1], x[2])  # bit for bit: the same kernel, CDR keeps float64

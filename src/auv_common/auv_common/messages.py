@@ -133,12 +133,16 @@ def laser_scan_message(ranges: Sequence[float], t_ns: int, angle_increment: floa
     return msg
 
 
-def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float]:
-    """(ranges, angle_min, angle_increment); ±inf are valid (REP 117), NaN is a MessageError."""
-    if any(math.isnan(r) for r in msg.ranges) or not (math.isfinite(msg.angle_min)
-                                                      and math.isfinite(msg.angle_increment)):
-        raise MessageError("sonar scan holds NaN")
-    return list(msg.ranges), msg.angle_min, msg.angle_increment
+def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float, float]:
+    """(ranges, angle_min, angle_increment, scan_time); MessageError for a NaN range (±inf are valid, REP 117),
+    non-finite angles or a scan_time that is not a positive finite period."""
+    if any(math.isnan(r) for r in msg.ranges):
+        raise MessageError("sonar scan holds a NaN range")
+    if not (math.isfinite(msg.angle_min) and math.isfinite(msg.angle_increment)):
+        raise MessageError(f"sonar scan angles are not finite ({msg.angle_min}, {msg.angle_increment})")
+    if not (math.isfinite(msg.scan_time) and msg.scan_time > 0.0):
+        raise MessageError(f"sonar scan_time {msg.scan_time} is not a positive period")
+    return list(msg.ranges), msg.angle_min, msg.angle_increment, msg.scan_time
 
 
 def setpoint_message(surge: float, pitch_rate: float, yaw_rate: float, pitch_rate_rate: float,

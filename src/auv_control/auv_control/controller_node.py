@@ -21,7 +21,8 @@ for the held u_d, or stopped (n_p = 0) if no valid setpoint has come yet — and
 at once with the safe command (no more waiting, so a real-time run survives a slow or finished
 guidance), after which the laws resume with the newest setpoint. Odometry that is not finite, an
 off-step odometry before any setpoint, and a law result that is not finite get the safe command too;
-the laws' states never see a rejected value.
+the laws' states never see a rejected value, and a rejected odometry does not use up its stamp (the valid
+odometry of that step is still answered).
 
 Reference lag (``reference_lag``, SMC only, default true): (q_d, r_d) pass through the MPC's inner-loop
 lag (15) before the SMC — SPEC §6's ``mpc_reference_lag``. The node cannot tell which law the guidance
@@ -156,13 +157,16 @@ class ControllerNode(Node):
         if t_ns <= self.last_odometry_ns:
             self.counters["out_of_order_odometry"] += 1
             return
-        self.last_odometry_ns = t_ns
         try:
             state: tuple[float, ...] | None = state_from_odometry(msg)
         except MessageError as exc:
+            # answered with the safe command, but its stamp stays open: a corrupted or foreign message
+            # must not make the valid odometry of that step look out of order
             state = None
             self.reject("rejected_odometry", f"rejected odometry at t = {t_ns / NANOSECONDS:.2f} s: {exc}; "
                                              f"safe command")
+        else:
+            self.last_odometry_ns = t_ns
         self.odometry.append((t_ns, state))
         self.answer_ready()
 

@@ -100,7 +100,7 @@ class GuidanceNode(Node):
     def on_scan(self, msg: LaserScan) -> None:
         t_ns = ns_from_stamp(msg.header.stamp)
         try:
-            ranges, angle_min, increment = ranges_from_laser_scan(msg)
+            ranges, angle_min, increment, scan_time = ranges_from_laser_scan(msg)
         except MessageError as exc:
             self.counters["rejected_scans"] += 1
             self.get_logger().warn(f"ignored sonar scan at t = {t_ns / NANOSECONDS:.2f} s: {exc}",
@@ -108,7 +108,7 @@ class GuidanceNode(Node):
             return
         angles = [angle_min + i * increment for i in range(len(ranges))]
         self.latest_scan = (t_ns, ranges, angles)
-        self.scan_period_ns = max(1, round(msg.scan_time * 1e6)) * 1000  # scan_time is float32
+        self.scan_period_ns = max(1, round(scan_time * 1e6)) * 1000  # scan_time is float32
         self.try_step()
 
     def on_watchdog(self) -> None:

@@ -104,17 +104,19 @@ class SimulatorNode(Node):
         self.publish_state()
 
     def on_command(self, msg: JointState) -> None:
-        self.last_command_wall = time.monotonic()
+        """A rejected command is as if it had not come: in real time the last valid one stays held, in
+        lockstep the step waits for a valid command with its stamp (a corrupted or foreign message cannot
+        take the controller's place, and command_timeout counts from the last valid command)."""
         try:
-            command: Actuators | None = Actuators(*actuators_from_joint_state(msg))
+            command = Actuators(*actuators_from_joint_state(msg))
         except MessageError as exc:
-            command = None
             self.simulation.rejected_commands += 1
             self.get_logger().warn(f"rejected actuator command: {exc}; holding the last valid one",
                                    throttle_duration_sec=1.0)
+            return
+        self.last_command_wall = time.monotonic()
         if self.pace_timer is not None:  # real time: the latest valid command is held until the next tick
-            if command is not None:
-                self.simulation.held_command = command
+            self.simulation.held_command = command
             return
         if not self.started or ns_from_stamp(msg.header.stamp) != self.simulation.time_ns:
             self.stale_commands += 1
