@@ -31,8 +31,10 @@ SHORT = {
 }
 
 
-def launch(tmp_path: Path, scenario: Path, method: str, bag: Path, *extra: str, wait: bool = True):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+def launch(tmp_path: Path, scenario: Path, method: str, bag: Path, *extra: str, wait: bool = True,
+           domain: int | None = None):
+    domain = next_domain_id() if domain is None else domain
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     command = [sys.executable, "-m", "auv_bringup.launch", "--scenario", str(scenario), "--params",
                str(PARAMS_FILE), "--method", method, "--bag", str(bag), *extra]
     proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -217,3 +219,168 @@ def test_paper_mission_completes_with_a_tenth_of_the_qp_solves_failing(tmp_path)
     scenario = yaml.safe_load(PAPER_SCENARIO.read_text())
     world = ObstacleWorld(spheres=tuple(Sphere(tuple(o["center"]), o["radius"]) for o in scenario["obstacles"]))
     assert min(world.distance_to_surface(p) for p in odometry_track(bag)[::5]) > 0.0
+
+
+class FaultInjector:
+    """A foreign node on the graph's domain that publishes corrupted messages on the loop's input topics.
+
+    Each message is a plausible one with one to three of the values its receiver uses replaced by NaN or
+    ±inf (for a scan: a NaN range or a non-finite angle or scan_time, since ±inf ranges are valid), stamped
+    at the current simulation time, the next step or the next guidance step, so that it reaches its
+    receiver before, with or after the real one. Every injected message has frame_id INJECTED.
+    """
+
+    INJECTED = "fault_injector"
+
+    def __init__(self, domain: int, seed: int) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        from auv_common import qos
+        from conftest import ClientNode
+
+        self.client = ClientNode(domain, "fault_injector")
+        self.random = np.random.default_rng(seed)
+        self.now_ns: int | None = None
+        self.sent: dict[str, int] = {}
+        self.publishers: dict = {}
+        self.client.node.create_subscription(Clock, interface.CLOCK, self._on_clock, qos.CLOCK)
+
+    def _on_clock(self, msg) -> None:
+        self.now_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def _spoil(self, values: list[float], count: int | None = None) -> list[float]:
+        values = list(values)
+        for i in self.random.choice(len(values), size=count or int(self.random.integers(1, 4)), replace=False):
+            values[i] = float(self.random.choice([math.nan, math.inf, -math.inf]))
+        return values
+
+    def _message(self, topic: str, t_ns: int):
+        from auv_common import messages as m
+
+        r = self.random
+        if topic == interface.ODOMETRY:
+            state = [r.uniform(0, 40), r.uniform(0, 30), r.uniform(0, 3), 0.0, r.uniform(-3, 3), 1.0, 0.0, 0.0, 0.0,
+                     0.0]
+            msg = m.odometry_message(state, t_ns)
+            p, o, v, w = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear, \
+                msg.twist.twist.angular
+            fields = [(p, "x"), (p, "y"), (p, "z"), (o, "x"), (o, "y"), (o, "z"), (o, "w"), (v, "x"), (v, "y"),
+                      (v, "z"), (w, "y"), (w, "z")]
+            for (owner, name), value in zip(fields, self._spoil([getattr(f, n) for f, n in fields])):
+                setattr(owner, name, value)
+        elif topic == interface.SONAR:
+            ranges = [float(x) for x in r.uniform(1, 100, 61)]
+            fields = [math.radians(3.0), 0.5]
+            if r.random() < 0.5:
+                ranges = self._spoil(ranges, 1)
+                ranges = [math.nan if not math.isfinite(x) else x for x in ranges]
+            else:
+                fields = self._spoil(fields, 1)
+            msg = m.laser_scan_message(ranges, t_ns, fields[0], 0.1, 100.0, 0.5)
+            msg.scan_time = fields[1]
+        elif topic == interface.SETPOINT:
+            msg = m.setpoint_message(*self._spoil([1.0, 0.0, 0.05, 0.0, 0.0]), t_ns)
+        elif topic == interface.ATTITUDE_REFERENCE:
+            msg = m.attitude_reference_message(*self._spoil([0.0, 0.2, 0.0, 0.0, 0.0, 0.5]), t_ns)
+        else:
+            msg = m.joint_state_message(*self._spoil([100.0, 0.1, -0.1]), t_ns)
+        msg.header.frame_id = self.INJECTED
+        return msg
+
+    def run_until(self, proc: subprocess.Popen, topics: list[str], rate_hz: float, timeout: float) -> None:
+        """Inject at about ``rate_hz`` (wall) once time runs, until the launcher exits."""
+        from auv_common import qos
+
+        types = {interface.ODOMETRY: "nav_msgs.msg.Odometry", interface.SONAR: "sensor_msgs.msg.LaserScan",
+                 interface.SETPOINT: "geometry_msgs.msg.TwistStamped",
+                 interface.ATTITUDE_REFERENCE: "sensor_msgs.msg.JointState",
+                 interface.ACTUATORS: "sensor_msgs.msg.JointState"}
+        deadline = time.monotonic() + timeout
+        while proc.poll() is None and time.monotonic() < deadline:
+            self.client.spin_for(1.0 / rate_hz)
+            if self.now_ns is None:
+                continue  # not before time starts: a foreign publisher must not stand in for a node at start-up
+            if not self.publishers:
+                import importlib
+                for topic in topics:
+                    module, name = types[topic].rsplit(".", 1)
+                    cls = getattr(importlib.import_module(module), name)
+                    self.publishers[topic] = self.client.node.create_publisher(cls, topic, qos.TOPIC_QOS[topic])
+            topic = topics[int(self.random.integers(len(topics)))]
+            offset = int(self.random.choice([0, 20_000_000, 100_000_000 - self.now_ns % 100_000_000]))
+            self.publishers[topic].publish(self._message(topic, self.now_ns + offset))
+            self.sent[topic] = self.sent.get(topic, 0) + 1
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def decoded(bag: Path, topic: str, cls) -> list:
+    from rclpy.serialization import deserialize_message
+
+    with BagReader(bag) as reader:
+        return [deserialize_message(m.data, cls) for m in reader.messages([topic])]
+
+
+def node_counters(bag: Path) -> dict[str, dict[str, str]]:
+    """The last /diagnostics values of each node's own status."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    last: dict[str, dict[str, str]] = {}
+    for msg in decoded(bag, interface.DIAGNOSTICS, DiagnosticArray):
+        for status in msg.status:
+            if not status.name.startswith(interface.HEARTBEAT_PREFIX):
+                last[status.name] = {kv.key: kv.value for kv in status.values}
+    return last
+
+
+@pytest.mark.parametrize("method, seed", [("los_pid", 1), ("mpc_smc", 2)])
+def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_an_actuator_or_the_vehicle(
+        tmp_path, method, seed):
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    from auv_common.messages import actuators_from_joint_state, state_from_odometry
+    from auv_sim.remus100 import Remus100
+
+    domain = next_domain_id()
+    injector = FaultInjector(domain, seed)
+    bag = tmp_path / "faults.mcap"
+    topics = [interface.ODOMETRY, interface.SONAR, interface.SETPOINT, interface.ACTUATORS]
+    if method == "los_pid":
+        topics.append(interface.ATTITUDE_REFERENCE)
+    proc = launch(tmp_path, short_scenario(tmp_path), method, bag, wait=False, domain=domain)
+    try:
+        injector.run_until(proc, topics, rate_hz=40.0, timeout=600.0)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        injector.close()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0 and "mission complete" in out, err[-3000:]
+    assert all(injector.sent.get(topic, 0) >= 20 for topic in topics), injector.sent
+
+    vehicle = Remus100()
+    commands = {topic: [m for m in decoded(bag, topic, JointState) if m.header.frame_id != FaultInjector.INJECTED]
+                for topic in (interface.ACTUATORS, interface.ACTUATORS_COMMANDED)}
+    assert len(commands[interface.ACTUATORS]) > 1000
+    for msg in commands[interface.ACTUATORS]:  # every command the controller sent: finite, within the limits
+        n_p, stern, rudder = actuators_from_joint_state(msg)  # raises on a non-finite value
+        assert abs(n_p) <= vehicle.max_propeller_speed and abs(stern) <= vehicle.fin_limit \
+            and abs(rudder) <= vehicle.fin_limit
+        assert all(math.isfinite(v) for v in msg.effort)
+    for msg in commands[interface.ACTUATORS_COMMANDED]:
+        actuators_from_joint_state(msg)
+    odometry = [m for m in decoded(bag, interface.ODOMETRY, Odometry) if m.header.frame_id != FaultInjector.INJECTED]
+    assert len(odometry) > 1000
+    for msg in odometry:  # the simulator's state: never a NaN
+        state_from_odometry(msg)
+
+    counters = node_counters(bag)  # the faults reached the nodes and were counted there
+    assert int(counters["auv_sim/simulator"]["rejected_commands"]) > 0
+    assert int(counters["auv_control/controller"]["rejected_odometry"]) > 0
+    assert int(counters["auv_control/controller"]["rejected_setpoints"]) > 0
+    assert int(counters["auv_guidance/guidance"]["rejected_scans"]) > 0
+    assert int(counters["auv_guidance/guidance"]["rejected_odometry"]) > 0
+    if method == "los_pid":
+        assert int(counters["auv_control/controller"]["rejected_references"]) > 0

@@ -48,3 +48,27 @@ def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_
     os.killpg(proc.pid, signal.SIGCONT)
     assert ros_node.spin_until(lambda: len(heard) > before, 5.0)
     assert proc.poll() is None
+
+
+def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_id, monkeypatch):
+    """A foreign or repeated odometry stamp must not hide a stalled loop from the stall timeout."""
+    from rclpy.serialization import serialize_message
+
+    from auv_bringup.launch import Monitor
+    from auv_common.messages import odometry_message
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    monitor = Monitor()
+    try:
+        on_odometry = monitor._stamper(interface.ODOMETRY)
+        state = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+        on_odometry(serialize_message(odometry_message(state, 40_000_000)))
+        moved = monitor.progress.progress_wall
+        time.sleep(0.01)
+        for t_ns in (20_000_000, 40_000_000, 0):  # older or the same: the loop has not moved
+            on_odometry(serialize_message(odometry_message(state, t_ns)))
+        assert monitor.progress.progress_wall == moved and monitor.progress.time_s == 0.04
+        on_odometry(serialize_message(odometry_message(state, 60_000_000)))
+        assert monitor.progress.progress_wall > moved and monitor.progress.time_s == 0.06
+    finally:
+        monitor.close()

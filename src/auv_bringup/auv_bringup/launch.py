@@ -253,12 +253,13 @@ class Monitor:
         def on_message(data: bytes) -> None:
             t = _stamp(data)
             p = self.progress
-            if topic == self.interface.ODOMETRY and t != p.stamps.get(topic):
+            # progress is time moving forward: a stamp seen before (or a foreign publisher's) is not progress
+            if topic == self.interface.ODOMETRY and t > p.stamps.get(topic, -1):
                 p.progress_wall = time.monotonic()
                 p.time_s = t / 1e9
                 if p.first_odometry_wall is None:
                     p.first_odometry_wall = p.progress_wall
-            p.stamps[topic] = t
+                p.stamps[topic] = t
             p.messages += 1
         return on_message
 
