@@ -384,3 +384,39 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     assert int(counters["auv_guidance/guidance"]["rejected_odometry"]) > 0
     if method == "los_pid":
         assert int(counters["auv_control/controller"]["rejected_references"]) > 0
+
+
+def test_in_real_time_a_stopped_guidance_gives_the_safe_command_and_control_resumes_when_it_is_back(tmp_path):
+    from sensor_msgs.msg import JointState
+
+    from auv_common.messages import actuators_from_joint_state, ns_from_stamp
+
+    bag = tmp_path / "rt.mcap"
+    proc = launch(tmp_path, short_scenario(tmp_path), "mpc_smc", bag, "--realtime", "2", "--max-time", "24",
+                  wait=False)
+    try:
+        deadline = time.monotonic() + 90
+        while not (bag.exists() and bag.stat().st_size > 60_000) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        pids = subprocess.run(["pgrep", "-f", f"{bag.with_suffix('.d')}/guidance.yaml"], capture_output=True,
+                              text=True).stdout.split()
+        assert pids, "guidance not found"
+        for pid in pids:
+            os.kill(int(pid), signal.SIGSTOP)
+        time.sleep(4.0)  # > setpoint_timeout (2 s wall), < the launcher's stall timeout
+        for pid in pids:
+            os.kill(int(pid), signal.SIGCONT)
+        out, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0 and "max-time 24 s reached" in out, err[-3000:]
+
+    commands = [(ns_from_stamp(m.header.stamp) / 1e9, actuators_from_joint_state(m))
+                for m in decoded(bag, interface.ACTUATORS, JointState)]
+    safe = [t for t, (n_p, stern, rudder) in commands if stern == 0.0 and rudder == 0.0 and n_p > 0.0]
+    assert safe and safe[-1] - safe[0] >= 2.0, "no stretch of safe commands while the guidance was stopped"
+    after = [c for t, c in commands if t > safe[-1] + 1.0]
+    assert after and all(c[1] != 0.0 or c[2] != 0.0 for c in after[:50]), "control did not resume"
+    counters = node_counters(bag)["auv_control/controller"]
+    assert int(counters["setpoint_timeouts"]) >= 1 and int(counters["safe_commands"]) > 50
