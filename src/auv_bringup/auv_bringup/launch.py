@@ -339,7 +339,8 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAMETER=VALUE",
                         help="override one node parameter (repeatable)")
     parser.add_argument("--stall-timeout", type=float, default=15.0, metavar="S",
-                        help="wall seconds without progress before a node counts as stuck")
+                        help="wall seconds without a node's heartbeat, or without simulation time moving, "
+                             "before the run fails naming the stuck node")
     return parser.parse_args(argv)
 
 
