@@ -12,7 +12,7 @@ from scipy.optimize import minimize
 
 from auv_guidance.guidance import Guidance, GuidanceSettings
 from auv_guidance.los import los_law
-from auv_guidance.mpc import ModelPredictiveGuidance, MpcSettings, QpSolversSolver, error_model
+from auv_guidance.mpc import DaqpSolver, ModelPredictiveGuidance, MpcSettings, QpSolversSolver, error_model
 from auv_guidance.path import path_errors
 
 T = 0.1
@@ -150,6 +150,30 @@ def test_a_failed_qp_falls_back_to_the_clipped_los_law_and_is_counted():
     assert out.yaw_rate == -0.2  # the LOS demand exceeds the box
 
 
+class RaisingSolver:
+    def solve(self, hessian, linear, lower, upper):
+        raise ValueError("matrix is not positive definite")
+
+
+class NonFiniteSolver:
+    def solve(self, hessian, linear, lower, upper):
+        return np.full(len(linear), np.nan)
+
+
+@pytest.mark.parametrize("solver", [RaisingSolver(), NonFiniteSolver()], ids=["raises", "non-finite"])
+def test_a_solver_that_raises_or_returns_nan_is_a_failed_qp_not_a_crash(solver):
+    mpc = ModelPredictiveGuidance(None, T, solver)
+    result = mpc.solve(np.array([0.0, 5.0, 0.0, 0.0, 0.1, 0.0]), 1.0, 0.0, 0.0)
+    assert not result.solved and mpc.failures == 1 and np.all(np.isfinite(result.first_move))
+
+
+def test_daqp_reports_an_infeasible_box_and_an_overflowed_prediction_never_reaches_it():
+    assert DaqpSolver().solve(np.eye(2), np.zeros(2), np.array([1.0, 1.0]), np.array([0.0, 0.0])) is None
+    mpc = ModelPredictiveGuidance(None, T)
+    result = mpc.solve(np.array([1e308, 1e308, 0.0, 0.0, 1e308, 0.0]), 1.0, 0.0, 0.0)  # E, F overflow to inf
+    assert not result.solved and mpc.failures == 1 and np.all(np.isfinite(result.first_move))
+
+
 def test_forced_failures_are_injected_at_the_requested_rate():
     mpc = ModelPredictiveGuidance(MpcSettings(forced_failure_rate=0.1, forced_failure_seed=5), T)
     outcomes = [mpc.solve(x, 1.0, 0.0, 0.0).solved for x in np.random.default_rng(0).normal(0, 0.1, (1000, 6))]
@@ -159,3 +183,14 @@ def test_forced_failures_are_injected_at_the_requested_rate():
 def test_settings_reject_a_control_horizon_longer_than_the_prediction():
     with pytest.raises(ValueError, match="control_horizon"):
         MpcSettings(prediction_horizon=3, control_horizon=5)
+
+
+@pytest.mark.parametrize("settings_, name", [
+    ({"prediction_horizon": 0}, "prediction_horizon"), ({"prediction_horizon": -3}, "prediction_horizon"),
+    ({"control_horizon": 0}, "control_horizon"), ({"prediction_horizon": 2}, "control_horizon"),
+    # the box is −u_max ≤ u ≤ u_max: a non-positive bound is u_min > u_max (or an empty box)
+    ({"max_pitch_rate": -0.15}, "max_pitch_rate"), ({"max_yaw_rate": 0.0}, "max_yaw_rate"),
+], ids=["Np = 0", "Np < 0", "Nc = 0", "Nc > Np (Np = 2, Nc = 3)", "u_max,1 < 0", "u_max,2 = 0"])
+def test_settings_reject_non_positive_horizons_and_bounds_naming_the_field(settings_, name):
+    with pytest.raises(ValueError, match=f"'{name}'"):
+        MpcSettings(**settings_)

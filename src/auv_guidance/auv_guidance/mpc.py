@@ -280,8 +280,14 @@ class ModelPredictiveGuidance:
     def _solve_box(self, e: np.ndarray, f: np.ndarray) -> np.ndarray | None:
         if self.settings.forced_failure_rate > 0.0 and self._fault_rng.random() < self.settings.forced_failure_rate:
             return None
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(f))):
+            return None  # an overflowed prediction: no solver can make sense of it
         # min Uᵀ E U + 2 Fᵀ U has the minimiser of ½ Uᵀ E U + Fᵀ U: hand E and F over unscaled
-        return self.solver.solve(e, f, self._lower, self._upper)
+        try:
+            u = self.solver.solve(e, f, self._lower, self._upper)
+        except (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError):
+            return None  # a solver that raises has failed like one that reports failure
+        return None if u is None or not np.all(np.isfinite(u)) else u
 
     def solve(self, x: np.ndarray, surge: float, pitch: float, path_pitch: float) -> MpcResult:
         """One MPC step from the error state ``x`` (measured surge u and pitch θ in A_k)."""
