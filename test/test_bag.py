@@ -493,6 +493,21 @@ def complete_messages(data: bytes, summary, cut: int) -> list[tuple]:
     return sorted(found, key=lambda m: m[3])
 
 
+def random_cuts(data: bytes, summary, seed: int, header: int = 3, chunks: int = 9, index: int = 3) -> list[int]:
+    """Seeded cut offsets spread over a finished bag: in its magic and header record (before the first chunk),
+    among its chunks (the data section) and in its summary (schemas, channels, indexes, footer), sorted.
+    Used by the auv-replay and auv-report tests: the regions come from mcap's own reader, not from ours."""
+    rng = random.Random(seed)
+    first_chunk = min(ci.chunk_start_offset for ci in summary.chunk_indexes)
+    summary_start = struct.unpack_from("<Q", data, len(data) - 8 - 20)[0]  # the footer's first field
+    assert 8 < first_chunk < summary_start < len(data)
+    cuts = {rng.randrange(1, 8)}  # inside the leading magic
+    cuts |= set(rng.sample(range(8, first_chunk), header - 1))
+    cuts |= set(rng.sample(range(first_chunk, summary_start), chunks))
+    cuts |= set(rng.sample(range(summary_start, len(data)), index))
+    return sorted(cuts)
+
+
 def read_cut(tmp_path: Path, data: bytes, cut: int, tail: bytes = b"") -> tuple[BagReader, list[tuple]]:
     path = tmp_path / f"cut-{cut}.mcap"
     path.write_bytes(data[:cut] + tail)

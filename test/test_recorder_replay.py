@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+import random
 import signal
 import subprocess
 import time
@@ -28,6 +29,7 @@ from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import (clock_message, joint_state_message, laser_scan_message, ns_from_stamp,
                                  odometry_message)
+from test_bag import complete_messages, random_cuts
 
 STEP_NS = 20_000_000  # the lockstep period
 SECOND = interface.NANOSECONDS
@@ -412,3 +414,37 @@ def test_replay_rejects_bad_input_with_one_line_and_exit_2(tmp_path, domain_id):
     assert_one_line_error(run_replay(domain_id, str(unknown)), "no_such_msgs/msg/Thing", "/thing")
     result = run_replay(domain_id, str(unknown), "--topics", interface.ODOMETRY, "--no-clock")
     assert result.returncode == 0 and result.stderr == "", result.stderr
+
+
+def played_count(result: subprocess.CompletedProcess) -> int:
+    if "no messages to play" in result.stdout:
+        return 0
+    return int(result.stdout.split("played ")[1].split()[0])
+
+
+def test_replay_of_a_bag_cut_at_random_offsets_plays_its_complete_chunks_and_says_so_in_one_line(tmp_path,
+                                                                                                 domain_id):
+    bag = tmp_path / "whole.mcap"
+    write_bag(bag, seconds=1.0, chunk_size=4096)
+    data = bag.read_bytes()
+    with open(bag, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert len(summary.chunk_indexes) >= 5
+    cuts = random_cuts(data, summary, seed=8)
+    for cut in cuts:
+        path = tmp_path / f"cut-{cut}.mcap"
+        path.write_bytes(data[:cut])
+        result = run_replay(domain_id, str(path), "--rate", "1000", "--wait", "0")
+        assert_one_line_error(result, f"cut-{cut}.mcap", "truncated", "playing what is readable")
+        # /clock is generated, not replayed: the rest of every chunk that lies wholly before the cut is played
+        expected = [m for m in complete_messages(data, summary, cut) if m[0] != interface.CLOCK]
+        assert played_count(result) == len(expected), (cut, result.stdout)
+    assert played_count(result) == sum(1 for m in complete_messages(data, summary, len(data)) if m[0] != interface.CLOCK)
+
+
+@pytest.mark.parametrize("content", [b"", random.Random(2).randbytes(3000), b"\x89MCAP0\r\nXXXXXXXXXXXXXXXXXX"],
+                         ids=["empty", "random bytes", "magic then garbage"])
+def test_replay_refuses_a_file_that_is_not_mcap_in_one_line(tmp_path, domain_id, content):
+    path = tmp_path / "not-a-bag.mcap"
+    path.write_bytes(content)
+    assert_one_line_error(run_replay(domain_id, str(path), "--wait", "0"), "not-a-bag.mcap", "not an MCAP file")

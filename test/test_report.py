@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import random
 import shutil
 import subprocess
 import sys
@@ -22,10 +23,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
 
-from auv_bringup.bag import BagWriter
+from auv_bringup.bag import BagWriter, qos_to_yaml
 from auv_bringup.report import (MissionData, evaluate_claims, load_mission, method_bags, metrics,
                                 tracking_mask)
 from auv_common import interface, qos
@@ -33,6 +35,7 @@ from auv_common.messages import (avoidance_message, diagnostics_message, joint_s
                                  path_error_message, path_message, setpoint_message)
 from auv_sonar.sonar_node import obstacle_markers
 from auv_sonar.world import ObstacleWorld, Sphere
+from test_bag import random_cuts
 
 STEP_NS = 20_000_000           # 0.02 s
 STEPS = 4000                   # 80 s
@@ -328,3 +331,82 @@ def test_publish_copies_the_report_and_refreshes_the_readme_block(bag, tmp_path)
     done = run_report(str(bag), "--out", str(tmp_path / "out2"), "--publish", str(tmp_path / "p2"),
                       "--readme", str(plain))
     assert done.returncode == 2 and "no <!-- report:start -->" in done.stderr
+
+
+def test_bags_cut_at_random_offsets_are_reported_from_what_is_readable_in_one_line_each(bag, tmp_path):
+    data = bag.read_bytes()
+    with open(bag, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    odometry = next(c.id for c in summary.channels.values() if c.topic == interface.ODOMETRY)
+    # the first chunk that holds an odometry message: a cut before its end leaves nothing to report
+    first = min(ci.chunk_start_offset + ci.chunk_length for ci in summary.chunk_indexes
+                if odometry in ci.message_index_offsets)
+    all_chunks = max(ci.chunk_start_offset + ci.chunk_length for ci in summary.chunk_indexes)
+    # few enough bags for one auv-report run (the figures hold every mission): the cut just before and just
+    # at that end, and seeded random cuts in the header, among the chunks and in the summary
+    cuts = sorted(set(random_cuts(data, summary, seed=11, header=2, chunks=6, index=2)) | {first - 1, first})
+    paths = {}
+    for cut in cuts:
+        paths[cut] = tmp_path / f"cut-{cut:07d}.mcap"
+        paths[cut].write_bytes(data[:cut])
+    readable = [cut for cut in cuts if cut >= first]
+    unreadable = [cut for cut in cuts if cut < first]
+    assert len(readable) >= 6 and len(unreadable) >= 3
+
+    # one run for the bags with something in them: one line per bag, then the report of what was read
+    out = tmp_path / "report"
+    done = run_report(*(str(paths[cut]) for cut in readable), "--out", str(out))
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == len(readable), lines
+    for cut, line in zip(readable, lines):
+        assert str(paths[cut]) in line and "truncated" in line and "using what is readable" in line, line
+    results = json.loads((out / "metrics.json").read_text())
+    assert list(results) == [paths[cut].stem for cut in readable]
+    times = [results[paths[cut].stem]["mission_time_s"] for cut in readable]
+    assert all(results[name]["truncated"] is True for name in results)
+    assert times == sorted(times) and times[0] < 80.0
+    for cut in readable:
+        if cut >= all_chunks:  # only indexes and summary lost: every message, the mission complete
+            assert results[paths[cut].stem]["completed"] is True, cut
+            assert_metrics(results[paths[cut].stem])
+
+    # the bags cut before any odometry: one line each, exit 2, no report
+    done = run_report(*(str(paths[cut]) for cut in unreadable), "--out", str(tmp_path / "none"))
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == len(unreadable), lines
+    for cut, line in zip(unreadable, lines):
+        assert str(paths[cut]) in line and "in what is readable" in line, line
+    assert not (tmp_path / "none" / "metrics.json").exists()
+
+
+def unknown_type_bag(path: Path, topic: str) -> None:
+    """A ros2-profile MCAP whose one channel, ``topic``, is of a message type that is not installed."""
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("foo_msgs/msg/Bar", "ros2msg", b"float64 x\n")
+        channel = writer.register_channel(topic, "cdr", schema, {"offered_qos_profiles": qos_to_yaml(qos.LOCKSTEP)})
+        for k in range(5):
+            writer.add_message(channel, k * STEP_NS, b"\x00\x01\x00\x00" + bytes(8), k * STEP_NS)
+        writer.finish()
+
+
+@pytest.mark.parametrize("topic, expected", [("/bar", "no /auv/odom topic"),
+                                             (interface.ODOMETRY, "/auv/odom is foo_msgs/msg/Bar")],
+                         ids=["an unknown topic only", "odometry of an unknown type"])
+def test_a_bag_of_unknown_message_types_is_refused_in_one_line(tmp_path, topic, expected):
+    path = tmp_path / "unknown.mcap"
+    unknown_type_bag(path, topic)
+    line = one_line_error(run_report(str(path), "--out", str(tmp_path / "out")), path)
+    assert "not an auv-pathfollow bag" in line and expected in line
+    assert not (tmp_path / "out" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("content", [b"", random.Random(2).randbytes(3000), b"\x89MCAP0\r\nXXXXXXXXXXXXXXXXXX"],
+                         ids=["empty", "random bytes", "magic then garbage"])
+def test_other_files_that_are_not_mcap_are_refused_in_one_line(tmp_path, content):
+    path = tmp_path / "not-a-bag.mcap"
+    path.write_bytes(content)
+    assert "not an MCAP file" in one_line_error(run_report(str(path), "--out", str(tmp_path / "out")), path)
