@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -9,7 +10,7 @@ import pytest
 import yaml
 
 from auv_bringup.scenario import ScenarioError, load_scenario, parse_scenario
-from conftest import PAPER_SCENARIO
+from conftest import PAPER_SCENARIO, PARAMS_FILE
 
 
 def paper() -> dict:
@@ -73,10 +74,10 @@ def test_bad_scenarios_are_rejected_naming_the_key(case, data, message):
     with pytest.raises(ScenarioError) as info:
         parse_scenario(data, "bad.yaml")
     text = str(info.value)
-    assert text.startswith("bad.yaml: ") and message in text and "\n" not in text
+    assert text.startswith("bad.yaml: ") and message in text and "\n" not in text and ": :" not in text
 
 
-@pytest.mark.parametrize("case, data, message", BAD[:6] + BAD[14:16], ids=[c for c, _, _ in BAD[:6] + BAD[14:16]])
+@pytest.mark.parametrize("case, data, message", BAD, ids=[case for case, _, _ in BAD])
 def test_the_launcher_exits_2_with_one_line_before_any_node_starts(tmp_path, case, data, message):
     scenario = tmp_path / "bad.yaml"
     scenario.write_text(yaml.safe_dump(data))
@@ -84,7 +85,7 @@ def test_the_launcher_exits_2_with_one_line_before_any_node_starts(tmp_path, cas
                              "--bag", str(tmp_path / "out.mcap")], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0] and "Traceback" not in result.stderr
+    assert len(lines) == 1 and message in lines[0] and "bad.yaml" in lines[0] and "Traceback" not in result.stderr
     assert not (tmp_path / "out.d").exists()  # nothing was started
 
 
@@ -95,3 +96,97 @@ def test_broken_yaml_and_missing_files_are_one_line_errors(tmp_path):
         result = subprocess.run([sys.executable, "-m", "auv_bringup.launch", "--scenario", str(path)],
                                 capture_output=True, text=True, timeout=60)
         assert result.returncode == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+# -- the params file and --set, through the launcher ----------------------------------------------------------
+# The MPC's box is symmetric, −u_max ≤ u ≤ u_max (mpc.py, MpcSettings.input_bound): "u_min > u_max" is a
+# non-positive max_pitch_rate or max_yaw_rate.
+
+def params_with(node: str, dotted: str, value) -> dict:
+    """config/params.yaml with one parameter of ``node`` set."""
+    data = yaml.safe_load(PARAMS_FILE.read_text())
+    *parents, leaf = dotted.split(".")
+    tree = data[node]["ros__parameters"]
+    for key in parents:
+        tree = tree[key]
+    tree[leaf] = value
+    return data
+
+
+# (case, "file" or "--set", node, parameter, value, what the line must name)
+BAD_PARAMS = [
+    ("zero prediction horizon", "file", "guidance", "mpc.prediction_horizon", 0, "mpc.prediction_horizon"),
+    ("negative prediction horizon", "--set", "guidance", "mpc.prediction_horizon", -3, "mpc.prediction_horizon"),
+    ("zero control horizon", "--set", "guidance", "mpc.control_horizon", 0, "mpc.control_horizon"),
+    ("Nc > Np", "file", "guidance", "mpc.control_horizon", 12, "control_horizon"),
+    ("Nc > Np via --set", "--set", "guidance", "mpc.control_horizon", 12, "control_horizon"),
+    ("u_min > u_max (negative pitch-rate bound)", "file", "guidance", "mpc.max_pitch_rate", -0.15,
+     "mpc.max_pitch_rate"),
+    ("empty box (zero yaw-rate bound)", "--set", "guidance", "mpc.max_yaw_rate", 0.0, "mpc.max_yaw_rate"),
+    ("unknown key (typo)", "file", "guidance", "mpc.prediction_horzion", 8, "mpc.prediction_horzion"),
+    ("wrong type", "--set", "guidance", "mpc.prediction_horizon", 8.0, "mpc.prediction_horizon"),
+    ("non-finite number", "file", "guidance", "mpc.pitch_lag", float("nan"), "mpc.pitch_lag"),
+    ("simulator: negative step", "file", "simulator", "step_period", -0.02, "step_period"),
+    ("simulator: integration step not dividing the step", "--set", "simulator", "integration_step", 0.015,
+     "integration_step"),
+    ("controller: unknown gain (typo)", "--set", "controller", "smc.lambda1_decy", 1.0, "smc.lambda1_decy"),
+    ("controller: wrong length", "file", "controller", "smc.lambda1_decay", [1.0, 1.0], "lambda1_decay"),
+    ("sonar: wrong type", "file", "sonar", "beams", "sixty-one", "beams"),
+    ("sonar: negative field of view", "--set", "sonar", "field_of_view", -1.0, "field_of_view"),
+    ("recorder: unknown topic", "--set", "recorder", "topics", ["/auv/nope"], "topics"),
+]
+
+
+def launch(tmp_path, domain_id: int, *options: str) -> subprocess.CompletedProcess:
+    """auv-launch on the paper scenario; --max-time 0.1: a check that is missing ends the run, not the test."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    return subprocess.run([sys.executable, "-m", "auv_bringup.launch", "--scenario", str(PAPER_SCENARIO),
+                           "--bag", str(tmp_path / "out.mcap"), "--max-time", "0.1", *options],
+                          capture_output=True, text=True, timeout=120, env=env)
+
+
+def bad_params_options(tmp_path, how: str, node: str, name: str, value) -> list[str]:
+    if how == "file":
+        params = tmp_path / "bad-params.yaml"
+        data = params_with(node, name, value) if node in yaml.safe_load(PARAMS_FILE.read_text()) else \
+            {**yaml.safe_load(PARAMS_FILE.read_text()), node: {"ros__parameters": {name: value}}}
+        params.write_text(yaml.safe_dump(data, sort_keys=False))
+        return ["--params", str(params)]
+    return ["--params", str(PARAMS_FILE), "--set", f"{node}.{name}={yaml.safe_dump(value, default_flow_style=True).splitlines()[0]}"]
+
+
+@pytest.mark.parametrize("case, how, node, name, value, key", BAD_PARAMS, ids=[case for case, *_ in BAD_PARAMS])
+def test_the_launcher_rejects_bad_params_before_any_node_starts_in_one_line_naming_the_file_and_key(
+        tmp_path, domain_id, case, how, node, name, value, key):
+    result = launch(tmp_path, domain_id, *bad_params_options(tmp_path, how, node, name, value))
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("auv-launch: ") and f"'{key}'" in lines[0], lines
+    assert ("bad-params.yaml" if how == "file" else f"--set {node}.{name}") in lines[0], lines[0]
+    assert "Traceback" not in result.stderr + result.stdout
+    assert not (tmp_path / "out.d").exists() and not (tmp_path / "out.mcap").exists()  # nothing was started
+
+
+MALFORMED_PARAMS = [
+    ("node section not a mapping", "guidance: 5\n", "guidance"),
+    ("ros__parameters misspelt", "guidance:\n  ros__paramters:\n    period: 0.1\n", "ros__paramters"),
+    ("ros__parameters not a mapping", "guidance:\n  ros__parameters: [1, 2]\n", "ros__parameters"),
+]
+
+
+@pytest.mark.parametrize("case, content, key", MALFORMED_PARAMS, ids=[case for case, _, _ in MALFORMED_PARAMS])
+def test_a_params_file_that_is_not_in_the_ros2_format_is_rejected(tmp_path, domain_id, case, content, key):
+    params = tmp_path / "bad-params.yaml"
+    params.write_text(content)
+    result = launch(tmp_path, domain_id, "--params", str(params))
+    lines = result.stderr.strip().splitlines()
+    assert "Traceback" not in result.stderr
+    assert result.returncode == 2 and len(lines) == 1 and "bad-params.yaml" in lines[0] and key in lines[0], lines
+    assert not (tmp_path / "out.d").exists()
+
+
+def test_set_below_a_scalar_parameter_is_a_one_line_error(tmp_path, domain_id):
+    result = launch(tmp_path, domain_id, "--set", "guidance.period.x=1")
+    lines = result.stderr.strip().splitlines()
+    assert "Traceback" not in result.stderr
+    assert result.returncode == 2 and len(lines) == 1 and "guidance.period.x" in lines[0], lines

@@ -38,10 +38,14 @@ from auv_common.interface import HEARTBEAT_PERIOD
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
-# (node name, package, executable); the simulator is started last: it owns time
+# (node name, package, executable); the simulator owns time
 NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"),
          ("guidance", "auv_guidance", "guidance"), ("controller", "auv_control", "controller"),
          ("simulator", "auv_sim", "simulator"))
+# the module of each node, whose PARAMETER_GROUPS the launcher checks the node's parameters against
+NODE_MODULES = {"recorder": "auv_bringup.recorder_node", "sonar": "auv_sonar.sonar_node",
+                "guidance": "auv_guidance.guidance_node", "controller": "auv_control.controller_node",
+                "simulator": "auv_sim.simulator_node"}
 # The nodes work from the stamps of the messages they answer, not from their own clock, and the recorder
 # reads /clock itself to log in simulation time: use_sim_time's TimeSource would cost every node one
 # more /clock callback per step for nothing.
@@ -59,10 +63,12 @@ class LaunchError(Exception):
 
 # -- configuration -----------------------------------------------------------------------------------------
 def _set(tree: dict, dotted: str, value: Any) -> None:
-    """tree[a][b][c] = value for 'a.b.c', creating the levels."""
+    """tree[a][b][c] = value for 'a.b.c', creating the levels; ValueError if a level is a value."""
     *parents, leaf = dotted.split(".")
-    for key in parents:
+    for depth, key in enumerate(parents):
         tree = tree.setdefault(key, {})
+        if not isinstance(tree, dict):
+            raise ValueError(f"'{'.'.join(parents[:depth + 1])}' is a parameter, not a group of parameters")
     tree[leaf] = value
 
 
@@ -121,8 +127,30 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
         if node not in params:
             raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: no node '{node}' "
                                           f"(nodes: {', '.join(n for n, _, _ in NODES)})")
-        _set(params[node], name, value)
+        try:
+            _set(params[node], name, value)
+        except ValueError as exc:
+            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: {exc}") from None
     return params
+
+
+def check_node_parameters(params: dict[str, dict], params_file: Path, overrides: list[tuple[str, str, Any]]) -> None:
+    """Every node's parameters checked as the node will check them (types, ranges, unknown names, the
+    checks across fields), before anything starts: LaunchError naming the file or the --set, and the key."""
+    import importlib
+
+    from auv_common.parameters import ConfigurationError, flatten_parameters, settings_from_values
+
+    for node, _, _ in NODES:
+        groups = importlib.import_module(NODE_MODULES[node]).PARAMETER_GROUPS
+        try:
+            settings_from_values(node, flatten_parameters(params[node]), *groups)
+        except ConfigurationError as exc:
+            text = str(exc)
+            culprits = [f"--set {n}.{name}={value}" for n, name, value in overrides
+                        if n == node and (f"'{name}'" in text or f"'{name.rsplit('.', 1)[-1]}'" in text)]
+            raise LaunchError(EXIT_USAGE, f"{culprits[-1] if culprits else params_file.name}: node '{node}': "
+                                          f"{text}") from None
 
 
 def _parse_override(text: str) -> tuple[str, str, Any]:
@@ -151,6 +179,16 @@ def _load_params(path: Path) -> dict:
     if unknown:
         raise LaunchError(EXIT_USAGE, f"{path.name}: {unknown[0]}: unknown node section "
                                       f"(nodes: {', '.join(n for n, _, _ in NODES)})")
+    for node, section in data.items():  # NODE: {ros__parameters: {...}}, nothing else (rcl would ignore it)
+        if not isinstance(section, dict) or set(section) != {"ros__parameters"}:
+            found = ", ".join(repr(k) for k in section) if isinstance(section, dict) else repr(section)
+            raise LaunchError(EXIT_USAGE, f"{path.name}: {node}: expected exactly 'ros__parameters:' (a mapping of "
+                                          f"parameters), found {found}")
+        if section["ros__parameters"] is None:
+            section["ros__parameters"] = {}
+        if not isinstance(section["ros__parameters"], dict):
+            raise LaunchError(EXIT_USAGE, f"{path.name}: {node}.ros__parameters: expected a mapping of parameters, "
+                                          f"found {section['ros__parameters']!r}")
     return data
 
 
@@ -354,11 +392,12 @@ def run(argv: list[str] | None = None) -> int:
         raise LaunchError(EXIT_USAGE, f"--max-time {args.max_time}: must be a positive time")
     max_time = args.max_time or scenario.max_time
     bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
+    overrides = [_parse_override(text) for text in args.set]
+    params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides)
+    check_node_parameters(params, args.params, overrides)  # nothing is written or started before this
     bag.parent.mkdir(parents=True, exist_ok=True)
     work = bag.with_suffix(".d")
     (work / "logs").mkdir(parents=True, exist_ok=True)
-    overrides = [_parse_override(text) for text in args.set]
-    params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides)
     from auv_common.ament import executable_path
 
     processes = {}

@@ -124,12 +124,16 @@ class ReceptionClock:
 # ------------------------------------------------------------------------------------------------------------
 # the node
 
+# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+PARAMETER_GROUPS = ((RecorderSettings, ""),)
+
+
 class RecorderNode(Node):
     """Subscribes (raw) to the recorded topics and writes every message with :class:`BagWriter`."""
 
     def __init__(self) -> None:
         super().__init__("recorder")
-        (self.settings,) = declare_dataclasses(self, (RecorderSettings, ""))
+        (self.settings,) = declare_dataclasses(self, *PARAMETER_GROUPS)
         topics = list(dict.fromkeys(self.settings.topics))  # in the given order, each once
         types = {topic: interface.RECORDED_TOPICS[topic] for topic in topics}
         try:

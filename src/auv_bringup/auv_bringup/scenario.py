@@ -56,7 +56,8 @@ class _Checker:
         self.source = source
 
     def fail(self, key: str, problem: str) -> ScenarioError:
-        return ScenarioError(f"{self.source}: {key}: {problem}")
+        """``key`` is "" for the document itself (a file that is not a mapping)."""
+        return ScenarioError(f"{self.source}: {key}: {problem}" if key else f"{self.source}: {problem}")
 
     def number(self, key: str, value: Any, minimum: float = -math.inf, positive: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from typing import Any
+from typing import Any, Iterable, Mapping
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
@@ -85,49 +85,85 @@ def declare_dataclasses(node: Node, *groups: tuple[type, str]) -> list[Any]:
     file overrides them. The order of the checks is the one that gives the clearest message: a wrong
     type, a non-finite number or a value out of range names its parameter at once; then any parameter
     in the file that no group declares (a typo) is reported before the values are checked against each
-    other. Raises ConfigurationError.
+    other. Raises ConfigurationError. :func:`settings_from_values` makes the same checks without a node.
     """
-    declared = [(cls, _declare_fields(node, cls, prefix)) for cls, prefix in groups]
+    overrides = {name: p.value for name, p in node._parameter_overrides.items()}  # the params file's values
+    declared = []
+    for cls, prefix in groups:
+        values = _field_values(cls, prefix, overrides)
+        for f, spec in field_specs(cls):
+            name = prefix + f.name
+            kind, element = _field_kind(cls, f)
+            value = values[f.name]
+            if kind is list:
+                parameter_type = _ARRAY_TYPES[element]
+                initial = Parameter(name, parameter_type, list(value)).value if value else parameter_type
+                node.declare_parameter(name, initial, _descriptor(name, spec, element), ignore_override=True)
+            else:
+                node.declare_parameter(name, value, _descriptor(name, spec, kind), ignore_override=True)
+        declared.append((cls, prefix, values))
     reject_unknown_parameters(node)
-    instances = []
-    for cls, values in declared:
-        try:
-            instances.append(cls(**values))
-        except ValueError as exc:
-            raise ConfigurationError(str(exc)) from None
-    return instances
+    return _build(declared)
 
 
-def _declare_fields(node: Node, cls: type, prefix: str) -> dict[str, Any]:
-    """Declare one read-only parameter per spec'd field of ``cls``; return the field values."""
-    overrides = node._parameter_overrides  # rclpy keeps the params-file values here until declaration
+def settings_from_values(node_name: str, values: Mapping[str, Any], *groups: tuple[type, str]) -> list[Any]:
+    """:func:`declare_dataclasses` without a node: the same checks in the same order on plain values.
+
+    ``values`` maps parameter names (``mpc.prediction_horizon``, as :func:`flatten_parameters` gives them)
+    to what a params file holds; a supervisor checks a node's parameters with it before starting the node.
+    """
+    declared = [(cls, prefix, _field_values(cls, prefix, values)) for cls, prefix in groups]
+    names = {prefix + f.name for cls, prefix in groups for f, _ in field_specs(cls)}
+    _reject_unknown(node_name, (name for name in values if name not in names))
+    return _build(declared)
+
+
+def flatten_parameters(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{'mpc': {'prediction_horizon': 8}} -> {'mpc.prediction_horizon': 8}, as rcl reads a params file."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            flat.update(flatten_parameters(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _field_values(cls: type, prefix: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Field name -> value (the override, else the default) of ``cls``, each of the right type and in range."""
     values: dict[str, Any] = {}
     for f, spec in field_specs(cls):
         name = prefix + f.name
         kind, element = _field_kind(cls, f)
-        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
-        value = default
+        value = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
         if name in overrides:
-            value = _coerce(name, overrides[name].value, kind, element)
+            value = _coerce(name, overrides[name], kind, element)
         try:
             spec.check(name, value)
         except ValueError as exc:
             raise ConfigurationError(f"parameter {exc}") from None
-        if kind is list:
-            parameter_type = _ARRAY_TYPES[element]
-            initial = Parameter(name, parameter_type, list(value)).value if value else parameter_type
-            node.declare_parameter(name, initial, _descriptor(name, spec, element), ignore_override=True)
-        else:
-            node.declare_parameter(name, value, _descriptor(name, spec, kind), ignore_override=True)
         values[f.name] = tuple(value) if typing.get_origin(typing.get_type_hints(cls)[f.name]) is tuple else value
     return values
 
 
-def reject_unknown_parameters(node: Node) -> None:
-    """ConfigurationError naming every parameter in the params file that the node did not declare."""
-    unknown = sorted(name for name in node._parameter_overrides
-                     if not node.has_parameter(name) and name not in _RCLPY_PARAMETERS
-                     and not name.startswith("qos_overrides."))
+def _build(declared: list[tuple[type, str, dict[str, Any]]]) -> list[Any]:
+    instances = []
+    for cls, prefix, values in declared:
+        try:
+            instances.append(cls(**values))
+        except ValueError as exc:  # a check across fields: say which group's parameters it is about
+            raise ConfigurationError(f"{exc} (parameters '{prefix}*')" if prefix else str(exc)) from None
+    return instances
+
+
+def _reject_unknown(node_name: str, names: Iterable[str]) -> None:
+    unknown = sorted(name for name in names
+                     if name not in _RCLPY_PARAMETERS and not name.startswith("qos_overrides."))
     if unknown:
         raise ConfigurationError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
-                                 f"{', '.join(repr(name) for name in unknown)} for node '{node.get_name()}'")
+                                 f"{', '.join(repr(name) for name in unknown)} for node '{node_name}'")
+
+
+def reject_unknown_parameters(node: Node) -> None:
+    """ConfigurationError naming every parameter in the params file that the node did not declare."""
+    _reject_unknown(node.get_name(), (name for name in node._parameter_overrides if not node.has_parameter(name)))

@@ -104,14 +104,17 @@ class StampedInput(Generic[T]):
                     self.value = value
 
 
+# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+PARAMETER_GROUPS = ((GuidanceInput, ""), (ControllerSettings, ""), (SmcGains, "smc."), (PidGains, "pid."),
+                    (ReferenceLagSettings, "lag."), (Remus100, "vehicle."))
+
+
 class ControllerNode(Node):
     """rclpy wrapper around :class:`auv_control.controller.DynamicsController`."""
 
     def __init__(self) -> None:
         super().__init__("controller")
-        self.inputs, settings, smc, pid, lag, vehicle = declare_dataclasses(
-            self, (GuidanceInput, ""), (ControllerSettings, ""), (SmcGains, "smc."), (PidGains, "pid."),
-            (ReferenceLagSettings, "lag."), (Remus100, "vehicle."))
+        self.inputs, settings, smc, pid, lag, vehicle = declare_dataclasses(self, *PARAMETER_GROUPS)
         self.period_ns = round(settings.period * NANOSECONDS)
         self.guidance_period_ns = round(self.inputs.guidance_period * NANOSECONDS)
         if self.guidance_period_ns % self.period_ns:

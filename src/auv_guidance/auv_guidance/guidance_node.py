@@ -47,14 +47,17 @@ class SonarInput:
                                minimum=0.01, maximum=3600.0)
 
 
+# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+PARAMETER_GROUPS = ((SonarInput, ""), (GuidanceSettings, ""), (LosGains, "los."), (MpcSettings, "mpc."),
+                    (AvoidanceSettings, "avoidance."))
+
+
 class GuidanceNode(Node):
     """rclpy wrapper around :class:`auv_guidance.guidance.Guidance`."""
 
     def __init__(self) -> None:
         super().__init__("guidance")
-        self.inputs, settings, los, mpc, avoidance = declare_dataclasses(
-            self, (SonarInput, ""), (GuidanceSettings, ""), (LosGains, "los."), (MpcSettings, "mpc."),
-            (AvoidanceSettings, "avoidance."))
+        self.inputs, settings, los, mpc, avoidance = declare_dataclasses(self, *PARAMETER_GROUPS)
         try:
             guidance = Guidance(settings, los, mpc, avoidance)
         except ValueError as exc:

@@ -53,13 +53,16 @@ class LoopSettings:
                                      minimum=0.01, maximum=3600.0)
 
 
+# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+PARAMETER_GROUPS = ((LoopSettings, ""), (SimulationSettings, ""), (Remus100, "vehicle."))
+
+
 class SimulatorNode(Node):
     """rclpy wrapper around :class:`auv_sim.simulation.Simulation`."""
 
     def __init__(self) -> None:
         super().__init__("simulator")
-        self.loop, settings, vehicle = declare_dataclasses(
-            self, (LoopSettings, ""), (SimulationSettings, ""), (Remus100, "vehicle."))
+        self.loop, settings, vehicle = declare_dataclasses(self, *PARAMETER_GROUPS)
         self.simulation = Simulation(settings, vehicle)
         self.max_steps = round(self.loop.max_time / settings.step_period) if self.loop.max_time else None
         self.diagnostics_every = max(1, round(self.loop.diagnostics_period / settings.step_period))

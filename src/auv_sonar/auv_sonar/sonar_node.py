@@ -51,12 +51,16 @@ def obstacle_markers(world: ObstacleWorld) -> MarkerArray:
     return MarkerArray(markers=markers)
 
 
+# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+PARAMETER_GROUPS = ((SonarSettings, ""), (WorldParameters, ""))
+
+
 class SonarNode(Node):
     """rclpy wrapper around :class:`auv_sonar.sonar.Sonar`."""
 
     def __init__(self) -> None:
         super().__init__("sonar")
-        settings, world = declare_dataclasses(self, (SonarSettings, ""), (WorldParameters, ""))
+        settings, world = declare_dataclasses(self, *PARAMETER_GROUPS)
         try:
             self.world = world.world()
         except ValueError as exc:
