@@ -57,7 +57,9 @@ def cross_track(t: float) -> float:
     return 50.0  # only where the metrics must not look
 
 
-def write_synthetic_bag(path: Path, complete: bool = True) -> None:
+def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False) -> None:
+    """``corrupted``: every 97th step also carries non-finite odometry, commands, setpoints, path errors and
+    avoidance offsets with the same stamps, as a foreign publisher on the graph would leave them in a bag."""
     topics = {interface.ODOMETRY: qos.LOCKSTEP, interface.ACTUATORS: qos.LOCKSTEP,
               interface.ACTUATORS_COMMANDED: qos.LOCKSTEP, interface.PATH_ERROR: qos.LOCKSTEP,
               interface.AVOIDANCE: qos.LOCKSTEP, interface.SETPOINT: qos.LOCKSTEP, interface.PATH: qos.LATCHED,
@@ -92,6 +94,14 @@ def write_synthetic_bag(path: Path, complete: bool = True) -> None:
             stern = math.radians(-20.0)
             put(interface.ACTUATORS_COMMANDED, joint_state_message(1000.0, stern, rudder, t_ns), t_ns)
             put(interface.ACTUATORS, joint_state_message(150.0, stern, min(rudder, FIN_LIMIT), t_ns), t_ns)
+            if corrupted and k % 97 == 0:
+                nan = math.nan
+                put(interface.ODOMETRY, odometry_message([nan, 0.0, 5.0, 0.0, 0.0, 1.0, 0, 0, 0, 0], t_ns), t_ns)
+                put(interface.ACTUATORS, joint_state_message(math.inf, stern, rudder, t_ns), t_ns)
+                put(interface.ACTUATORS_COMMANDED, joint_state_message(1000.0, nan, rudder, t_ns), t_ns)
+                put(interface.SETPOINT, setpoint_message(nan, 0.0, 0.0, 0.0, 0.0, t_ns), t_ns)
+                put(interface.PATH_ERROR, path_error_message(0.0, nan, 0.0, 0.0, 0.0, t_ns, "leg_1"), t_ns)
+                put(interface.AVOIDANCE, avoidance_message(-math.inf, 0.0, t_ns, "leg_1"), t_ns)
         if complete:
             end_ns = STEPS * STEP_NS
             put(interface.DIAGNOSTICS, diagnostics_message(end_ns, "auv_guidance/guidance", "mission complete", [
@@ -410,3 +420,18 @@ def test_other_files_that_are_not_mcap_are_refused_in_one_line(tmp_path, content
     path = tmp_path / "not-a-bag.mcap"
     path.write_bytes(content)
     assert "not an MCAP file" in one_line_error(run_report(str(path), "--out", str(tmp_path / "out")), path)
+
+
+def test_non_finite_messages_in_a_bag_are_skipped_and_said_so_and_the_metrics_do_not_change(tmp_path, bag):
+    corrupted = tmp_path / "synthetic-mpc_smc.mcap"
+    write_synthetic_bag(corrupted, corrupted=True)
+    clean, _ = load_mission(bag)
+    data, notice = load_mission(corrupted)
+    assert notice is not None and "skipped" in notice and f"{6 * (STEPS // 97 + 1)} message(s)" in notice
+    expected, got = metrics(clean), metrics(data)
+    assert got.keys() == expected.keys()
+    for key, value in expected.items():
+        if isinstance(value, float) and math.isnan(value):
+            assert math.isnan(got[key]), key
+        else:
+            assert got[key] == value, key

@@ -140,6 +140,14 @@ def _number(text: str) -> float:
         return math.nan
 
 
+def _finite(values: tuple[float, ...]) -> tuple[float, ...]:
+    from auv_common.messages import MessageError
+
+    if not all(math.isfinite(v) for v in values):
+        raise MessageError(f"non-finite value in {values}")
+    return values
+
+
 class _Decoder:
     """Deserializes CDR with the generated message classes; counts what it could not use."""
 
@@ -161,7 +169,8 @@ class _Decoder:
 
 
 def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData, str | None]:
-    """The mission recorded in a bag, and the one-line truncation notice if its writer did not finish it.
+    """The mission recorded in a bag, and a one-line notice if its writer did not finish it or messages were
+    unusable (not decodable, or holding a non-finite value -- a foreign publisher's -- which is skipped).
 
     BagError (one line, naming the file) if it is not MCAP, cannot be read, or is not an auv-pathfollow bag.
     """
@@ -201,14 +210,15 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                     t_ns = ns_from_stamp(msg.header.stamp)
                     p, o = msg.pose.position, msg.pose.orientation
                     pitch, yaw = pitch_yaw_from_quaternion(o.x, o.y, o.z, o.w)
-                    errors.append((t_ns, (p.x, p.y, p.z, pitch, yaw)))
+                    errors.append((t_ns, _finite((p.x, p.y, p.z, pitch, yaw))))
                     match = _LEG_FRAME.fullmatch(msg.header.frame_id)
                     legs.append((t_ns, (float(match.group(1)) if match else math.nan,)))
                 elif topic == interface.AVOIDANCE:
-                    offsets.append((ns_from_stamp(msg.header.stamp), (msg.point.y,)))
+                    offsets.append((ns_from_stamp(msg.header.stamp), _finite((msg.point.y,))))
                 elif topic == interface.SETPOINT:
                     tw = msg.twist
-                    setpoints.append((ns_from_stamp(msg.header.stamp), (tw.linear.x, tw.angular.y, tw.angular.z)))
+                    setpoints.append((ns_from_stamp(msg.header.stamp),
+                                      _finite((tw.linear.x, tw.angular.y, tw.angular.z))))
                 elif topic == interface.PATH:
                     waypoints = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                                           for p in msg.poses], dtype=float).reshape(-1, 3)
@@ -230,8 +240,10 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                             completion_ns = t_ns
             except MessageError:
                 decode.failures += 1
-        notice = reader.problem if reader.truncated else None
         truncated = reader.truncated
+        skipped = (f"{path}: {decode.failures} message(s) skipped (not decodable or not finite)"
+                   if decode.failures else None)
+        notice = "; ".join(text for text in (reader.problem if truncated else None, skipped) if text) or None
 
     if not odometry:
         raise BagError(f"{path}: no usable {interface.ODOMETRY} message" + (" in what is readable" if truncated else ""))
