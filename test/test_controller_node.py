@@ -223,42 +223,43 @@ def test_non_finite_inputs_never_reach_an_actuator_and_saturation_is_reported(pr
     peer.send_setpoint(0, Setpoint(1.0, 0.0, 0.02))
     peer.send_odometry(0, cruise)
     peer.wait_commands(1)
-    peer.send_odometry(1, [nan] + cruise[1:])  # rejected: the safe command, fins centred, trim propeller
+    peer.send_odometry(1, [nan] + cruise[1:])  # rejected: not answered, its stamp stays open
+    ros_node.spin_for(0.3)
+    assert len(peer.applied) == 1
+    peer.send_odometry(1, cruise)  # the valid odometry of that step is answered, by the law
     peer.wait_commands(2)
-    peer.send_odometry(1, cruise)  # the valid odometry of the same step is still answered, by the law
-    peer.wait_commands(3)
     for k in range(2, 5):
         peer.send_odometry(k, cruise)
-        peer.wait_commands(k + 2)
-    started = time.monotonic()
-    peer.send_setpoint(5, Setpoint(1.0, nan, 0.02))  # rejected, yet it answers t = 0.1 s: r_d = 0.02 is held
+        peer.wait_commands(k + 1)
+    peer.send_setpoint(5, Setpoint(1.0, nan, 5.0))  # rejected: not the guidance's answer to t = 0.1 s
     peer.send_odometry(5, cruise)
-    peer.wait_commands(7)
-    assert time.monotonic() - started < 1.5  # no wait for the 2 s setpoint_timeout
+    ros_node.spin_for(0.3)
+    assert len(peer.applied) == 5, "a rejected setpoint answered the step"
+    peer.send_setpoint(5, Setpoint(1.0, 0.0, 0.02))  # the real answer
+    peer.wait_commands(6)
     peer.send_setpoint(10, Setpoint(1.0, 0.0, 5.0))  # far beyond what the rudder can give
     peer.send_odometry(10, cruise)
-    peer.wait_commands(8)
+    peer.wait_commands(7)
     peer.send_setpoint(50, Setpoint(1.0, 0.0, 5.0))
     peer.send_odometry(50, cruise)  # t = 1 s: the periodic /diagnostics
-    peer.wait_commands(9)
+    peer.wait_commands(8)
     ros_node.spin_for(0.2)
 
     applied = [values(m) for m in peer.applied]
     commanded = [values(m) for m in peer.commanded]
     assert all(within_limits(a) for a in applied)
     assert all(c.is_finite() for c in commanded) and all(math.isfinite(v) for m in peer.applied for v in m.effort)
-    assert applied[1] == commanded[1] == Actuators(TRIM, 0.0, 0.0)
-    assert [ns_from_stamp(m.header.stamp) for m in peer.applied[:3]] == [0, STEP_NS, STEP_NS]
+    assert [ns_from_stamp(m.header.stamp) for m in peer.applied] == [k * STEP_NS for k in (0, 1, 2, 3, 4, 5, 10, 50)]
     smc = SlidingModeController()
-    expected = [smc.step(cruise, (1.0, 0.0, 0.02), (0.0, 0.0, 0.0)) for _ in range(6)]  # odometry 0, 1-4, 5
-    assert [applied[k] for k in (0, 2, 3, 4, 5, 6)] == [out.applied for out in expected]
+    expected = [smc.step(cruise, (1.0, 0.0, 0.02), (0.0, 0.0, 0.0)) for _ in range(6)]  # odometry 0-5
+    assert applied[:6] == [out.applied for out in expected]
     # r_d = 5 rad/s: the commanded rudder goes past the limit, the applied one is clipped to it
-    for k in (7, 8):
+    for k in (6, 7):
         assert commanded[k].rudder < -FIN and applied[k].rudder == -FIN
     status, keys = peer.status_at(50)
     assert status.level == DiagnosticStatus.WARN
-    assert (keys["rejected_odometry"], keys["rejected_setpoints"], keys["safe_commands"]) == ("1", "1", "1")
-    assert keys["saturated_rudder"] == "2" and keys["commands"] == "9" and keys["setpoint_timeouts"] == "0"
+    assert (keys["rejected_odometry"], keys["rejected_setpoints"], keys["safe_commands"]) == ("1", "1", "0")
+    assert keys["saturated_rudder"] == "2" and keys["commands"] == "8" and keys["setpoint_timeouts"] == "0"
 
 
 def test_a_late_setpoint_gives_the_safe_command_and_the_loop_keeps_going(processes, ros_node):

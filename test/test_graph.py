@@ -49,9 +49,9 @@ def launch(tmp_path: Path, scenario: Path, method: str, bag: Path, *extra: str, 
     return proc.returncode, out, err
 
 
-def short_scenario(tmp_path: Path) -> Path:
+def short_scenario(tmp_path: Path, **changes) -> Path:
     path = tmp_path / "short.yaml"
-    path.write_text(yaml.safe_dump(SHORT))
+    path.write_text(yaml.safe_dump({**SHORT, **changes}))
     return path
 
 
@@ -153,7 +153,9 @@ def test_bag_decodes_with_two_independent_readers(tmp_path):
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "stopped"])
 @pytest.mark.parametrize("victim", ["simulator", "sonar", "guidance", "controller", "recorder"])
 def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_bag(tmp_path, victim, how):
-    scenario = short_scenario(tmp_path)
+    # a long last leg: the loop does not wait for the recorder, and the mission must not end before a
+    # stopped one is detected
+    scenario = short_scenario(tmp_path, waypoints=SHORT["waypoints"] + [[40, 300, 2]], max_time=600)
     bag = tmp_path / "k.mcap"
     proc = launch(tmp_path, scenario, "mpc_smc", bag, "--stall-timeout", "4", wait=False)
     deadline = time.monotonic() + 90
@@ -166,10 +168,13 @@ def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_
     killed = time.monotonic()
     for pid in pids:
         os.kill(int(pid), how)
+    left = []
     try:
         out, err = proc.communicate(timeout=60)
+        time.sleep(0.5)
+        left = [pid for pid in pids if _alive(int(pid))]  # a stopped one too: continued, then stopped
     finally:
-        for pid in pids:  # a stopped process must be able to take the launcher's SIGINT, then be gone
+        for pid in pids:
             try:
                 os.kill(int(pid), signal.SIGKILL)
             except ProcessLookupError:
@@ -177,8 +182,18 @@ def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_
     assert proc.returncode == 1
     assert time.monotonic() - killed < 20.0
     assert f"'{victim}'" in err and len(err.strip().splitlines()) == 1, err
-    with BagReader(bag) as reader:  # complete, or (recorder killed) readable up to its last chunk
+    assert not left, f"the launcher left {victim} running"
+    with BagReader(bag) as reader:  # complete (a stopped recorder is continued and finishes its file),
+        assert reader.truncated == (victim == "recorder" and how == signal.SIGKILL)  # or up to its last chunk
         assert sum(1 for _ in reader.messages([interface.ODOMETRY])) > 10
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}/stat").exists() and Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
 
 
 def test_replaying_odometry_and_sonar_into_a_fresh_guidance_reproduces_the_setpoints(short_run, processes, ros_node):
@@ -336,7 +351,7 @@ def node_counters(bag: Path) -> dict[str, dict[str, str]]:
 
 @pytest.mark.parametrize("method, seed", [("los_pid", 1), ("mpc_smc", 2)])
 def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_an_actuator_or_the_vehicle(
-        tmp_path, method, seed):
+        tmp_path, request, method, seed):
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
 
@@ -384,6 +399,13 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     assert int(counters["auv_guidance/guidance"]["rejected_odometry"]) > 0
     if method == "los_pid":
         assert int(counters["auv_control/controller"]["rejected_references"]) > 0
+    # no rejected message stood in for a real one: every step was taken by the controller's answer to it,
+    # and the run is the clean run, bit for bit
+    assert counters["auv_sim/simulator"]["stale_commands"] == "0"
+    if method == "mpc_smc":
+        clean = odometry_track(request.getfixturevalue("short_run"))
+        faulty = np.array([state_from_odometry(m)[:3] for m in odometry])
+        assert faulty.shape == clean.shape and np.array_equal(faulty, clean)
 
 
 def test_in_real_time_a_stopped_guidance_gives_the_safe_command_and_control_resumes_when_it_is_back(tmp_path):

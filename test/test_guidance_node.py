@@ -129,7 +129,8 @@ def test_non_finite_odometry_and_scans_are_rejected_and_the_step_waits_for_valid
     bad_scans = [laser_scan_message([nan] + clear[1:], 0, math.radians(3.0), 0.1, 100.0, 0.5),
                  laser_scan_message(clear, 0, math.nan, 0.1, 100.0, 0.5),   # angle_increment
                  laser_scan_message(clear, 0, math.radians(3.0), 0.1, 100.0, math.nan),  # scan_time
-                 laser_scan_message(clear, 0, math.radians(3.0), 0.1, 100.0, math.inf)]
+                 laser_scan_message(clear, 0, math.radians(3.0), 0.1, 100.0, math.inf),
+                 laser_scan_message(clear, 0, math.radians(3.0), 0.1, 100.0, 1e30)]  # would stop the waits
     peer.odom.publish(odometry_message([nan] + state_at(0)[1:], 0))
     peer.odom.publish(odometry_message(state_at(0)[:5] + [math.inf] + state_at(0)[6:], 0))
     for scan in bad_scans:
@@ -145,7 +146,7 @@ def test_non_finite_odometry_and_scans_are_rejected_and_the_step_waits_for_valid
         state_at(0), (clear, [0.0] * 61))
     assert peer.setpoints[0].twist.angular.z == pytest.approx(expected.yaw_rate, abs=1e-12)
     assert ros_node.spin_until(lambda: any(
-        {kv.key: kv.value for kv in d.status[0].values}.get("rejected_scans") == "4" for d in peer.diagnostics), 5.0)
+        {kv.key: kv.value for kv in d.status[0].values}.get("rejected_scans") == "5" for d in peer.diagnostics), 5.0)
     keys = {kv.key: kv.value for kv in peer.diagnostics[-1].status[0].values}
-    assert (keys["rejected_odometry"], keys["rejected_scans"]) == ("2", "4")
+    assert (keys["rejected_odometry"], keys["rejected_scans"]) == ("2", "5")
     assert proc.poll() is None

@@ -439,7 +439,8 @@ def test_replay_of_a_bag_cut_at_random_offsets_plays_its_complete_chunks_and_say
         # /clock is generated, not replayed: the rest of every chunk that lies wholly before the cut is played
         expected = [m for m in complete_messages(data, summary, cut) if m[0] != interface.CLOCK]
         assert played_count(result) == len(expected), (cut, result.stdout)
-    assert played_count(result) == sum(1 for m in complete_messages(data, summary, len(data)) if m[0] != interface.CLOCK)
+    complete = complete_messages(data, summary, len(data))
+    assert played_count(result) == sum(1 for m in complete if m[0] != interface.CLOCK)
 
 
 @pytest.mark.parametrize("content", [b"", random.Random(2).randbytes(3000), b"\x89MCAP0\r\nXXXXXXXXXXXXXXXXXX"],

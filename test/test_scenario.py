@@ -134,6 +134,8 @@ BAD_PARAMS = [
     ("sonar: wrong type", "file", "sonar", "beams", "sixty-one", "beams"),
     ("sonar: negative field of view", "--set", "sonar", "field_of_view", -1.0, "field_of_view"),
     ("recorder: unknown topic", "--set", "recorder", "topics", ["/auv/nope"], "topics"),
+    ("controller: guidance period not a multiple of its period (a node-level check)", "--set", "controller",
+     "period", 0.03, "guidance_period"),
 ]
 
 
@@ -152,7 +154,8 @@ def bad_params_options(tmp_path, how: str, node: str, name: str, value) -> list[
             {**yaml.safe_load(PARAMS_FILE.read_text()), node: {"ros__parameters": {name: value}}}
         params.write_text(yaml.safe_dump(data, sort_keys=False))
         return ["--params", str(params)]
-    return ["--params", str(PARAMS_FILE), "--set", f"{node}.{name}={yaml.safe_dump(value, default_flow_style=True).splitlines()[0]}"]
+    text = yaml.safe_dump(value, default_flow_style=True).splitlines()[0]
+    return ["--params", str(PARAMS_FILE), "--set", f"{node}.{name}={text}"]
 
 
 @pytest.mark.parametrize("case, how, node, name, value, key", BAD_PARAMS, ids=[case for case, *_ in BAD_PARAMS])
@@ -165,6 +168,27 @@ def test_the_launcher_rejects_bad_params_before_any_node_starts_in_one_line_nami
     assert ("bad-params.yaml" if how == "file" else f"--set {node}.{name}") in lines[0], lines[0]
     assert "Traceback" not in result.stderr + result.stdout
     assert not (tmp_path / "out.d").exists() and not (tmp_path / "out.mcap").exists()  # nothing was started
+
+
+def test_the_launcher_names_the_flag_a_bad_value_came_from(tmp_path, domain_id):
+    result = launch(tmp_path, domain_id, "--realtime", "2000")
+    assert result.returncode == 2 and result.stderr.startswith("auv-launch: --realtime: node 'simulator'"), \
+        result.stderr
+    result = launch(tmp_path, domain_id, "--stall-timeout", "1")
+    assert result.returncode == 2 and "--stall-timeout" in result.stderr and len(result.stderr.splitlines()) == 1
+
+
+def test_values_read_as_rcl_reads_them_pass_the_check_and_reach_the_nodes_as_checked(tmp_path, domain_id):
+    """1e3 is a float to rcl (not a string, as YAML 1.1 would have it); [1, 1, 1.0] is written as floats."""
+    result = launch(tmp_path, domain_id, "--set", "guidance.mpc.stability_penalty=1e3",
+                    "--set", "controller.smc.lambda1_decay=[1, 1, 1.0]", "--set", "simulator.integration_step=1e-2")
+    assert result.returncode == 0, result.stderr
+    written = {node: yaml.safe_load((tmp_path / "out.d" / f"{node}.yaml").read_text())[node]["ros__parameters"]
+               for node in ("guidance", "controller", "simulator")}
+    assert written["guidance"]["mpc"]["stability_penalty"] == 1000.0
+    assert written["controller"]["smc"]["lambda1_decay"] == [1.0, 1.0, 1.0]
+    assert all(isinstance(v, float) for v in written["controller"]["smc"]["lambda1_decay"])
+    assert written["simulator"]["integration_step"] == 0.01
 
 
 MALFORMED_PARAMS = [

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -15,7 +16,7 @@ from auv_common import interface, qos
 from auv_common.messages import joint_state_message, ns_from_stamp, state_from_odometry
 from auv_sim.plant import Actuators
 from auv_sim.simulation import Simulation, SimulationSettings
-from conftest import node_command, params_file_error
+from conftest import node_command, node_statuses, params_file_error
 
 STEP_NS = 20_000_000
 
@@ -33,6 +34,9 @@ class LockstepPeer:
         self.clock: list[int] = []
         node = ros_node.node
         node.create_subscription(Odometry, interface.ODOMETRY, self.odometry.append, qos.LOCKSTEP)
+        self.diagnostics: list[DiagnosticArray] = []
+        node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, node_statuses(self.diagnostics),
+                                 qos.DIAGNOSTICS)
         node.create_subscription(Clock, interface.CLOCK, lambda m: self.clock.append(ns_from_stamp(m.clock)),
                                  qos.CLOCK)
         self.publisher = node.create_publisher(JointState, interface.ACTUATORS, qos.LOCKSTEP)
@@ -70,6 +74,8 @@ def test_simulator_steps_once_per_command_and_matches_the_pure_model(processes, 
     ros_node.spin_for(0.5)
     assert len(peer.odometry) == len(sequence) + 1  # one step per command, nothing more
     assert sim.poll() is None
+    counters = [{kv.key: kv.value for kv in d.status[0].values} for d in peer.diagnostics]
+    assert counters and counters[-1]["rejected_commands"] == "1" and counters[-1]["stale_commands"] == "0"
 
     model = Simulation(SimulationSettings(initial_position=[1.0, 2.0, 3.0], initial_yaw=0.5))
     expected = [model.state]

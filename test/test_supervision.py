@@ -30,7 +30,8 @@ def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_
 
     ros_node.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
     overrides = {"recorder": [f"output:={tmp_path / 'bag.mcap'}"],
-                 "guidance": ["waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0]"]}.get(executable, [])
+                 "guidance": ["waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0]"],
+                 "simulator": ["startup_timeout:=600.0"]}.get(executable, [])  # it waits for peers meanwhile
     proc = processes.start(node_command(package, executable, *overrides))
     assert ros_node.spin_until(lambda: len(heard) >= 2, 30.0), processes.output(proc)
 
@@ -51,7 +52,7 @@ def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_
 
 
 def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_id, monkeypatch):
-    """A foreign or repeated odometry stamp must not hide a stalled loop from the stall timeout."""
+    """A foreign or repeated odometry stamp is not progress (so it cannot hide a stalled loop)."""
     from rclpy.serialization import serialize_message
 
     from auv_bringup.launch import Monitor

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import importlib
 import math
 import os
 import signal
@@ -33,7 +34,7 @@ from typing import Any, Iterable
 
 import yaml
 
-from auv_bringup.scenario import Scenario, ScenarioError, load_scenario
+from auv_bringup.scenario import Scenario, ScenarioError, load_scenario, load_yaml
 from auv_common.interface import HEARTBEAT_PERIOD
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -42,10 +43,7 @@ METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mp
 NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"),
          ("guidance", "auv_guidance", "guidance"), ("controller", "auv_control", "controller"),
          ("simulator", "auv_sim", "simulator"))
-# the module of each node, whose PARAMETER_GROUPS the launcher checks the node's parameters against
-NODE_MODULES = {"recorder": "auv_bringup.recorder_node", "sonar": "auv_sonar.sonar_node",
-                "guidance": "auv_guidance.guidance_node", "controller": "auv_control.controller_node",
-                "simulator": "auv_sim.simulator_node"}
+
 # The nodes work from the stamps of the messages they answer, not from their own clock, and the recorder
 # reads /clock itself to log in simulation time: use_sim_time's TimeSource would cost every node one
 # more /clock callback per step for nothing.
@@ -53,6 +51,12 @@ ON_SIM_TIME: tuple[str, ...] = ()
 ODOMETRY_SUBSCRIBERS = ("recorder", "sonar", "guidance", "controller")  # + this launcher's monitor
 MISSION_COMPLETE = "mission complete"
 HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
+
+
+def _node_module(node: str) -> str:
+    """The module of a node (PARAMETER_GROUPS, configure()): <package>.<executable>_node."""
+    package, executable = next((p, e) for n, p, e in NODES if n == node)
+    return f"{package}.{executable}_node"
 
 
 class LaunchError(Exception):
@@ -134,23 +138,76 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
     return params
 
 
-def check_node_parameters(params: dict[str, dict], params_file: Path, overrides: list[tuple[str, str, Any]]) -> None:
-    """Every node's parameters checked as the node will check them (types, ranges, unknown names, the
-    checks across fields), before anything starts: LaunchError naming the file or the --set, and the key."""
-    import importlib
+def _unflatten(flat: dict[str, Any]) -> dict[str, Any]:
+    tree: dict[str, Any] = {}
+    for name, value in flat.items():
+        _set(tree, name, value)
+    return tree
 
-    from auv_common.parameters import ConfigurationError, flatten_parameters, settings_from_values
 
-    for node, _, _ in NODES:
-        groups = importlib.import_module(NODE_MODULES[node]).PARAMETER_GROUPS
+@dataclass(frozen=True)
+class Sources:
+    """Where each node parameter came from, to name it in an error: the params file, the scenario, a flag."""
+
+    params_file: Path
+    scenario_file: Path
+    base: dict             # the params file as read
+    overrides: list        # (node, name, value, the --set text)
+    max_time_flag: bool    # --max-time was given
+
+    def of(self, node: str, name: str, value: Any) -> str:
+        for n, key, _, text in reversed(self.overrides):
+            if (n, key) == (node, name):
+                return f"--set {text}"
+        if node == "controller" and name.startswith("vehicle."):
+            return self.of("simulator", name, value)  # the launcher gives the controller the plant's model
+        if node == "simulator" and name == "realtime_rate" and value:
+            return "--realtime"
+        if node == "simulator" and name == "max_time" and self.max_time_flag:
+            return "--max-time"
+        from auv_common.parameters import flatten_parameters
+
+        section = flatten_parameters(self.base.get(node, {}).get("ros__parameters", {}))
+        if name in section and section[name] == value:
+            return self.params_file.name
+        return self.params_file.name if name not in _SCENARIO_KEYS.get(node, ()) else self.scenario_file.name
+
+
+_LAUNCHER_SET = ("use_sim_time",)  # parameters the launcher sets for every node, never the user
+# the parameters node_parameters() takes from the scenario
+_SCENARIO_KEYS = {"simulator": ("initial_position", "initial_pitch", "initial_yaw", "uncertainty_start",
+                                "uncertainty_end", "uncertainty_scale", "max_time"),
+                  "sonar": ("sphere_centers", "sphere_radii"),
+                  "guidance": ("surge_speed", "acceptance_radius", "waypoints", "avoidance.safe_distance")}
+
+
+def check_node_parameters(params: dict[str, dict], sources: Sources) -> dict[str, dict]:
+    """Every node's parameters checked as the node checks them -- its PARAMETER_GROUPS (types, ranges,
+    unknown names, the checks across fields), then its configure() -- before anything starts.
+
+    Returns the parameters as the nodes' params files must hold them (every float a float, lists as
+    lists), so that rcl reads what was checked. LaunchError (one line: where the value came from, the node,
+    the parameter) for the first node that would refuse its parameters; the plant is checked first, as the
+    controller's nominal model is a copy of its.
+    """
+    from auv_common.parameters import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
+
+    checked = {}
+    for node in ("simulator", "sonar", "guidance", "controller", "recorder"):
+        module = importlib.import_module(_node_module(node))
+        values = flatten_parameters(params[node])
         try:
-            settings_from_values(node, flatten_parameters(params[node]), *groups)
+            settings = settings_from_values(node, values, *module.PARAMETER_GROUPS)
+            module.configure(*settings)
         except ConfigurationError as exc:
-            text = str(exc)
-            culprits = [f"--set {n}.{name}={value}" for n, name, value in overrides
-                        if n == node and (f"'{name}'" in text or f"'{name.rsplit('.', 1)[-1]}'" in text)]
-            raise LaunchError(EXIT_USAGE, f"{culprits[-1] if culprits else params_file.name}: node '{node}': "
-                                          f"{text}") from None
+            names = exc.parameters or [name for name in values if not name.startswith(_LAUNCHER_SET)]
+            found = list(dict.fromkeys(sources.of(node, name, values.get(name)) for name in names))
+            raise LaunchError(EXIT_USAGE, f"{' + '.join(found) or sources.params_file.name}: node '{node}': "
+                                          f"{exc}") from None
+        flat = parameter_values(*zip(settings, (prefix for _, prefix in module.PARAMETER_GROUPS)))
+        flat.update({name: value for name, value in values.items() if name not in flat})  # use_sim_time, qos_*
+        checked[node] = _unflatten(flat)
+    return checked
 
 
 def _parse_override(text: str) -> tuple[str, str, Any]:
@@ -159,14 +216,14 @@ def _parse_override(text: str) -> tuple[str, str, Any]:
     if not sep or not dot or not name:
         raise LaunchError(EXIT_USAGE, f"--set {text!r}: expected NODE.PARAMETER=VALUE")
     try:
-        return node, name, yaml.safe_load(value)
+        return node, name, load_yaml(value)
     except yaml.YAMLError:
         raise LaunchError(EXIT_USAGE, f"--set {text!r}: the value is not YAML") from None
 
 
 def _load_params(path: Path) -> dict:
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = load_yaml(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise LaunchError(EXIT_USAGE, f"{path}: cannot read: {exc.strerror}") from None
     except yaml.YAMLError as exc:
@@ -181,7 +238,8 @@ def _load_params(path: Path) -> dict:
                                       f"(nodes: {', '.join(n for n, _, _ in NODES)})")
     for node, section in data.items():  # NODE: {ros__parameters: {...}}, nothing else (rcl would ignore it)
         if not isinstance(section, dict) or set(section) != {"ros__parameters"}:
-            found = ", ".join(repr(k) for k in section) if isinstance(section, dict) else repr(section)
+            found = (", ".join(repr(k) for k in section) or "an empty section") if isinstance(section, dict) \
+                else repr(section)
             raise LaunchError(EXIT_USAGE, f"{path.name}: {node}: expected exactly 'ros__parameters:' (a mapping of "
                                           f"parameters), found {found}")
         if section["ros__parameters"] is None:
@@ -392,9 +450,14 @@ def run(argv: list[str] | None = None) -> int:
         raise LaunchError(EXIT_USAGE, f"--max-time {args.max_time}: must be a positive time")
     max_time = args.max_time or scenario.max_time
     bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
+    if not (math.isfinite(args.stall_timeout) and args.stall_timeout > HEARTBEAT_LATE):
+        raise LaunchError(EXIT_USAGE, f"--stall-timeout {args.stall_timeout}: must be longer than {HEARTBEAT_LATE:g} s "
+                                      f"(a heartbeat comes every {HEARTBEAT_PERIOD:g} s)")
     overrides = [_parse_override(text) for text in args.set]
     params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides)
-    check_node_parameters(params, args.params, overrides)  # nothing is written or started before this
+    sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, args.set)],
+                      args.max_time is not None)
+    params = check_node_parameters(params, sources)  # nothing is written or started before this
     bag.parent.mkdir(parents=True, exist_ok=True)
     work = bag.with_suffix(".d")
     (work / "logs").mkdir(parents=True, exist_ok=True)

@@ -124,8 +124,17 @@ class ReceptionClock:
 # ------------------------------------------------------------------------------------------------------------
 # the node
 
-# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+# the node's parameters: (dataclass, name prefix), declared in this order; configure() checks what it can
+# before the node starts -- auv-launch runs both
 PARAMETER_GROUPS = ((RecorderSettings, ""),)
+
+
+def configure(settings: RecorderSettings) -> dict[str, type]:
+    """topic -> message class of each recorded topic (ConfigurationError if a type is not installed)."""
+    try:
+        return {topic: message_class(interface.RECORDED_TOPICS[topic]) for topic in settings.topics}
+    except LookupError as exc:
+        raise ConfigurationError(str(exc)) from None
 
 
 class RecorderNode(Node):
@@ -134,13 +143,10 @@ class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
         (self.settings,) = declare_dataclasses(self, *PARAMETER_GROUPS)
+        classes = configure(self.settings)
         topics = list(dict.fromkeys(self.settings.topics))  # in the given order, each once
         types = {topic: interface.RECORDED_TOPICS[topic] for topic in topics}
-        try:
-            classes = {topic: message_class(type_name) for topic, type_name in types.items()}
-            clock_class = message_class(interface.RECORDED_TOPICS[interface.CLOCK])
-        except LookupError as exc:
-            raise ConfigurationError(str(exc)) from None
+        clock_class = message_class(interface.RECORDED_TOPICS[interface.CLOCK])
 
         self.path = Path(self.settings.output)
         try:

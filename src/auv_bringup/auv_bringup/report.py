@@ -140,11 +140,13 @@ def _number(text: str) -> float:
         return math.nan
 
 
-def _finite(values: tuple[float, ...]) -> tuple[float, ...]:
-    from auv_common.messages import MessageError
+class _NotFinite(ValueError):
+    """A recorded message holding a non-finite value (skipped and counted like one that does not decode)."""
 
+
+def _finite(values: tuple[float, ...]) -> tuple[float, ...]:
     if not all(math.isfinite(v) for v in values):
-        raise MessageError(f"non-finite value in {values}")
+        raise _NotFinite(f"non-finite value in {values}")
     return values
 
 
@@ -238,7 +240,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                         if (status.message == MISSION_COMPLETE or values.get("complete") == "True") \
                                 and completion_ns is None:
                             completion_ns = t_ns
-            except MessageError:
+            except (MessageError, _NotFinite):
                 decode.failures += 1
         truncated = reader.truncated
         skipped = (f"{path}: {decode.failures} message(s) skipped (not decodable or not finite)"

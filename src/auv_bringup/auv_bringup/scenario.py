@@ -6,6 +6,7 @@ Every problem is reported as one line naming the file and the key, before any no
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,20 @@ OPTIONAL = ("obstacles", "uncertainty")
 START_KEYS = ("position", "pitch", "yaw")
 OBSTACLE_KEYS = ("center", "radius")
 WINDOW_KEYS = ("start", "end", "scale")
+
+
+class ConfigLoader(yaml.SafeLoader):
+    """PyYAML's safe loader reading numbers as YAML 1.2 and rcl do: ``1e3`` is a float, not a string."""
+
+
+ConfigLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"), list("-+0123456789."))
+
+
+def load_yaml(text: str) -> Any:
+    """YAML text as the launcher's configuration files are read (see :class:`ConfigLoader`)."""
+    return yaml.load(text, Loader=ConfigLoader)
 
 
 class ScenarioError(ValueError):
@@ -157,7 +172,7 @@ def load_scenario(path: str | Path) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""

@@ -133,15 +133,20 @@ def laser_scan_message(ranges: Sequence[float], t_ns: int, angle_increment: floa
     return msg
 
 
+MIN_SCAN_TIME, MAX_SCAN_TIME = 1e-3, 60.0  # s: the scan periods a sonar scan may announce
+
+
 def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float, float]:
     """(ranges, angle_min, angle_increment, scan_time); MessageError for a NaN range (±inf are valid, REP 117),
-    non-finite angles or a scan_time that is not a positive finite period."""
+    non-finite angles or a scan_time outside [MIN_SCAN_TIME, MAX_SCAN_TIME] (the guidance schedules its
+    waits for scans by it: an absurd period would make it stop waiting, or wait on every step)."""
     if any(math.isnan(r) for r in msg.ranges):
         raise MessageError("sonar scan holds a NaN range")
     if not (math.isfinite(msg.angle_min) and math.isfinite(msg.angle_increment)):
         raise MessageError(f"sonar scan angles are not finite ({msg.angle_min}, {msg.angle_increment})")
-    if not (math.isfinite(msg.scan_time) and msg.scan_time > 0.0):
-        raise MessageError(f"sonar scan_time {msg.scan_time} is not a positive period")
+    if not (MIN_SCAN_TIME <= msg.scan_time <= MAX_SCAN_TIME):  # also NaN
+        raise MessageError(f"sonar scan_time {msg.scan_time} is not a period in "
+                           f"[{MIN_SCAN_TIME:g}, {MAX_SCAN_TIME:g}] s")
     return list(msg.ranges), msg.angle_min, msg.angle_increment, msg.scan_time
 
 

@@ -24,7 +24,12 @@ _RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
 
 
 class ConfigurationError(ValueError):
-    """A parameter or configuration value that the node cannot run with."""
+    """A parameter or configuration value that the node cannot run with; ``parameters`` names the
+    parameters it is about, where that is known (a supervisor uses them to say where the value came from)."""
+
+    def __init__(self, message: str, parameters: Iterable[str] = ()) -> None:
+        super().__init__(message)
+        self.parameters = tuple(parameters)
 
 
 def _descriptor(name: str, spec: FieldSpec, kind: type) -> ParameterDescriptor:
@@ -58,16 +63,17 @@ def _coerce(name: str, value: Any, kind: type, element: type | None) -> Any:
         if target is float and isinstance(item, int) and not isinstance(item, bool):
             return float(item)
         if target is bool and not isinstance(item, bool) or target is not bool and isinstance(item, bool):
-            raise ConfigurationError(f"parameter '{name}' must be of type {target.__name__}, got {item!r}")
+            raise ConfigurationError(f"parameter '{name}' must be of type {target.__name__}, got {item!r}", (name,))
         if not isinstance(item, target):
-            raise ConfigurationError(f"parameter '{name}' must be of type {target.__name__}, got {item!r}")
+            raise ConfigurationError(f"parameter '{name}' must be of type {target.__name__}, got {item!r}", (name,))
         return item
 
     if kind is list:
         if value is None:  # an empty YAML list has no type
             return []
         if not isinstance(value, (list, tuple)) and not hasattr(value, "tolist"):
-            raise ConfigurationError(f"parameter '{name}' must be a list of {element.__name__}, got {value!r}")
+            raise ConfigurationError(f"parameter '{name}' must be a list of {element.__name__}, got {value!r}",
+                                     (name,))
         return [scalar(item, element) for item in (value.tolist() if hasattr(value, "tolist") else value)]
     return scalar(value, kind)
 
@@ -115,7 +121,21 @@ def settings_from_values(node_name: str, values: Mapping[str, Any], *groups: tup
     declared = [(cls, prefix, _field_values(cls, prefix, values)) for cls, prefix in groups]
     names = {prefix + f.name for cls, prefix in groups for f, _ in field_specs(cls)}
     _reject_unknown(node_name, (name for name in values if name not in names))
+    if not isinstance(values.get("use_sim_time", False), bool):  # rclpy would raise on it, not say it
+        raise ConfigurationError(f"parameter 'use_sim_time' must be of type bool, got {values['use_sim_time']!r}",
+                                 ("use_sim_time",))
     return _build(declared)
+
+
+def parameter_values(*groups: tuple[Any, str]) -> dict[str, Any]:
+    """The parameters of built (instance, name prefix) groups as a params file holds them: lists as lists,
+    every float a float -- what a supervisor writes after checking, so that rcl reads exactly that."""
+    values: dict[str, Any] = {}
+    for instance, prefix in groups:
+        for f, _ in field_specs(type(instance)):
+            value = getattr(instance, f.name)
+            values[prefix + f.name] = list(value) if isinstance(value, (list, tuple)) else value
+    return values
 
 
 def flatten_parameters(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -141,7 +161,7 @@ def _field_values(cls: type, prefix: str, overrides: Mapping[str, Any]) -> dict[
         try:
             spec.check(name, value)
         except ValueError as exc:
-            raise ConfigurationError(f"parameter {exc}") from None
+            raise ConfigurationError(f"parameter {exc}", (name,)) from None
         values[f.name] = tuple(value) if typing.get_origin(typing.get_type_hints(cls)[f.name]) is tuple else value
     return values
 
@@ -152,7 +172,8 @@ def _build(declared: list[tuple[type, str, dict[str, Any]]]) -> list[Any]:
         try:
             instances.append(cls(**values))
         except ValueError as exc:  # a check across fields: say which group's parameters it is about
-            raise ConfigurationError(f"{exc} (parameters '{prefix}*')" if prefix else str(exc)) from None
+            raise ConfigurationError(f"{exc} (parameters '{prefix}*')" if prefix else str(exc),
+                                     [prefix + f.name for f, _ in field_specs(cls)]) from None
     return instances
 
 
@@ -161,7 +182,7 @@ def _reject_unknown(node_name: str, names: Iterable[str]) -> None:
                      if name not in _RCLPY_PARAMETERS and not name.startswith("qos_overrides."))
     if unknown:
         raise ConfigurationError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
-                                 f"{', '.join(repr(name) for name in unknown)} for node '{node_name}'")
+                                 f"{', '.join(repr(name) for name in unknown)} for node '{node_name}'", unknown)
 
 
 def reject_unknown_parameters(node: Node) -> None:

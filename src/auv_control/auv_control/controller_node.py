@@ -10,19 +10,22 @@ Waiting rule. Odometry stamped on a multiple of ``guidance_period`` (0.1 s) is a
 guidance answers it, and the command waits for the /auv/setpoint stamped with that same time (and, for
 the PID, the /auv/attitude_reference of that time), so that lockstep runs are deterministic. Setpoints
 and references are buffered by stamp, so they may arrive before or after their odometry; the odometry
-in between is answered at once with the setpoint held from the last guidance step. A setpoint or
-reference that is not finite is rejected (logged, counted) but still counts as the guidance's answer:
-the step goes on with the last valid one held.
+in between is answered at once with the setpoint held from the last guidance step.
+
+Rejected inputs. A message holding a non-finite value -- odometry, setpoint or reference -- is rejected
+(logged with a rate limit, counted on /diagnostics) and is as if it had not come: it is not answered, it
+does not use up its stamp and it is not the guidance's answer to a step, so a corrupted or foreign message
+can never stand in for the real one (the simulator never sends a non-finite state; a guidance that only
+sends non-finite setpoints is a guidance that does not answer, which ``setpoint_timeout`` covers).
 
 Safe command. If a due setpoint (or reference) has not come within ``setpoint_timeout`` wall-clock
 seconds, that odometry is answered with the safe command — fins centred, propeller at the trim speed
 for the held u_d, or stopped (n_p = 0) if no valid setpoint has come yet — and a warning on
 /diagnostics. The node then keeps going: until the guidance is heard again it answers every odometry
 at once with the safe command (no more waiting, so a real-time run survives a slow or finished
-guidance), after which the laws resume with the newest setpoint. Odometry that is not finite, an
-off-step odometry before any setpoint, and a law result that is not finite get the safe command too;
-the laws' states never see a rejected value, and a rejected odometry does not use up its stamp (the valid
-odometry of that step is still answered).
+guidance), after which the laws resume with the newest setpoint. An off-step odometry before any
+setpoint and a law result that is not finite get the safe command too; the laws' states never see a
+rejected value.
 
 Reference lag (``reference_lag``, SMC only, default true): (q_d, r_d) pass through the MPC's inner-loop
 lag (15) before the SMC — SPEC §6's ``mpc_reference_lag``. The node cannot tell which law the guidance
@@ -82,16 +85,16 @@ class GuidanceInput:
 class StampedInput(Generic[T]):
     """Messages buffered by stamp and taken in stamp order as the odometry reaches them.
 
-    ``value`` is the newest valid one taken (held between guidance steps), ``stamp`` the newest stamp
-    taken, valid or not (a rejected message still answers its step).
+    ``value`` is the newest one taken (held between guidance steps), ``stamp`` its stamp. Only valid
+    values are put: a rejected message is not an answer.
     """
 
     def __init__(self) -> None:
-        self.pending: dict[int, T | None] = {}
+        self.pending: dict[int, T] = {}
         self.value: T | None = None
         self.stamp = -1
 
-    def put(self, t_ns: int, value: T | None) -> None:
+    def put(self, t_ns: int, value: T) -> None:
         if t_ns > self.stamp:  # older than what is held: obsolete
             self.pending[t_ns] = value
 
@@ -99,14 +102,25 @@ class StampedInput(Generic[T]):
         for stamp in sorted(s for s in self.pending if s <= t_ns):
             value = self.pending.pop(stamp)
             if stamp > self.stamp:
-                self.stamp = stamp
-                if value is not None:
-                    self.value = value
+                self.stamp, self.value = stamp, value
 
 
-# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+# the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
+# core from them -- auv-launch runs both before it starts the node
 PARAMETER_GROUPS = ((GuidanceInput, ""), (ControllerSettings, ""), (SmcGains, "smc."), (PidGains, "pid."),
                     (ReferenceLagSettings, "lag."), (Remus100, "vehicle."))
+
+
+def configure(inputs: GuidanceInput, settings: ControllerSettings, smc: SmcGains, pid: PidGains,
+              lag: ReferenceLagSettings, vehicle: Remus100) -> DynamicsController:
+    """The controller core from the node's parameters (no rclpy); ConfigurationError when they do not fit."""
+    if round(inputs.guidance_period * NANOSECONDS) % round(settings.period * NANOSECONDS):
+        raise ConfigurationError(f"'guidance_period' = {inputs.guidance_period:g} s is not a multiple of "
+                                 f"'period' = {settings.period:g} s", ("guidance_period", "period"))
+    try:
+        return DynamicsController(settings, smc, pid, lag, vehicle)
+    except ValueError as exc:
+        raise ConfigurationError(str(exc)) from None
 
 
 class ControllerNode(Node):
@@ -114,21 +128,15 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__("controller")
-        self.inputs, settings, smc, pid, lag, vehicle = declare_dataclasses(self, *PARAMETER_GROUPS)
+        parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
+        self.inputs, settings = parameters[:2]
+        self.controller = controller = configure(*parameters)
         self.period_ns = round(settings.period * NANOSECONDS)
         self.guidance_period_ns = round(self.inputs.guidance_period * NANOSECONDS)
-        if self.guidance_period_ns % self.period_ns:
-            raise ConfigurationError(f"'guidance_period' = {self.inputs.guidance_period:g} s is not a multiple of "
-                                     f"'period' = {settings.period:g} s")
-        try:
-            controller = DynamicsController(settings, smc, pid, lag, vehicle)
-        except ValueError as exc:
-            raise ConfigurationError(str(exc)) from None
-        self.controller = controller
         self.diagnostics_ns = round(self.inputs.diagnostics_period * NANOSECONDS)
         self.next_diagnostics_ns = 0
 
-        self.odometry: deque[tuple[int, tuple[float, ...] | None]] = deque()  # waiting to be answered, in order
+        self.odometry: deque[tuple[int, tuple[float, ...]]] = deque()  # waiting to be answered, in order
         self.last_odometry_ns = -1
         self.waiting_since: float | None = None  # wall time the head of the queue began to wait
         self.setpoints: StampedInput[Setpoint] = StampedInput()
@@ -161,15 +169,11 @@ class ControllerNode(Node):
             self.counters["out_of_order_odometry"] += 1
             return
         try:
-            state: tuple[float, ...] | None = state_from_odometry(msg)
+            state = state_from_odometry(msg)
         except MessageError as exc:
-            # answered with the safe command, but its stamp stays open: a corrupted or foreign message
-            # must not make the valid odometry of that step look out of order
-            state = None
-            self.reject("rejected_odometry", f"rejected odometry at t = {t_ns / NANOSECONDS:.2f} s: {exc}; "
-                                             f"safe command")
-        else:
-            self.last_odometry_ns = t_ns
+            self.reject("rejected_odometry", f"rejected odometry at t = {t_ns / NANOSECONDS:.2f} s: {exc}")
+            return
+        self.last_odometry_ns = t_ns
         self.odometry.append((t_ns, state))
         self.answer_ready()
 
@@ -182,14 +186,13 @@ class ControllerNode(Node):
                   "rejected_references", "attitude reference", "reference")
 
     def take(self, msg, convert, store, counter: str, what: str, kind: str) -> None:
-        """Buffer a guidance message by its stamp; a malformed one is stored as None (the last valid one holds)."""
+        """Buffer a guidance message by its stamp; a malformed one is rejected (not an answer)."""
         t_ns = ns_from_stamp(msg.header.stamp)
         try:
             value = convert(msg)
         except MessageError as exc:
-            value = None
-            self.reject(counter, f"rejected {what} at t = {t_ns / NANOSECONDS:.2f} s: {exc}; "
-                                 f"holding the last valid one")
+            self.reject(counter, f"rejected {what} at t = {t_ns / NANOSECONDS:.2f} s: {exc}")
+            return
         store.put(t_ns, value)
         self.hear(kind)
 
@@ -220,7 +223,7 @@ class ControllerNode(Node):
             t_ns, state = self.odometry[0]
             self.setpoints.take_until(t_ns)
             self.references.take_until(t_ns)
-            due = state is not None and t_ns % self.guidance_period_ns == 0
+            due = t_ns % self.guidance_period_ns == 0
             if due and not self.stale and not self.answered(t_ns):
                 now = time.monotonic()
                 if self.waiting_since is None:
@@ -240,10 +243,10 @@ class ControllerNode(Node):
         self.get_logger().warn(f"no {missing} for t = {t_ns / NANOSECONDS:.2f} s within setpoint_timeout = "
                                f"{self.inputs.setpoint_timeout:g} s; safe command until the guidance answers again")
 
-    def answer(self, t_ns: int, state: tuple[float, ...] | None) -> None:
+    def answer(self, t_ns: int, state: tuple[float, ...]) -> None:
         held = self.setpoints.value
         reference = self.references.value
-        if state is None or self.stale or held is None or (reference is None and "reference" in self.required):
+        if self.stale or held is None or (reference is None and "reference" in self.required):
             out = self.controller.safe(held.surge_speed if held is not None else None)
         else:
             out = self.controller.step(state, held, reference)
@@ -253,7 +256,7 @@ class ControllerNode(Node):
         if out.rejected:
             self.counters["safe_commands"] += 1
             self.event = True
-        self.publish(out, t_ns, state[_SURGE] if state is not None else 0.0)
+        self.publish(out, t_ns, state[_SURGE])
 
     def publish(self, out: ControlOutput, t_ns: int, surge: float) -> None:
         vehicle = self.controller.vehicle

@@ -47,9 +47,19 @@ class SonarInput:
                                minimum=0.01, maximum=3600.0)
 
 
-# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+# the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
+# core from them -- auv-launch runs both before it starts the node
 PARAMETER_GROUPS = ((SonarInput, ""), (GuidanceSettings, ""), (LosGains, "los."), (MpcSettings, "mpc."),
                     (AvoidanceSettings, "avoidance."))
+
+
+def configure(inputs: SonarInput, settings: GuidanceSettings, los: LosGains, mpc: MpcSettings,
+              avoidance: AvoidanceSettings) -> Guidance:
+    """The guidance core from the node's parameters (no rclpy); ConfigurationError when they do not fit."""
+    try:
+        return Guidance(settings, los, mpc, avoidance)
+    except ValueError as exc:
+        raise ConfigurationError(str(exc)) from None
 
 
 class GuidanceNode(Node):
@@ -57,12 +67,9 @@ class GuidanceNode(Node):
 
     def __init__(self) -> None:
         super().__init__("guidance")
-        self.inputs, settings, los, mpc, avoidance = declare_dataclasses(self, *PARAMETER_GROUPS)
-        try:
-            guidance = Guidance(settings, los, mpc, avoidance)
-        except ValueError as exc:
-            raise ConfigurationError(str(exc)) from None
-        self.guidance = guidance
+        parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
+        self.inputs, settings = parameters[:2]
+        self.guidance = guidance = configure(*parameters)
         self.period_ns = round(settings.period * NANOSECONDS)
         self.next_scan_ns = 0 if self.inputs.use_sonar else None
         self.pending: tuple[int, tuple[float, ...]] | None = None

@@ -285,8 +285,8 @@ class ModelPredictiveGuidance:
         # min Uᵀ E U + 2 Fᵀ U has the minimiser of ½ Uᵀ E U + Fᵀ U: hand E and F over unscaled
         try:
             u = self.solver.solve(e, f, self._lower, self._upper)
-        except (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError):
-            return None  # a solver that raises has failed like one that reports failure
+        except Exception:  # noqa: BLE001 -- whatever a solver raises (qpsolvers' SolverError, a numpy error,
+            return None    # a TypeError), it has failed like one that reports failure: fall back, count it
         return None if u is None or not np.all(np.isfinite(u)) else u
 
     def solve(self, x: np.ndarray, surge: float, pitch: float, path_pitch: float) -> MpcResult:

@@ -25,7 +25,7 @@ from auv_common.fields import spec
 from auv_common.messages import (MessageError, actuators_from_joint_state, clock_message, diagnostics_message,
                                  ns_from_stamp, odometry_message)
 from auv_common.node_main import EXIT_FAILURE, EXIT_OK, NodeExit, main_for
-from auv_common.parameters import declare_dataclasses
+from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_sim.plant import NANOSECONDS, Actuators
 from auv_sim.remus100 import Remus100
 from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
@@ -53,8 +53,17 @@ class LoopSettings:
                                      minimum=0.01, maximum=3600.0)
 
 
-# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+# the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
+# core from them -- auv-launch runs both before it starts the node
 PARAMETER_GROUPS = ((LoopSettings, ""), (SimulationSettings, ""), (Remus100, "vehicle."))
+
+
+def configure(loop: LoopSettings, settings: SimulationSettings, vehicle: Remus100) -> Simulation:
+    """The simulation from the node's parameters (no rclpy); ConfigurationError when they do not fit."""
+    try:
+        return Simulation(settings, vehicle)
+    except ValueError as exc:
+        raise ConfigurationError(str(exc)) from None
 
 
 class SimulatorNode(Node):
@@ -62,8 +71,8 @@ class SimulatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__("simulator")
-        self.loop, settings, vehicle = declare_dataclasses(self, *PARAMETER_GROUPS)
-        self.simulation = Simulation(settings, vehicle)
+        self.loop, settings, vehicle = parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
+        self.simulation = configure(*parameters)
         self.max_steps = round(self.loop.max_time / settings.step_period) if self.loop.max_time else None
         self.diagnostics_every = max(1, round(self.loop.diagnostics_period / settings.step_period))
 
@@ -109,7 +118,7 @@ class SimulatorNode(Node):
     def on_command(self, msg: JointState) -> None:
         """A rejected command is as if it had not come: in real time the last valid one stays held, in
         lockstep the step waits for a valid command with its stamp (a corrupted or foreign message cannot
-        take the controller's place, and command_timeout counts from the last valid command)."""
+        take the controller's place, and command_timeout counts from the last command that took a step)."""
         try:
             command = Actuators(*actuators_from_joint_state(msg))
         except MessageError as exc:
@@ -117,13 +126,14 @@ class SimulatorNode(Node):
             self.get_logger().warn(f"rejected actuator command: {exc}; holding the last valid one",
                                    throttle_duration_sec=1.0)
             return
-        self.last_command_wall = time.monotonic()
         if self.pace_timer is not None:  # real time: the latest valid command is held until the next tick
+            self.last_command_wall = time.monotonic()
             self.simulation.held_command = command
             return
         if not self.started or ns_from_stamp(msg.header.stamp) != self.simulation.time_ns:
-            self.stale_commands += 1
+            self.stale_commands += 1  # not the answer to this step: it does not take it, nor stop the timeout
             return
+        self.last_command_wall = time.monotonic()
         self.advance(command)
 
     def on_start(self, _msg: Empty) -> None:

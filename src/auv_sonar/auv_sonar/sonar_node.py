@@ -51,8 +51,17 @@ def obstacle_markers(world: ObstacleWorld) -> MarkerArray:
     return MarkerArray(markers=markers)
 
 
-# the node's parameters: (dataclass, name prefix), declared in this order (auv-launch checks them too)
+# the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
+# core from them -- auv-launch runs both before it starts the node
 PARAMETER_GROUPS = ((SonarSettings, ""), (WorldParameters, ""))
+
+
+def configure(settings: SonarSettings, world: WorldParameters) -> tuple[Sonar, ObstacleWorld]:
+    """The sonar and its world from the node's parameters (no rclpy); ConfigurationError when they do not fit."""
+    try:
+        return Sonar(settings), world.world()
+    except ValueError as exc:
+        raise ConfigurationError(str(exc)) from None
 
 
 class SonarNode(Node):
@@ -60,12 +69,8 @@ class SonarNode(Node):
 
     def __init__(self) -> None:
         super().__init__("sonar")
-        settings, world = declare_dataclasses(self, *PARAMETER_GROUPS)
-        try:
-            self.world = world.world()
-        except ValueError as exc:
-            raise ConfigurationError(str(exc)) from None
-        self.sonar = Sonar(settings)
+        settings, world = parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
+        self.sonar, self.world = configure(*parameters)
         self.schedule = ScanSchedule(round(settings.scan_period * NANOSECONDS))
         self.scan_pub = self.create_publisher(LaserScan, interface.SONAR, qos.LOCKSTEP)
         self.marker_pub = self.create_publisher(MarkerArray, interface.OBSTACLES, qos.LATCHED)
