@@ -3,48 +3,25 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import re
+import subprocess
+import sys
 
 import pytest
 import yaml
 
 from auv_common.fields import field_specs
-from auv_control.controller import ControllerSettings
-from auv_control.controller_node import GuidanceInput
-from auv_control.pid import PidGains
-from auv_control.reference import ReferenceLagSettings
-from auv_control.smc import SmcGains
-from auv_guidance.avoidance import AvoidanceSettings
-from auv_guidance.guidance import GuidanceSettings
-from auv_guidance.guidance_node import SonarInput
-from auv_guidance.los import LosGains
-from auv_guidance.mpc import MpcSettings
-from auv_sim.remus100 import Remus100
-from auv_sim.simulation import SimulationSettings
-from auv_sim.simulator_node import LoopSettings
-from auv_sonar.sonar import SonarSettings
-from auv_sonar.world import WorldParameters
+from auv_common.settings import flatten_parameters, parameter_values, settings_from_values
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 
-NODE_SECTIONS = {
-    "simulator": [("", LoopSettings), ("", SimulationSettings), ("vehicle.", Remus100)],
-    "sonar": [("", SonarSettings), ("", WorldParameters)],
-    "guidance": [("", GuidanceSettings), ("", SonarInput), ("los.", LosGains), ("mpc.", MpcSettings),
-                 ("avoidance.", AvoidanceSettings)],
-    "controller": [("", ControllerSettings), ("", GuidanceInput), ("smc.", SmcGains), ("pid.", PidGains),
-                   ("lag.", ReferenceLagSettings), ("vehicle.", Remus100)],
-}
+# each node's parameter groups, from the node module itself: (dataclass, name prefix)
+NODE_SECTIONS = {node: [(prefix, cls) for cls, prefix in importlib.import_module(module).PARAMETER_GROUPS]
+                 for node, module in {"simulator": "auv_sim.simulator_node", "sonar": "auv_sonar.sonar_node",
+                                      "guidance": "auv_guidance.guidance_node",
+                                      "controller": "auv_control.controller_node"}.items()}
 RCLPY_PARAMETERS = {"use_sim_time"}
-
-
-def flatten(tree: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(flatten(value, f"{prefix}{key}."))
-        else:
-            flat[prefix + key] = value
-    return flat
+flatten = flatten_parameters
 
 
 def defaults(prefix: str, cls: type) -> dict:
@@ -53,6 +30,24 @@ def defaults(prefix: str, cls: type) -> dict:
         value = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
         out[prefix + f.name] = value
     return out
+
+
+@pytest.mark.parametrize("node", sorted(NODE_SECTIONS))
+def test_the_checked_values_written_back_are_read_back_the_same(node):
+    """What auv-launch writes after checking (parameter_values) passes the same checks to the same settings."""
+    groups = [(cls, prefix) for prefix, cls in NODE_SECTIONS[node]]
+    values = flatten(yaml.safe_load(PARAMS_FILE.read_text())[node]["ros__parameters"])
+    if node == "guidance":  # the one value the scenario must give
+        values["waypoints"] = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0]
+    settings = settings_from_values(node, values, *groups)
+    written = parameter_values(*zip(settings, (prefix for _, prefix in groups)))
+    assert yaml.safe_load(yaml.safe_dump(written)) == written  # plain YAML: no tuples, no objects
+    assert settings_from_values(node, written, *groups) == settings
+
+
+def test_the_parameter_checks_load_without_ros():
+    code = "import sys, auv_common.settings; sys.exit('rclpy' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
 @pytest.mark.parametrize("node", sorted(NODE_SECTIONS))

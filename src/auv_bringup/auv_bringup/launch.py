@@ -5,7 +5,7 @@
 
 It validates the scenario and the params file first (one line naming the key, exit 2), writes one
 params file per node (config/params.yaml plus the scenario), starts the five nodes through their installed
-executables on the current ROS_DOMAIN_ID, waits until every endpoint of the graph is matched, then lets
+executables on the current ROS_DOMAIN_ID, waits until every endpoint of the graph is discovered, then lets
 the simulator, which owns time, start (/auv/start). It shows progress on a terminal, stops every process
 when the mission completes or max-time is reached and prints a one-line summary (exit 0).
 
@@ -165,7 +165,7 @@ class Sources:
             return "--realtime"
         if node == "simulator" and name == "max_time" and self.max_time_flag:
             return "--max-time"
-        from auv_common.parameters import flatten_parameters
+        from auv_common.settings import flatten_parameters
 
         section = flatten_parameters(self.base.get(node, {}).get("ros__parameters", {}))
         if name in section and section[name] == value:
@@ -190,7 +190,7 @@ def check_node_parameters(params: dict[str, dict], sources: Sources) -> dict[str
     the parameter) for the first node that would refuse its parameters; the plant is checked first, as the
     controller's nominal model is a copy of its.
     """
-    from auv_common.parameters import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
+    from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
 
     checked = {}
     for node in ("simulator", "sonar", "guidance", "controller", "recorder"):
