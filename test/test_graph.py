@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -78,13 +79,29 @@ def guidance_status(bag: Path) -> dict:
     return last
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("method", ["los_pid", "los_smc", "mpc_smc"])
-def test_paper_mission_completes_through_the_process_graph_without_collision(tmp_path, method):
-    bag = tmp_path / f"paper-{method}.mcap"
-    code, out, err = launch(tmp_path, PAPER_SCENARIO, method, bag)
-    assert code == 0, err[-3000:]
-    assert "mission complete" in out and method in out
+# The paper mission once per method. MPC+SMC runs with 10 % of its QP solves forced to fail at random
+# (issue 8): the nominal MPC+SMC mission is the main job's (make run), and one paper mission fewer keeps
+# CI inside its budget.
+PAPER_RUNS = {"los_pid": (), "los_smc": (),
+              "mpc_smc": ("--set", "guidance.mpc.forced_failure_rate=0.1",
+                          "--set", "guidance.mpc.forced_failure_seed=7")}
+
+
+@pytest.fixture(scope="module")
+def paper_runs(tmp_path_factory) -> dict[str, tuple[int, str, str, Path]]:
+    """The paper missions at once: a lockstep graph keeps about 1.6 of the 2 cores busy, so together they
+    take less wall time than one after the other; each runs on its own ROS domain."""
+    tmp_path = tmp_path_factory.mktemp("paper")
+
+    def run(method: str) -> tuple[int, str, str, Path]:
+        bag = tmp_path / f"paper-{method}.mcap"
+        return (*launch(tmp_path, PAPER_SCENARIO, method, bag, *PAPER_RUNS[method]), bag)
+
+    with ThreadPoolExecutor(max_workers=len(PAPER_RUNS)) as pool:
+        return dict(zip(PAPER_RUNS, pool.map(run, PAPER_RUNS)))
+
+
+def assert_paper_mission_completed_without_collision(bag: Path) -> None:
     status = guidance_status(bag)
     assert status["message"] == "mission complete" and status["leg"] == "9"
     track = odometry_track(bag)
@@ -93,6 +110,20 @@ def test_paper_mission_completes_through_the_process_graph_without_collision(tmp
     clearance = min(world.distance_to_surface(p) for p in track[::5])
     assert clearance > 0.0, f"collision: clearance {clearance:.2f} m"
     assert math.dist(track[-1], scenario["waypoints"][-1]) <= scenario["acceptance_radius"] + 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["los_pid", "los_smc", "mpc_smc"])
+def test_paper_mission_completes_through_the_process_graph_without_collision(paper_runs, method):
+    code, out, err, bag = paper_runs[method]
+    assert code == 0, err[-3000:]
+    assert "mission complete" in out and method in out
+    assert_paper_mission_completed_without_collision(bag)
+    failures = int(guidance_status(bag)["qp_failures"])
+    if method == "mpc_smc":  # it completes with a tenth of the QP solves failing: ~10 % of ~4350 fell back
+        assert failures > 300
+    else:
+        assert failures == 0
 
 
 @pytest.fixture(scope="module")
@@ -106,25 +137,27 @@ def short_run(tmp_path_factory) -> Path:
     return bag
 
 
-def test_shortened_mission_twice_gives_byte_identical_odometry_and_a_complete_bag(tmp_path, short_run):
-    bags = [short_run, tmp_path / "b.mcap"]
-    code, out, err = launch(tmp_path, short_scenario(tmp_path), "mpc_smc", bags[1])
-    assert code == 0, err[-3000:]
-    assert "mission complete" in out
-    payloads = []
-    for bag in bags:
-        with BagReader(bag) as reader:
-            assert not reader.truncated
-            payloads.append([(m.log_time_ns, m.data) for m in reader.messages([interface.ODOMETRY])])
-            topics = set(reader.channels())
-    assert len(payloads[0]) > 1000 and payloads[0] == payloads[1]
+def real_odometry(bag: Path) -> list[tuple[int, bytes]]:
+    """(log time, CDR) of every /auv/odom the simulator published (not a fault injector's)."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+
+    with BagReader(bag) as reader:
+        return [(m.log_time_ns, m.data) for m in reader.messages([interface.ODOMETRY])
+                if deserialize_message(m.data, Odometry).header.frame_id != FaultInjector.INJECTED]
+
+
+def test_shortened_mission_gives_a_complete_bag_with_every_step(short_run):
+    # that a second run is byte for byte the same is checked by the fault-injection run below
+    with BagReader(short_run) as reader:
+        assert not reader.truncated
+        topics = set(reader.channels())
     expected = {interface.CLOCK, interface.ODOMETRY, interface.SONAR, interface.OBSTACLES, interface.PATH,
                 interface.SETPOINT, interface.PATH_ERROR, interface.AVOIDANCE, interface.ACTUATORS,
                 interface.DIAGNOSTICS, interface.ACTUATORS_COMMANDED}
     assert expected <= topics
-    # the first odometry is at t = 0 and every step is there
-    stamps = [t for t, _ in payloads[0]]
-    assert stamps[0] == 0 and all(b - a == 20_000_000 for a, b in zip(stamps, stamps[1:]))
+    stamps = [t for t, _ in real_odometry(short_run)]  # the first odometry is at t = 0 and every step is there
+    assert len(stamps) > 1000 and stamps[0] == 0 and all(b - a == 20_000_000 for a, b in zip(stamps, stamps[1:]))
 
 
 def test_bag_decodes_with_two_independent_readers(tmp_path):
@@ -150,41 +183,66 @@ def test_bag_decodes_with_two_independent_readers(tmp_path):
     assert n == sum(counts.values()), (n, counts)
 
 
-@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "stopped"])
-@pytest.mark.parametrize("victim", ["simulator", "sonar", "guidance", "controller", "recorder"])
-def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_bag(tmp_path, victim, how):
+VICTIMS = ["simulator", "sonar", "guidance", "controller", "recorder"]
+FAULTS = {"killed": signal.SIGKILL, "stopped": signal.SIGSTOP}
+
+
+def kill_mid_run(tmp_path: Path, victim: str, how: signal.Signals) -> dict:
+    """Start the graph, send ``how`` to the victim mid-run, and return what the launcher and the bag show."""
     # a long last leg: the loop does not wait for the recorder, and the mission must not end before a
     # stopped one is detected
     scenario = short_scenario(tmp_path, waypoints=SHORT["waypoints"] + [[40, 300, 2]], max_time=600)
     bag = tmp_path / "k.mcap"
     proc = launch(tmp_path, scenario, "mpc_smc", bag, "--stall-timeout", "4", wait=False)
-    deadline = time.monotonic() + 90
-    while not (bag.exists() and bag.stat().st_size > 60_000) and time.monotonic() < deadline:
-        time.sleep(0.2)  # mid-run: the recorder flushes its chunks at least once a second
-    assert bag.exists() and bag.stat().st_size > 60_000, "the mission did not start"
-    pids = subprocess.run(["pgrep", "-f", f"{bag.with_suffix('.d')}/{victim}.yaml"], capture_output=True,
-                          text=True).stdout.split()
-    assert pids, "victim not found"
-    killed = time.monotonic()
-    for pid in pids:
-        os.kill(int(pid), how)
-    left = []
+    pids: list[str] = []
     try:
+        deadline = time.monotonic() + 90
+        while not (bag.exists() and bag.stat().st_size > 30_000) and time.monotonic() < deadline:
+            time.sleep(0.1)  # mid-run: the recorder flushes its chunks at least once a second
+        if bag.exists() and bag.stat().st_size > 30_000:
+            pids = subprocess.run(["pgrep", "-f", f"{bag.with_suffix('.d')}/{victim}.yaml"], capture_output=True,
+                                  text=True).stdout.split()
+        hit = time.monotonic()
+        for pid in pids:
+            os.kill(int(pid), how)
         out, err = proc.communicate(timeout=60)
+        detected = time.monotonic() - hit
         time.sleep(0.5)
         left = [pid for pid in pids if _alive(int(pid))]  # a stopped one too: continued, then stopped
     finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
         for pid in pids:
             try:
                 os.kill(int(pid), signal.SIGKILL)
             except ProcessLookupError:
                 pass
-    assert proc.returncode == 1
-    assert time.monotonic() - killed < 20.0
-    assert f"'{victim}'" in err and len(err.strip().splitlines()) == 1, err
-    assert not left, f"the launcher left {victim} running"
-    with BagReader(bag) as reader:  # complete (a stopped recorder is continued and finishes its file),
-        assert reader.truncated == (victim == "recorder" and how == signal.SIGKILL)  # or up to its last chunk
+    return {"pids": pids, "code": proc.returncode, "err": err, "detected": detected, "left": left, "bag": bag}
+
+
+@pytest.fixture(scope="module")
+def fault_runs(tmp_path_factory) -> dict[tuple[str, str], dict]:
+    """Every victim killed and stopped, two graphs at a time (most of a case is start-up and waiting)."""
+    cases = [(victim, fault) for victim in VICTIMS for fault in FAULTS]
+
+    def run(case: tuple[str, str]) -> dict:
+        return kill_mid_run(tmp_path_factory.mktemp(f"{case[0]}-{case[1]}"), case[0], FAULTS[case[1]])
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(cases, pool.map(run, cases)))
+
+
+@pytest.mark.parametrize("fault", FAULTS)
+@pytest.mark.parametrize("victim", VICTIMS)
+def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_bag(fault_runs, victim, fault):
+    run = fault_runs[(victim, fault)]
+    assert run["pids"], "the mission did not start, or the victim was not found"
+    assert run["code"] == 1, run["err"]
+    assert run["detected"] < 20.0
+    assert f"'{victim}'" in run["err"] and len(run["err"].strip().splitlines()) == 1, run["err"]
+    assert not run["left"], f"the launcher left {victim} running"
+    with BagReader(run["bag"]) as reader:  # complete (a stopped recorder is continued and finishes its file)
+        assert reader.truncated == (victim == "recorder" and fault == "killed")  # or up to its last chunk
         assert sum(1 for _ in reader.messages([interface.ODOMETRY])) > 10
 
 
@@ -220,20 +278,6 @@ def test_replaying_odometry_and_sonar_into_a_fresh_guidance_reproduces_the_setpo
         assert a.header.stamp == b.header.stamp
         assert (a.twist.angular.y, a.twist.angular.z, a.twist.linear.y, a.twist.linear.z) == \
             (b.twist.angular.y, b.twist.angular.z, b.twist.linear.y, b.twist.linear.z)  # identical, not close
-
-
-@pytest.mark.slow
-def test_paper_mission_completes_with_a_tenth_of_the_qp_solves_failing(tmp_path):
-    bag = tmp_path / "paper-faults.mcap"
-    code, out, err = launch(tmp_path, PAPER_SCENARIO, "mpc_smc", bag, "--set", "guidance.mpc.forced_failure_rate=0.1",
-                            "--set", "guidance.mpc.forced_failure_seed=7")
-    assert code == 0, err[-3000:]
-    status = guidance_status(bag)
-    assert status["message"] == "mission complete"
-    assert int(status["qp_failures"]) > 300  # ~10 % of ~4350 guidance steps fell back to the clipped LOS law
-    scenario = yaml.safe_load(PAPER_SCENARIO.read_text())
-    world = ObstacleWorld(spheres=tuple(Sphere(tuple(o["center"]), o["radius"]) for o in scenario["obstacles"]))
-    assert min(world.distance_to_surface(p) for p in odometry_track(bag)[::5]) > 0.0
 
 
 class FaultInjector:
@@ -402,10 +446,8 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     # no rejected message stood in for a real one: every step was taken by the controller's answer to it,
     # and the run is the clean run, bit for bit
     assert counters["auv_sim/simulator"]["stale_commands"] == "0"
-    if method == "mpc_smc":
-        clean = odometry_track(request.getfixturevalue("short_run"))
-        faulty = np.array([state_from_odometry(m)[:3] for m in odometry])
-        assert faulty.shape == clean.shape and np.array_equal(faulty, clean)
+    if method == "mpc_smc":  # a second lockstep run, with faults: byte for byte the first, clean one
+        assert real_odometry(bag) == real_odometry(request.getfixturevalue("short_run"))
 
 
 def test_in_real_time_a_stopped_guidance_gives_the_safe_command_and_control_resumes_when_it_is_back(tmp_path):

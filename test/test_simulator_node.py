@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from rclpy.qos import HistoryPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -33,7 +34,11 @@ class LockstepPeer:
         self.odometry: list[Odometry] = []
         self.clock: list[int] = []
         node = ros_node.node
-        node.create_subscription(Odometry, interface.ODOMETRY, self.odometry.append, qos.LOCKSTEP)
+        # a deep queue, as the recorder's: in real time the simulator does not wait, and a test process that
+        # falls behind by more than the writer's 100 messages must not lose any
+        deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=qos.LOCKSTEP.reliability,
+                          durability=qos.LOCKSTEP.durability)
+        node.create_subscription(Odometry, interface.ODOMETRY, self.odometry.append, deep)
         self.diagnostics: list[DiagnosticArray] = []
         node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, node_statuses(self.diagnostics),
                                  qos.DIAGNOSTICS)

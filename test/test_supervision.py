@@ -9,7 +9,6 @@ import signal
 import time
 from pathlib import Path
 
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 
 from auv_common import interface, qos
@@ -19,36 +18,43 @@ NODES = [("auv_sim", "simulator"), ("auv_sonar", "sonar"), ("auv_guidance", "gui
          ("auv_control", "controller"), ("auv_bringup", "recorder")]
 
 
-@pytest.mark.parametrize("package, executable", NODES)
 def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_again_when_continued(
-        processes, ros_node, tmp_path: Path, package: str, executable: str):
-    heard: list[float] = []
+        processes, ros_node, tmp_path: Path):
+    """All five nodes at once, each on its own (nothing to answer: each only waits for its inputs)."""
+    heard: dict[str, list[float]] = {executable: [] for _, executable in NODES}
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
-        heard.extend(time.monotonic() for status in msg.status
-                     if status.name == interface.HEARTBEAT_PREFIX + executable and status.message == "alive")
+        for status in msg.status:
+            name = status.name.removeprefix(interface.HEARTBEAT_PREFIX)
+            if status.name.startswith(interface.HEARTBEAT_PREFIX) and name in heard and status.message == "alive":
+                heard[name].append(time.monotonic())
 
     ros_node.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
     overrides = {"recorder": [f"output:={tmp_path / 'bag.mcap'}"],
                  "guidance": ["waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0]"],
-                 "simulator": ["startup_timeout:=600.0"]}.get(executable, [])  # it waits for peers meanwhile
-    proc = processes.start(node_command(package, executable, *overrides))
-    assert ros_node.spin_until(lambda: len(heard) >= 2, 30.0), processes.output(proc)
+                 "simulator": ["startup_timeout:=600.0", "wait_for_start:=true"]}  # so that time never starts
+    procs = {executable: processes.start(node_command(package, executable, *overrides.get(executable, [])))
+             for package, executable in NODES}
+    assert ros_node.spin_until(lambda: all(len(times) >= 2 for times in heard.values()), 60.0), \
+        {name: processes.output(proc) for name, proc in procs.items() if len(heard[name]) < 2}
 
-    window = 2.0  # nothing to answer: the node waits for its inputs, and beats all the same
-    before = len(heard)
+    window = 2.0
+    before = {name: len(times) for name, times in heard.items()}
     ros_node.spin_for(window)
-    assert abs((len(heard) - before) - window / interface.HEARTBEAT_PERIOD) <= 1.5
+    for name, times in heard.items():
+        assert abs((len(times) - before[name]) - window / interface.HEARTBEAT_PERIOD) <= 1.5, name
 
-    os.killpg(proc.pid, signal.SIGSTOP)
+    for proc in procs.values():
+        os.killpg(proc.pid, signal.SIGSTOP)
     ros_node.spin_for(0.3)  # what was already on its way
-    before = len(heard)
+    before = {name: len(times) for name, times in heard.items()}
     ros_node.spin_for(window)
-    assert len(heard) == before, "a stopped process must not beat"
+    assert {name: len(times) for name, times in heard.items()} == before, "a stopped process must not beat"
 
-    os.killpg(proc.pid, signal.SIGCONT)
-    assert ros_node.spin_until(lambda: len(heard) > before, 5.0)
-    assert proc.poll() is None
+    for proc in procs.values():
+        os.killpg(proc.pid, signal.SIGCONT)
+    assert ros_node.spin_until(lambda: all(len(heard[name]) > before[name] for name in heard), 10.0)
+    assert all(proc.poll() is None for proc in procs.values())
 
 
 def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_id, monkeypatch):
