@@ -202,6 +202,8 @@ def kill_mid_run(tmp_path: Path, victim: str, how: signal.Signals) -> dict:
         if bag.exists() and bag.stat().st_size > 30_000:
             pids = subprocess.run(["pgrep", "-f", f"{bag.with_suffix('.d')}/{victim}.yaml"], capture_output=True,
                                   text=True).stdout.split()
+        if not pids:  # nothing to hit: end the run rather than wait for its end
+            os.killpg(proc.pid, signal.SIGINT)
         hit = time.monotonic()
         for pid in pids:
             os.kill(int(pid), how)
