@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -56,6 +57,7 @@ class LoopSettings:
 # the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
 # core from them -- auv-launch runs both before it starts the node
 PARAMETER_GROUPS = ((LoopSettings, ""), (SimulationSettings, ""), (Remus100, "vehicle."))
+FINAL_ACK_TIMEOUT = 2.0  # s (wall): at max_time, how long the last messages may take to be acknowledged
 
 
 def configure(loop: LoopSettings, settings: SimulationSettings, vehicle: Remus100) -> Simulation:
@@ -112,6 +114,8 @@ class SimulatorNode(Node):
             raise NodeExit(EXIT_FAILURE, str(exc)) from None
         if self.max_steps is not None and self.simulation.step_index >= self.max_steps:
             self.publish_state()
+            for publisher in (self.clock_pub, self.odom_pub, self.diag_pub):  # the last state must not be
+                publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))  # lost with the process
             raise NodeExit(EXIT_OK, f"reached max_time = {self.loop.max_time:g} s")
         self.publish_state()
 
