@@ -16,6 +16,7 @@ simulator:
     wait_for_start: false  # also wait for the launcher's /auv/start (it sends it once every node's endpoints are discovered, so that no first message is lost)
     max_time: 0.0  # s, stop (exit 0) at this simulation time; 0: run until stopped
     diagnostics_period: 1.0  # s, simulation time between /diagnostics messages
+    contact_action: stop  # when the hull touches an obstacle: 'stop' (exit code 3, a failed mission) or 'continue' (count the contacts and go on)
     step_period: 0.02  # s, command period: the dynamics controller's rate, one lockstep step
     integration_step: 0.01  # h, s, fixed RK4 step; divides step_period
     initial_position: [0.0, 0.0, 0.0]  # ξ, η, ζ, m, start position in world_ned
@@ -24,6 +25,20 @@ simulator:
     uncertainty_start: []  # s, start of each uncertainty window
     uncertainty_end: []  # s, end of each uncertainty window
     uncertainty_scale: []  # 1 + ε, hydrodynamic coefficient scale in each window
+    # the obstacles, ground truth for the contact check (the launcher fills them from the scenario, as the sonar's)
+    sphere_centers: []  # m, ξ, η, ζ of each sphere, concatenated
+    sphere_radii: []  # r, m, radius of each sphere
+    cylinder_centers: []  # m, ξ, η of each vertical cylinder's axis, concatenated
+    cylinder_radii: []  # m, radius of each cylinder
+    cylinder_tops: []  # m, depth of each cylinder's top
+    cylinder_bottoms: []  # m, depth of each cylinder's bottom
+    box_lower_corners: []  # m, ξ, η, ζ of each box's lower corner, concatenated
+    box_upper_corners: []  # m, ξ, η, ζ of each box's upper corner, concatenated
+    # the capsule that stands for the hull in the contact check (Prestero 2001)
+    hull:
+      length: 1.33  # L, m, overall hull length (the capsule's, ends included)
+      diameter: 0.191  # d, m, maximum hull diameter (the capsule's)
+      nose_ahead_of_origin: 0.611  # m, distance from the centre of buoyancy (the body origin) forward to the nose
     vehicle:
       mass: 30.48  # m, kg, vehicle mass
       weight: 299.0  # W, N, weight, equal to buoyancy B

@@ -37,7 +37,7 @@ import yaml
 from auv_bringup.scenario import Scenario, ScenarioError, load_scenario, load_yaml
 from auv_common.interface import HEARTBEAT_PERIOD
 
-EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_COLLISION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
 # (node name, package, executable); the simulator owns time
 NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"),
@@ -50,6 +50,7 @@ NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"
 ON_SIM_TIME: tuple[str, ...] = ()
 ODOMETRY_SUBSCRIBERS = ("recorder", "sonar", "guidance", "controller")  # + this launcher's monitor
 MISSION_COMPLETE = "mission complete"
+CONTACT_STATUS = "auv_sim/contact"  # the simulator's /diagnostics status of a contact (auv_sim.simulator_node)
 HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
 
 
@@ -102,8 +103,10 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
         "min_clock_subscribers": 1,  # the recorder
         "realtime_rate": float(realtime), "max_time": float(max_time), "wait_for_start": True,
     })
-    params["sonar"].update({"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
-                            "sphere_radii": _floats(o.radius for o in scenario.obstacles)})
+    obstacles = {"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
+                 "sphere_radii": _floats(o.radius for o in scenario.obstacles)}
+    params["sonar"].update(obstacles)
+    sim.update(obstacles)  # the ground truth of the simulator's contact check: the same obstacles
     guidance = params["guidance"]
     guidance.update({"method": law, "surge_speed": scenario.surge_speed,
                      "acceptance_radius": scenario.acceptance_radius,
@@ -158,7 +161,7 @@ class Sources:
     def of(self, node: str, name: str, value: Any) -> str:
         for n, key, _, text in reversed(self.overrides):
             if (n, key) == (node, name):
-                return f"--set {text}"
+                return text if text.startswith("--on-contact") else f"--set {text}"
         if node == "controller" and name.startswith("vehicle."):
             return self.of("simulator", name, value)  # the launcher gives the controller the plant's model
         if node == "simulator" and name == "realtime_rate" and value:
@@ -176,7 +179,8 @@ class Sources:
 _LAUNCHER_SET = ("use_sim_time",)  # parameters the launcher sets for every node, never the user
 # the parameters node_parameters() takes from the scenario
 _SCENARIO_KEYS = {"simulator": ("initial_position", "initial_pitch", "initial_yaw", "uncertainty_start",
-                                "uncertainty_end", "uncertainty_scale", "max_time"),
+                                "uncertainty_end", "uncertainty_scale", "max_time", "sphere_centers",
+                                "sphere_radii"),
                   "sonar": ("sphere_centers", "sphere_radii"),
                   "guidance": ("surge_speed", "acceptance_radius", "waypoints", "avoidance.safe_distance")}
 
@@ -318,6 +322,7 @@ class Progress:
     messages: int = 0
     first_odometry_wall: float | None = None
     heard: dict = field(default_factory=dict)         # node name -> wall time of its last heartbeat
+    contacts: list = field(default_factory=list)      # the simulator's contact lines, in order
 
 
 class Monitor:
@@ -366,6 +371,8 @@ class Monitor:
                 self.progress.heard[status.name[len(self.interface.HEARTBEAT_PREFIX):]] = time.monotonic()
                 continue
             self.progress.stamps[status.name] = max(stamp, self.progress.stamps.get(status.name, -1))
+            if status.name == CONTACT_STATUS and status.message not in self.progress.contacts:
+                self.progress.contacts.append(status.message)
             if status.name == "auv_guidance/guidance":
                 values = {kv.key: kv.value for kv in status.values}
                 self.progress.leg, self.progress.legs = values.get("leg", "?"), values.get("legs", "?")
@@ -434,6 +441,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--max-time", type=float, metavar="S", help="stop at this simulation time (s)")
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAMETER=VALUE",
                         help="override one node parameter (repeatable)")
+    parser.add_argument("--on-contact", choices=("stop", "continue"), default="stop",
+                        help="when the hull touches an obstacle: stop the run (exit 3), or go on and count the "
+                             "contacts (exit 3 at the end all the same: a collision is a failed mission)")
     parser.add_argument("--stall-timeout", type=float, default=15.0, metavar="S",
                         help="wall seconds without a node's heartbeat, or without simulation time moving, "
                              "before the run fails naming the stuck node")
@@ -453,9 +463,10 @@ def run(argv: list[str] | None = None) -> int:
     if not (math.isfinite(args.stall_timeout) and args.stall_timeout > HEARTBEAT_LATE):
         raise LaunchError(EXIT_USAGE, f"--stall-timeout {args.stall_timeout}: must be longer than {HEARTBEAT_LATE:g} s "
                                       f"(a heartbeat comes every {HEARTBEAT_PERIOD:g} s)")
-    overrides = [_parse_override(text) for text in args.set]
+    overrides = [("simulator", "contact_action", args.on_contact)] + [_parse_override(text) for text in args.set]
+    texts = [f"--on-contact {args.on_contact}"] + list(args.set)
     params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides)
-    sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, args.set)],
+    sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, texts)],
                       args.max_time is not None)
     params = check_node_parameters(params, sources)  # nothing is written or started before this
     bag.parent.mkdir(parents=True, exist_ok=True)
@@ -483,7 +494,7 @@ def run(argv: list[str] | None = None) -> int:
     started_wall = time.monotonic()
     monitor = Monitor()
     interrupted = False
-    outcome = None
+    outcome = collision = None
     try:
         # all at once; time starts when every endpoint of the loop is discovered (/auv/start), so that no
         # first message is lost to a reader its writer has not matched yet
@@ -505,9 +516,14 @@ def run(argv: list[str] | None = None) -> int:
             if sim_code == 0:
                 outcome = f"max-time {max_time:g} s reached"
                 break
+            if sim_code == EXIT_COLLISION:
+                collision = processes["simulator"].last_line()
+                collision = collision[collision.find("collision with"):] if "collision with" in collision else (
+                    monitor.progress.contacts[0] if monitor.progress.contacts else "collision with an obstacle")
+                break
             for name, proc in processes.items():
                 code = proc.exit_code()
-                if code is not None and not (name == "simulator" and code == 0):
+                if code is not None and not (name == "simulator" and code in (0, EXIT_COLLISION)):
                     reason = proc.last_line()
                     # the simulator gives up (exit 1) when its command does not come: name who is stuck
                     gave_up = name == "simulator" and code == 1 and "no actuator command" in reason
@@ -544,11 +560,15 @@ def run(argv: list[str] | None = None) -> int:
     if interrupted:
         raise LaunchError(EXIT_INTERRUPTED, f"interrupted at t = {monitor.progress.time_s:.2f} s; bag kept: {bag}")
     p = monitor.progress
+    if collision is not None:  # a failed mission: one line, the bag kept
+        raise LaunchError(EXIT_COLLISION, f"{scenario.name} {args.method}: {collision}; bag kept: {bag}")
     startup = (p.first_odometry_wall or time.monotonic()) - started_wall
     loop_wall = max(1e-9, p.progress_wall - (p.first_odometry_wall or p.progress_wall))
-    print(f"auv-launch: {scenario.name} {args.method}: {outcome} at t = {p.time_s:.2f} s; {wall:.1f} s wall "
+    contacts = (f"; {len(p.contacts)} contact{'s' if len(p.contacts) > 1 else ''}, the first: {p.contacts[0]}"
+                if p.contacts else "")
+    print(f"auv-launch: {scenario.name} {args.method}: {outcome} at t = {p.time_s:.2f} s{contacts}; {wall:.1f} s wall "
           f"(graph start-up {startup:.1f} s, loop {p.time_s / loop_wall:.1f}× real time); bag {bag}")
-    return EXIT_OK
+    return EXIT_COLLISION if p.contacts else EXIT_OK
 
 
 def expected_endpoints(method: str) -> dict[str, tuple[int, int]]:
@@ -559,7 +579,7 @@ def expected_endpoints(method: str) -> dict[str, tuple[int, int]]:
     return {
         i.CLOCK: (1, 1), i.ODOMETRY: (1, 5), i.SONAR: (1, 2), i.SETPOINT: (1, 2), i.ACTUATORS: (1, 2),
         i.ACTUATORS_COMMANDED: (1, 1), i.PATH_ERROR: (1, 1), i.AVOIDANCE: (1, 1),
-        i.ATTITUDE_REFERENCE: (1, 2 if controller == "pid" else 1), i.DIAGNOSTICS: (5, 2),
+        i.ATTITUDE_REFERENCE: (1, 2 if controller == "pid" else 1), i.DIAGNOSTICS: (5, 2), i.CONTACT: (1, 1),
     }
 
 

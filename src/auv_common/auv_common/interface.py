@@ -18,6 +18,7 @@ ACTUATORS = "/auv/actuators"
 ACTUATORS_COMMANDED = "/auv/actuators_commanded"  # the same command before saturation (JointState, same layout)
 ATTITUDE_REFERENCE = "/auv/attitude_reference"  # LOS references for the PID baseline (JointState)
 DIAGNOSTICS = "/diagnostics"
+CONTACT = "/auv/contact"  # visualization_msgs/Marker from the simulator when the hull touches an obstacle
 START = "/auv/start"  # std_msgs/Empty from the launcher (transient local): the graph is wired, time may start
 
 # Liveness: every node publishes, on its wall clock, a /diagnostics status named HEARTBEAT_PREFIX + its node
@@ -40,6 +41,7 @@ RECORDED_TOPICS = {
     ACTUATORS_COMMANDED: "sensor_msgs/msg/JointState",
     ATTITUDE_REFERENCE: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    CONTACT: "visualization_msgs/msg/Marker",
 }
 
 # frames (REP 103 suffixes: NED world, FRD body)

@@ -15,6 +15,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
+from visualization_msgs.msg import Marker
 
 from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
 from auv_common.interface import (ACTUATOR_JOINTS, ATTITUDE_REFERENCE_JOINTS, BODY_FRAME, HEARTBEAT_PREFIX,
@@ -239,3 +240,17 @@ def path_message(waypoints: Sequence[Sequence[float]], t_ns: int) -> Path:
         pose.pose.orientation.w = 1.0
         msg.poses.append(pose)
     return msg
+
+
+def contact_marker(obstacle: int, point: Sequence[float], hull_diameter: float, text: str, t_ns: int) -> Marker:
+    """/auv/contact: a red sphere of the hull's diameter at the hull point deepest inside obstacle
+    ``obstacle`` (its 1-based number, the marker's id), in world_ned, stamped with the step, ``text`` the
+    one-line description."""
+    m = Marker(type=Marker.SPHERE, action=Marker.ADD, id=int(obstacle), ns="contact", text=text)
+    m.header.stamp = stamp_from_ns(t_ns)
+    m.header.frame_id = WORLD_FRAME
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in point)
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = float(hull_diameter)
+    m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.0, 0.0, 1.0
+    return m

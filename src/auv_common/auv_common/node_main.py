@@ -4,7 +4,8 @@ Every node gets a heartbeat here (interface.HEARTBEAT_PREFIX): a /diagnostics st
 timer, so that a supervisor can tell a node that is stopped or hung from one that is waiting for its input.
 
 Exit codes: 0 on a clean stop (finished, SIGINT/SIGTERM), 1 on a run-time failure the node detected
-(for example a lockstep peer that stopped answering), 2 on a configuration error. Errors are one line.
+(for example a lockstep peer that stopped answering), 2 on a configuration error, 3 when the simulator's
+vehicle hit an obstacle (a failed mission, not a fault of the software). Errors are one line.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from auv_common import interface, qos
 from auv_common.messages import heartbeat_message
 from auv_common.parameters import ConfigurationError
 
-EXIT_OK, EXIT_FAILURE, EXIT_CONFIGURATION = 0, 1, 2
+EXIT_OK, EXIT_FAILURE, EXIT_CONFIGURATION, EXIT_COLLISION = 0, 1, 2, 3
 
 
 class NodeExit(Exception):

@@ -38,4 +38,5 @@ TOPIC_QOS = {
     interface.ACTUATORS_COMMANDED: LOCKSTEP,
     interface.ATTITUDE_REFERENCE: LOCKSTEP,
     interface.DIAGNOSTICS: DIAGNOSTICS,
+    interface.CONTACT: LOCKSTEP,  # rare events, none may be lost; a late joiner gets the ones it missed
 }

@@ -1,7 +1,9 @@
 """One simulated vehicle advanced command by command (the ROS-free half of the simulator node).
 
 SPEC §10 lockstep: the state at t_k is published, the actuator command for t_k arrives, the plant
-integrates to t_{k+1} = t_k + step_period holding that command.
+integrates to t_{k+1} = t_k + step_period holding that command. Every state, the initial one included,
+is checked for contact between the hull and the obstacles (:mod:`auv_sim.hull`, ground truth): the
+contacts that began at the latest step are in ``new_contacts``, all of them in ``contacts.contacts``.
 """
 
 from __future__ import annotations
@@ -12,9 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_common.fields import spec, validate
+from auv_sim.hull import Contact, ContactMonitor, HullSettings
 from auv_sim.plant import NANOSECONDS, Actuators, Plant, VehicleState
 from auv_sim.remus100 import Remus100
 from auv_sim.uncertainty import UncertaintySchedule
+from auv_sonar.world import ObstacleWorld
 
 
 @dataclass(frozen=True)
@@ -57,7 +61,8 @@ class DivergedError(RuntimeError):
 class Simulation:
     """The plant, the current step t_k = k · step_period and the command held since the last valid one."""
 
-    def __init__(self, settings: SimulationSettings, vehicle: Remus100 | None = None) -> None:
+    def __init__(self, settings: SimulationSettings, vehicle: Remus100 | None = None,
+                 world: ObstacleWorld | None = None, hull: HullSettings | None = None) -> None:
         self.settings = settings
         self.plant = Plant(vehicle, settings.schedule(), settings.integration_step)
         self.step_ns = round(settings.step_period * NANOSECONDS)
@@ -66,6 +71,8 @@ class Simulation:
         self.held_command = Actuators()  # at rest: propeller stopped, fins centred
         self.rejected_commands = 0
         self.plant.advance(self.state, self.held_command, 0, self.plant.integration_step_ns)  # compile the kernel now
+        self.contacts = ContactMonitor(world or ObstacleWorld(), hull)
+        self.new_contacts: list[Contact] = self.contacts.check(self.state, 0)
 
     @property
     def time_ns(self) -> int:
@@ -88,4 +95,5 @@ class Simulation:
             raise DivergedError(f"vehicle state is no longer finite after t = {self.time_ns / NANOSECONDS:.2f} s")
         self.state = state
         self.step_index += 1
+        self.new_contacts = self.contacts.check(state, self.time_ns)
         return state

@@ -5,6 +5,13 @@ t_k, integrate to t_{k+1}, repeat. Real-time mode (``realtime_rate`` > 0): the s
 clock at ``realtime_rate`` × real time, integrating with the latest command. Either way a command that
 does not come within ``command_timeout`` wall-clock seconds ends the node with exit code 1 and one
 error line, and a non-finite command is rejected (logged, counted) with the last valid one held.
+
+Contact: every state is checked against the obstacles (the same ``sphere_centers`` … parameters as the
+sonar's, ground truth) with the hull capsule ``hull.*`` (:mod:`auv_sim.hull`). A contact is published on
+/auv/contact (a Marker, kept for late joiners) and /diagnostics (status ``auv_sim/contact``). With
+``contact_action: stop`` (the default) the node then ends with exit code 3 (:data:`EXIT_COLLISION`) and
+the one line "collision with obstacle k at t = … s, penetration … m"; with ``continue`` the run goes on
+and the contacts are counted.
 """
 
 from __future__ import annotations
@@ -20,16 +27,22 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
+from visualization_msgs.msg import Marker
 
 from auv_common import interface, qos
 from auv_common.fields import spec
-from auv_common.messages import (MessageError, actuators_from_joint_state, clock_message, diagnostics_message,
-                                 ns_from_stamp, odometry_message)
-from auv_common.node_main import EXIT_FAILURE, EXIT_OK, NodeExit, main_for
+from auv_common.messages import (MessageError, actuators_from_joint_state, clock_message, contact_marker,
+                                 diagnostics_message, ns_from_stamp, odometry_message)
+from auv_common.node_main import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, NodeExit, main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
+from auv_sim.hull import Contact, HullSettings
 from auv_sim.plant import NANOSECONDS, Actuators
 from auv_sim.remus100 import Remus100
 from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
+from auv_sonar.world import WorldParameters
+
+CONTACT_STATUS = "auv_sim/contact"  # the /diagnostics status of a contact
+CONTACT_ACTIONS = ("stop", "continue")
 
 
 @dataclass(frozen=True)
@@ -52,18 +65,26 @@ class LoopSettings:
                            minimum=0.0, maximum=1e6)
     diagnostics_period: float = spec(1.0, "", "s", "simulation time between /diagnostics messages",
                                      minimum=0.01, maximum=3600.0)
+    contact_action: str = spec("stop", "", "", "when the hull touches an obstacle: 'stop' (exit code 3, a failed "
+                               "mission) or 'continue' (count the contacts and go on)")
+
+    def __post_init__(self) -> None:
+        if self.contact_action not in CONTACT_ACTIONS:
+            raise ValueError(f"'contact_action' = {self.contact_action!r} is not one of {', '.join(CONTACT_ACTIONS)}")
 
 
 # the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
 # core from them -- auv-launch runs both before it starts the node
-PARAMETER_GROUPS = ((LoopSettings, ""), (SimulationSettings, ""), (Remus100, "vehicle."))
+PARAMETER_GROUPS = ((LoopSettings, ""), (SimulationSettings, ""), (WorldParameters, ""), (HullSettings, "hull."),
+                    (Remus100, "vehicle."))
 FINAL_ACK_TIMEOUT = 2.0  # s (wall): at max_time, how long the last messages may take to be acknowledged
 
 
-def configure(loop: LoopSettings, settings: SimulationSettings, vehicle: Remus100) -> Simulation:
+def configure(loop: LoopSettings, settings: SimulationSettings, world: WorldParameters, hull: HullSettings,
+              vehicle: Remus100) -> Simulation:
     """The simulation from the node's parameters (no rclpy); ConfigurationError when they do not fit."""
     try:
-        return Simulation(settings, vehicle)
+        return Simulation(settings, vehicle, world.world(), hull)
     except ValueError as exc:
         raise ConfigurationError(str(exc)) from None
 
@@ -73,7 +94,7 @@ class SimulatorNode(Node):
 
     def __init__(self) -> None:
         super().__init__("simulator")
-        self.loop, settings, vehicle = parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
+        self.loop, settings, _, self.hull, _ = parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
         self.simulation = configure(*parameters)
         self.max_steps = round(self.loop.max_time / settings.step_period) if self.loop.max_time else None
         self.diagnostics_every = max(1, round(self.loop.diagnostics_period / settings.step_period))
@@ -81,6 +102,7 @@ class SimulatorNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, interface.CLOCK, qos.CLOCK)
         self.odom_pub = self.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
         self.diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.contact_pub = self.create_publisher(Marker, interface.CONTACT, qos.TOPIC_QOS[interface.CONTACT])
         self.command_sub = self.create_subscription(JointState, interface.ACTUATORS, self.on_command, qos.LOCKSTEP)
 
         self.started = False
@@ -106,6 +128,7 @@ class SimulatorNode(Node):
         self.odom_pub.publish(odometry_message(self.simulation.state, t_ns))
         if self.simulation.step_index % self.diagnostics_every == 0:
             self.publish_diagnostics()
+        self.publish_contacts()
 
     def advance(self, command: Actuators | None) -> None:
         try:
@@ -114,10 +137,27 @@ class SimulatorNode(Node):
             raise NodeExit(EXIT_FAILURE, str(exc)) from None
         if self.max_steps is not None and self.simulation.step_index >= self.max_steps:
             self.publish_state()
-            for publisher in (self.clock_pub, self.odom_pub, self.diag_pub):  # the last state must not be
-                publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))  # lost with the process
-            raise NodeExit(EXIT_OK, f"reached max_time = {self.loop.max_time:g} s")
+            self.finish(EXIT_OK, f"reached max_time = {self.loop.max_time:g} s")
         self.publish_state()
+
+    def finish(self, code: int, text: str) -> None:
+        """End the node once the last messages are acknowledged: they must not be lost with the process."""
+        for publisher in (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub):
+            publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
+        raise NodeExit(code, text)
+
+    def publish_contacts(self) -> None:
+        """The contacts that began at the state just published; stop on the first unless told to go on."""
+        contacts: list[Contact] = self.simulation.new_contacts
+        for contact in contacts:
+            self.contact_pub.publish(contact_marker(contact.obstacle, contact.point, self.hull.diameter,
+                                                    contact.describe(), contact.time_ns))
+            self.publish_diagnostics(contact)
+            if self.loop.contact_action == "continue":
+                self.get_logger().error(f"{contact.describe()} (contact {len(self.simulation.contacts.contacts)}; "
+                                        f"contact_action = continue)")
+        if contacts and self.loop.contact_action == "stop":
+            self.finish(EXIT_COLLISION, contacts[0].describe())
 
     def on_command(self, msg: JointState) -> None:
         """A rejected command is as if it had not come: in real time the last valid one stays held, in
@@ -170,11 +210,18 @@ class SimulatorNode(Node):
             raise NodeExit(EXIT_FAILURE, f"no actuator command on {interface.ACTUATORS} for t = {t:.2f} s within "
                                          f"command_timeout = {self.loop.command_timeout:g} s; stopping")
 
-    def publish_diagnostics(self) -> None:
+    def publish_diagnostics(self, contact: Contact | None = None) -> None:
         sim = self.simulation
         t = sim.time_ns / NANOSECONDS
         applied = sim.applied
+        monitor = sim.contacts
+        if contact is not None:
+            self.diag_pub.publish(diagnostics_message(sim.time_ns, CONTACT_STATUS, contact.describe(), [
+                ("contacts", len(monitor.contacts)), ("obstacle", contact.obstacle), ("time", t),
+                ("penetration", contact.penetration)], DiagnosticStatus.ERROR))
+            return
         level = DiagnosticStatus.WARN if sim.rejected_commands else DiagnosticStatus.OK
+        level = DiagnosticStatus.ERROR if monitor.contacts else level
         self.diag_pub.publish(diagnostics_message(sim.time_ns, "auv_sim/simulator", "running", [
             ("time", t),
             ("step", sim.step_index),
@@ -184,6 +231,8 @@ class SimulatorNode(Node):
             ("applied_propeller_speed", applied.propeller_speed),
             ("applied_stern_plane", applied.stern_plane),
             ("applied_rudder", applied.rudder),
+            ("contacts", len(monitor.contacts)),
+            ("hull_clearance", monitor.clearance),
         ], level))
 
 

@@ -104,21 +104,26 @@ class ObstacleWorld:
         cut = (a["box_lower"][:, 2] <= depth) & (depth <= a["box_upper"][:, 2])
         return a["box_lower"][cut, :2], a["box_upper"][cut, :2]
 
+    def surface_distances(self, points: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+        """Signed distance (m) from each point (n × 3) to each obstacle's surface (n × len(self); negative
+        inside), the obstacles in the order spheres, cylinders, boxes -- the order of their numbers."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        a = self._arrays
+        columns = [np.linalg.norm(p[:, None, :] - a["sphere_centers"][None, :, :], axis=2) - a["sphere_radii"]]
+        if len(self.cylinders):
+            radial = np.linalg.norm(p[:, None, :2] - a["cylinder_centers"][None, :, :], axis=2) - a["cylinder_radii"]
+            vertical = np.maximum(a["cylinder_top"] - p[:, None, 2], p[:, None, 2] - a["cylinder_bottom"])
+            columns.append(_box_like_distance(radial, vertical))
+        if len(self.boxes):
+            outside = np.maximum(a["box_lower"][None, :, :] - p[:, None, :], p[:, None, :] - a["box_upper"][None, :, :])
+            inside = np.minimum(np.max(outside, axis=2), 0.0)
+            columns.append(np.linalg.norm(np.maximum(outside, 0.0), axis=2) + inside)
+        return np.concatenate(columns, axis=1)
+
     def distance_to_surface(self, point: Sequence[float]) -> float:
         """Smallest distance from ``point`` to any obstacle surface (negative inside one); +inf if empty."""
-        p = np.asarray(point, dtype=float)
-        a = self._arrays
-        distances = [np.linalg.norm(a["sphere_centers"] - p, axis=1) - a["sphere_radii"]]
-        if len(self.cylinders):
-            radial = np.linalg.norm(a["cylinder_centers"] - p[:2], axis=1) - a["cylinder_radii"]
-            vertical = np.maximum(a["cylinder_top"] - p[2], p[2] - a["cylinder_bottom"])
-            distances.append(_box_like_distance(radial, vertical))
-        if len(self.boxes):
-            outside = np.maximum(a["box_lower"] - p, p - a["box_upper"])
-            inside = np.minimum(np.max(outside, axis=1), 0.0)
-            distances.append(np.linalg.norm(np.maximum(outside, 0.0), axis=1) + inside)
-        flat = np.concatenate(distances)
-        return float(flat.min()) if flat.size else math.inf
+        distances = self.surface_distances([point])
+        return float(distances.min()) if distances.size else math.inf
 
 
 def _box_like_distance(radial: np.ndarray, vertical: np.ndarray) -> np.ndarray:

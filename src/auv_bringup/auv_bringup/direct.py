@@ -1,0 +1,142 @@
+"""A mission with the four cores in one process, no DDS: the same parameters and the same lockstep order
+as the node graph, for property tests and quick studies.
+
+The parameters come exactly as ``auv-launch`` builds them (config/params.yaml + the scenario + ``--set``
+overrides, checked by each node's own PARAMETER_GROUPS and ``configure()``), so a run here uses the
+values a graph run would. One step t_k, as the graph's lockstep orders it:
+
+1. the sonar scans when a scan is due at t_k (the first step at or after each multiple of scan_period);
+2. on a guidance step (t_k a multiple of the guidance period) the guidance steps with that scan, unless
+   the mission is complete;
+3. the controller answers with the setpoint held since the latest guidance step (and, for the PID, the
+   LOS attitude reference);
+4. the simulator integrates to t_{k+1} with the applied (saturated) command and checks the hull for
+   contact.
+
+What this loop does not reproduce of the graph: the odometry's round trip through a quaternion (the
+nodes read θ, ψ back from the message; here the cores see the state itself), so the two agree to
+rounding, not to the bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from auv_bringup.scenario import Scenario
+from auv_common.interface import NANOSECONDS
+
+DEFAULT_PARAMS = Path("config/params.yaml")  # as auv-launch's --params
+
+
+@dataclass
+class DirectResult:
+    """What one mission gave."""
+
+    completed: bool                       # the guidance accepted the last waypoint
+    end_time: float                       # s, simulation time when the run ended
+    contacts: list                        # auv_sim.hull.Contact, in order
+    min_hull_clearance: float             # m, the hull capsule's smallest clearance to any obstacle
+    min_centre_clearance: float           # m, the body origin's (what auv-report's clearance measures)
+    legs_switched: int
+    latches: int                          # avoidance episodes begun
+    max_cross_offset: float               # m, largest y_ed
+    min_cross_offset: float               # m, smallest y_ed
+    qp_failures: int
+    track: np.ndarray = field(repr=False)  # (n, 3) position every guidance step
+    offsets: np.ndarray = field(repr=False)  # y_ed every guidance step
+
+    @property
+    def collided(self) -> bool:
+        return bool(self.contacts)
+
+
+def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
+                  overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None) -> dict[str, list]:
+    """{node: its settings, in its PARAMETER_GROUPS order}, checked as auv-launch checks them."""
+    import importlib
+
+    from auv_bringup.launch import NODES, _load_params, _node_module, node_parameters
+    from auv_common.settings import flatten_parameters, settings_from_values
+
+    if params is None or isinstance(params, Path):
+        params = _load_params(params or DEFAULT_PARAMS)
+    tree = node_parameters(scenario, params, method, Path("direct.mcap"), 0.0, max_time or scenario.max_time,
+                           list(overrides))
+    settings = {}
+    for node, _, _ in NODES:
+        if node == "recorder":
+            continue
+        module = importlib.import_module(_node_module(node))
+        values = flatten_parameters(tree[node])
+        settings[node] = settings_from_values(node, values, *module.PARAMETER_GROUPS)
+        module.configure(*settings[node])  # the same cross-checks as the node's
+    return settings
+
+
+def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path | None = None,
+               overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None,
+               stop_on_contact: bool | None = None) -> DirectResult:
+    """One mission of ``scenario`` with ``method`` (los_pid, los_smc, mpc_smc).
+
+    ``overrides`` are (node, parameter, value) as ``--set node.parameter=value`` gives them.
+    ``stop_on_contact`` (default: the simulator's ``contact_action``) ends the run at the first contact.
+    """
+    from auv_control.controller import Setpoint
+    from auv_control.controller_node import configure as configure_controller
+    from auv_control.pid import AttitudeReference
+    from auv_guidance.guidance_node import configure as configure_guidance
+    from auv_sim.simulator_node import configure as configure_simulator
+    from auv_sonar.sonar import ScanSchedule
+    from auv_sonar.sonar_node import configure as configure_sonar
+
+    s = node_settings(scenario, method, params, overrides, max_time)
+    loop = s["simulator"][0]
+    sim = configure_simulator(*s["simulator"])
+    sonar, world = configure_sonar(*s["sonar"])
+    schedule = ScanSchedule(round(s["sonar"][0].scan_period * NANOSECONDS))
+    sonar_input = s["guidance"][0]
+    guidance = configure_guidance(*s["guidance"])
+    controller = configure_controller(*s["controller"])
+    guidance_period_ns = round(s["guidance"][1].period * NANOSECONDS)
+    stop = loop.contact_action == "stop" if stop_on_contact is None else stop_on_contact
+    end_ns = round((max_time or loop.max_time or scenario.max_time) * NANOSECONDS)
+
+    setpoint: Setpoint | None = None
+    reference: AttitudeReference | None = None
+    track, offsets = [], []
+    switches, complete = 0, False
+    centre = world.distance_to_surface(sim.state[:3]) if len(world) else math.inf
+    while sim.time_ns < end_ns and not (stop and sim.contacts.contacts):
+        t_ns, x = sim.time_ns, sim.state
+        scan = None
+        if sonar_input.use_sonar and schedule.due(t_ns):
+            scan = (sonar.scan(world, x[0], x[1], x[2], x[4]), sonar.relative_angles)
+        if t_ns % guidance_period_ns == 0:
+            out = guidance.step(x, scan)
+            if out.complete:
+                complete = True
+                break
+            switches += int(out.leg_switched)
+            setpoint = Setpoint(out.surge_speed, out.pitch_rate, out.yaw_rate, out.pitch_rate_rate, out.yaw_rate_rate)
+            los = out.los
+            reference = AttitudeReference(los.pitch_reference, los.yaw_reference, los.pitch_reference_rate,
+                                          los.yaw_reference_rate, out.path_pitch, out.path_yaw)
+            track.append(x[:3].copy())
+            offsets.append(out.cross_offset)
+        command = controller.step(x, setpoint, reference if controller.needs_attitude_reference else None)
+        sim.step(command.applied)
+        if len(world):
+            centre = min(centre, world.distance_to_surface(sim.state[:3]))
+    offsets_array = np.array(offsets)
+    return DirectResult(
+        completed=complete, end_time=sim.time_ns / NANOSECONDS, contacts=list(sim.contacts.contacts),
+        min_hull_clearance=sim.contacts.clearance, min_centre_clearance=centre, legs_switched=switches,
+        latches=guidance.avoidance.latches,
+        max_cross_offset=float(offsets_array.max()) if offsets_array.size else 0.0,
+        min_cross_offset=float(offsets_array.min()) if offsets_array.size else 0.0,
+        qp_failures=guidance.fallbacks, track=np.array(track).reshape(-1, 3), offsets=offsets_array)
