@@ -1,4 +1,4 @@
-"""The obstacle penalty y_ed: the paper's Steps 3–5 and SPEC §5's conflict-and-latch rule.
+"""The obstacle penalty y_ed: the paper's Steps 3–5 and the remembered, latched obstacle of docs/avoidance.md.
 
 Hand cases use a north-pointing leg from the origin (ψ_F = 0), so that a hit's cross-track offset y_ec is
 its east coordinate, and "walls": hits on a line across the path D metres ahead of the vehicle, beam
@@ -172,64 +172,136 @@ def test_latched_penalty_never_shrinks():
     assert avoidance.latched
 
 
-# ---- release -----------------------------------------------------------------------------------------
+# ---- memory and release -----------------------------------------------------------------------------
 
-def test_release_once_the_latched_obstacle_has_no_hit_ahead():
+def test_release_only_once_every_point_of_the_obstacle_is_behind_by_the_passing_margin():
     avoidance = ObstacleAvoidance()
-    scan_north(avoidance, wall(20.0, range(-1, 3)))
+    margin = avoidance.settings.passing_margin
+    y_ed = scan_north(avoidance, wall(20.0, range(-1, 3)))
     abeam = NO_RETURN.copy()
     abeam[-1] = 1.0                                          # the same obstacle, now only beside the vehicle
-    assert scan_north(avoidance, abeam, north=20.0) == 0.0
+    assert scan_north(avoidance, abeam, north=20.0) == y_ed  # beside it: not passed
+    assert scan_north(avoidance, NO_RETURN, north=20.0 + margin - 0.01) == y_ed
+    assert avoidance.latched and avoidance.releases == 0
+    assert scan_north(avoidance, NO_RETURN, north=20.0 + margin + 0.01) == 0.0
     assert not avoidance.latched and avoidance.side == 0 and avoidance.releases == 1
 
 
-def test_release_when_the_latched_obstacle_is_not_seen_at_all():
+def test_an_obstacle_missing_from_scans_stays_latched_with_its_penalty():
+    # a missed scan or every beam on it dropped: absence is no evidence that it has been passed
     avoidance = ObstacleAvoidance()
-    scan_north(avoidance, wall(20.0, range(-1, 3)))
-    assert scan_north(avoidance, NO_RETURN) == 0.0
+    y_ed = scan_north(avoidance, wall(20.0, range(-1, 3)))
+    for north in (0.5, 1.0, 1.5, 2.0):
+        assert scan_north(avoidance, NO_RETURN, north=north) == y_ed
+    assert avoidance.latched and avoidance.releases == 0 and avoidance.remembered == 1
+
+
+def test_dropped_beams_split_the_obstacle_into_runs_that_are_still_one_obstacle():
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, wall(20.0, range(-1, 3)))
+    holes = wall(19.5, range(-3, 4))
+    holes[[CENTRE - 2, CENTRE, CENTRE + 2]] = np.inf         # dropouts: four runs of one beam each
+    assert scan_north(avoidance, holes, north=0.5) == pytest.approx(offset(19.5, -3) - Y_ES)   # widened
+    assert scan_north(avoidance, holes, north=0.5) <= y_ed
+    assert avoidance.remembered == 1 and avoidance.latches == 1 and avoidance.side == -1
+
+
+def test_an_obstacle_out_of_the_fan_during_a_turn_stays_latched():
+    # latched heading north; the vehicle then yaws 120° to the east, the obstacle behind its fan
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, wall(20.0, range(-1, 3)))
+    turned = avoidance.update(NO_RETURN, ANGLES, 1.0, 0.0, math.radians(120.0), 0, 0.0, 0.0, 0.0)
+    assert turned == y_ed and avoidance.latched
+
+
+def test_a_passed_obstacle_found_ahead_again_latches_again():
+    # nothing is blacklisted: back in front of a released obstacle (a loop in the track), it is avoided
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, wall(20.0, range(-1, 3)))
+    scan_north(avoidance, NO_RETURN, north=25.0)
     assert not avoidance.latched and avoidance.releases == 1
-
-
-def test_released_obstacle_is_not_latched_again_on_the_same_leg():
-    avoidance = ObstacleAvoidance()
-    obstacle = wall(20.0, range(-1, 3))
-    scan_north(avoidance, obstacle)
-    scan_north(avoidance, NO_RETURN)
-    assert scan_north(avoidance, obstacle) == 0.0
-    assert not avoidance.latched and avoidance.latches == 1
-    # an obstacle elsewhere (its centroid 20 m from the released one, beyond the gate) still latches
-    assert scan_north(avoidance, wall(40.0, range(-1, 3))) == pytest.approx(offset(40.0, -1) - Y_ES)
-    assert avoidance.latches == 2
-
-
-def test_leg_switch_clears_the_latch():
-    avoidance = ObstacleAvoidance()
-    scan_north(avoidance, wall(20.0, range(-1, 3)), leg=3)
-    assert avoidance.latched
-    assert scan_north(avoidance, NO_RETURN, leg=4) == 0.0
-    assert not avoidance.latched and avoidance.side == 0
-    assert avoidance.releases == 0                           # a cleared latch was not a release
-
-
-def test_released_obstacle_latches_again_after_a_leg_switch():
-    avoidance = ObstacleAvoidance()
-    obstacle = wall(20.0, range(-1, 3))
-    scan_north(avoidance, obstacle, leg=3)
-    scan_north(avoidance, NO_RETURN, leg=3)
-    assert scan_north(avoidance, obstacle, leg=3) == 0.0
-    assert scan_north(avoidance, obstacle, leg=4) == pytest.approx(offset(20.0, -1) - Y_ES)
+    assert scan_north(avoidance, NO_RETURN, north=0.0) == pytest.approx(y_ed)   # from memory alone
     assert avoidance.latched and avoidance.latches == 2
 
 
-def test_nearest_of_two_conflicting_obstacles_governs_and_the_other_latches_when_it_is_released():
+def test_leg_switch_drops_the_latch_and_judges_the_remembered_obstacle_on_the_new_leg():
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, wall(20.0, range(-1, 3)), leg=3)   # the wall: ξ = 20, η from -1.05 to 2.10
+    assert avoidance.latched and avoidance.side == -1
+    # leg 4 runs east along ξ = 19 from (19, -30): the wall lies 1 m to its left (y_ec = -1), ahead
+    y_ed = avoidance.update(None, ANGLES, 19.0, -10.0, math.pi / 2, 4, 19.0, -30.0, math.pi / 2)
+    assert y_ed == pytest.approx(-1.0 + Y_ES)                # Step 4 on the new leg: pass right
+    assert avoidance.latched and avoidance.latches == 2 and avoidance.releases == 0
+    # leg 5 runs east along ξ = 10: the wall is 10 m to its right, clear
+    assert avoidance.update(None, ANGLES, 10.0, -10.0, math.pi / 2, 5, 10.0, -30.0, math.pi / 2) == 0.0
+    assert not avoidance.latched and avoidance.releases == 0  # a dropped latch is not a release
+    assert avoidance.remembered == 1
+
+
+def test_obstacles_far_away_are_forgotten():
+    avoidance = ObstacleAvoidance(AvoidanceSettings(memory_radius=50.0))
+    scan_north(avoidance, wall(20.0, range(3, 6)))           # clear of the band: remembered, not latched
+    assert avoidance.remembered == 1 and not avoidance.latched
+    scan_north(avoidance, NO_RETURN, north=-29.5)           # 49.6 m from its nearest point (20, 3.17)
+    assert avoidance.remembered == 1
+    scan_north(avoidance, NO_RETURN, north=-30.2)
+    assert avoidance.remembered == 0
+
+
+def test_a_run_that_reaches_two_remembered_obstacles_merges_them():
+    avoidance = ObstacleAvoidance(AvoidanceSettings(association_gate=1.0))
+    scan_north(avoidance, wall(20.0, range(3, 4)) + 0.0)     # y_ec = 3.17
+    scan_north(avoidance, wall(20.0, range(6, 7)))           # y_ec = 6.50: 3.3 m away, a second obstacle
+    assert avoidance.remembered == 2
+    scan_north(avoidance, wall(20.0, range(3, 7)))           # the hits between join them
+    assert avoidance.remembered == 1
+
+
+def test_nearest_of_two_conflicting_obstacles_governs_and_the_other_latches_when_it_is_passed():
     near = wall(20.0, range(1, 3))             # y_ec = 1.05, 2.10: right of the path, pass left
     far = wall(40.0, range(-1, 1))             # y_ec = -2.10, 0: on the path, pass right
     avoidance = ObstacleAvoidance()
     assert scan_north(avoidance, np.minimum(near, far)) == pytest.approx(offset(20.0, 1) - Y_ES)
     assert avoidance.side == -1
-    # the near one drops out of view: released, and in the same scan the far one latches
-    assert scan_north(avoidance, far) == pytest.approx(0.0 + Y_ES)
+    # past the near one: released, and in the same update the far one (remembered) latches
+    assert scan_north(avoidance, NO_RETURN, north=22.0) == pytest.approx(0.0 + Y_ES)
     assert avoidance.side == 1 and avoidance.releases == 1 and avoidance.latches == 2
+
+
+# ---- the side, measured from where the vehicle will be ------------------------------------------------
+
+def test_on_the_path_and_heading_along_it_the_side_is_the_papers():
+    # y_ec = -1.05 … 2.10: Steps 3–5 pass left; so does the nearer side from y = 0
+    assert scan_north(ObstacleAvoidance(), wall(20.0, range(-1, 3))) == pytest.approx(offset(20.0, -1) - Y_ES)
+
+
+def test_beside_the_path_the_side_that_needs_the_smaller_move_is_chosen():
+    # the same obstacle seen by a vehicle 3 m right of the path: passing right needs 2.10 + 2 - 3 = 1.1 m,
+    # passing left (the paper's side) 3 + 1.05 + 2 = 6.05 m across the obstacle's front
+    ranges = NO_RETURN.copy()
+    for j in range(-1, 3):                                   # from (0, 3), the beam nearest each hit
+        bearing = math.atan2(offset(20.0, j) - 3.0, 20.0)
+        ranges[int(np.argmin(np.abs(ANGLES - bearing)))] = math.hypot(20.0, offset(20.0, j) - 3.0)
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, ranges, east=3.0)
+    assert avoidance.side == 1 and y_ed == pytest.approx(offset(20.0, 2) + Y_ES, abs=0.3)
+    assert choose_offset([offset(20.0, j) for j in range(-1, 3)], Y_ES) < 0.0   # the paper's side: left
+
+
+def test_after_a_turn_the_swing_of_the_turn_decides_the_side():
+    # on the path but heading 120° off it (just after a leg switch, turning back to the right): the turn
+    # swings the vehicle R (1 - cos 120°) = 7.5 m to the right, so the obstacle is passed on the right
+    avoidance = ObstacleAvoidance()
+    avoidance.update(NO_RETURN, ANGLES, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)
+    obstacle = wall(20.0, range(-1, 3))
+    avoidance.update(obstacle, ANGLES, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)   # remember it (latched left)
+    swing = avoidance.settings.turning_radius * (1.0 - math.cos(math.radians(120.0)))
+    assert swing == pytest.approx(7.5)
+    y_ed = avoidance.update(None, ANGLES, 0.0, 0.0, math.radians(120.0), 1, 0.0, 0.0, 0.0)   # a new leg
+    assert avoidance.side == 1 and y_ed == pytest.approx(offset(20.0, 2) + Y_ES)
+    straight = ObstacleAvoidance(AvoidanceSettings(turning_radius=0.0))           # no prediction: the paper's
+    straight.update(obstacle, ANGLES, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)
+    assert straight.update(None, ANGLES, 0.0, 0.0, math.radians(120.0), 1, 0.0, 0.0, 0.0) < 0.0
 
 
 # ---- -inf and the resolution margin ------------------------------------------------------------------
@@ -239,7 +311,8 @@ def test_negative_infinity_beams_are_hits_at_zero_range():
     touching = NO_RETURN.copy()
     touching[CENTRE - 1:CENTRE + 2] = -np.inf
     avoidance = ObstacleAvoidance()
-    assert scan_north(avoidance, touching, east=1.0) == pytest.approx(1.0 - Y_ES)   # Step 3, pass left
+    # measured from the vehicle, beside the hits, both sides need y_es: a tie passes right
+    assert scan_north(avoidance, touching, east=1.0) == pytest.approx(1.0 + Y_ES, abs=1e-3)
     assert avoidance.latched
     # on the abeam beams a zero-range hit is beside the vehicle, not ahead of it
     beside = NO_RETURN.copy()
@@ -338,8 +411,10 @@ def test_paper_obstacle_1_latch_holds_the_side_that_a_fresh_choice_would_flip(ob
 def test_paper_obstacle_1_is_released_once_behind_and_stays_released(obstacle_1_pass):
     avoidance, scans = obstacle_1_pass
     released = first_release(scans)
-    x_c = centre_along(6, 0)
-    assert x_c < scans[released].along <= x_c + PAPER_WORLD.spheres[0].radius
+    x_c, margin = centre_along(6, 0), avoidance.settings.passing_margin
+    # passed: the vehicle is beyond the obstacle's rear (its last point, seen abeam) by the margin
+    radius = PAPER_WORLD.spheres[0].radius
+    assert x_c + radius * 0.8 + margin < scans[released].along <= x_c + radius + margin + 0.5
     assert all(s.penalty == 0.0 for s in scans[released:])     # obstacle 2 is seen but far off the leg
     assert avoidance.latches == avoidance.releases == 1
 

@@ -49,6 +49,9 @@ class DirectResult:
     qp_failures: int
     track: np.ndarray = field(repr=False)  # (n, 3) position every guidance step
     offsets: np.ndarray = field(repr=False)  # y_ed every guidance step
+    times: np.ndarray = field(repr=False)    # s, every guidance step
+    legs: np.ndarray = field(repr=False)     # the active leg every guidance step
+    cross_track: np.ndarray = field(repr=False)  # y_e every guidance step
 
     @property
     def collided(self) -> bool:
@@ -108,7 +111,7 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
 
     setpoint: Setpoint | None = None
     reference: AttitudeReference | None = None
-    track, offsets = [], []
+    track, offsets, times, legs, cross_track = [], [], [], [], []
     switches, complete = 0, False
     centre = world.distance_to_surface(sim.state[:3]) if len(world) else math.inf
     while sim.time_ns < end_ns and not (stop and sim.contacts.contacts):
@@ -128,6 +131,9 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
                                           los.yaw_reference_rate, out.path_pitch, out.path_yaw)
             track.append(x[:3].copy())
             offsets.append(out.cross_offset)
+            times.append(t_ns / NANOSECONDS)
+            legs.append(out.leg)
+            cross_track.append(out.errors.cross_track)
         command = controller.step(x, setpoint, reference if controller.needs_attitude_reference else None)
         sim.step(command.applied)
         if len(world):
@@ -139,4 +145,5 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
         latches=guidance.avoidance.latches,
         max_cross_offset=float(offsets_array.max()) if offsets_array.size else 0.0,
         min_cross_offset=float(offsets_array.min()) if offsets_array.size else 0.0,
-        qp_failures=guidance.fallbacks, track=np.array(track).reshape(-1, 3), offsets=offsets_array)
+        qp_failures=guidance.fallbacks, track=np.array(track).reshape(-1, 3), offsets=offsets_array,
+        times=np.array(times), legs=np.array(legs), cross_track=np.array(cross_track))

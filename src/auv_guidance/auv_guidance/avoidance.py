@@ -1,32 +1,46 @@
-"""Obstacle penalty y_ed from the sonar's ranges (Yao et al. 2020, section 3.1.3; SPEC §5).
+"""Obstacle penalty y_ed from the sonar's ranges (Yao et al. 2020, section 3.1.3; docs/avoidance.md).
 
-Steps 1–2 place every return in the active leg's frame; Steps 3–5 choose the side to pass on and the
-lateral penalty y_ed that the guidance subtracts from the cross-track error (ȳ_e = y_e − y_ed). The paper
-holds y_ed "until every ρ is zero", which never releases in its own scenario (obstacle 2 stays in view
-while the vehicle passes obstacle 1), and recomputing Steps 3–5 from every scan flips the side as the
-visible arc of an obstacle shifts. SPEC §5 replaces that hold with a conflict-and-latch rule, implemented
-here:
+Steps 1–2 place every return in the world and in the active leg's frame; Steps 3–5 choose the side to
+pass on and the lateral penalty y_ed that the guidance subtracts from the cross-track error
+(ȳ_e = y_e − y_ed). The paper holds y_ed "until every ρ is zero", which never releases in its own
+scenario (obstacle 2 stays in view while the vehicle passes obstacle 1), and recomputing Steps 3–5 from
+every scan flips the side as the visible arc of an obstacle shifts. This module replaces that hold with
+a remembered, latched obstacle that is released only on evidence that it has been passed:
 
 - each scan splits into runs of contiguous returning beams, split again where adjacent hit points lie
-  more than ``run_split_distance`` + ρ·Δψ_b apart; each run is one obstacle;
-- a run conflicts if one of its hits lies ahead of the vehicle (x_ec > x_e) inside the band
-  [min(0, y_ed) − y_es, max(0, y_ed) + y_es]; the nearest conflicting run governs;
-- on the first conflict Steps 3–5 choose the side, which is then latched; while latched the obstacle is
-  followed from scan to scan by its hit centroid (within ``association_gate``) and y_ed is recomputed from
-  its hits, never shrinking in magnitude;
-- the latch is released (y_ed → 0) once the obstacle has no hit ahead; a released obstacle is not latched
-  again on the same leg, and a leg switch clears every latch.
+  more than ``run_split_distance`` + ρ·Δψ_b apart; each run is (part of) one obstacle;
+- the obstacles are remembered in world_ned as the hit points seen so far (one per ``MEMORY_CELL``-sized
+  cell): a run whose hits lie within ``association_gate`` of an obstacle's remembered points is that
+  obstacle (a run that reaches two of them merges them); an obstacle out of the fan (a turn, a dropout, a
+  missed scan) is still remembered, and is forgotten only when all of it is farther than
+  ``memory_radius`` from the vehicle;
+- an obstacle conflicts if one of its points lies ahead of the vehicle along the active leg inside the
+  band [min(0, y_ed) − y_es, max(0, y_ed) + y_es]; the nearest conflicting obstacle governs;
+- on the first conflict Steps 3–5 (on the obstacle's points not yet passed) choose the side, measured not
+  from the path but from where the vehicle will be once it heads along the leg (its cross-track position
+  plus the swing of its turn, ``turning_radius``): the side that needs the smaller lateral move. On the
+  path and heading along it that is the paper's choice; after a turn, or already beside the path, the
+  paper's choice can send the vehicle across the obstacle's front. The side is then latched, and y_ed is
+  recomputed from the obstacle's points at every scan, never shrinking in magnitude;
+- the latch is released only when the obstacle is passed: every point of it lies more than
+  ``passing_margin`` behind the vehicle along the leg. Not on its absence from a scan, and not when the
+  points still ahead look clear of the path: the vehicle returns to the path across the corridor between
+  y_ed and 0, which the obstacle's flank beside it still occupies. Nothing is blacklisted: a released
+  obstacle that is found ahead again (after a turn, say) conflicts and latches again;
+- a leg switch drops the latch (its side belongs to the old leg's frame) but not the memory: the
+  obstacles are judged at once in the new leg's frame.
 
 The sonar is a horizontal fan, so the vertical penalty z_ed is always 0; it is kept so that the
 interfaces carry both penalties, as the paper's error model (ȳ_e, z̄_e) does.
 
-Sign conventions (SPEC §1, §3): ψ positive clockwise from north, y_ec and y_ed positive to the right of
+Sign conventions (docs/design.md): ψ positive clockwise from north, y_ec and y_ed positive to the right of
 the path; y_ed > 0 passes the obstacle on its right side (vehicle to the right of the path), y_ed < 0 on
 the left.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -37,6 +51,10 @@ from auv_common.fields import spec, validate
 # A hit counts as ahead only beyond this along-track distance (m): the ±90° beams point abeam, where
 # cos(±π/2) ≈ 6e-17 would otherwise put their hits ahead of or behind the vehicle by rounding alone.
 _ABEAM_TOLERANCE = 1e-9
+# A −inf beam (closer than the sonar's minimum range) is a hit this close along its beam (m): ahead of
+# the vehicle when the beam points forward, beside it on the abeam beams -- the limit ρ → 0⁺.
+_CONTACT_RANGE = 1e-3
+MEMORY_CELL = 0.1  # m: an obstacle remembers one hit point (the latest) per cell of this size
 
 RIGHT = 1   # pass with the vehicle to the right of the obstacle: y_ed = max y_ec + y_es
 LEFT = -1   # pass with the vehicle to the left of the obstacle:  y_ed = min y_ec − y_es
@@ -44,14 +62,22 @@ LEFT = -1   # pass with the vehicle to the left of the obstacle:  y_ed = min y_e
 
 @dataclass(frozen=True)
 class AvoidanceSettings:
-    """Safe distance and the parameters of SPEC §5's obstacle segmentation and latch."""
+    """Safe distance and the parameters of the obstacle segmentation, memory and latch (docs/avoidance.md)."""
 
     safe_distance: float = spec(2.0, "y_es", "m", "safe distance kept between the vehicle and an obstacle",
                                 minimum=0.0, maximum=100.0)
     run_split_distance: float = spec(3.0, "", "m", "adjacent hits farther apart than this plus ρ·Δψ_b belong to "
                                      "different obstacles", minimum=0.0, maximum=100.0)
-    association_gate: float = spec(8.0, "", "m", "largest centroid shift between scans for the same obstacle",
-                                   minimum=0.0, maximum=100.0)
+    association_gate: float = spec(8.0, "", "m", "a run of hits this close to an obstacle's remembered points is "
+                                   "that obstacle", minimum=0.0, maximum=100.0)
+    passing_margin: float = spec(1.0, "", "m", "an obstacle is passed (and released) once all of it lies this far "
+                                 "behind the vehicle along the leg (the stern is 0.72 m aft of the origin)",
+                                 minimum=0.0, maximum=100.0)
+    memory_radius: float = spec(150.0, "", "m", "an obstacle all of whose points are farther than this from the "
+                                "vehicle is forgotten", minimum=1.0, maximum=1e5)
+    turning_radius: float = spec(5.0, "R", "m", "turning radius assumed when predicting where the vehicle will be "
+                                 "once it heads along the leg (u_d / r_max = 1 m/s / 0.2 rad/s); 0: no prediction",
+                                 minimum=0.0, maximum=1e3)
     resolution_margin: bool = spec(False, "", "", "add half the beam spacing at the hit range, ρ·Δψ_b/2, to the "
                                    "offsets")
 
@@ -76,6 +102,20 @@ def _steps_3_to_5(offsets: np.ndarray, safe_distance: float) -> tuple[float, int
     return high + safe_distance, RIGHT
 
 
+def _nearer_side(offsets: np.ndarray, safe_distance: float, reference: float) -> tuple[float, int]:
+    """(y_ed, side) of Steps 3–5 measured from the cross-track position ``reference`` instead of the path.
+
+    Passing left needs y ≤ min y_ec − y_es, passing right y ≥ max y_ec + y_es; the side that needs the
+    smaller lateral move from ``reference`` is chosen (a tie passes right). With ``reference`` = 0 this is
+    exactly Steps 3–5's choice; the penalty is 0 (side 0) when the path itself is clear, as there.
+    """
+    penalty, side = _steps_3_to_5(offsets, safe_distance)
+    if side == 0 or reference == 0.0:
+        return penalty, side
+    left, right = float(offsets.min()) - safe_distance, float(offsets.max()) + safe_distance
+    return (left, LEFT) if abs(left - reference) < abs(right - reference) else (right, RIGHT)
+
+
 def choose_offset(offsets: Sequence[float] | np.ndarray, safe_distance: float) -> float:
     """The paper's Steps 3–5: the lateral penalty y_ed (m) for one obstacle's cross-track offsets y_ec.
 
@@ -89,7 +129,7 @@ def choose_offset(offsets: Sequence[float] | np.ndarray, safe_distance: float) -
 
 def split_runs(ranges: np.ndarray, points: np.ndarray, beam_spacing: float,
                run_split_distance: float) -> list[np.ndarray]:
-    """Beam indices of each obstacle in one scan (SPEC §5).
+    """Beam indices of each obstacle in one scan.
 
     ``ranges`` are ρ_c in beam order with a non-finite value for no return; ``points`` are the hit points
     (ξ_c, η_c), one row per beam (rows without a return are ignored). A run of contiguous returning beams
@@ -106,27 +146,66 @@ def split_runs(ranges: np.ndarray, points: np.ndarray, beam_spacing: float,
     return np.split(returning, breaks)
 
 
+class _Track:
+    """One remembered obstacle: its hit points in world_ned, one per MEMORY_CELL cell, and each point's
+    resolution margin (ρ·Δψ_b/2 at the range it was seen from, or 0)."""
+
+    def __init__(self, number: int) -> None:
+        self.number = number
+        self._cells: dict[tuple[int, int], tuple[float, float, float]] = {}
+        self.points = np.zeros((0, 2))
+        self.margins = np.zeros(0)
+
+    def add(self, points: np.ndarray, margins: np.ndarray) -> None:
+        for (north, east), margin in zip(points, margins):
+            self._cells[(math.floor(north / MEMORY_CELL), math.floor(east / MEMORY_CELL))] = (north, east, margin)
+        self._refresh()
+
+    def absorb(self, other: "_Track") -> None:
+        self._cells.update(other._cells)
+        self._refresh()
+
+    def _refresh(self) -> None:
+        values = np.array(list(self._cells.values()), dtype=float).reshape(-1, 3)
+        self.points, self.margins = values[:, :2], values[:, 2]
+
+    def distance_to(self, points: np.ndarray) -> float:
+        """Smallest distance between ``points`` (n × 2) and the remembered ones (m)."""
+        if not len(self.points) or not len(points):
+            return math.inf
+        step = points[:, None, :] - self.points[None, :, :]
+        return float(np.sqrt(np.min(np.einsum("ijk,ijk->ij", step, step))))
+
+
 @dataclass(frozen=True)
-class _Obstacle:
-    """One run of a scan in the active leg's frame."""
+class _Frame:
+    """The vehicle and the active leg: where a remembered point lies relative to both."""
 
-    low: np.ndarray          # y_ec of each hit, minus the resolution margin when it is on (m)
-    high: np.ndarray         # y_ec of each hit, plus the resolution margin (m)
-    ahead: np.ndarray        # x_ec > x_e for each hit
-    centroid: np.ndarray     # mean hit point (ξ, η) (m)
-    nearest: float           # smallest ρ_c of the run (m)
+    north: float
+    east: float
+    yaw: float                # ψ
+    path_yaw: float           # ψ_F
+    leg_start: np.ndarray     # (ξ_k, η_k)
+    tangent: np.ndarray       # (cos ψ_F, sin ψ_F)
+    normal: np.ndarray        # (−sin ψ_F, cos ψ_F): y positive to the right of the path
 
-    def offsets(self) -> np.ndarray:
-        return np.concatenate((self.low, self.high))
+    def along(self, points: np.ndarray) -> np.ndarray:
+        """x_ec − x_e of each point: ahead of the vehicle along the leg when positive."""
+        return (points - (self.north, self.east)) @ self.tangent
 
-    def conflicts(self, band_low: float, band_high: float) -> bool:
-        return bool(np.any(self.ahead & (self.high >= band_low) & (self.low <= band_high)))
+    def cross(self, points: np.ndarray) -> np.ndarray:
+        """y_ec of each point (Step 2)."""
+        return (points - self.leg_start) @ self.normal
+
+    def range_to(self, points: np.ndarray) -> np.ndarray:
+        return np.hypot(points[:, 0] - self.north, points[:, 1] - self.east)
 
 
 class ObstacleAvoidance:
-    """The lateral penalty y_ed from successive sonar scans, with SPEC §5's latch.
+    """The lateral penalty y_ed from successive sonar scans, with a remembered, latched obstacle.
 
-    Call :meth:`update` with every scan; it returns y_ed, which holds until the next scan.
+    Call :meth:`update` with every scan (or with ``ranges=None`` to judge the remembered obstacles
+    without a new scan, as at a leg switch); it returns y_ed, which holds until the next update.
     """
 
     def __init__(self, settings: AvoidanceSettings | None = None) -> None:
@@ -134,17 +213,19 @@ class ObstacleAvoidance:
         self._leg_index: int | None = None
         self._latches = 0
         self._releases = 0
-        self._clear()
+        self._numbers = 0
+        self._tracks: list[_Track] = []
+        self._drop_latch()
 
-    def _clear(self) -> None:
+    def _drop_latch(self) -> None:
         self._penalty = 0.0                          # y_ed (m)
         self._side = 0
-        self._centroid: np.ndarray | None = None     # hit centroid of the latched obstacle
-        self._released: list[np.ndarray] = []        # hit centroids of the obstacles released on this leg
+        self._latched: _Track | None = None
 
     def reset(self) -> None:
-        """Forget the latch, the released obstacles and the leg (the counters are kept)."""
-        self._clear()
+        """Forget the latch, every remembered obstacle and the leg (the counters are kept)."""
+        self._drop_latch()
+        self._tracks = []
         self._leg_index = None
 
     @property
@@ -160,7 +241,7 @@ class ObstacleAvoidance:
     @property
     def latched(self) -> bool:
         """Whether an obstacle is being avoided."""
-        return self._centroid is not None
+        return self._latched is not None
 
     @property
     def side(self) -> int:
@@ -174,96 +255,130 @@ class ObstacleAvoidance:
 
     @property
     def releases(self) -> int:
-        """Latches released because the obstacle was passed (not those cleared by a leg switch)."""
+        """Latches released because the obstacle was passed (not those dropped at a leg switch)."""
         return self._releases
 
     @property
-    def obstacle_centroid(self) -> tuple[float, float] | None:
-        """(ξ, η) hit centroid of the latched obstacle (m), None when not latched."""
-        return None if self._centroid is None else (float(self._centroid[0]), float(self._centroid[1]))
+    def remembered(self) -> int:
+        """Obstacles remembered now."""
+        return len(self._tracks)
 
-    def update(self, ranges: Sequence[float] | np.ndarray, beam_angles: Sequence[float] | np.ndarray,
+    @property
+    def obstacle_centroid(self) -> tuple[float, float] | None:
+        """(ξ, η) mean of the latched obstacle's remembered points (m), None when not latched."""
+        if self._latched is None:
+            return None
+        north, east = self._latched.points.mean(axis=0)
+        return float(north), float(east)
+
+    def update(self, ranges: Sequence[float] | np.ndarray | None, beam_angles: Sequence[float] | np.ndarray,
                north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float) -> float:
-        """Process one scan and return the lateral penalty y_ed (m).
+        """Process one scan (None: none) and return the lateral penalty y_ed (m).
 
         ``ranges`` ρ_c (m): +inf no return, −inf a hit closer than the sonar's minimum range (taken as a
-        hit at range 0), NaN no return. ``beam_angles`` (rad) relative to the heading, evenly spaced.
-        (``north``, ``east``) = (ξ, η) and ``yaw`` = ψ of the vehicle; the active leg ``leg_index`` starts
-        at (ξ_k, η_k) = (``leg_start_north``, ``leg_start_east``) with horizontal direction ψ_F =
-        ``path_yaw``. A change of ``leg_index`` clears the latch and the released obstacles first.
+        hit just ahead along its beam), NaN no return. ``beam_angles`` (rad) relative to the heading, evenly
+        spaced. (``north``, ``east``) = (ξ, η) and ``yaw`` = ψ of the vehicle; the active leg ``leg_index``
+        starts at (ξ_k, η_k) = (``leg_start_north``, ``leg_start_east``) with horizontal direction ψ_F =
+        ``path_yaw``. A change of ``leg_index`` drops the latch (not the remembered obstacles) first.
         """
         if leg_index != self._leg_index:
-            self._clear()
+            self._drop_latch()
             self._leg_index = leg_index
-        obstacles = self._obstacles(ranges, beam_angles, north, east, yaw,
-                                    leg_start_north, leg_start_east, path_yaw)
-        # The band uses the penalty in force when the scan arrived: on a release that is the corridor the
+        if ranges is not None:
+            self._remember(ranges, beam_angles, north, east, yaw)
+        frame = _Frame(north, east, yaw, path_yaw, np.array([leg_start_north, leg_start_east]),
+                       np.array([math.cos(path_yaw), math.sin(path_yaw)]),
+                       np.array([-math.sin(path_yaw), math.cos(path_yaw)]))
+        self._forget(frame)
+        # The band uses the penalty in force when the update began: on a release that is the corridor the
         # vehicle still has to cross on its way back to the path.
         in_force = self._penalty
-        if self._centroid is not None:
-            self._follow(obstacles)
-        if self._centroid is None:
-            self._latch_nearest_conflict(obstacles, in_force)
+        if self._latched is not None:
+            self._follow(frame)
+        if self._latched is None:
+            self._latch_nearest_conflict(frame, in_force)
         return self._penalty
 
-    def _obstacles(self, ranges: Sequence[float] | np.ndarray, beam_angles: Sequence[float] | np.ndarray,
-                   north: float, east: float, yaw: float, leg_start_north: float, leg_start_east: float,
-                   path_yaw: float) -> list[_Obstacle]:
-        """Steps 1–2 for every beam, grouped into one :class:`_Obstacle` per run."""
+    # -- memory -------------------------------------------------------------------------------------------
+    def _remember(self, ranges: Sequence[float] | np.ndarray, beam_angles: Sequence[float] | np.ndarray,
+                  north: float, east: float, yaw: float) -> None:
+        """Step 1 for every beam; each run joins the remembered obstacle it touches, or becomes a new one."""
         rho = np.array(ranges, dtype=float)
         angles = np.asarray(beam_angles, dtype=float)
         if rho.shape != angles.shape or rho.ndim != 1:
             raise ValueError(f"{rho.size} ranges for {angles.size} beam angles")
-        rho[np.isneginf(rho)] = 0.0
+        rho[np.isneginf(rho)] = _CONTACT_RANGE
         rho[~np.isfinite(rho)] = np.nan             # no return: NaN carries through the arithmetic silently
         spacing = abs(float(angles[1] - angles[0])) if angles.size > 1 else 0.0     # Δψ_b
         headings = yaw + angles                                                      # ψ_c
         points = np.column_stack((north + rho * np.cos(headings), east + rho * np.sin(headings)))  # Step 1
-        s, c = np.sin(path_yaw), np.cos(path_yaw)
-        offsets = -s * (points[:, 0] - leg_start_north) + c * (points[:, 1] - leg_start_east)     # Step 2: y_ec
-        # x_ec − x_e = ρ_c cos(ψ_c − ψ_F), formed directly rather than as a difference of two along-track
-        # positions, so that only _ABEAM_TOLERANCE decides for the abeam beams. A hit at range 0 lies
-        # ahead when its beam points forward: the limit ρ → 0⁺, which keeps a latch while in contact.
-        forward = np.cos(headings - path_yaw)
-        ahead = np.where(rho > 0.0, rho * forward, forward) > _ABEAM_TOLERANCE
-        margin = 0.5 * rho * spacing if self.settings.resolution_margin else np.zeros_like(rho)
-        return [_Obstacle(low=offsets[run] - margin[run], high=offsets[run] + margin[run], ahead=ahead[run],
-                          centroid=points[run].mean(axis=0), nearest=float(rho[run].min()))
-                for run in split_runs(rho, points, spacing, self.settings.run_split_distance)]
-
-    def _follow(self, obstacles: list[_Obstacle]) -> None:
-        """Track the latched obstacle: widen y_ed from its hits, or release it once none lies ahead."""
+        margins = 0.5 * rho * spacing if self.settings.resolution_margin else np.zeros_like(rho)
         gate = self.settings.association_gate
-        distances = [float(np.linalg.norm(o.centroid - self._centroid)) for o in obstacles]
-        match = int(np.argmin(distances)) if distances else -1
-        if match >= 0 and distances[match] <= gate:
-            obstacle = obstacles[match]
-            self._centroid = obstacle.centroid
-            if np.any(obstacle.ahead):
-                y_es = self.settings.safe_distance
-                if self._side == RIGHT:
-                    self._penalty = max(self._penalty, float(obstacle.high.max()) + y_es)
-                else:
-                    self._penalty = min(self._penalty, float(obstacle.low.min()) - y_es)
-                return
-        self._released.append(self._centroid)
-        self._releases += 1
-        self._penalty, self._side, self._centroid = 0.0, 0, None
+        for run in split_runs(rho, points, spacing, self.settings.run_split_distance):
+            touched = [t for t in self._tracks if t.distance_to(points[run]) <= gate]
+            if not touched:
+                self._numbers += 1
+                touched = [_Track(self._numbers)]
+                self._tracks.append(touched[0])
+            keep = touched[0]
+            for other in touched[1:]:        # the run joins two remembered obstacles: they are one
+                keep.absorb(other)
+                self._tracks.remove(other)
+                if self._latched is other:
+                    self._latched = keep
+            keep.add(points[run], margins[run])
 
-    def _latch_nearest_conflict(self, obstacles: list[_Obstacle], in_force: float) -> None:
-        y_es, gate = self.settings.safe_distance, self.settings.association_gate
+    def _forget(self, frame: _Frame) -> None:
+        radius = self.settings.memory_radius
+        self._tracks = [t for t in self._tracks if t is self._latched or frame.range_to(t.points).min() <= radius]
+
+    # -- the latch ----------------------------------------------------------------------------------------
+    def _not_passed(self, track: _Track, frame: _Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(low y_ec, high y_ec, along) of the track's points not yet passed."""
+        along = frame.along(track.points)
+        keep = along > -self.settings.passing_margin
+        cross = frame.cross(track.points[keep])
+        return cross - track.margins[keep], cross + track.margins[keep], along[keep]
+
+    def _heading_for(self, frame: _Frame) -> float:
+        """y_ref: the cross-track position (m) the vehicle will have once it heads along the leg -- where it is,
+        plus the swing of a turn at ``turning_radius`` R from its heading error ψ_e: sign(ψ_e) R (1 − cos ψ_e)."""
+        cross = float(frame.cross(np.array([[frame.north, frame.east]]))[0])
+        heading_error = math.remainder(frame.yaw - frame.path_yaw, math.tau)
+        swing = self.settings.turning_radius * (1.0 - math.cos(heading_error))
+        return cross + math.copysign(swing, heading_error)
+
+    def _follow(self, frame: _Frame) -> None:
+        """Widen y_ed from the latched obstacle's points, or release it once it is passed."""
+        low, high, _ = self._not_passed(self._latched, frame)
+        y_es = self.settings.safe_distance
+        if low.size:
+            if self._side == RIGHT:
+                self._penalty = max(self._penalty, float(high.max()) + y_es)
+            else:
+                self._penalty = min(self._penalty, float(low.min()) - y_es)
+            return
+        self._releases += 1
+        self._drop_latch()
+
+    def _latch_nearest_conflict(self, frame: _Frame, in_force: float) -> None:
+        y_es = self.settings.safe_distance
         band_low, band_high = min(0.0, in_force) - y_es, max(0.0, in_force) + y_es
-        candidates = [o for o in obstacles
-                      if o.conflicts(band_low, band_high)
-                      and not any(np.linalg.norm(o.centroid - r) <= gate for r in self._released)]
+        candidates = []
+        for track in self._tracks:
+            low, high, along = self._not_passed(track, frame)
+            ahead = along > _ABEAM_TOLERANCE
+            conflict = ahead & (high >= band_low) & (low <= band_high)
+            if np.any(conflict):
+                candidates.append((float(frame.range_to(track.points).min()), track.number, track, low, high))
         if not candidates:
             return
-        nearest = min(candidates, key=lambda o: o.nearest)
-        penalty, side = _steps_3_to_5(nearest.offsets(), y_es)
+        _, _, track, low, high = min(candidates, key=lambda c: c[:2])
+        penalty, side = _nearer_side(np.concatenate((low, high)), y_es, self._heading_for(frame))
         if side == 0:
             # Steps 3–5 see the obstacle clear of the path itself (possible when the band was widened by
             # the penalty just released): nothing to hold.
             return
-        self._penalty, self._side, self._centroid = penalty, side, nearest.centroid
+        self._penalty, self._side, self._latched = penalty, side, track
         self._latches += 1

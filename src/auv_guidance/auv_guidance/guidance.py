@@ -86,17 +86,18 @@ class Guidance:
         """The setpoint for the measured state [ξ, η, ζ, θ, ψ, u, v, w, q, r].
 
         ``scan`` = (ranges, beam angles relative to the heading) when a sonar scan was taken at this
-        state; the penalty y_ed is updated from it (after any leg switch) and held between scans.
+        state; the penalty y_ed is updated from it (after any leg switch, and at a switch without a scan
+        too) and held between updates.
         """
         north, east, down, pitch, yaw, surge, sway, heave, q, r = (float(v) for v in state)
         switched = self.path.update((north, east, down))
-        if switched:  # every latch is cleared at a leg switch
-            self.avoidance.reset()
-            self.cross_offset = 0.0
-        if scan is not None and not self.path.complete:
+        if (scan is not None or switched) and not self.path.complete:
+            # at a leg switch the latch goes (its side belongs to the old leg) and the remembered obstacles
+            # are judged at once against the new leg, scan or not
             leg = self.path.leg
-            self.cross_offset = self.avoidance.update(scan[0], scan[1], north, east, yaw, leg.index,
-                                                      leg.start[0], leg.start[1], leg.path_yaw)
+            self.cross_offset = self.avoidance.update(scan[0] if scan else None, scan[1] if scan else (),
+                                                      north, east, yaw, leg.index, leg.start[0], leg.start[1],
+                                                      leg.path_yaw)
         leg = self.path.leg
         errors = path_errors(leg, (north, east, down), pitch, yaw)
         vertical_offset = self.avoidance.vertical_offset
