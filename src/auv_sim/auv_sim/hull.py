@@ -26,6 +26,7 @@ from auv_common.fields import spec, validate
 from auv_sonar.world import ObstacleWorld
 
 AXIS_SAMPLE_SPACING = 0.02  # m between the points at which the capsule's axis is checked
+EXACT_WITHIN = 5.0          # m: closer than this to an obstacle the clearance is exact, farther a lower bound
 
 
 @dataclass(frozen=True)
@@ -90,20 +91,25 @@ class ContactMonitor:
         self.world = world
         self.hull = hull or HullSettings()
         self._offsets = self.hull.axis_offsets()
-        # an obstacle is only examined closely when the body origin is within this of its surface
-        self._reach = max(abs(self._offsets[0]), abs(self._offsets[-1])) + self.hull.radius + 0.5
+        # an obstacle is examined along the whole axis when the body origin is within EXACT_WITHIN of its
+        # surface; farther away its clearance is the lower bound "origin's clearance − the axis's reach"
+        self._axis_reach = max(abs(self._offsets[0]), abs(self._offsets[-1]))
         self.touching: set[int] = set()
         self.contacts: list[Contact] = []
         self.deepest: dict[int, float] = {}
         self.clearance = math.inf
 
     def hull_clearances(self, position: np.ndarray, pitch: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
-        """(clearance of the hull to each obstacle (m, negative inside), the deepest hull point per obstacle)."""
+        """(clearance of the hull to each obstacle (m, negative inside), the deepest hull point per obstacle).
+
+        Exact within EXACT_WITHIN of an obstacle; beyond, a lower bound (the body origin's clearance less the
+        reach of the axis): cheaper, and never farther than the truth."""
         origin = np.asarray(position, dtype=float)[:3]
         n = len(self.world)
         clearances = self.world.surface_distances(origin[None, :])[0] - self.hull.radius if n else np.zeros(0)
         points = np.repeat(origin[None, :], n, axis=0)
-        near = np.flatnonzero(clearances < self._reach)
+        near = np.flatnonzero(clearances < self._axis_reach + EXACT_WITHIN)
+        clearances -= self._axis_reach
         if near.size:
             axis = origin[None, :] + self._offsets[:, None] * forward_axis(pitch, yaw)[None, :]
             distances = self.world.surface_distances(axis)[:, near] - self.hull.radius

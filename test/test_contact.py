@@ -1,0 +1,158 @@
+"""A collision is a failed mission: the hull capsule against the obstacles, in the core and through the
+launcher (issue 12).
+
+Hand cases use a vehicle at the origin heading north; REMUS 100's capsule is 1.33 m long, 0.191 m in
+diameter, the nose 0.611 m ahead of the body origin, so the bow's surface is at x = +0.611 m and the
+stern's at x = −0.719 m on the axis.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from auv_bringup.bag import BagReader
+from auv_bringup.direct import run_direct
+from auv_bringup.scenario import parse_scenario
+from auv_common import interface
+from auv_sim.hull import ContactMonitor, HullSettings, forward_axis, hull_clearance
+from auv_sim.plant import Actuators
+from auv_sim.simulation import Simulation, SimulationSettings
+from auv_sonar.world import Box, ObstacleWorld, Sphere, VerticalCylinder
+from conftest import PARAMS_FILE
+from test_graph import launch
+
+HULL = HullSettings()
+BOW, STERN, RADIUS = 0.611, -(1.33 - 0.611), 0.191 / 2
+
+
+def state(north=0.0, east=0.0, down=0.0, pitch=0.0, yaw=0.0) -> np.ndarray:
+    return np.array([north, east, down, pitch, yaw, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+# ---- the capsule ----------------------------------------------------------------------------------------
+
+def test_the_capsule_spans_the_hull_from_nose_to_tail():
+    offsets = HULL.axis_offsets()
+    assert offsets[0] + HULL.radius == pytest.approx(BOW)
+    assert offsets[-1] - HULL.radius == pytest.approx(STERN)
+    assert np.all(np.diff(offsets) < 0) and np.max(-np.diff(offsets)) <= 0.02 + 1e-12
+
+
+@pytest.mark.parametrize("pitch, yaw, expected", [
+    (0.0, 0.0, (1.0, 0.0, 0.0)), (0.0, math.pi / 2, (0.0, 1.0, 0.0)),
+    (math.pi / 6, 0.0, (math.cos(math.pi / 6), 0.0, -0.5)),      # nose up: the bow is shallower (z down)
+])
+def test_the_body_axis_in_world_ned(pitch, yaw, expected):
+    assert forward_axis(pitch, yaw) == pytest.approx(expected)
+
+
+def test_clearance_to_a_sphere_ahead_abeam_and_astern_is_measured_from_the_hull_surface():
+    sphere = ObstacleWorld(spheres=(Sphere((5.0, 0.0, 0.0), 2.0),))
+    assert hull_clearance(sphere, (0.0, 0.0, 0.0), 0.0, 0.0) == pytest.approx(5.0 - 2.0 - BOW)
+    assert hull_clearance(sphere, (10.0, 0.0, 0.0), 0.0, 0.0) == pytest.approx(10.0 - 2.0 - 5.0 + STERN)
+    assert hull_clearance(sphere, (5.0, 3.0, 0.0), 0.0, 0.0) == pytest.approx(3.0 - 2.0 - RADIUS, abs=1e-4)
+    # the same sphere abeam of a vehicle heading east: the bow points at it
+    assert hull_clearance(sphere, (5.0, -3.0, 0.0), 0.0, math.pi / 2) == pytest.approx(3.0 - 2.0 - BOW)
+
+
+def test_a_pitched_hull_reaches_an_obstacle_above_that_a_level_one_does_not():
+    above = ObstacleWorld(spheres=(Sphere((0.55, 0.0, -1.6), 1.2),))       # a sphere over the bow
+    level = hull_clearance(above, (0.0, 0.0, 0.0), 0.0, 0.0)
+    nose_up = hull_clearance(above, (0.0, 0.0, 0.0), math.radians(40.0), 0.0)
+    assert level > 0.0 > nose_up
+
+
+def test_cylinders_and_boxes_are_checked_too():
+    cylinder = ObstacleWorld(cylinders=(VerticalCylinder((0.0, 1.0), 0.5, top=-5.0, bottom=5.0),))
+    assert hull_clearance(cylinder, (0.0, 0.0, 0.0), 0.0, 0.0) == pytest.approx(0.5 - RADIUS, abs=1e-4)
+    box = ObstacleWorld(boxes=(Box((-3.0, -1.0, 0.05), (3.0, 1.0, 1.0)),))   # its top 5 cm under the axis
+    assert hull_clearance(box, (0.0, 0.0, 0.0), 0.0, 0.0) == pytest.approx(0.05 - RADIUS)
+
+
+def test_contacts_are_counted_once_each_with_the_obstacle_number_and_the_deepest_point():
+    world = ObstacleWorld(spheres=(Sphere((0.0, 10.0, 0.0), 1.0), Sphere((3.0, 0.0, 0.0), 1.0)))
+    monitor = ContactMonitor(world)
+    assert monitor.check(state(), 0) == []
+    began = monitor.check(state(north=1.5), 20_000_000)          # bow at 2.111: 0.111 m inside sphere 2
+    assert [c.obstacle for c in began] == [2]
+    assert began[0].penetration == pytest.approx(1.5 + BOW - 2.0, abs=1e-4)
+    assert began[0].point[0] == pytest.approx(1.5 + BOW - RADIUS, abs=0.02)
+    assert began[0].describe() == "collision with obstacle 2 at t = 0.02 s, penetration 0.11 m"
+    assert monitor.check(state(north=1.6), 40_000_000) == []     # still inside: the same contact
+    assert monitor.deepest[2] == pytest.approx(1.6 + BOW - 2.0, abs=1e-4)
+    assert monitor.check(state(north=-2.0), 60_000_000) == []    # out again
+    assert [c.obstacle for c in monitor.check(state(north=1.5), 80_000_000)] == [2]   # a second contact
+    assert len(monitor.contacts) == 2 and monitor.clearance < 0.0
+
+
+def test_the_simulation_checks_every_state_it_integrates():
+    world = ObstacleWorld(spheres=(Sphere((5.0, 0.0, 0.0), 2.0),))
+    sim = Simulation(SimulationSettings(), world=world)
+    assert sim.new_contacts == []
+    steps = 0
+    while not sim.new_contacts and steps < 2000:
+        sim.step(Actuators(120.0, 0.0, 0.0))
+        steps += 1
+    contact = sim.new_contacts[0]
+    assert contact.obstacle == 1 and contact.time_ns == sim.time_ns
+    assert 0.0 < contact.penetration < 0.05                       # found at the step it began
+    assert sim.state[0] + BOW == pytest.approx(3.0, abs=0.05)
+    assert Simulation(SimulationSettings()).contacts.clearance == math.inf     # no obstacles, no contact
+
+
+def test_hull_settings_are_checked():
+    with pytest.raises(ValueError, match="nose_ahead_of_origin"):
+        HullSettings(length=1.0, nose_ahead_of_origin=1.5)
+
+
+# ---- a mission that hits an obstacle -------------------------------------------------------------------
+
+# An obstacle 14 m ahead of a vehicle that starts from rest: LOS+PID turns away too late.
+WALL = {"name": "wall", "surge_speed": 1.0, "acceptance_radius": 5.0, "safe_distance": 2.0, "max_time": 40.0,
+        "start": {"position": [0.0, 0.0, 5.0], "pitch": 0.0, "yaw": 0.0},
+        "waypoints": [[2, 0, 5], [60, 0, 5]], "obstacles": [{"center": [14, 0, 5], "radius": 4}]}
+
+
+def test_in_one_process_the_los_pid_mission_into_the_wall_ends_at_its_first_contact():
+    result = run_direct(parse_scenario(WALL), "los_pid", PARAMS_FILE)
+    assert result.collided and not result.completed
+    assert result.contacts[0].obstacle == 1 and result.end_time == pytest.approx(result.contacts[0].time_ns / 1e9)
+    on = run_direct(parse_scenario(WALL), "los_pid", PARAMS_FILE, stop_on_contact=False)
+    assert on.end_time > result.end_time and on.min_hull_clearance < result.min_hull_clearance
+
+
+def contact_messages(bag):
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import Marker
+
+    with BagReader(bag) as reader:
+        return [deserialize_message(m.data, Marker) for m in reader.messages([interface.CONTACT])]
+
+
+@pytest.mark.slow
+def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_a_bag(tmp_path):
+    scenario = tmp_path / "wall.yaml"
+    scenario.write_text(yaml.safe_dump(WALL))
+    bag = tmp_path / "wall.mcap"
+    code, out, err = launch(tmp_path, scenario, "los_pid", bag)
+    assert code == 3, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "collision with obstacle 1 at t = " in lines[0] and "penetration" in lines[0], err
+    markers = contact_messages(bag)
+    assert len(markers) == 1 and markers[0].id == 1 and markers[0].ns == "contact"
+    assert markers[0].header.frame_id == interface.WORLD_FRAME
+    assert markers[0].text in lines[0]
+    # where it touched: on the sphere's surface, within the hull's radius
+    p = markers[0].pose.position
+    assert math.dist((p.x, p.y, p.z), (14.0, 0.0, 5.0)) == pytest.approx(4.0, abs=RADIUS + 0.05)
+
+    # a study goes on through the contact and counts it; the run still ends with exit 3
+    bag = tmp_path / "wall-continue.mcap"
+    code, out, err = launch(tmp_path, scenario, "los_pid", bag, "--on-contact", "continue", "--max-time", "30")
+    assert code == 3, err
+    assert "max-time 30 s reached" in out and "contact" in out and "collision with obstacle 1" in out
+    assert len(contact_messages(bag)) >= 1
