@@ -66,8 +66,8 @@ def node_settings(scenario: Scenario, method: str, params: dict | Path | None = 
     from auv_bringup.launch import NODES, _load_params, _node_module, node_parameters
     from auv_common.settings import flatten_parameters, settings_from_values
 
-    if params is None or isinstance(params, Path):
-        params = _load_params(params or DEFAULT_PARAMS)
+    if params is None or isinstance(params, (str, Path)):
+        params = _load_params(Path(params or DEFAULT_PARAMS))
     tree = node_parameters(scenario, params, method, Path("direct.mcap"), 0.0, max_time or scenario.max_time,
                            list(overrides))
     settings = {}

@@ -1,0 +1,114 @@
+"""Clearance is a property, not an anecdote (issue 12): missions with the cores in one process
+(auv_bringup.direct, the launcher's parameters) keep the hull at least half the safe distance from every
+obstacle, for every method, with and without sonar dropouts, across MPC horizons 6-20.
+
+The clearance is the hull capsule's (auv_sim.hull), not the body origin's. Known limit, named below:
+MPC horizons of 4 and 5 steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from auv_bringup.direct import run_direct
+from auv_bringup.scenario import load_scenario, parse_scenario
+from conftest import CONFIG, PARAMS_FILE
+
+SQUARE = CONFIG / "scenarios" / "square20.yaml"
+SAFE_DISTANCE = 2.0
+REQUIRED = SAFE_DISTANCE / 2
+DEPTH = 20.0
+EXAMPLES = 16  # missions the property test draws (about a second each)
+
+
+def two_leg_mission(heading: float, turn: float, first_length: float, second_length: float,
+                    first_radius: float, second_radius: float, first_at: float, second_after: float,
+                    first_off: float, second_off: float):
+    """Start 10 m before leg 1, leg 1, a turn of ``turn`` degrees, leg 2; an obstacle on leg 1 at
+    ``first_at`` of its length and one ``second_after`` metres after the turn, each off the line by the
+    given metres."""
+    d1 = np.array([math.cos(heading), math.sin(heading)])
+    psi2 = heading + math.radians(turn)
+    d2 = np.array([math.cos(psi2), math.sin(psi2)])
+    n1, n2 = np.array([-d1[1], d1[0]]), np.array([-d2[1], d2[0]])
+    w1 = 10.0 * d1
+    w2 = w1 + first_length * d1
+    w3 = w2 + second_length * d2
+    o1 = w1 + first_at * first_length * d1 + first_off * n1
+    o2 = w2 + second_after * d2 + second_off * n2
+    return parse_scenario({
+        "name": "two_legs", "surge_speed": 1.0, "acceptance_radius": 8.0, "safe_distance": SAFE_DISTANCE,
+        "max_time": 1.6 * (first_length + second_length + 10.0) + 30.0,
+        "start": {"position": [0.0, 0.0, DEPTH], "pitch": 0.0, "yaw": heading},
+        "waypoints": [[float(w[0]), float(w[1]), DEPTH] for w in (w1, w2, w3)],
+        "obstacles": [{"center": [float(o1[0]), float(o1[1]), DEPTH], "radius": first_radius},
+                      {"center": [float(o2[0]), float(o2[1]), DEPTH], "radius": second_radius}]})
+
+
+missions = st.builds(
+    two_leg_mission,
+    heading=st.floats(-math.pi, math.pi),
+    turn=st.floats(45.0, 135.0) | st.floats(-135.0, -45.0),
+    first_length=st.floats(50.0, 80.0), second_length=st.floats(50.0, 80.0),
+    first_radius=st.floats(2.0, 6.0), second_radius=st.floats(2.0, 6.0),
+    first_at=st.floats(0.5, 0.8), second_after=st.floats(30.0, 45.0),
+    first_off=st.floats(-1.0, 1.0), second_off=st.floats(-1.0, 1.0))
+# the guidance and controller a mission runs with: method, MPC horizon, sonar dropouts
+variants = st.tuples(st.sampled_from(["los_pid", "los_smc", "mpc_smc"]), st.integers(6, 20),
+                     st.sampled_from([0.0, 0.3]))
+
+
+def overrides(method: str, horizon: int, dropout: float) -> list[tuple[str, str, object]]:
+    chosen = [("sonar", "dropout_probability", dropout), ("sonar", "seed", 3)]
+    if method == "mpc_smc":
+        chosen.append(("guidance", "mpc.prediction_horizon", horizon))
+    return chosen
+
+
+@settings(max_examples=EXAMPLES)
+@given(mission=missions, variant=variants)
+def test_every_method_keeps_half_the_safe_distance_on_random_two_leg_missions(mission, variant):
+    method, horizon, dropout = variant
+    result = run_direct(mission, method, PARAMS_FILE, overrides(method, horizon, dropout), stop_on_contact=False)
+    assert result.completed
+    assert result.min_hull_clearance >= REQUIRED, (
+        f"{method} (horizon {horizon}, dropouts {dropout}): hull clearance {result.min_hull_clearance:.2f} m "
+        f"< {REQUIRED} m on {mission}")
+
+
+SQUARE_RUNS = {"los_pid": [], "los_smc": [], "mpc_smc": [],
+               "mpc_smc horizon 20": [("guidance", "mpc.prediction_horizon", 20)],
+               "mpc_smc horizon 6": [("guidance", "mpc.prediction_horizon", 6)],
+               "los_pid dropouts": [("sonar", "dropout_probability", 0.3)],
+               "mpc_smc horizon 20 dropouts": [("guidance", "mpc.prediction_horizon", 20),
+                                               ("sonar", "dropout_probability", 0.3)]}
+
+
+@pytest.mark.parametrize("run", sorted(SQUARE_RUNS))
+def test_the_new_users_square_is_passed_with_half_the_safe_distance(run):
+    result = run_direct(load_scenario(SQUARE), run.split()[0], PARAMS_FILE, SQUARE_RUNS[run], stop_on_contact=False)
+    assert result.completed and not result.contacts
+    assert result.min_hull_clearance >= REQUIRED
+    assert result.latches >= 3  # each obstacle avoided: none skipped for being released once
+
+
+# Known limit: with a 4- or 5-step horizon (0.4-0.5 s) the paper's cost (24)/(29), which has no terminal term,
+# gives the lateral error almost no weight against the input over the horizon, and the MPC barely tracks (on
+# the random missions its 90th-percentile tracking error is 11-15 m at 4 steps against 3.5-6 m at 8); the
+# vehicle then meets obstacles whatever the penalty asks. On the square: horizon 4 hits obstacle 2 (-0.61 m),
+# horizon 5 passes at 0.39 m, 6 and above at 1.5 m or more. Strict: if a change makes these pass, the limit
+# is gone and the property test's range should grow.
+SHORT_HORIZONS = [4, 5]
+
+
+@pytest.mark.xfail(strict=True, reason="MPC horizons 4-5: the paper's cost without a terminal term barely tracks")
+@pytest.mark.parametrize("horizon", SHORT_HORIZONS)
+def test_a_four_or_five_step_mpc_horizon_cannot_keep_the_clearance_on_the_square(horizon):
+    result = run_direct(load_scenario(SQUARE), "mpc_smc", PARAMS_FILE,
+                        [("guidance", "mpc.prediction_horizon", horizon)], stop_on_contact=False)
+    assert result.min_hull_clearance >= REQUIRED
