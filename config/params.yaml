@@ -135,7 +135,6 @@ guidance:
       association_gate: 8.0  # m, a run of hits this close to an obstacle's remembered points is that obstacle
       passing_margin: 1.0  # m, an obstacle is passed (and released) once all of it lies this far behind the vehicle along the leg (the stern is 0.72 m aft of the origin)
       memory_radius: 150.0  # m, an obstacle all of whose points are farther than this from the vehicle is forgotten
-      turning_radius: 5.0  # R, m, turning radius assumed when predicting where the vehicle will be once it heads along the leg (u_d / r_max = 1 m/s / 0.2 rad/s); 0: no prediction
       resolution_margin: false  # add half the beam spacing at the hit range, ρ·Δψ_b/2, to the offsets
 
 controller:

@@ -268,42 +268,6 @@ def test_nearest_of_two_conflicting_obstacles_governs_and_the_other_latches_when
     assert avoidance.side == 1 and avoidance.releases == 1 and avoidance.latches == 2
 
 
-# ---- the side, measured from where the vehicle will be ------------------------------------------------
-
-def test_on_the_path_and_heading_along_it_the_side_is_the_papers():
-    # y_ec = -1.05 … 2.10: Steps 3–5 pass left; so does the nearer side from y = 0
-    assert scan_north(ObstacleAvoidance(), wall(20.0, range(-1, 3))) == pytest.approx(offset(20.0, -1) - Y_ES)
-
-
-def test_beside_the_path_the_side_that_needs_the_smaller_move_is_chosen():
-    # the same obstacle seen by a vehicle 3 m right of the path: passing right needs 2.10 + 2 - 3 = 1.1 m,
-    # passing left (the paper's side) 3 + 1.05 + 2 = 6.05 m across the obstacle's front
-    ranges = NO_RETURN.copy()
-    for j in range(-1, 3):                                   # from (0, 3), the beam nearest each hit
-        bearing = math.atan2(offset(20.0, j) - 3.0, 20.0)
-        ranges[int(np.argmin(np.abs(ANGLES - bearing)))] = math.hypot(20.0, offset(20.0, j) - 3.0)
-    avoidance = ObstacleAvoidance()
-    y_ed = scan_north(avoidance, ranges, east=3.0)
-    assert avoidance.side == 1 and y_ed == pytest.approx(offset(20.0, 2) + Y_ES, abs=0.3)
-    assert choose_offset([offset(20.0, j) for j in range(-1, 3)], Y_ES) < 0.0   # the paper's side: left
-
-
-def test_after_a_turn_the_swing_of_the_turn_decides_the_side():
-    # on the path but heading 120° off it (just after a leg switch, turning back to the right): the turn
-    # swings the vehicle R (1 - cos 120°) = 7.5 m to the right, so the obstacle is passed on the right
-    avoidance = ObstacleAvoidance()
-    avoidance.update(NO_RETURN, ANGLES, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)
-    obstacle = wall(20.0, range(-1, 3))
-    avoidance.update(obstacle, ANGLES, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)   # remember it (latched left)
-    swing = avoidance.settings.turning_radius * (1.0 - math.cos(math.radians(120.0)))
-    assert swing == pytest.approx(7.5)
-    y_ed = avoidance.update(None, ANGLES, 0.0, 0.0, math.radians(120.0), 1, 0.0, 0.0, 0.0)   # a new leg
-    assert avoidance.side == 1 and y_ed == pytest.approx(offset(20.0, 2) + Y_ES)
-    straight = ObstacleAvoidance(AvoidanceSettings(turning_radius=0.0))           # no prediction: the paper's
-    straight.update(obstacle, ANGLES, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)
-    assert straight.update(None, ANGLES, 0.0, 0.0, math.radians(120.0), 1, 0.0, 0.0, 0.0) < 0.0
-
-
 # ---- -inf and the resolution margin ------------------------------------------------------------------
 
 def test_negative_infinity_beams_are_hits_at_zero_range():
@@ -311,8 +275,7 @@ def test_negative_infinity_beams_are_hits_at_zero_range():
     touching = NO_RETURN.copy()
     touching[CENTRE - 1:CENTRE + 2] = -np.inf
     avoidance = ObstacleAvoidance()
-    # measured from the vehicle, beside the hits, both sides need y_es: a tie passes right
-    assert scan_north(avoidance, touching, east=1.0) == pytest.approx(1.0 + Y_ES, abs=1e-3)
+    assert scan_north(avoidance, touching, east=1.0) == pytest.approx(1.0 - Y_ES, abs=1e-3)   # Step 3, pass left
     assert avoidance.latched
     # on the abeam beams a zero-range hit is beside the vehicle, not ahead of it
     beside = NO_RETURN.copy()

@@ -1,9 +1,10 @@
 """Clearance is a property, not an anecdote (issue 12): missions with the cores in one process
 (auv_bringup.direct, the launcher's parameters) keep the hull at least half the safe distance from every
-obstacle, for every method, with and without sonar dropouts, across MPC horizons 6-20.
+obstacle, for every method, with and without sonar dropouts, across MPC horizons: 4-20 on the new
+user's square, 6-20 on random two-leg missions.
 
-The clearance is the hull capsule's (auv_sim.hull), not the body origin's. Known limit, named below:
-MPC horizons of 4 and 5 steps.
+The clearance is the hull capsule's (auv_sim.hull), not the body origin's. Known limit, named below: MPC
+horizons of 4 and 5 steps on random missions.
 """
 
 from __future__ import annotations
@@ -83,7 +84,9 @@ def test_every_method_keeps_half_the_safe_distance_on_random_two_leg_missions(mi
 
 SQUARE_RUNS = {"los_pid": [], "los_smc": [], "mpc_smc": [],
                "mpc_smc horizon 20": [("guidance", "mpc.prediction_horizon", 20)],
-               "mpc_smc horizon 6": [("guidance", "mpc.prediction_horizon", 6)],
+               "mpc_smc horizon 4": [("guidance", "mpc.prediction_horizon", 4)],
+               "mpc_smc horizon 4 dropouts": [("guidance", "mpc.prediction_horizon", 4),
+                                              ("sonar", "dropout_probability", 0.3)],
                "los_pid dropouts": [("sonar", "dropout_probability", 0.3)],
                "mpc_smc horizon 20 dropouts": [("guidance", "mpc.prediction_horizon", 20),
                                                ("sonar", "dropout_probability", 0.3)]}
@@ -99,16 +102,26 @@ def test_the_new_users_square_is_passed_with_half_the_safe_distance(run):
 
 # Known limit: with a 4- or 5-step horizon (0.4-0.5 s) the paper's cost (24)/(29), which has no terminal term,
 # gives the lateral error almost no weight against the input over the horizon, and the MPC barely tracks (on
-# the random missions its 90th-percentile tracking error is 11-15 m at 4 steps against 3.5-6 m at 8); the
-# vehicle then meets obstacles whatever the penalty asks. On the square: horizon 4 hits obstacle 2 (-0.61 m),
-# horizon 5 passes at 0.39 m, 6 and above at 1.5 m or more. Strict: if a change makes these pass, the limit
-# is gone and the property test's range should grow.
-SHORT_HORIZONS = [4, 5]
+# random missions like these its 90th-percentile tracking error is 11-15 m at 4 steps against 3.5-6 m at 8);
+# the vehicle then meets obstacles whatever the penalty asks. Of 24 random missions (2026-12-15), 4 steps hit
+# an obstacle in 4 and passed closer than 1 m in a fifth; 5 steps hit one in 1 and passed at 0.87 m in
+# another. The square happens to pass with both. Strict: if a change makes these pass, the limit is gone and
+# the property test's range of horizons should grow.
+SHORT_HORIZON_CASES = {
+    4: dict(heading=2.1047516589452835, turn=-98.68986242710986, first_length=51.288547120826344,
+            second_length=79.20963185318642, first_radius=4.385886816258754, second_radius=5.161052657674885,
+            first_at=0.7731018143886359, second_after=32.849872100815844, first_off=0.3763088951834903,
+            second_off=0.9629579612545329),
+    5: dict(heading=0.38949200797517536, turn=125.89720969231793, first_length=68.7945402539815,
+            second_length=56.354727743339176, first_radius=5.163588457337928, second_radius=2.625594954318164,
+            first_at=0.5019968976747098, second_after=30.55023622504398, first_off=-0.3204797374410584,
+            second_off=-0.46542429813084296),
+}
 
 
 @pytest.mark.xfail(strict=True, reason="MPC horizons 4-5: the paper's cost without a terminal term barely tracks")
-@pytest.mark.parametrize("horizon", SHORT_HORIZONS)
-def test_a_four_or_five_step_mpc_horizon_cannot_keep_the_clearance_on_the_square(horizon):
-    result = run_direct(load_scenario(SQUARE), "mpc_smc", PARAMS_FILE,
+@pytest.mark.parametrize("horizon", sorted(SHORT_HORIZON_CASES))
+def test_a_four_or_five_step_mpc_horizon_cannot_keep_the_clearance(horizon):
+    result = run_direct(two_leg_mission(**SHORT_HORIZON_CASES[horizon]), "mpc_smc", PARAMS_FILE,
                         [("guidance", "mpc.prediction_horizon", horizon)], stop_on_contact=False)
     assert result.min_hull_clearance >= REQUIRED

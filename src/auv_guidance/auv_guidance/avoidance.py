@@ -16,12 +16,8 @@ a remembered, latched obstacle that is released only on evidence that it has bee
   ``memory_radius`` from the vehicle;
 - an obstacle conflicts if one of its points lies ahead of the vehicle along the active leg inside the
   band [min(0, y_ed) − y_es, max(0, y_ed) + y_es]; the nearest conflicting obstacle governs;
-- on the first conflict Steps 3–5 (on the obstacle's points not yet passed) choose the side, measured not
-  from the path but from where the vehicle will be once it heads along the leg (its cross-track position
-  plus the swing of its turn, ``turning_radius``): the side that needs the smaller lateral move. On the
-  path and heading along it that is the paper's choice; after a turn, or already beside the path, the
-  paper's choice can send the vehicle across the obstacle's front. The side is then latched, and y_ed is
-  recomputed from the obstacle's points at every scan, never shrinking in magnitude;
+- on the first conflict Steps 3–5 (on the obstacle's points not yet passed) choose the side, which is then
+  latched, and y_ed is recomputed from the obstacle's points at every scan, never shrinking in magnitude;
 - the latch is released only when the obstacle is passed: every point of it lies more than
   ``passing_margin`` behind the vehicle along the leg. Not on its absence from a scan, and not when the
   points still ahead look clear of the path: the vehicle returns to the path across the corridor between
@@ -75,9 +71,6 @@ class AvoidanceSettings:
                                  minimum=0.0, maximum=100.0)
     memory_radius: float = spec(150.0, "", "m", "an obstacle all of whose points are farther than this from the "
                                 "vehicle is forgotten", minimum=1.0, maximum=1e5)
-    turning_radius: float = spec(5.0, "R", "m", "turning radius assumed when predicting where the vehicle will be "
-                                 "once it heads along the leg (u_d / r_max = 1 m/s / 0.2 rad/s); 0: no prediction",
-                                 minimum=0.0, maximum=1e3)
     resolution_margin: bool = spec(False, "", "", "add half the beam spacing at the hit range, ρ·Δψ_b/2, to the "
                                    "offsets")
 
@@ -100,20 +93,6 @@ def _steps_3_to_5(offsets: np.ndarray, safe_distance: float) -> tuple[float, int
     if abs(low) < abs(high):
         return low - safe_distance, LEFT
     return high + safe_distance, RIGHT
-
-
-def _nearer_side(offsets: np.ndarray, safe_distance: float, reference: float) -> tuple[float, int]:
-    """(y_ed, side) of Steps 3–5 measured from the cross-track position ``reference`` instead of the path.
-
-    Passing left needs y ≤ min y_ec − y_es, passing right y ≥ max y_ec + y_es; the side that needs the
-    smaller lateral move from ``reference`` is chosen (a tie passes right). With ``reference`` = 0 this is
-    exactly Steps 3–5's choice; the penalty is 0 (side 0) when the path itself is clear, as there.
-    """
-    penalty, side = _steps_3_to_5(offsets, safe_distance)
-    if side == 0 or reference == 0.0:
-        return penalty, side
-    left, right = float(offsets.min()) - safe_distance, float(offsets.max()) + safe_distance
-    return (left, LEFT) if abs(left - reference) < abs(right - reference) else (right, RIGHT)
 
 
 def choose_offset(offsets: Sequence[float] | np.ndarray, safe_distance: float) -> float:
@@ -183,8 +162,6 @@ class _Frame:
 
     north: float
     east: float
-    yaw: float                # ψ
-    path_yaw: float           # ψ_F
     leg_start: np.ndarray     # (ξ_k, η_k)
     tangent: np.ndarray       # (cos ψ_F, sin ψ_F)
     normal: np.ndarray        # (−sin ψ_F, cos ψ_F): y positive to the right of the path
@@ -287,7 +264,7 @@ class ObstacleAvoidance:
             self._leg_index = leg_index
         if ranges is not None:
             self._remember(ranges, beam_angles, north, east, yaw)
-        frame = _Frame(north, east, yaw, path_yaw, np.array([leg_start_north, leg_start_east]),
+        frame = _Frame(north, east, np.array([leg_start_north, leg_start_east]),
                        np.array([math.cos(path_yaw), math.sin(path_yaw)]),
                        np.array([-math.sin(path_yaw), math.cos(path_yaw)]))
         self._forget(frame)
@@ -341,14 +318,6 @@ class ObstacleAvoidance:
         cross = frame.cross(track.points[keep])
         return cross - track.margins[keep], cross + track.margins[keep], along[keep]
 
-    def _heading_for(self, frame: _Frame) -> float:
-        """y_ref: the cross-track position (m) the vehicle will have once it heads along the leg -- where it is,
-        plus the swing of a turn at ``turning_radius`` R from its heading error ψ_e: sign(ψ_e) R (1 − cos ψ_e)."""
-        cross = float(frame.cross(np.array([[frame.north, frame.east]]))[0])
-        heading_error = math.remainder(frame.yaw - frame.path_yaw, math.tau)
-        swing = self.settings.turning_radius * (1.0 - math.cos(heading_error))
-        return cross + math.copysign(swing, heading_error)
-
     def _follow(self, frame: _Frame) -> None:
         """Widen y_ed from the latched obstacle's points, or release it once it is passed."""
         low, high, _ = self._not_passed(self._latched, frame)
@@ -375,7 +344,7 @@ class ObstacleAvoidance:
         if not candidates:
             return
         _, _, track, low, high = min(candidates, key=lambda c: c[:2])
-        penalty, side = _nearer_side(np.concatenate((low, high)), y_es, self._heading_for(frame))
+        penalty, side = _steps_3_to_5(np.concatenate((low, high)), y_es)
         if side == 0:
             # Steps 3–5 see the obstacle clear of the path itself (possible when the band was widened by
             # the penalty just released): nothing to hold.
