@@ -23,18 +23,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
+from visualization_msgs.msg import Marker
 
 from auv_bringup.bag import BagWriter, qos_to_yaml
-from auv_bringup.report import (MissionData, evaluate_claims, load_mission, method_bags, metrics,
-                                tracking_mask)
+from auv_bringup.report import (FACTS, MissionData, evaluate_claims, figure_caption, load_mission, method_bags,
+                                metrics, report_markdown, run_facts, tracking_mask)
+from auv_bringup.report_verdicts import SCENARIO_TOLERANCE, scenario_mismatch
+from auv_bringup.scenario import load_scenario, load_yaml
 from auv_common import interface, qos
 from auv_common.messages import (avoidance_message, diagnostics_message, joint_state_message, odometry_message,
-                                 path_error_message, path_message, setpoint_message)
+                                 path_error_message, path_message, setpoint_message, stamp_from_ns)
 from auv_sonar.sonar_node import obstacle_markers
 from auv_sonar.world import ObstacleWorld, Sphere
+from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 from test_bag import random_cuts
 
 STEP_NS = 20_000_000           # 0.02 s
@@ -57,13 +62,32 @@ def cross_track(t: float) -> float:
     return 50.0  # only where the metrics must not look
 
 
-def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False) -> None:
+def contact_marker(t: float, obstacle: int, position, penetration: float) -> Marker:
+    """/auv/contact as the simulator publishes it (the contract of issue 12)."""
+    marker = Marker(ns="contact", id=obstacle, type=Marker.SPHERE, action=Marker.ADD,
+                    text=f"collision with obstacle {obstacle} at t = {t:.2f} s, penetration {penetration:.2f} m")
+    marker.header.stamp = stamp_from_ns(round(t * 1e9))
+    marker.header.frame_id = interface.WORLD_FRAME
+    marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = position
+    return marker
+
+
+def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
+                        waypoints=WAYPOINTS, obstacles=(OBSTACLE, FAR_OBSTACLE), safe_distance: float | None = None,
+                        contacts=None, contact_statuses=(), steps: int = STEPS, switch_time: float = 25.0) -> None:
     """``corrupted``: every 97th step also carries non-finite odometry, commands, setpoints, path errors and
-    avoidance offsets with the same stamps, as a foreign publisher on the graph would leave them in a bag."""
+    avoidance offsets with the same stamps, as a foreign publisher on the graph would leave them in a bag.
+
+    ``safe_distance``: reported by the guidance on /diagnostics (None: not, as before issue 12);
+    ``contacts``: None (no /auv/contact topic, as before issue 12) or the (t, obstacle, position, penetration)
+    of each contact marker; ``contact_statuses``: the simulator's auv_sim/contact statuses, the same tuples;
+    ``steps``, ``switch_time``: the mission's length (0.02 s steps) and when leg 2 begins (s)."""
     topics = {interface.ODOMETRY: qos.LOCKSTEP, interface.ACTUATORS: qos.LOCKSTEP,
               interface.ACTUATORS_COMMANDED: qos.LOCKSTEP, interface.PATH_ERROR: qos.LOCKSTEP,
               interface.AVOIDANCE: qos.LOCKSTEP, interface.SETPOINT: qos.LOCKSTEP, interface.PATH: qos.LATCHED,
               interface.OBSTACLES: qos.LATCHED, interface.DIAGNOSTICS: qos.DIAGNOSTICS}
+    if contacts is not None:
+        topics[interface.CONTACT] = qos.TOPIC_QOS[interface.CONTACT]
     with BagWriter(path) as bag:
         for topic, profile in topics.items():
             bag.add_topic(topic, interface.RECORDED_TOPICS[topic], profile)
@@ -71,13 +95,23 @@ def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = Fal
         def put(topic: str, message, t_ns: int) -> None:
             bag.write(topic, serialize_message(message), t_ns)
 
-        put(interface.PATH, path_message(WAYPOINTS, 0), 0)
-        put(interface.OBSTACLES, obstacle_markers(ObstacleWorld((OBSTACLE, FAR_OBSTACLE))), 0)
-        for k in range(STEPS):
+        put(interface.PATH, path_message(waypoints, 0), 0)
+        put(interface.OBSTACLES, obstacle_markers(ObstacleWorld(tuple(obstacles))), 0)
+        events = sorted([(round(c[0] * 1e9), "marker", c) for c in contacts or ()]
+                        + [(round(c[0] * 1e9), "status", c) for c in contact_statuses])
+        for k in range(steps):
             t_ns, t = k * STEP_NS, k * 0.02
             put(interface.ODOMETRY, odometry_message([t - 40.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0, 0, 0, 0], t_ns), t_ns)
+            while events and events[0][0] <= t_ns:
+                _, kind, (when, obstacle, position, penetration) = events.pop(0)
+                if kind == "marker":
+                    put(interface.CONTACT, contact_marker(when, obstacle, position, penetration), t_ns)
+                else:
+                    put(interface.DIAGNOSTICS, diagnostics_message(t_ns, "auv_sim/contact", "contact", [
+                        ("contacts", 1), ("obstacle", obstacle), ("time", when), ("penetration", penetration)]),
+                        t_ns)
             if k % GUIDANCE_EVERY == 0:
-                leg = 1 if t < 25.0 else 2
+                leg = 1 if t < switch_time else 2
                 frame = f"leg_{leg}"
                 vertical = 0.5 if cross_track(t) != 50.0 else -50.0
                 put(interface.PATH_ERROR, path_error_message(0.0, cross_track(t), vertical, 0.0, 0.0, t_ns, frame),
@@ -88,7 +122,8 @@ def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = Fal
                 put(interface.DIAGNOSTICS, diagnostics_message(t_ns, "auv_guidance/guidance", "guiding", [
                     ("leg", leg), ("complete", False), ("step_ms", step_ms), ("stability_value", -1.0),
                     ("stability_inactive_steps", k // GUIDANCE_EVERY), ("stability_exact_steps", 2),
-                    ("stability_capped_steps", 3), ("stability_constraint_max", 0.25), ("qp_failures", 0)]), t_ns)
+                    ("stability_capped_steps", 3), ("stability_constraint_max", 0.25), ("qp_failures", 0)]
+                    + ([("safe_distance", safe_distance)] if safe_distance is not None else [])), t_ns)
             # 30° commanded for the first 10 % of the steps (saturated to 25°), 10° after; stern plane −20°
             rudder = math.radians(30.0 if k < STEPS // 10 else 10.0)
             stern = math.radians(-20.0)
@@ -103,7 +138,7 @@ def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = Fal
                 put(interface.PATH_ERROR, path_error_message(0.0, nan, 0.0, 0.0, 0.0, t_ns, "leg_1"), t_ns)
                 put(interface.AVOIDANCE, avoidance_message(-math.inf, 0.0, t_ns, "leg_1"), t_ns)
         if complete:
-            end_ns = STEPS * STEP_NS
+            end_ns = steps * STEP_NS
             put(interface.DIAGNOSTICS, diagnostics_message(end_ns, "auv_guidance/guidance", "mission complete", [
                 ("leg", 2), ("complete", True), ("step_ms", 2.0), ("stability_value", 0.0),
                 ("stability_inactive_steps", 7), ("stability_exact_steps", 2), ("stability_capped_steps", 3),
@@ -130,8 +165,9 @@ def mission(bag) -> MissionData:
 
 
 def run_report(*args: str) -> subprocess.CompletedProcess:
+    """auv-report from the repository's root, as `make run` runs it (its default --paper-scenario is there)."""
     return subprocess.run([sys.executable, "-m", "auv_bringup.report", *args], capture_output=True, text=True,
-                          timeout=120)
+                          timeout=120, cwd=REPO)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -277,7 +313,10 @@ def test_cli_writes_metrics_figures_and_report(bag, bag_dir, tmp_path):
     assert "| `rudder_mse_deg2` | 152.5 | 152.5 |" in report
     for name in ("fig3", "fig4", "fig5", "fig6"):
         assert f"![{name}]({name}.png)" in report
-    assert "not evaluated" in report  # no los_smc bag
+    # not the paper's scenario: no claim of the paper is judged on them, the general verdicts instead
+    assert "## The paper's claims" not in report and "## General verdicts" in report
+    assert all(r["scenario"] == "other" and "3 waypoints, the paper's 10" in r["scenario_note"]
+               for r in results.values())
 
 
 def test_truncated_bag_uses_what_is_readable(bag, tmp_path):
@@ -335,7 +374,8 @@ def test_publish_copies_the_report_and_refreshes_the_readme_block(bag, tmp_path)
         assert (tmp_path / "docs" / "report" / name).stat().st_size > 0
     text = readme.read_text()
     assert text.startswith("# title\n\nbefore\n<!-- report:start -->") and text.endswith("<!-- report:end -->\nafter\n")
-    assert "old" not in text and "#### The paper's claims" in text and "![fig5](docs/report/fig5.png)" in text
+    assert "old" not in text and "#### General verdicts" in text and "![fig5](docs/report/fig5.png)" in text
+    assert text.index("#### General verdicts") < text.index("#### Metrics (SPEC §11)") < text.index("![fig3]")
     plain = tmp_path / "plain.md"
     plain.write_text("no markers\n")
     done = run_report(str(bag), "--out", str(tmp_path / "out2"), "--publish", str(tmp_path / "p2"),
@@ -435,3 +475,213 @@ def test_non_finite_messages_in_a_bag_are_skipped_and_said_so_and_the_metrics_do
             assert math.isnan(got[key]), key
         else:
             assert got[key] == value, key
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the report judges the run it has (issue 12): the paper's claims on the paper's scenario only, general verdicts,
+# collisions, every obstacle close up, a run without a tracking window
+
+PAPER = load_scenario(PAPER_SCENARIO)
+PAPER_OBSTACLES = tuple(Sphere(o.center, o.radius) for o in PAPER.obstacles)
+ON_TRACK = Sphere((0.0, 0.5, 5.0), 2.0)   # the vehicle's centre passes 0.5 m from its centre at t = 40 s
+THIRD_OBSTACLE = Sphere((20.0, -8.0, 5.0), 1.5)
+
+
+def write_paper_bag(path: Path, **overrides) -> None:
+    """The synthetic mission on the paper's scenario: its waypoints, obstacles and safe distance (the vehicle's
+    track is the synthetic one; recognising the scenario does not look at it)."""
+    write_synthetic_bag(path, **{"waypoints": PAPER.waypoints, "obstacles": PAPER_OBSTACLES,
+                                 "safe_distance": PAPER.safe_distance, "contacts": [], **overrides})
+
+
+def recorded(obstacles) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Spheres as the report reads them from /auv/obstacles: (shape, centre, size), size = the diameter."""
+    return [("sphere", np.array(o.center, dtype=float), np.full(3, 2 * o.radius)) for o in obstacles]
+
+
+def results_of(*missions: MissionData) -> dict[str, dict]:
+    return {m.name: {**metrics(m, FIN_LIMIT), **run_facts(m, PAPER)} for m in missions}
+
+
+def test_the_paper_scenario_is_recognised_by_its_waypoints_obstacles_and_safe_distance():
+    waypoints = np.array(PAPER.waypoints, dtype=float)
+    obstacles = recorded(PAPER_OBSTACLES)
+    assert scenario_mismatch(waypoints, obstacles, 2.0, PAPER) is None
+    assert scenario_mismatch(waypoints + 0.5 * SCENARIO_TOLERANCE, obstacles, 2.0, PAPER) is None
+    moved = waypoints.copy()
+    moved[2, 1] += 0.5
+    assert "waypoint 3 is 0.5 m from the paper's" in scenario_mismatch(moved, obstacles, 2.0, PAPER)
+    assert "9 waypoints, the paper's 10" in scenario_mismatch(waypoints[:-1], obstacles, 2.0, PAPER)
+    wider = recorded((PAPER_OBSTACLES[0], Sphere(PAPER_OBSTACLES[1].center, 5.5)))
+    assert "obstacle 2 is not the paper's" in scenario_mismatch(waypoints, wider, 2.0, PAPER)
+    shifted = recorded((Sphere((72.0, 0.01, 28.0), 5.0), PAPER_OBSTACLES[1]))
+    assert "obstacle 1 is not the paper's" in scenario_mismatch(waypoints, shifted, 2.0, PAPER)
+    cylinder = [("cylinder", obstacles[0][1], obstacles[0][2]), obstacles[1]]
+    assert "obstacle 1 is not the paper's" in scenario_mismatch(waypoints, cylinder, 2.0, PAPER)
+    more = obstacles + recorded((THIRD_OBSTACLE,))
+    assert "3 obstacles, the paper's 2" in scenario_mismatch(waypoints, more, 2.0, PAPER)
+    assert "safe distance 3.0 m, the paper's 2.0 m" in scenario_mismatch(waypoints, obstacles, 3.0, PAPER)
+    assert "not recorded" in scenario_mismatch(waypoints, obstacles, None, PAPER)
+
+
+def test_a_bag_of_another_scenario_gets_general_verdicts_and_is_not_judged_by_the_papers_claims(tmp_path):
+    paper, other = tmp_path / "paper-mpc_smc.mcap", tmp_path / "other-los_pid.mcap"
+    write_paper_bag(paper)
+    write_synthetic_bag(other, safe_distance=3.0, contacts=[])
+    out = tmp_path / "report"
+    done = run_report(str(paper), str(other), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    results = json.loads((out / "metrics.json").read_text())
+    assert results["paper-mpc_smc"]["scenario"] == "paper" and results["paper-mpc_smc"]["scenario_note"] is None
+    assert results["other-los_pid"]["scenario"] == "other"
+    assert "3 waypoints, the paper's 10" in results["other-los_pid"]["scenario_note"]
+    report = (out / "report.md").read_text()
+    claims = report[report.index("## The paper's claims"):report.index("## General verdicts")]
+    # the LOS+PID bag is of another scenario: the rudder claim lacks both LOS bags, not only LOS+SMC
+    assert "no los_pid / los_smc bag" in claims and "other-los_pid" not in claims.split("Judged on")[0]
+    assert "Judged on `paper-mpc_smc` only" in claims
+    verdicts = report[report.index("## General verdicts"):report.index("## Figures")]
+    assert "`other-los_pid`: 3 waypoints, the paper's 10" in verdicts and "paper-mpc_smc" not in verdicts
+    row = next(line for line in verdicts.splitlines() if line.startswith("| `other-los_pid` |"))
+    cells = [cell.strip() for cell in row.strip("|").split(" | ")]
+    assert cells[1:] == ["**yes**, at t = 80.0 s", "no collision (no contact)",
+                         "clearance 4.0 m ≥ safe distance 3.0 m", "**saturates**: 10 % of the steps"]
+    # the paper run gets its collision and clearance line instead
+    safety = report[report.index("## Collision and clearance"):report.index("## Metrics")]
+    assert "- `paper-mpc_smc`: no collision (no contact); clearance" in safety and "other-los_pid" not in safety
+
+
+def test_a_clearance_below_the_safe_distance_is_a_verdict(tmp_path):
+    path = tmp_path / "close-mpc_smc.mcap"
+    write_synthetic_bag(path, safe_distance=5.0, contacts=[])
+    results = results_of(load_mission(path)[0])
+    r = results["close-mpc_smc"]
+    assert r["clearance_below_safe_distance"] is True and r["collision"] is False
+    assert (r["min_clearance_time_s"], r["min_clearance_obstacle"]) == (pytest.approx(40.0), 1)
+    row = next(line for line in report_markdown(results, [], []).splitlines() if line.startswith("| `close-mpc_smc`"))
+    assert "**clearance 4.0 m < safe distance 5.0 m**" in row and "**yes**" in row
+
+
+@pytest.mark.parametrize("recording", ["marker", "status only"])
+def test_a_contact_is_a_collision_verdict_at_the_top_of_the_report_and_in_metrics_json(tmp_path, recording):
+    contact = (40.0, 2, (0.0, 0.1, 5.0), 0.02)
+    path = tmp_path / "paper-mpc_smc.mcap"
+    if recording == "marker":
+        write_paper_bag(path, contacts=[contact])
+    else:  # the /auv/contact topic not recorded: the simulator's auv_sim/contact status tells all the same
+        write_paper_bag(path, contacts=None, contact_statuses=[contact])
+    out, readme = tmp_path / "report", tmp_path / "README.md"
+    readme.write_text("<!-- report:start -->\n<!-- report:end -->\n")
+    done = run_report(str(path), "--out", str(out), "--publish", str(tmp_path / "docs"), "--readme", str(readme))
+    assert done.returncode == 0, done.stderr  # the report is written: a collided run is reported, not refused
+    assert "COLLISION in paper-mpc_smc" in done.stderr
+    r = json.loads((out / "metrics.json").read_text())["paper-mpc_smc"]
+    assert r["collision"] is True and r["contacts"] == 1
+    assert (r["first_contact_obstacle"], r["first_contact_time_s"]) == (2, pytest.approx(40.0))
+    assert r["first_contact_penetration_m"] == pytest.approx(0.02)
+    assert r["min_obstacle_clearance_m"] > 0.0  # the centre of buoyancy stayed outside: the contact alone tells
+    lines = (out / "report.md").read_text().splitlines()
+    assert lines[0] == "# auv-pathfollow report" and lines[1] == ""
+    assert lines[2].startswith("> **COLLISION** in `paper-mpc_smc`: 1 contact, the first with obstacle 2 at "
+                               "t = 40.00 s, penetration 0.02 m")
+    assert any(line.startswith("- `paper-mpc_smc`: **collision**: 1 contact") for line in lines)
+    block = readme.read_text()
+    assert block.index("> **COLLISION** in `paper-mpc_smc`") < block.index("#### Collision and clearance") \
+        < block.index("#### The paper's claims")
+
+
+def test_a_centre_of_buoyancy_inside_an_obstacle_is_a_collision_without_any_contact_message(tmp_path):
+    path = tmp_path / "through-mpc_smc.mcap"
+    write_synthetic_bag(path, obstacles=(ON_TRACK,), safe_distance=2.0, contacts=[])
+    mission, _ = load_mission(path)
+    assert mission.contacts == []  # the topic is recorded, and holds nothing
+    results = results_of(mission)
+    r = results["through-mpc_smc"]
+    assert r["min_obstacle_clearance_m"] == pytest.approx(-1.5)
+    assert r["collision"] is True and r["contacts"] == 0 and r["first_contact_obstacle"] is None
+    lines = report_markdown(results, [], []).splitlines()
+    assert lines[2] == ("> **COLLISION** in `through-mpc_smc`: the centre of buoyancy 1.5 m inside obstacle 1 at "
+                        "t = 40.00 s; no contact recorded.")
+    assert set(FACTS) <= set(r) and not any(f"`{key}`" in "\n".join(lines) for key in FACTS)
+
+
+def test_every_obstacle_gets_a_close_up_with_the_path_every_track_and_the_safe_distance(tmp_path):
+    from matplotlib.patches import Circle
+
+    from auv_bringup.report_figures import path_figure, plt
+
+    obstacles = (OBSTACLE, FAR_OBSTACLE, THIRD_OBSTACLE)
+    missions = []
+    for name in ("three-los_pid", "three-mpc_smc"):
+        write_synthetic_bag(tmp_path / f"{name}.mcap", obstacles=obstacles, safe_distance=2.0, contacts=[])
+        missions.append(load_mission(tmp_path / f"{name}.mcap")[0])
+    fig = path_figure(missions)
+    try:
+        closeups = [ax for ax in fig.axes if ax.get_title().startswith("obstacle")]
+        assert [ax.get_title() for ax in closeups] == ["obstacle 1", "obstacle 2", "obstacle 3"]
+        for ax, obstacle in zip(closeups, obstacles):
+            north, east, _ = obstacle.center
+            assert np.mean(ax.get_xlim()) == pytest.approx(east) and np.mean(ax.get_ylim()) == pytest.approx(north)
+            labels = [line.get_label() for line in ax.get_lines()]
+            assert {"three-los_pid", "three-mpc_smc", "waypoints"} <= set(labels)
+            rings = [p for p in ax.patches if isinstance(p, Circle) and p.get_linestyle() == "--"]
+            assert [(p.center, p.radius) for p in rings] == [((east, north), pytest.approx(obstacle.radius + 2.0))]
+    finally:
+        plt.close(fig)
+    assert "all 3 obstacles close up" in figure_caption("fig3", 3)
+    assert figure_caption("fig3", 2) == ("Fig. 3: the path in 3-D, its horizontal projection, both obstacles close "
+                                         "up, its vertical projection")
+
+
+def test_a_run_entirely_inside_the_exclusion_windows_says_so_instead_of_a_dash(tmp_path, mission):
+    path = tmp_path / "short-mpc_smc.mcap"  # 30 s, leg 2 from 15 s: every sample within 20 s of the start or it
+    write_synthetic_bag(path, steps=1500, switch_time=15.0, safe_distance=2.0, contacts=[])
+    short, _ = load_mission(path)
+    results = results_of(short, mission)
+    assert results["short-mpc_smc"]["tracked_fraction"] == 0.0 and results["short-mpc_smc"]["no_tracking_window"]
+    assert results["synthetic-mpc_smc"]["no_tracking_window"] is False
+    rows = {line.split(" | ")[0][3:-1]: line for line in report_markdown(results, [], []).splitlines()
+            if line.startswith("| `")}
+    for key in ("cross_track_rms_m", "vertical_rms_m", "max_cross_track_m", "max_vertical_m"):
+        assert rows[key].startswith(f"| `{key}` | no tracking window | ") and "—" not in rows[key], rows[key]
+    assert rows["tracked_fraction"] == ("| `tracked_fraction` | 0: no tracking window (every sample within 20 s of the "
+                                        "start, a leg switch or a release, or avoiding) | 0.225 |")
+
+
+def test_the_safe_distance_is_read_from_the_bag_else_from_the_launchers_params_file(tmp_path):
+    from auv_bringup.launch import node_parameters
+
+    old, new = tmp_path / "old-mpc_smc.mcap", tmp_path / "new-mpc_smc.mcap"
+    write_synthetic_bag(old)
+    write_synthetic_bag(new, safe_distance=2.0)
+    assert load_mission(old)[0].safe_distance is None and load_mission(new)[0].safe_distance == 2.0
+    # the guidance's params file as auv-launch writes it beside the bag, with another safe distance
+    scenario = load_scenario(PAPER_SCENARIO)
+    params = node_parameters(scenario, load_yaml(PARAMS_FILE.read_text()), "mpc_smc", old, 0.0, 600.0,
+                             [("guidance", "avoidance.safe_distance", 3.5)])
+    for bag in (old, new):
+        bag.with_suffix(".d").mkdir()
+        (bag.with_suffix(".d") / "guidance.yaml").write_text(
+            yaml.safe_dump({"guidance": {"ros__parameters": params["guidance"]}}, sort_keys=False))
+    assert load_mission(old)[0].safe_distance == 3.5
+    assert load_mission(new)[0].safe_distance == 2.0  # what the bag says comes first
+
+
+def test_the_published_paper_report_is_what_the_report_makes_of_its_metrics():
+    """docs/report/report.md renders from docs/report/metrics.json: on the paper's scenario the report is the
+    paper's comparison, whatever lines of collision and clearance it has gained."""
+    results = json.loads((REPO / "docs" / "report" / "metrics.json").read_text())
+    for r in results.values():  # a report published before the facts were in metrics.json: the paper's, no contact
+        for key in FACTS:
+            r.setdefault(key, {"scenario": "paper", "safe_distance_m": PAPER.safe_distance, "collision": False,
+                               "contacts": 0}.get(key))
+    published = (REPO / "docs" / "report" / "report.md").read_text()
+    made = report_markdown(results, evaluate_claims(results), ["fig3", "fig4", "fig5", "fig6"]) + "\n"
+
+    def without_safety(text: str) -> str:
+        if "## Collision and clearance" not in text:
+            return text
+        return text[:text.index("## Collision and clearance")] + text[text.index("## Metrics"):]
+
+    assert without_safety(made) == without_safety(published)
+    assert "- `paper-mpc_smc`: no collision (no contact); **clearance 1.98 m < safe distance 2.0 m**" in made

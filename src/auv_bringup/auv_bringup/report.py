@@ -4,8 +4,14 @@ Three layers, as everywhere in the project (STYLE §1):
 
 - :func:`load_mission` reads one bag (the ``mcap`` library through :class:`~auv_bringup.bag.BagReader`, no ROS
   graph) into a :class:`MissionData` of numpy arrays on the dynamics controller's 0.02 s grid;
-- :func:`metrics` and :func:`evaluate_claims` are pure functions of those arrays (testable without bags);
+- :func:`metrics`, :func:`run_facts` and :func:`evaluate_claims` are pure functions of those arrays (testable
+  without bags); :mod:`auv_bringup.report_verdicts` says whether a run is of the paper's scenario and words the
+  verdicts every run gets (collision, clearance against its safe distance, completion, rudder saturation);
 - :func:`main` writes ``DIR/metrics.json``, ``DIR/fig3.png`` ... ``DIR/fig6.png`` and ``DIR/report.md``.
+
+The paper's claims are judged only on bags of the paper's scenario (its waypoints, obstacles and safe distance,
+config/scenarios/paper.yaml); a bag of another scenario gets the general verdicts instead. A run collided when
+the simulator announced a contact (/auv/contact) or when the centre of buoyancy went inside an obstacle.
 
 Alignment is by header stamp (simulation time), never by log time. The guidance answers every 0.1 s; its
 outputs (path errors, penalty, setpoint, leg) are held (zero-order) onto the controller's grid, which is what
@@ -25,10 +31,11 @@ import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from auv_bringup import report_verdicts as verdicts
 from auv_bringup.bag import BagError, BagReader
 from auv_common import interface
 from auv_common.interface import NANOSECONDS
@@ -40,6 +47,7 @@ SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch 
 CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WINDOW of a leg for "converged"
 CONVERGENCE_WINDOW = 2.0      # s
 GUIDANCE_STATUS = "auv_guidance/guidance"
+CONTACT_STATUS = "auv_sim/contact"    # the simulator's status on each contact: contacts, obstacle, time, penetration
 MISSION_COMPLETE = "mission complete"  # the guidance's status message at the end (auv_guidance.guidance_node)
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 
@@ -61,6 +69,16 @@ def _rate_bounds() -> tuple[float, float]:
 
 # --------------------------------------------------------------------------------------------------------------
 # the data of one mission
+
+@dataclass(frozen=True)
+class Contact:
+    """The first step of one contact between the hull and an obstacle, as the simulator announced it."""
+
+    time: float                # s, simulation time
+    obstacle: int              # the obstacle's number, 1-based in the scenario's order
+    position: np.ndarray       # (3,) the hull point deepest inside the obstacle (world_ned); NaN if unknown
+    penetration: float | None  # m, how deep; None if not recorded
+
 
 @dataclass
 class MissionData:
@@ -88,6 +106,8 @@ class MissionData:
     stability_value: np.ndarray = field(default_factory=lambda: np.zeros(0))      # stability-constraint value
     guidance_counters: dict[str, float] = field(default_factory=dict)  # the last guidance status's totals
     truncated: bool = False
+    contacts: list[Contact] | None = None  # None: the bag records no contacts (made before the simulator told)
+    safe_distance: float | None = None     # m, y_es of the guidance; None if neither the bag nor its params say
 
     @property
     def completed(self) -> bool:
@@ -106,8 +126,10 @@ class MissionData:
 
 _NEEDED_TYPES = {topic: interface.RECORDED_TOPICS[topic] for topic in (
     interface.ODOMETRY, interface.OBSTACLES, interface.PATH, interface.SETPOINT, interface.PATH_ERROR,
-    interface.AVOIDANCE, interface.ACTUATORS, interface.ACTUATORS_COMMANDED, interface.DIAGNOSTICS)}
+    interface.AVOIDANCE, interface.ACTUATORS, interface.ACTUATORS_COMMANDED, interface.DIAGNOSTICS,
+    interface.CONTACT)}
 _LEG_FRAME = re.compile(r"leg_(\d+)")
+_PENETRATION = re.compile(r"penetration\s+([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*m")
 
 
 def _hold(source_t: np.ndarray, values: np.ndarray, grid: np.ndarray, fill: float = math.nan) -> np.ndarray:
@@ -197,6 +219,9 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         obstacles: list[tuple[str, np.ndarray, np.ndarray]] = []
         completion_ns: int | None = None
         steps, stability, counters = [], [], {}
+        contacts: list[Contact] = []
+        contact_statuses: dict[tuple[float, int], float | None] = {}  # (time, obstacle) -> penetration
+        safe_distance: float | None = None
         topics = [topic for topic in _NEEDED_TYPES if topic in channels]
         for topic, type_name, data, _, _ in reader.messages(topics):
             msg = decode(type_name, data)
@@ -226,12 +251,23 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                                           for p in msg.poses], dtype=float).reshape(-1, 3)
                 elif topic == interface.OBSTACLES:
                     obstacles = _obstacles_from_markers(msg)
+                elif topic == interface.CONTACT:
+                    if msg.action == 0:  # ADD
+                        contacts.append(_contact_from_marker(msg))
                 elif topic == interface.DIAGNOSTICS:
                     for status in msg.status:
+                        values = {kv.key: kv.value for kv in status.values}
+                        if status.name == CONTACT_STATUS:
+                            when, obstacle, penetration = (_number(values.get(item, "nan"))
+                                                           for item in ("time", "obstacle", "penetration"))
+                            if math.isfinite(when):
+                                contact = (round(when, 6), int(obstacle) if math.isfinite(obstacle) else 0)
+                                contact_statuses[contact] = penetration if math.isfinite(penetration) else None
                         if status.name != GUIDANCE_STATUS:
                             continue
                         t_ns = ns_from_stamp(msg.header.stamp)
-                        values = {kv.key: kv.value for kv in status.values}
+                        if math.isfinite(_number(values.get("safe_distance", "nan"))):
+                            safe_distance = _number(values["safe_distance"])
                         if "step_ms" in values:
                             steps.append(_number(values["step_ms"]))
                         if "stability_value" in values:
@@ -243,6 +279,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
             except (MessageError, _NotFinite):
                 decode.failures += 1
         truncated = reader.truncated
+        contacts_recorded = interface.CONTACT in channels or bool(contact_statuses)
         skipped = (f"{path}: {decode.failures} message(s) skipped (not decodable or not finite)"
                    if decode.failures else None)
         notice = "; ".join(text for text in (reader.problem if truncated else None, skipped) if text) or None
@@ -280,8 +317,53 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         stability_value=stability_v[:, 0],
         guidance_counters=counters,
         truncated=truncated,
+        contacts=_merge_contacts(contacts, contact_statuses) if contacts_recorded else None,
+        safe_distance=safe_distance if safe_distance is not None else _launch_safe_distance(path),
     )
     return data, notice
+
+
+def _contact_from_marker(msg) -> Contact:
+    """A /auv/contact marker (ns "contact", id = obstacle number, pose = deepest hull point, text with the
+    penetration) as a Contact."""
+    from auv_common.messages import ns_from_stamp
+
+    p = msg.pose.position
+    match = _PENETRATION.search(msg.text or "")
+    return Contact(ns_from_stamp(msg.header.stamp) / NANOSECONDS, int(msg.id), np.array([p.x, p.y, p.z]),
+                   float(match.group(1)) if match else None)
+
+
+def _merge_contacts(markers: list[Contact], statuses: dict[tuple[float, int], float | None]) -> list[Contact]:
+    """The contacts of the markers, their penetration from the simulator's status where the text has none; the
+    statuses alone (no position) if the bag has no markers (the topic was not recorded). By time."""
+    contacts = []
+    for contact in markers:
+        penetration = contact.penetration
+        if penetration is None:
+            penetration = statuses.get((round(contact.time, 6), contact.obstacle))
+        contacts.append(Contact(contact.time, contact.obstacle, contact.position, penetration))
+    if not contacts:
+        nowhere = np.full(3, math.nan)
+        contacts = [Contact(time, obstacle, nowhere, penetration)
+                    for (time, obstacle), penetration in statuses.items()]
+    return sorted(contacts, key=lambda c: c.time)
+
+
+def _launch_safe_distance(bag: Path) -> float | None:
+    """avoidance.safe_distance of the guidance's params file that auv-launch wrote beside the bag
+    (<bag>.d/guidance.yaml), for bags made before the guidance reported it on /diagnostics."""
+    from auv_bringup.scenario import load_yaml
+
+    try:
+        params = load_yaml((bag.with_suffix(".d") / "guidance.yaml").read_text(encoding="utf-8"))
+        section = params["guidance"]["ros__parameters"]
+        value = section["avoidance"]["safe_distance"] if "avoidance" in section else \
+            section["avoidance.safe_distance"]
+    except Exception:  # no file, broken YAML, another layout: as if there were none
+        return None
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value) else None
 
 
 def _obstacles_from_markers(msg) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -353,16 +435,20 @@ def in_mission(data: MissionData) -> np.ndarray:
     return data.t <= data.end_time + 1e-9
 
 
-def tracking_mask(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
-    """The samples on which tracking is measured (SPEC §11): in the mission, after the first ``settling_time``,
-    not within ``settling_time`` after a leg switch or a release, not avoiding, with finite errors."""
+def tracking_windows(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
+    """The samples the exclusion windows of SPEC §11 leave: in the mission, after the first ``settling_time``,
+    not within ``settling_time`` after a leg switch or a release, not avoiding."""
     t = data.t
     mask = in_mission(data) & (t >= settling_time)
     mask &= ~_after(t, leg_switch_times(data), settling_time)
     mask &= ~_after(t, release_times(data), settling_time)
     mask &= np.nan_to_num(data.cross_offset) == 0.0
-    mask &= np.all(np.isfinite(data.path_error[:, 1:3]), axis=1)
     return mask
+
+
+def tracking_mask(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
+    """The samples on which tracking is measured (SPEC §11): those of :func:`tracking_windows` with finite errors."""
+    return tracking_windows(data, settling_time) & np.all(np.isfinite(data.path_error[:, 1:3]), axis=1)
 
 
 def avoidance_episodes(data: MissionData) -> list[tuple[float, float, float, int]]:
@@ -480,6 +566,50 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
         peaks = [peak for _, _, peak, nearest in episodes if nearest == index]
         result[f"obstacle_{index + 1}_penalty_m"] = max(peaks, key=abs) if peaks else None
     return result
+
+
+# the facts every run is judged by beside its metrics (in metrics.json, not in the metrics table)
+FACTS = ("scenario", "scenario_note", "safe_distance_m", "collision", "contacts", "first_contact_obstacle",
+         "first_contact_time_s", "first_contact_penetration_m", "min_clearance_time_s", "min_clearance_obstacle",
+         "clearance_below_safe_distance", "no_tracking_window")
+
+
+def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
+              settling_time: float = SETTLING_TIME) -> dict:
+    """:data:`FACTS` of one mission: whether it is of the paper's scenario (``paper``, a
+    :class:`~auv_bringup.scenario.Scenario`, or None with ``paper_note`` saying why there is none), its safe
+    distance, collision (a contact announced by the simulator, or the centre of buoyancy inside an obstacle --
+    a bag from a simulator that did not detect contacts must not pass as safe), where and when the clearance
+    was least, and whether the exclusion windows leave any sample to measure tracking on."""
+    if paper is None:
+        mismatch = paper_note or "no paper scenario to compare with"
+    else:
+        mismatch = verdicts.scenario_mismatch(data.waypoints, data.obstacles, data.safe_distance, paper)
+    inside = in_mission(data)
+    distances = clearance(data.position[inside], data.obstacles)
+    least = least_time = least_obstacle = None
+    if distances.size and np.isfinite(distances).any():
+        index = int(np.argmin(np.where(np.isfinite(distances), distances, math.inf)))
+        least, least_time = float(distances[index]), float(data.t[inside][index])
+        point = data.position[inside][index]
+        least_obstacle = 1 + int(np.argmin([clearance(point[None, :], [one])[0] for one in data.obstacles]))
+    contacts = data.contacts
+    first = contacts[0] if contacts else None
+    safe = data.safe_distance
+    return {
+        "scenario": "paper" if mismatch is None else "other",
+        "scenario_note": mismatch,
+        "safe_distance_m": safe,
+        "collision": bool(contacts) or (least is not None and least < 0.0),
+        "contacts": None if contacts is None else len(contacts),
+        "first_contact_obstacle": first.obstacle if first else None,
+        "first_contact_time_s": first.time if first else None,
+        "first_contact_penetration_m": first.penetration if first else None,
+        "min_clearance_time_s": least_time,
+        "min_clearance_obstacle": least_obstacle,
+        "clearance_below_safe_distance": None if least is None or safe is None else least < safe,
+        "no_tracking_window": bool(inside.any() and not tracking_windows(data, settling_time).any()),
+    }
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -618,36 +748,81 @@ def evaluate_claims(results: dict[str, dict]) -> list[Claim]:
 # the report
 
 FIGURES = {
-    "fig3": "Fig. 3: the path in 3-D, its horizontal projection, both obstacles close up, its vertical projection",
+    "fig3": "Fig. 3: the path in 3-D, its horizontal projection, {closeups}, its vertical projection",
     "fig4": "Fig. 4: lateral error y_e and penalty y_ed, vertical error z_e, pitch and yaw errors",
     "fig5": "Fig. 5: propeller speed, stern-plane and rudder angles (±25° limits dashed)",
     "fig6": "Fig. 6: surge, sway, heave; pitch and yaw rates against their setpoints and the MPC bounds; "
             "the stability-constraint value",
 }
+# the metrics measured on the tracking windows (tracking_mask), and the share of the mission those cover
+TRACKING_METRICS = ("cross_track_rms_m", "vertical_rms_m", "max_cross_track_m", "max_vertical_m")
+TRACKED_FRACTION = "tracked_fraction"
 
 
-def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: Iterable[str],
+def figure_caption(name: str, obstacles: int = 2) -> str:
+    """The caption of a figure; Fig. 3 names its close-ups, one per obstacle."""
+    closeups = {0: "no obstacle to close up on", 1: "the obstacle close up", 2: "both obstacles close up"}
+    return FIGURES.get(name, name).replace("{closeups}", closeups.get(obstacles, f"all {obstacles} obstacles close up"))
+
+
+def _metric_cell(r: dict, key: str) -> str:
+    if r.get("no_tracking_window"):
+        if key in TRACKING_METRICS:
+            return "no tracking window"
+        if key == TRACKED_FRACTION:
+            return f"{_fmt(r.get(key), 4)}: {verdicts.tracking_note(SETTLING_TIME)}"
+    return _fmt(r.get(key), 4)
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: Mapping[str, str] | Iterable[str],
                     notices: Sequence[str] = ()) -> str:
-    """report.md: the metrics side by side, the paper's claims beside ours, the figures."""
+    """report.md: any collision first, the collision and clearance of each paper-scenario run, the metrics side by
+    side, the paper's claims beside ours (judged on the paper-scenario runs only), the general verdicts of the
+    runs of other scenarios, the figures (``figures``: name -> caption, or names)."""
     names = list(results)
-    keys = list(dict.fromkeys(key for r in results.values() for key in r))
-    lines = ["# auv-pathfollow report", "",
-             "Metrics of SPEC §11 over each recorded mission at the controller's 0.02 s rate; tracking errors "
-             f"exclude the first {SETTLING_TIME:g} s, the {SETTLING_TIME:g} s after each leg switch, avoidance "
-             f"(y_ed ≠ 0) and the {SETTLING_TIME:g} s after each release.", ""]
+    paper = [n for n in names if results[n].get("scenario") == "paper"]
+    other = [n for n in names if n not in paper]
+    keys = [key for key in dict.fromkeys(key for r in results.values() for key in r) if key not in FACTS]
+    lines = ["# auv-pathfollow report", ""]
+    banners = [b for b in (verdicts.collision_banner(n, results[n]) for n in names) if b]
+    for banner in banners:  # each its own quote: one after another, they would run into one paragraph
+        lines += [f"> {banner}", ""]
+    lines += ["Metrics of SPEC §11 over each recorded mission at the controller's 0.02 s rate; tracking errors "
+              f"exclude the first {SETTLING_TIME:g} s, the {SETTLING_TIME:g} s after each leg switch, avoidance "
+              f"(y_ed ≠ 0) and the {SETTLING_TIME:g} s after each release.", ""]
     if notices:
         lines += [f"> {notice}" for notice in notices] + [""]
+    if paper:
+        lines += ["## Collision and clearance", ""] + [verdicts.safety_line(n, results[n]) for n in paper] + [""]
     lines += ["## Metrics", "", "| metric | " + " | ".join(names) + " |",
               "|---|" + "---:|" * len(names)]
     for key in keys:
-        lines.append(f"| `{key}` | " + " | ".join(_fmt(results[n].get(key), 4) for n in names) + " |")
-    lines += ["", "## The paper's claims", "", "| claim | paper | ours | verdict |", "|---|---|---|---|"]
-    for c in claims:
-        cells = (cell.replace("|", "\\|") for cell in (c.claim, c.paper, c.ours))
-        lines.append("| " + " | ".join(cells) + f" | **{c.verdict}** |")
+        lines.append(f"| `{key}` | " + " | ".join(_cell(_metric_cell(results[n], key)) for n in names) + " |")
+    if paper:
+        lines += ["", "## The paper's claims", "", "| claim | paper | ours | verdict |", "|---|---|---|---|"]
+        for c in claims:
+            cells = (_cell(cell) for cell in (c.claim, c.paper, c.ours))
+            lines.append("| " + " | ".join(cells) + f" | **{c.verdict}** |")
+        if other:
+            lines += ["", "Judged on " + ", ".join(f"`{n}`" for n in paper) + " only: the other runs are not of "
+                      "the paper's scenario (see the general verdicts)."]
+    if other:
+        lines += ["", "## General verdicts", "",
+                  "Not of the paper's scenario (config/scenarios/paper.yaml), so the paper's claims are not judged "
+                  "on these runs:", ""]
+        lines += [f"- `{n}`: {results[n].get('scenario_note') or 'not recognised'}" for n in other]
+        columns = verdicts.GENERAL_COLUMNS
+        lines += ["", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+        for n in other:
+            lines.append("| " + " | ".join(_cell(cell) for cell in verdicts.general_verdicts(n, results[n])) + " |")
     lines += ["", "## Figures", ""]
-    for name in figures:
-        lines += [f"### {FIGURES.get(name, name)}", "", f"![{name}]({name}.png)", ""]
+    captions = figures if isinstance(figures, Mapping) else {name: figure_caption(name) for name in figures}
+    for name, caption in captions.items():
+        lines += [f"### {caption}", "", f"![{name}]({name}.png)", ""]
     return "\n".join(lines)
 
 
@@ -657,16 +832,21 @@ def _json_ready(value):
     return value
 
 
-def write_report(missions: Sequence[MissionData], out: Path, notices: Sequence[str] = ()) -> dict[str, dict]:
-    """Writes metrics.json, the figures and report.md under ``out``; returns the metrics."""
+def write_report(missions: Sequence[MissionData], out: Path, notices: Sequence[str] = (), paper=None,
+                 paper_note: str | None = None) -> dict[str, dict]:
+    """Writes metrics.json, the figures and report.md under ``out``; returns the metrics and facts of each run.
+
+    ``paper``: the paper's :class:`~auv_bringup.scenario.Scenario`; only the bags of that scenario are judged
+    against the paper's claims (None: none is, ``paper_note`` says why)."""
     from auv_bringup.report_figures import write_figures
 
     out.mkdir(parents=True, exist_ok=True)
     limit = _fin_limit()
-    results = {m.name: {k: _json_ready(v) for k, v in metrics(m, limit).items()} for m in missions}
+    results = {m.name: {k: _json_ready(v) for k, v in {**metrics(m, limit), **run_facts(m, paper, paper_note)}.items()}
+               for m in missions}
     (out / "metrics.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     figures = write_figures(missions, out, limit, _rate_bounds())
-    claims = evaluate_claims(results)
+    claims = evaluate_claims({name: r for name, r in results.items() if r["scenario"] == "paper"})
     (out / "report.md").write_text(report_markdown(results, claims, figures, notices) + "\n", encoding="utf-8")
     return results
 
@@ -690,7 +870,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--readme", type=Path, metavar="FILE",
                         help="replace the block between the report markers of this markdown file with the "
                              "claims and the figures of the published copy")
+    parser.add_argument("--paper-scenario", type=Path, metavar="FILE",
+                        help="the paper's scenario: only bags of it (its waypoints, obstacles and safe distance) "
+                             f"are judged against the paper's claims (default: {PAPER_SCENARIO}, if it is there)")
     args = parser.parse_args(argv)
+    from auv_bringup.scenario import ScenarioError, load_scenario
+
+    paper, paper_note = None, None
+    try:
+        paper = load_scenario(args.paper_scenario or PAPER_SCENARIO)
+    except ScenarioError as exc:
+        if args.paper_scenario is not None:
+            print(f"auv-report: {exc}", file=sys.stderr)
+            return 2
+        paper_note = f"no paper scenario to compare with ({exc}, in {Path.cwd()})"
     missions, notices, errors = [], [], []
     for path, name in zip(args.bags, _unique_names(args.bags)):
         try:
@@ -710,10 +903,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"auv-report: {error}", file=sys.stderr)
         return 2
     try:
-        write_report(missions, args.out, notices)
+        results = write_report(missions, args.out, notices, paper, paper_note)
     except OSError as exc:
         print(f"auv-report: {args.out}: cannot write ({exc.strerror or exc})", file=sys.stderr)
         return 2
+    for name, r in results.items():  # the report is written all the same: exit 0 (the launcher owns the run's)
+        banner = verdicts.collision_banner(name, r)
+        if banner:
+            print("auv-report: " + banner.replace("**", "").replace("`", ""), file=sys.stderr)
     print(f"auv-report: {len(missions)} bag(s) -> {args.out}/metrics.json, report.md, fig3-fig6.png")
     if args.publish:
         try:
@@ -725,6 +922,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 README_START, README_END = "<!-- report:start -->", "<!-- report:end -->"
+PAPER_SCENARIO = Path("config/scenarios/paper.yaml")  # as auv-launch's --params: relative to where it runs
 
 
 def publish(out: Path, target: Path, readme: Path | None) -> None:
@@ -740,15 +938,19 @@ def publish(out: Path, target: Path, readme: Path | None) -> None:
     if README_START not in text or README_END not in text:
         raise ValueError(f"{readme} has no {README_START} … {README_END} block")
     report = (out / "report.md").read_text(encoding="utf-8")
-    claims = report[report.index("## The paper's claims"):report.index("## Figures")].strip()
-    claims = claims.replace("## The paper's claims", "#### The paper's claims, our runs", 1)
-    metrics = report[report.index("## Metrics"):report.index("## The paper's claims")].strip()
-    metrics = metrics.replace("## Metrics", "#### Metrics (SPEC §11)", 1)
+    head, *parts = re.split(r"^## ", report, flags=re.M)
+    sections = {part.split("\n", 1)[0]: "#### " + part.strip() for part in parts}
+    sections = {title: text.replace("#### The paper's claims", "#### The paper's claims, our runs", 1)
+                .replace("#### Metrics", "#### Metrics (SPEC §11)", 1) for title, text in sections.items()}
+    banners = "\n\n".join(line for line in head.splitlines() if line.startswith("> **COLLISION**"))
     relative = os.path.relpath(target, readme.parent)
     figures = "\n\n".join(f"![{name}]({relative}/{name}.png)" for name in ("fig3", "fig4", "fig5", "fig6"))
+    # the verdicts first, then the metrics, then the figures
+    chosen = [text for title, text in sections.items() if title not in ("Metrics", "Figures")]
+    chosen += [sections[title] for title in ("Metrics",) if title in sections]
+    body = "\n\n".join(([banners] if banners else []) + chosen + [figures])
     block = (f"{README_START}\n_Written by `make run` (auv-report); the full report is "
-             f"[{relative}/report.md]({relative}/report.md)._\n\n{claims}\n\n{metrics}\n\n{figures}\n"
-             f"{README_END}")
+             f"[{relative}/report.md]({relative}/report.md)._\n\n{body}\n{README_END}")
     head, rest = text.split(README_START, 1)
     readme.write_text(head + block + rest.split(README_END, 1)[1], encoding="utf-8")
 

@@ -15,12 +15,14 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.patches import Circle, FancyBboxPatch  # noqa: E402
 
-from auv_bringup.report import MissionData  # noqa: E402
+from auv_bringup.report import MissionData, figure_caption  # noqa: E402
 
-ZOOM_HALF_WIDTH = 20.0  # m, around an obstacle's centre in the close-ups
+ZOOM_HALF_WIDTH = 20.0  # m, around an obstacle's centre in the close-ups (at least; more for a large obstacle)
+ZOOM_MARGIN = 5.0       # m, beyond an obstacle's safe-distance ring in its close-up
 OBSTACLE_COLOUR = "tab:red"
+CONTACT_COLOUR = "k"
 DPI = 110
 
 
@@ -32,9 +34,23 @@ def _mission(data: MissionData) -> np.ndarray:
     return data.t <= data.end_time + 1e-9
 
 
+def _same_obstacle(a, b) -> bool:
+    return a[0] == b[0] and np.allclose(a[1], b[1], atol=1e-6) and np.allclose(a[2], b[2], atol=1e-6)
+
+
 def _obstacles(missions: Sequence[MissionData]) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """The obstacles of the first bag that has any (the scenario is the same for every method)."""
-    return next((m.obstacles for m in missions if m.obstacles), [])
+    """Every obstacle of every bag, each once, in the order of the first bag that has it (one scenario: its)."""
+    result = []
+    for m in missions:
+        result += [o for o in m.obstacles if not any(_same_obstacle(o, seen) for seen in result)]
+    return result
+
+
+def _safe_distances(missions: Sequence[MissionData], obstacle) -> list[float]:
+    """The safe distances of the bags that have ``obstacle`` (one, unless the bags disagree)."""
+    found = {m.safe_distance for m in missions if m.safe_distance is not None
+             and any(_same_obstacle(obstacle, o) for o in m.obstacles)}
+    return sorted(found)
 
 
 def _waypoints(missions: Sequence[MissionData]) -> np.ndarray:
@@ -48,15 +64,36 @@ def _draw_circles(ax, obstacles, horizontal: bool) -> None:
         ax.add_patch(Circle(xy, radius, color=OBSTACLE_COLOUR, alpha=0.35, lw=1))
 
 
-def figure_path(missions: Sequence[MissionData], path: Path) -> None:
-    """Fig. 3: 3-D path, horizontal projection, close-ups of the obstacles, vertical projection."""
-    fig = plt.figure(figsize=(15, 10))
-    grid = fig.add_gridspec(2, 3, width_ratios=(1.3, 1.0, 1.0))
+def _draw_safe_ring(ax, obstacle, safe_distance: float) -> None:
+    """The horizontal outline the vehicle must keep out of: the obstacle grown by the safe distance (a box's
+    grown outline is a rectangle with rounded corners of that radius)."""
+    shape, centre, size = obstacle
+    style = dict(fill=False, ls="--", lw=1.0, color=OBSTACLE_COLOUR, label=f"safe distance {safe_distance:g} m")
+    if shape == "cube":
+        ax.add_patch(FancyBboxPatch((centre[1] - size[1] / 2, centre[0] - size[0] / 2), size[1], size[0],
+                                    boxstyle=f"round,pad={safe_distance}", **style))
+    else:
+        ax.add_patch(Circle((centre[1], centre[0]), 0.5 * size[0] + safe_distance, **style))
+
+
+def closeup_grid(count: int) -> tuple[int, int]:
+    """(rows, columns) of the close-ups: two rows (the paper's two obstacles in one column), more when many."""
+    rows = 2 if count <= 4 else math.ceil(math.sqrt(count))
+    return rows, max(1, math.ceil(count / rows))
+
+
+def path_figure(missions: Sequence[MissionData]):
+    """Fig. 3: 3-D path, horizontal projection, one close-up per obstacle (the path, every bag's track, the
+    safe-distance outline, the contacts), vertical projection. Returns the figure (the caller closes it)."""
+    obstacles = _obstacles(missions)
+    rows, columns = closeup_grid(len(obstacles))
+    fig = plt.figure(figsize=(15 + 5 * (columns - 1), 5 * max(rows, 2)))  # each close-up about 5 in tall
+    grid = fig.add_gridspec(2, 3, width_ratios=(1.3, 1.0, 1.0 * columns))
     ax3d = fig.add_subplot(grid[0, 0], projection="3d")
     ax_v = fig.add_subplot(grid[1, 0])
     ax_h = fig.add_subplot(grid[:, 1])  # the path runs north-south: a tall panel keeps it at equal scale
-    zooms = [fig.add_subplot(grid[0, 2]), fig.add_subplot(grid[1, 2])]
-    obstacles = _obstacles(missions)
+    cells = grid[:, 2].subgridspec(rows, columns)
+    zooms = [fig.add_subplot(cells[i % rows, i // rows]) for i in range(max(len(obstacles), 1))]
     waypoints = _waypoints(missions)
     for index, m in enumerate(missions):
         p = m.position[_mission(m)]
@@ -86,21 +123,41 @@ def figure_path(missions: Sequence[MissionData], path: Path) -> None:
     ax_h.set_aspect("equal", adjustable="box")
     ax_v.set(xlabel="ξ north (m)", ylabel="ζ depth (m)", title="vertical projection")
     ax_v.invert_yaxis()
+    contacts = [c.position for m in missions for c in (m.contacts or []) if np.all(np.isfinite(c.position))]
+    for ax in (ax_h, *zooms):
+        if contacts:
+            ax.plot([p[1] for p in contacts], [p[0] for p in contacts], "x", color=CONTACT_COLOUR, ms=8, mew=2,
+                    label="contact")
     for number, ax in enumerate(zooms):
         if number < len(obstacles):
-            _, centre, _ = obstacles[number]
-            _draw_circles(ax, [obstacles[number]], horizontal=True)
-            ax.set_xlim(centre[1] - ZOOM_HALF_WIDTH, centre[1] + ZOOM_HALF_WIDTH)
-            ax.set_ylim(centre[0] - ZOOM_HALF_WIDTH, centre[0] + ZOOM_HALF_WIDTH)
+            obstacle = obstacles[number]
+            shape, centre, size = obstacle
+            _draw_circles(ax, [obstacle], horizontal=True)
+            rings = _safe_distances(missions, obstacle)
+            for safe in rings:
+                _draw_safe_ring(ax, obstacle, safe)
+            half = max(ZOOM_HALF_WIDTH, 0.5 * float(max(size[0], size[1])) + max(rings, default=0.0) + ZOOM_MARGIN)
+            ax.set_xlim(centre[1] - half, centre[1] + half)
+            ax.set_ylim(centre[0] - half, centre[0] + half)
             ax.set_aspect("equal")
-            ax.set(xlabel="η east (m)", ylabel="ξ north (m)", title=f"obstacle {number + 1}")
+            ax.set(xlabel="η east (m)", ylabel="ξ north (m)", title=f"obstacle {number + 1}"
+                   + ("" if rings else " (safe distance not recorded)"))
+            if rings:
+                ax.legend(handles=[p for p in ax.patches if p.get_label().startswith("safe distance")],
+                          loc="upper right", fontsize=7)
         else:
-            ax.text(0.5, 0.5, f"no obstacle {number + 1}", ha="center", va="center", transform=ax.transAxes)
-            ax.set(title=f"obstacle {number + 1}")
+            ax.text(0.5, 0.5, "no obstacles", ha="center", va="center", transform=ax.transAxes)
+            ax.set(title="obstacles")
     for ax in (ax_h, ax_v, *zooms):
         ax.grid(True, alpha=0.3)
     ax_h.legend(loc="lower center", bbox_to_anchor=(0.5, 1.04), fontsize=8)
     fig.tight_layout(h_pad=2.5)
+    return fig
+
+
+def figure_path(missions: Sequence[MissionData], path: Path) -> None:
+    """Fig. 3 (:func:`path_figure`) as a PNG."""
+    fig = path_figure(missions)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -183,10 +240,11 @@ def figure_velocities(missions: Sequence[MissionData], path: Path, rate_bounds: 
 
 
 def write_figures(missions: Sequence[MissionData], out: Path, fin_limit: float,
-                  rate_bounds: tuple[float, float]) -> list[str]:
-    """fig3.png ... fig6.png under ``out``; returns their names."""
+                  rate_bounds: tuple[float, float]) -> dict[str, str]:
+    """fig3.png ... fig6.png under ``out``; returns {name: caption}."""
     figure_path(missions, out / "fig3.png")
     figure_errors(missions, out / "fig4.png")
     figure_actuators(missions, out / "fig5.png", fin_limit)
     figure_velocities(missions, out / "fig6.png", rate_bounds)
-    return ["fig3", "fig4", "fig5", "fig6"]
+    obstacles = len(_obstacles(missions))
+    return {name: figure_caption(name, obstacles) for name in ("fig3", "fig4", "fig5", "fig6")}
