@@ -114,6 +114,16 @@ def test_guidance_announces_mission_complete_and_stops_commanding(processes, ros
     assert peer.setpoints == []
 
 
+def test_guidance_reports_its_safe_distance_on_diagnostics(processes, ros_node):
+    """auv-report judges clearance by the safe distance the run had: the bag must hold it (issue 12)."""
+    processes.start(guidance_command("use_sonar:=false", "avoidance.safe_distance:=3.5"))
+    peer = Peer(ros_node)
+    peer.wait_matched(scans=False)
+    peer.odom.publish(odometry_message(state_at(0), 0))
+    assert ros_node.spin_until(lambda: peer.diagnostics, 10.0)
+    assert {kv.key: kv.value for kv in peer.diagnostics[-1].status[0].values}["safe_distance"] == "3.5"
+
+
 def test_guidance_rejects_too_few_waypoints(processes, tmp_path):
     proc = processes.start([executable_path("auv_guidance", "guidance"), "--ros-args", "--params-file",
                             str(PARAMS_FILE), "-p", "waypoints:=[1.0, 2.0, 3.0]"])

@@ -544,11 +544,11 @@ def test_a_bag_of_another_scenario_gets_general_verdicts_and_is_not_judged_by_th
     assert "`other-los_pid`: 3 waypoints, the paper's 10" in verdicts and "paper-mpc_smc" not in verdicts
     row = next(line for line in verdicts.splitlines() if line.startswith("| `other-los_pid` |"))
     cells = [cell.strip() for cell in row.strip("|").split(" | ")]
-    assert cells[1:] == ["**yes**, at t = 80.0 s", "no collision (no contact)",
+    assert cells[1:] == ["**yes**, at t = 80.0 s", "no collision (no contact recorded)",
                          "clearance 4.0 m ≥ safe distance 3.0 m", "**saturates**: 10 % of the steps"]
     # the paper run gets its collision and clearance line instead
     safety = report[report.index("## Collision and clearance"):report.index("## Metrics")]
-    assert "- `paper-mpc_smc`: no collision (no contact); clearance" in safety and "other-los_pid" not in safety
+    assert "- `paper-mpc_smc`: no collision (no contact recorded); clearance" in safety and "other-los_pid" not in safety
 
 
 def test_a_clearance_below_the_safe_distance_is_a_verdict(tmp_path):
@@ -684,4 +684,4 @@ def test_the_published_paper_report_is_what_the_report_makes_of_its_metrics():
         return text[:text.index("## Collision and clearance")] + text[text.index("## Metrics"):]
 
     assert without_safety(made) == without_safety(published)
-    assert "- `paper-mpc_smc`: no collision (no contact); **clearance 1.98 m < safe distance 2.0 m**" in made
+    assert "- `paper-mpc_smc`: no collision (no contact recorded); **clearance 1.98 m < safe distance 2.0 m**" in made

@@ -81,7 +81,7 @@ def collision_banner(name: str, r: dict) -> str | None:
         return None
     evidence = collision_evidence(r)
     if not r.get("contacts"):
-        evidence.append("no contact recorded" if r.get("contacts") == 0 else "the bag records no contacts")
+        evidence.append("no contact recorded" if r.get("contacts") == 0 else "no /auv/contact in the bag")
     return f"**COLLISION** in `{name}`: " + "; ".join(evidence) + "."
 
 
@@ -89,8 +89,8 @@ def collision_verdict(r: dict) -> str:
     if r.get("collision"):
         return "**collision**: " + "; ".join(collision_evidence(r))
     if r.get("contacts") == 0:
-        return "no collision (no contact)"
-    return "no collision seen (the bag records no contacts; the centre of buoyancy stayed outside)"
+        return "no collision (no contact recorded)"
+    return "no collision seen (no /auv/contact in the bag; the centre of buoyancy stayed outside)"
 
 
 def clearance_verdict(r: dict) -> str:
