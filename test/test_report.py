@@ -548,7 +548,8 @@ def test_a_bag_of_another_scenario_gets_general_verdicts_and_is_not_judged_by_th
                          "clearance 4.0 m ≥ safe distance 3.0 m", "**saturates**: 10 % of the steps"]
     # the paper run gets its collision and clearance line instead
     safety = report[report.index("## Collision and clearance"):report.index("## Metrics")]
-    assert "- `paper-mpc_smc`: no collision (no contact recorded); clearance" in safety and "other-los_pid" not in safety
+    assert "- `paper-mpc_smc`: no collision (no contact recorded); clearance" in safety
+    assert "other-los_pid" not in safety
 
 
 def test_a_clearance_below_the_safe_distance_is_a_verdict(tmp_path):
@@ -684,4 +685,5 @@ def test_the_published_paper_report_is_what_the_report_makes_of_its_metrics():
         return text[:text.index("## Collision and clearance")] + text[text.index("## Metrics"):]
 
     assert without_safety(made) == without_safety(published)
-    assert "- `paper-mpc_smc`: no collision (no contact recorded); **clearance 1.98 m < safe distance 2.0 m**" in made
+    safety = made[made.index("## Collision and clearance"):made.index("## Metrics")]
+    assert [line.split("`")[1] for line in safety.splitlines() if line.startswith("- ")] == list(results)

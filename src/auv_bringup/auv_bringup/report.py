@@ -812,8 +812,8 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
                       "the paper's scenario (see the general verdicts)."]
     if other:
         lines += ["", "## General verdicts", "",
-                  "Not of the paper's scenario (config/scenarios/paper.yaml), so the paper's claims are not judged "
-                  "on these runs:", ""]
+                  "Not of the paper's scenario (its waypoints, obstacles and safe distance), so the paper's claims "
+                  "are not judged on these runs:", ""]
         lines += [f"- `{n}`: {results[n].get('scenario_note') or 'not recognised'}" for n in other]
         columns = verdicts.GENERAL_COLUMNS
         lines += ["", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
