@@ -567,8 +567,8 @@ def test_a_clearance_below_the_safe_distance_is_a_verdict(tmp_path):
 def test_a_contact_is_a_collision_verdict_at_the_top_of_the_report_and_in_metrics_json(tmp_path, recording):
     contact = (40.0, 2, (0.0, 0.1, 5.0), 0.02)
     path = tmp_path / "paper-mpc_smc.mcap"
-    if recording == "marker":
-        write_paper_bag(path, contacts=[contact])
+    if recording == "marker":  # and the simulator's status, whose penetration is not rounded to cm
+        write_paper_bag(path, contacts=[contact], contact_statuses=[contact[:3] + (0.0213,)])
     else:  # the /auv/contact topic not recorded: the simulator's auv_sim/contact status tells all the same
         write_paper_bag(path, contacts=None, contact_statuses=[contact])
     out, readme = tmp_path / "report", tmp_path / "README.md"
@@ -579,12 +579,12 @@ def test_a_contact_is_a_collision_verdict_at_the_top_of_the_report_and_in_metric
     r = json.loads((out / "metrics.json").read_text())["paper-mpc_smc"]
     assert r["collision"] is True and r["contacts"] == 1
     assert (r["first_contact_obstacle"], r["first_contact_time_s"]) == (2, pytest.approx(40.0))
-    assert r["first_contact_penetration_m"] == pytest.approx(0.02)
+    assert r["first_contact_penetration_m"] == pytest.approx(0.0213 if recording == "marker" else 0.02)
     assert r["min_obstacle_clearance_m"] > 0.0  # the centre of buoyancy stayed outside: the contact alone tells
     lines = (out / "report.md").read_text().splitlines()
     assert lines[0] == "# auv-pathfollow report" and lines[1] == ""
     assert lines[2].startswith("> **COLLISION** in `paper-mpc_smc`: 1 contact, the first with obstacle 2 at "
-                               "t = 40.00 s, penetration 0.02 m")
+                               "t = 40.00 s, penetration 0.02")
     assert any(line.startswith("- `paper-mpc_smc`: **collision**: 1 contact") for line in lines)
     block = readme.read_text()
     assert block.index("> **COLLISION** in `paper-mpc_smc`") < block.index("#### Collision and clearance") \

@@ -335,13 +335,14 @@ def _contact_from_marker(msg) -> Contact:
 
 
 def _merge_contacts(markers: list[Contact], statuses: dict[tuple[float, int], float | None]) -> list[Contact]:
-    """The contacts of the markers, their penetration from the simulator's status where the text has none; the
-    statuses alone (no position) if the bag has no markers (the topic was not recorded). By time."""
+    """The contacts of the markers, with the penetration of the simulator's status for the same contact (its
+    full value; the marker's text rounds it to cm), else the text's; the statuses alone (no position) if the
+    bag has no markers (the topic was not recorded). By time."""
     contacts = []
     for contact in markers:
-        penetration = contact.penetration
+        penetration = statuses.get((round(contact.time, 6), contact.obstacle))
         if penetration is None:
-            penetration = statuses.get((round(contact.time, 6), contact.obstacle))
+            penetration = contact.penetration
         contacts.append(Contact(contact.time, contact.obstacle, contact.position, penetration))
     if not contacts:
         nowhere = np.full(3, math.nan)

@@ -33,13 +33,14 @@ def scenario_mismatch(waypoints: np.ndarray, obstacles: Sequence[tuple[str, np.n
     expected = np.asarray(paper.waypoints, dtype=float).reshape(-1, 3)
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3)
     if waypoints.shape != expected.shape:
-        reasons.append(f"{len(waypoints)} waypoints, the paper's {len(expected)}")
+        reasons.append(f"{len(waypoints)} waypoint{'' if len(waypoints) == 1 else 's'}, the paper's {len(expected)}")
     elif not np.all(np.abs(waypoints - expected) <= SCENARIO_TOLERANCE):
         worst = int(np.argmax(np.max(np.abs(waypoints - expected), axis=1)))
         off = float(np.linalg.norm(waypoints[worst] - expected[worst]))
         reasons.append(f"waypoint {worst + 1} is {_metres(off)} m from the paper's")
     if len(obstacles) != len(paper.obstacles):
-        reasons.append(f"{len(obstacles)} obstacles, the paper's {len(paper.obstacles)}")
+        reasons.append(f"{len(obstacles)} obstacle{'' if len(obstacles) == 1 else 's'}, the paper's "
+                       f"{len(paper.obstacles)}")
     else:
         for number, ((shape, centre, size), theirs) in enumerate(zip(obstacles, paper.obstacles), start=1):
             same = shape == "sphere" and np.all(np.abs(np.asarray(centre) - theirs.center) <= SCENARIO_TOLERANCE) \
