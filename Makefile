@@ -38,13 +38,20 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 LAUNCH := $(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/auv-launch \
 	--scenario config/scenarios/paper.yaml --params config/params.yaml
 
+# A run that fails (a collision: exit 3; a dead node: exit 1) still has its bag reported; make run then
+# fails with the first failing run's exit code.
 run: setup
 	@mkdir -p runs
+	status=0; \
 	for method in los_pid los_smc mpc_smc; do \
-		$(LAUNCH) --method $$method --bag runs/paper-$$method.mcap || exit 1; done
-	$(LAUNCH) --method mpc_smc --set controller.reference_lag=false --bag runs/paper-mpc_smc_plain.mcap
+		$(LAUNCH) --method $$method --bag runs/paper-$$method.mcap || { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	done; \
+	$(LAUNCH) --method mpc_smc --set controller.reference_lag=false --bag runs/paper-mpc_smc_plain.mcap \
+		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
 	$(RUN_ENV) $(VENV)/bin/auv-report runs/paper-los_pid.mcap runs/paper-los_smc.mcap runs/paper-mpc_smc.mcap \
-		runs/paper-mpc_smc_plain.mcap --out runs/report --publish docs/report --readme README.md
+		runs/paper-mpc_smc_plain.mcap --out runs/report --publish docs/report --readme README.md \
+		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	exit $$status
 
 test: setup
 	$(RUN_ENV) $(PY) -m pytest $(PYTEST_ARGS)

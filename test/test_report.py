@@ -484,6 +484,7 @@ def test_non_finite_messages_in_a_bag_are_skipped_and_said_so_and_the_metrics_do
 PAPER = load_scenario(PAPER_SCENARIO)
 PAPER_OBSTACLES = tuple(Sphere(o.center, o.radius) for o in PAPER.obstacles)
 ON_TRACK = Sphere((0.0, 0.5, 5.0), 2.0)   # the vehicle's centre passes 0.5 m from its centre at t = 40 s
+GRAZE = Sphere((0.0, 2.05, 5.0), 2.0)     # … and 2.05 m from this one's: 0.05 m outside, the hull inside
 THIRD_OBSTACLE = Sphere((20.0, -8.0, 5.0), 1.5)
 
 
@@ -687,3 +688,17 @@ def test_the_published_paper_report_is_what_the_report_makes_of_its_metrics():
     assert without_safety(made) == without_safety(published)
     safety = made[made.index("## Collision and clearance"):made.index("## Metrics")]
     assert [line.split("`")[1] for line in safety.splitlines() if line.startswith("- ")] == list(results)
+
+
+def test_the_hull_inside_an_obstacle_is_a_collision_while_the_centre_of_buoyancy_is_still_outside(tmp_path):
+    # the track passes 0.05 m from the obstacle's surface: outside for the centre, inside for the hull
+    # (the capsule's radius is 0.0955 m); a bag without contact detection must not pass as safe
+    path = tmp_path / "graze-mpc_smc.mcap"
+    write_synthetic_bag(path, obstacles=(GRAZE,), safe_distance=2.0, contacts=[])
+    mission, _ = load_mission(path)
+    r = results_of(mission)["graze-mpc_smc"]
+    assert 0.0 < r["min_obstacle_clearance_m"] < 0.0955
+    assert r["min_hull_clearance_m"] < 0.0
+    assert r["collision"] is True and r["min_hull_clearance_obstacle"] == 1
+    banner = report_markdown(results_of(mission), [], []).splitlines()[2]
+    assert "the hull" in banner and "inside obstacle 1" in banner

@@ -408,6 +408,23 @@ def clearance(position: np.ndarray, obstacles: Sequence[tuple[str, np.ndarray, n
     return out
 
 
+def hull_clearance(position: np.ndarray, attitude: np.ndarray,
+                   obstacles: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Clearance (m) of the REMUS 100 hull capsule (auv_sim.hull) at each pose (N × 3 positions, N × 2 θ, ψ)
+    to the nearest obstacle; negative inside; +inf if none. The simulator's contact check uses the same
+    capsule."""
+    from auv_sim.hull import ContactMonitor
+
+    out = np.full(len(position), math.inf)
+    if not obstacles:
+        return out
+    monitor = ContactMonitor(obstacle_world(obstacles))
+    finite = np.all(np.isfinite(position), axis=1) & np.all(np.isfinite(attitude), axis=1)
+    for i in np.flatnonzero(finite):
+        out[i] = monitor.hull_clearances(position[i], float(attitude[i, 0]), float(attitude[i, 1]))[0].min()
+    return out
+
+
 def _after(t: np.ndarray, events: np.ndarray, span: float) -> np.ndarray:
     """Samples within ``span`` seconds after any of the event times (event ≤ t < event + span)."""
     mask = np.zeros(t.size, dtype=bool)
@@ -524,6 +541,7 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
     tracked = tracking_mask(data, settling_time)
     cross, vertical = data.path_error[tracked, 1], data.path_error[tracked, 2]
     distances = clearance(data.position[inside], data.obstacles)
+    hull = hull_clearance(data.position[inside], data.attitude[inside], data.obstacles)
     episodes = avoidance_episodes(data)
     offsets = np.nan_to_num(data.cross_offset[inside])
     finals = leg_convergence(data)
@@ -543,6 +561,7 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
         "max_cross_track_m": _max_abs(cross),
         "min_obstacle_clearance_m": float(distances.min()) if distances.size and np.isfinite(distances).any()
         else None,
+        "min_hull_clearance_m": float(hull.min()) if hull.size and np.isfinite(hull).any() else None,
         "mission_time_s": data.end_time,
         "completed": data.completed,
         "guidance_step_ms_median": float(np.median(data.step_ms)) if data.step_ms.size else None,
@@ -572,6 +591,7 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
 # the facts every run is judged by beside its metrics (in metrics.json, not in the metrics table)
 FACTS = ("scenario", "scenario_note", "safe_distance_m", "collision", "contacts", "first_contact_obstacle",
          "first_contact_time_s", "first_contact_penetration_m", "min_clearance_time_s", "min_clearance_obstacle",
+         "min_hull_clearance_obstacle",
          "clearance_below_safe_distance", "no_tracking_window")
 
 
@@ -579,8 +599,8 @@ def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
               settling_time: float = SETTLING_TIME) -> dict:
     """:data:`FACTS` of one mission: whether it is of the paper's scenario (``paper``, a
     :class:`~auv_bringup.scenario.Scenario`, or None with ``paper_note`` saying why there is none), its safe
-    distance, collision (a contact announced by the simulator, or the centre of buoyancy inside an obstacle --
-    a bag from a simulator that did not detect contacts must not pass as safe), where and when the clearance
+    distance, collision (a contact announced by the simulator, or the hull capsule or the centre of buoyancy
+    inside an obstacle -- a bag from a simulator that did not detect contacts must not pass as safe), where and when the clearance
     was least, and whether the exclusion windows leave any sample to measure tracking on."""
     if paper is None:
         mismatch = paper_note or "no paper scenario to compare with"
@@ -594,6 +614,13 @@ def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
         least, least_time = float(distances[index]), float(data.t[inside][index])
         point = data.position[inside][index]
         least_obstacle = 1 + int(np.argmin([clearance(point[None, :], [one])[0] for one in data.obstacles]))
+    hull = hull_clearance(data.position[inside], data.attitude[inside], data.obstacles)
+    hull_least, hull_obstacle = (float(hull.min()), None) if hull.size else (math.inf, None)
+    if hull.size and hull_least < 0.0:
+        index = int(np.argmin(hull))
+        point, (pitch, yaw) = data.position[inside][index], data.attitude[inside][index]
+        hull_obstacle = 1 + int(np.argmin([hull_clearance(point[None, :], np.array([[pitch, yaw]]), [one])[0]
+                                           for one in data.obstacles]))
     contacts = data.contacts
     first = contacts[0] if contacts else None
     safe = data.safe_distance
@@ -601,7 +628,8 @@ def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
         "scenario": "paper" if mismatch is None else "other",
         "scenario_note": mismatch,
         "safe_distance_m": safe,
-        "collision": bool(contacts) or (least is not None and least < 0.0),
+        "collision": bool(contacts) or (least is not None and least < 0.0) or hull_least < 0.0,
+        "min_hull_clearance_obstacle": hull_obstacle,
         "contacts": None if contacts is None else len(contacts),
         "first_contact_obstacle": first.obstacle if first else None,
         "first_contact_time_s": first.time if first else None,

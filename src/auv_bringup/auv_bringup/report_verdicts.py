@@ -73,6 +73,11 @@ def collision_evidence(r: dict) -> list[str]:
         where = f" obstacle {r['min_clearance_obstacle']}" if r.get("min_clearance_obstacle") else " an obstacle"
         when = f" at t = {r['min_clearance_time_s']:.2f} s" if r.get("min_clearance_time_s") is not None else ""
         evidence.append(f"the centre of buoyancy {_metres(-clearance)} m inside{where}{when}")
+    hull = r.get("min_hull_clearance_m")
+    if hull is not None and hull < 0.0 and not r.get("contacts") and not (clearance is not None and clearance < 0.0):
+        where = f" obstacle {r['min_hull_clearance_obstacle']}" if r.get("min_hull_clearance_obstacle") else \
+            " an obstacle"
+        evidence.append(f"the hull {_metres(-hull)} m inside{where}")
     return evidence
 
 
