@@ -183,7 +183,7 @@ class GuidanceNode(Node):
             ("stability_capped_steps", counts.capped if counts else 0),
             ("stability_constraint_max", counts.maximum if counts and math.isfinite(counts.maximum) else 0.0),
             ("qp_failures", g.fallbacks), ("cross_offset", out.cross_offset),
-            ("avoidance_latched", g.avoidance.latched),
+            ("avoidance_latched", g.avoidance.latched), ("obstacles_remembered", g.avoidance.remembered),
             ("safe_distance", g.avoidance.settings.safe_distance),  # y_es: what auv-report judges clearance by
             ("distance_to_go", float(_distance_to_go(g, out))),
         ] + list(self.counters.items())
