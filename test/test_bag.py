@@ -493,6 +493,40 @@ def complete_messages(data: bytes, summary, cut: int) -> list[tuple]:
     return sorted(found, key=lambda m: m[3])
 
 
+def chunk_log_times(data: bytes, ci) -> list[int]:
+    """The log times of the messages in one chunk, read by mcap's StreamReader from the chunk record alone."""
+    records = StreamReader(io.BytesIO(data[ci.chunk_start_offset:ci.chunk_start_offset + ci.chunk_length]),
+                           skip_magic=True).records
+    times = []
+    try:
+        for record in records:
+            if type(record).__name__ == "Message":
+                times.append(record.log_time)
+    except EndOfFile:
+        pass
+    return times
+
+
+def checked_time_range(path: Path) -> tuple[int, int]:
+    """(first, last) log time of a finished bag as its Statistics record gives them, after checking that the
+    Statistics record and every chunk index hold the range and count of the log times of the messages they
+    cover (a viewer's timeline and a player's duration come from these records, not from the messages)."""
+    data = path.read_bytes()
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    starts, ends, count = [], [], 0
+    for ci in summary.chunk_indexes:
+        times = chunk_log_times(data, ci)
+        assert times and (ci.message_start_time, ci.message_end_time) == (min(times), max(times)), ci
+        starts.append(ci.message_start_time)
+        ends.append(ci.message_end_time)
+        count += len(times)
+    statistics = summary.statistics
+    assert statistics.message_count == count and statistics.chunk_count == len(summary.chunk_indexes)
+    assert (statistics.message_start_time, statistics.message_end_time) == (min(starts), max(ends))
+    return statistics.message_start_time, statistics.message_end_time
+
+
 def random_cuts(data: bytes, summary, seed: int, header: int = 3, chunks: int = 9, index: int = 3) -> list[int]:
     """Seeded cut offsets spread over a finished bag: in its magic and header record (before the first chunk),
     among its chunks (the data section) and in its summary (schemas, channels, indexes, footer), sorted.

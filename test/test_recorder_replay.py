@@ -29,7 +29,7 @@ from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import (clock_message, joint_state_message, laser_scan_message, ns_from_stamp,
                                  odometry_message)
-from test_bag import complete_messages, random_cuts
+from test_bag import checked_time_range, complete_messages, random_cuts
 
 STEP_NS = 20_000_000  # the lockstep period
 SECOND = interface.NANOSECONDS
@@ -95,15 +95,17 @@ def test_stamps_are_read_from_the_cdr_of_clock_header_messages_and_marker_arrays
     assert stamp_ns(b"\x00\x01\x00", "rosgraph_msgs/msg/Clock") == 0 and stamp_ns(b"junk-junk-junk", "x/msg/Y") == 0
 
 
-def test_reception_clock_gives_the_last_tick_received_at_or_before_a_reception():
+def test_reception_clock_gives_the_last_tick_received_at_or_before_a_reception_and_the_first_before_it():
     from auv_bringup.recorder_node import ReceptionClock
 
     clock = ReceptionClock()
-    assert clock.at(100) is None and clock.latest is None
-    for received, value in ((100, 0), (200, STEP_NS), (300, 2 * STEP_NS)):
+    assert clock.at(100) is None and clock.latest is None  # no simulation time yet
+    first = 10 * SECOND
+    for received, value in ((100, first), (200, first + STEP_NS), (300, first + 2 * STEP_NS)):
         clock.add(received, value)
-    assert [clock.at(r) for r in (99, 100, 150, 200, 299, 1000)] == [None, 0, 0, STEP_NS, STEP_NS, 2 * STEP_NS]
-    assert clock.at(0) == clock.latest == 2 * STEP_NS  # no reception stamp: as of now
+    assert [clock.at(r) for r in (99, 100, 150, 200, 299, 1000)] == \
+        [first, first, first, first + STEP_NS, first + STEP_NS, first + 2 * STEP_NS]  # received before: the first
+    assert clock.at(0) == clock.latest == first + 2 * STEP_NS  # no reception stamp: as of now
 
 
 def test_unknown_message_types_are_one_line_lookup_errors_naming_the_type():
@@ -128,15 +130,14 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     pubs[interface.PATH].publish(path)  # before the recorder exists: transient local brings it late
     diagnostics: list[DiagnosticArray] = []
     node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics.append, qos.DIAGNOSTICS)
-    recorder = processes.start(recorder_command(bag, "use_sim_time:=true"))  # as the launcher starts it
+    recorder = processes.start(recorder_command(bag, "use_sim_time:=false"))  # as the launcher starts it
 
     def matched() -> bool:
-        return (all(pub.get_subscription_count() >= 1 for pub in pubs.values())
-                and pubs[interface.CLOCK].get_subscription_count() >= 2)  # the time source and the recorder's own
+        return all(pub.get_subscription_count() >= 1 for pub in pubs.values())
 
     assert ros_node.spin_until(matched, 20.0), processes.output(recorder)
 
-    # before the first /clock there is no simulation time yet: the header stamp is the log time
+    # before the first /clock there is no simulation time yet: held back, logged at the first /clock's time
     early = serialize_message(odometry_message(state(-1), 3 * SECOND))
     pubs[interface.ODOMETRY].publish(early)
     assert ros_node.spin_until(lambda: any(s.get(interface.ODOMETRY) == "1" and s.get(interface.PATH) == "1"
@@ -183,8 +184,17 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     for topic in streamed:
         assert [m.data for m in got[topic]] == sent[topic], topic  # every message, the bytes of the wire, in order
     assert all(m.log_time_ns == m.publish_time_ns for ms in got.values() for m in ms)
+    end = start + (steps - 1) * STEP_NS
     assert [m.log_time_ns for m in got[interface.CLOCK]] == [start + k * STEP_NS for k in range(steps)]
-    assert got[interface.PATH][0].log_time_ns == 1 * SECOND and got[interface.ODOMETRY][0].log_time_ns == 3 * SECOND
+    # what came before the first /clock (stamped 1 s, 3 s, and the recorder's own heartbeats, stamped with its
+    # wall clock) is logged at the first /clock's time; what came after the last (the recorder's statuses while
+    # the test waited for it to be ready) at the last: the bag spans [first /clock, last /clock], and so do its
+    # statistics and chunk indexes
+    assert got[interface.PATH][0].log_time_ns == start and got[interface.ODOMETRY][0].log_time_ns == start
+    heartbeats = [m.log_time_ns for m in got[interface.DIAGNOSTICS]
+                  if deserialize_message(m.data, DiagnosticArray).status[0].name.startswith(interface.HEARTBEAT_PREFIX)]
+    assert heartbeats[0] == start and heartbeats[-1] == end, heartbeats
+    assert checked_time_range(bag) == (start, end)
     # the others: the simulation time when they arrived, i.e. the /clock published just before them (and
     # stamped with the same time); a step's slack for a middleware that delivers out of order under load
     offsets = [m.log_time_ns - stamp_ns(m.data, TYPES[topic]) for topic in (interface.ODOMETRY, interface.ACTUATORS,
@@ -212,6 +222,20 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     joints = [v for topic, v in values if topic == interface.ACTUATORS]
     assert list(joints[5].name) == list(interface.ACTUATOR_JOINTS) and joints[5].position[1] == pytest.approx(0.05)
     assert any(math.isinf(r) for topic, v in values if topic == interface.SONAR for r in v.ranges)
+
+    # auv-replay plays the bag's own clock (--topics /clock: every recorded tick, once, in order) and ends when
+    # the bag does, 1.18 s of simulation at 2x -- a heartbeat logged at its wall-clock stamp would keep it
+    # waiting for decades
+    listener = Listener(node, (interface.CLOCK, interface.DIAGNOSTICS))
+    proc = replay(processes, ros_node, bag, "--rate", "2", "--topics", interface.CLOCK, interface.DIAGNOSTICS)
+    assert proc.returncode == 0, processes.output(proc)
+    ticks = [m.log_time_ns for m in got[interface.CLOCK]]
+    assert listener.clock == sorted(set(listener.clock)) and set(ticks) <= set(listener.clock), listener.clock
+    assert (listener.clock[0], listener.clock[-1]) == (start, end)
+    # (decoded: the middleware pads a sample whose CDR length is not a multiple of 4)
+    statuses = [deserialize_message(data, DiagnosticArray) for data in listener.data(interface.DIAGNOSTICS)]
+    assert statuses == [deserialize_message(m.data, DiagnosticArray) for m in got[interface.DIAGNOSTICS]]
+    assert_ends_when_the_bag_ends(proc, listener, (end - start) / SECOND, 2.0)
 
 
 def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_complete_chunk_sigterm_finishes_it(
@@ -284,10 +308,10 @@ def write_bag(path: Path, seconds: float = 2.0, **writer_options) -> list[tuple[
 class Listener:
     """Raw subscriptions on the replayed topics: (bytes, wall arrival time in s) per topic, and the /clock values."""
 
-    def __init__(self, node) -> None:
-        self.received: dict[str, list[tuple[bytes, float]]] = {topic: [] for topic in REPLAYED}
+    def __init__(self, node, topics: tuple[str, ...] = REPLAYED) -> None:
+        self.received: dict[str, list[tuple[bytes, float]]] = {topic: [] for topic in topics}
         self.clock: list[int] = []
-        for topic in REPLAYED:
+        for topic in topics:
             profile = qos.LATCHED if topic == interface.PATH else DEEP
             node.create_subscription(message_class(TYPES[topic]), topic, self._on(topic), profile, raw=True)
 
@@ -306,16 +330,30 @@ class Listener:
         times = [t for _, t in self.received[topic]]
         return times[-1] - times[0]
 
+    def first_arrival(self) -> float:
+        return min(t for values in self.received.values() for _, t in values[:1])
+
 
 def replay(processes, ros_node, bag: Path, *options: str, timeout: float = 30.0) -> subprocess.Popen:
+    """Runs auv-replay to its end, spinning the test node meanwhile; ``ended`` is its exit's wall time (s)."""
     # --wait: on a loaded machine discovery can take longer than the default 2 s
     proc = processes.start(["auv-replay", str(bag), "--wait", "20", *options], name="auv-replay")
     deadline = time.monotonic() + timeout
     while proc.poll() is None and time.monotonic() < deadline:
         ros_node.spin_for(0.02)
+    proc.ended = time.time()  # type: ignore[attr-defined]  # the clock of the reception stamps
     ros_node.spin_for(0.3)
     assert proc.poll() is not None, f"auv-replay still running: {processes.output(proc)}"
     return proc
+
+
+def assert_ends_when_the_bag_ends(proc: subprocess.Popen, listener: Listener, bag_seconds: float,
+                                  rate: float) -> None:
+    """auv-replay took about the bag's duration over ``rate`` from its first message to its exit."""
+    played = proc.ended - listener.first_arrival()  # type: ignore[attr-defined]
+    # the lower bound: it did keep to the timing; the upper: at most the start of the next message to
+    # publish, the acknowledgements and rclpy's shutdown -- not a bag that runs on past its last message
+    assert 0.8 * bag_seconds / rate < played < bag_seconds / rate + 1.5, played
 
 
 def test_replay_publishes_the_recorded_bytes_in_order_on_scaled_timing_with_clock_then_loops_until_ctrl_c(
@@ -327,8 +365,9 @@ def test_replay_publishes_the_recorded_bytes_in_order_on_scaled_timing_with_cloc
     assert proc.returncode == 0, processes.output(proc)
     for topic in REPLAYED[1:]:
         assert listener.data(topic) == [data for t, data, _ in written if t == topic], topic
-    # 1.98 s of bag time at 4x: about half a second (loose bounds: no tight timing here)
+    # 1.98 s of bag time at 4x: about half a second (loose bounds: no tight timing here), and then it ends
     assert 0.3 < listener.span(interface.ODOMETRY) < 1.5, listener.span(interface.ODOMETRY)
+    assert_ends_when_the_bag_ends(proc, listener, 1.98, 4.0)
     # /clock is generated from the log times: monotonic, over the bag's span, every message time present
     log_times = sorted({t for _, _, t in written})
     assert listener.clock == sorted(listener.clock)

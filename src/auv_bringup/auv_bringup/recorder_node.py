@@ -3,17 +3,27 @@
 It runs in a process of its own, as rosbag2's recorder does, and subscribes to each recorded topic with
 ``raw=True``, so what it writes is exactly the CDR that went over the wire.
 
-Times: log time and publish time are simulation time. A /clock message is logged at the time it carries;
-any other message at the simulation time when it was received -- the value of the last /clock received
-before it, looked up by the middleware's reception stamp, i.e. what a sim-time clock read on its arrival,
-however late the callback runs -- or, before the first /clock, at the stamp of its own header (all our
-messages but Clock begin with a std_msgs/Header; a MarkerArray's stamp is its first marker's). /clock is
-subscribed to as the time base even when it is not recorded; ``use_sim_time`` plays no part.
+Times: every message is logged in simulation time, so that a bag's time range is its mission's, from the
+first /clock to the last (in a launcher run: 0 to the mission's end). Log time and publish time are the same.
+A /clock message is logged at the time it carries; any other message at the simulation time when it was
+received -- the value of the last /clock received before it, looked up by the middleware's reception stamp,
+i.e. what a sim-time clock read on its arrival, however late the callback runs. So:
+
+- a message that arrives before the first /clock (the transient-local path and obstacles, the nodes'
+  start-up heartbeats) is held back and written when the first /clock comes, at that /clock's time, before
+  it and in the order the messages came; one received before the first /clock but handled after it gets
+  the same time. Its header stamp is never used: a heartbeat's is the publisher's wall clock. Should no
+  /clock ever come (the graph never started), the held messages are written at 0 when the file is finished;
+- a message that arrives after the last /clock (the shutdown heartbeats and statuses) is logged at the last
+  simulation time, so nothing extends the bag past the mission's end.
+
+/clock is subscribed to as the time base even when it is not recorded; ``use_sim_time`` plays no part.
 
 Crash safety: :class:`~auv_bringup.bag.BagWriter` writes each chunk as soon as it is complete, and the
 recorder also closes the chunk in progress once per wall-clock second, so a recorder killed with SIGKILL
-leaves a file readable up to its last complete chunk (at most about a second lost). SIGINT and SIGTERM
-stop it gracefully: it keeps recording until its subscriptions have been quiet for a moment (at most
+leaves a file readable up to its last complete chunk (at most about a second lost). What is held back before the first
+/clock is only in memory until then: a recorder killed before time starts leaves a bag with no messages.
+SIGINT and SIGTERM stop it gracefully: it keeps recording until its subscriptions have been quiet for a moment (at most
 :data:`DRAIN_LIMIT`), then finishes the file (summary, footer).
 
 /diagnostics, once per wall-clock second: the message count per topic, and ``ready`` = whether every
@@ -86,7 +96,8 @@ class ReceptionClock:
 
     The middleware stamps every sample with the wall time it was received; looking the simulation time up by
     that stamp, rather than reading the clock when a callback gets round to the message, keeps a log time
-    right when the recorder runs behind the graph. Holds the last :data:`KEEP` ticks.
+    right when the recorder runs behind the graph. Holds the last :data:`KEEP` ticks; a reception older than
+    the oldest tick held (before the first /clock, or more than KEEP ticks behind) gets that tick's value.
     """
 
     KEEP = 4096
@@ -94,7 +105,6 @@ class ReceptionClock:
     def __init__(self) -> None:
         self._received: list[int] = []  # wall ns, in reception order
         self._values: list[int] = []    # simulation ns
-        self._trimmed = False
 
     @property
     def latest(self) -> int | None:
@@ -107,18 +117,15 @@ class ReceptionClock:
         self._values.append(value_ns)
         if len(self._values) > 2 * self.KEEP:
             del self._received[:-self.KEEP], self._values[:-self.KEEP]
-            self._trimmed = True
 
     def at(self, received_ns: int) -> int | None:
-        """Simulation time at wall time ``received_ns`` (0: unknown, take the latest); None before the first /clock."""
+        """Simulation time at wall time ``received_ns`` (0: unknown, take the latest); None before any /clock."""
         if not self._values:
             return None
         if received_ns <= 0:  # a middleware that does not stamp receptions: as of now
             return self._values[-1]
         index = bisect.bisect_right(self._received, received_ns) - 1
-        if index < 0:
-            return self._values[0] if self._trimmed else None  # older than what is kept: the oldest kept
-        return self._values[index]
+        return self._values[max(index, 0)]
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -165,6 +172,7 @@ class RecorderNode(Node):
 
         self.counts = dict.fromkeys(topics, 0)
         self.sim_clock = ReceptionClock()
+        self.held: list[tuple[str, bytes]] = []  # (topic, CDR) of what came before the first /clock
         self.last_message_wall = time.monotonic()
         self.stop_requested_wall: float | None = None
         self.record_clock = interface.CLOCK in topics
@@ -175,7 +183,7 @@ class RecorderNode(Node):
         for topic in topics:
             if topic != interface.CLOCK:
                 self.subscriptions_by_topic[topic] = self.create_subscription(
-                    classes[topic], topic, self._recorder_for(topic, types[topic]),
+                    classes[topic], topic, self._recorder_for(topic),
                     subscription_qos(qos.TOPIC_QOS[topic]), raw=True)
         self.diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -190,6 +198,8 @@ class RecorderNode(Node):
     def on_clock(self, cdr: bytes, info: dict) -> None:
         t_ns = stamp_ns(cdr, _CLOCK_TYPE)
         self.sim_clock.add(info.get("received_timestamp", 0), t_ns)
+        if self.held:  # time has started: what came before it is logged now, at this first time
+            self._write_held(t_ns)
         if self.record_clock:
             self.writer.write(interface.CLOCK, cdr, t_ns, t_ns)
             self.counts[interface.CLOCK] += 1
@@ -202,16 +212,17 @@ class RecorderNode(Node):
             while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
                 self.on_clock(*taken)
 
-    def _recorder_for(self, topic: str, type_name: str):
+    def _recorder_for(self, topic: str):
         write = self.writer.write
         counts = self.counts
 
         def record(cdr: bytes, info: dict) -> None:
             self._drain_clock()
             t_ns = self.sim_clock.at(info.get("received_timestamp", 0))
-            if t_ns is None:  # before the first /clock
-                t_ns = stamp_ns(cdr, type_name)
-            write(topic, cdr, t_ns, t_ns)
+            if t_ns is None:  # before the first /clock: held back until it comes
+                self.held.append((topic, cdr))
+            else:
+                write(topic, cdr, t_ns, t_ns)
             counts[topic] += 1
 
         def on_message(cdr: bytes, info: dict) -> None:
@@ -226,6 +237,11 @@ class RecorderNode(Node):
             self.last_message_wall = time.monotonic()
 
         return on_message
+
+    def _write_held(self, t_ns: int) -> None:
+        for topic, cdr in self.held:
+            self.writer.write(topic, cdr, t_ns, t_ns)
+        self.held.clear()
 
     def on_flush(self) -> None:
         self.writer.flush_chunk()
@@ -263,6 +279,8 @@ class RecorderNode(Node):
         """Finishes the bag (summary and footer) on every way out of the node, then destroys it."""
         writer = getattr(self, "writer", None)
         if writer is not None:
+            if getattr(self, "held", None):  # no /clock ever came: no simulation time has passed
+                self._write_held(0)
             writer.close()
         super().destroy_node()
 

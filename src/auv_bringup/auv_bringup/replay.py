@@ -10,12 +10,21 @@ queue of :data:`DEFAULT_DEPTH`). A message logged at t is published at wall time
 /clock: the bag's log time, which the recorder keeps in simulation time. Before the first message of each
 new log time, a rosgraph_msgs/Clock with that time; while waiting for the next message, ticks at
 :data:`CLOCK_RATE` on the wall clock with the bag time reached so far (never past the next message). The bag's
-own /clock channel is not replayed: the generated clock replaces it. ``--no-clock`` publishes no /clock at
-all (nor the recorded one, unless ``--topics`` names /clock).
+own /clock messages are not published: the generated clock replaces them. When all topics play they are
+left out (the other messages carry the same times); when ``--topics`` names /clock they set the pace, so that
+``--topics /clock`` plays the bag's clock: every recorded tick at its time, once (and the wall-clock ticks
+between them). ``--no-clock`` publishes no generated /clock (the recorded one, as recorded, if ``--topics``
+names it).
+
+A pass ends with the bag's last message: a bag recorded by the recorder ends at its mission's last /clock.
 
 Before playing it waits (at most ``--wait`` S, default :data:`MATCH_TIMEOUT`) for every publisher to match
 a subscriber, and at the end (at most :data:`ACK_TIMEOUT`) for reliable subscribers to acknowledge what was
-sent. ``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
+sent. A keep-last queue is never deeper than its topic's messages in the bag (nor the generated clock's
+than the bag's distinct log times), which loses nothing and lets the acknowledgements come at once: Fast DDS
+sends a heartbeat, which is what a subscriber acknowledges, with every sample once a writer's history is
+full, and otherwise only every 3 s; a queue deeper than the messages it will hold kept a replay of a topic
+with few messages (the sonar of a short bag) waiting its full ACK_TIMEOUT past the bag's end. ``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
 
 Exit codes: 0 when the bag has been played; 2 on bad input, with one line on stderr: a missing or
 unreadable file, a file that is not MCAP, a topic named by --topics that the bag does not hold, a selected
@@ -31,7 +40,7 @@ import math
 import signal
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterable, NoReturn
 
@@ -97,6 +106,24 @@ def publisher_qos(offered_yaml: str) -> tuple[QoSProfile, str | None]:
     return QoSProfile(history=history, depth=depth, reliability=reliability, durability=durability), warning
 
 
+def no_deeper_than(profile: QoSProfile, messages: int) -> QoSProfile:
+    """``profile`` with a keep-last queue no deeper than ``messages`` (at least 1): it holds all the same."""
+    if profile.history != HistoryPolicy.KEEP_LAST or profile.depth <= messages:
+        return profile
+    return QoSProfile(history=profile.history, depth=max(1, messages), reliability=profile.reliability,
+                      durability=profile.durability)
+
+
+def fitted_queues(tracks: list[Track], messages: Iterable[BagMessage]) -> tuple[list[Track], int]:
+    """(the tracks with queues no deeper than their messages, the number of distinct log times) of one pass."""
+    counts = dict.fromkeys((track.topic for track in tracks), 0)
+    times = set()
+    for message in messages:
+        counts[message.topic] += 1
+        times.add(message.log_time_ns)
+    return [replace(track, qos=no_deeper_than(track.qos, counts[track.topic])) for track in tracks], len(times)
+
+
 def select_tracks(bag: Path, channels: dict[str, tuple[str, str]], topics: list[str] | None,
                   clock: bool) -> tuple[list[Track], list[str]]:
     """(the tracks to play, warning lines) from the bag's {topic: (type, QoS YAML)}; ReplayError on bad input."""
@@ -106,8 +133,9 @@ def select_tracks(bag: Path, channels: dict[str, tuple[str, str]], topics: list[
             held = ", ".join(sorted(channels)) or "none"
             raise ReplayError(f"{bag}: no topic {', '.join(missing)} in the bag (it holds: {held})")
     wanted = list(channels) if topics is None else list(dict.fromkeys(topics))
-    # the recorded /clock is replaced by the generated one; with --no-clock it is played only if asked for
-    if clock or topics is None:
+    # the recorded /clock is replaced by the generated one; it is played (as the pace of the generated clock,
+    # or with --no-clock as recorded) only if asked for
+    if topics is None:
         wanted = [topic for topic in wanted if topic != interface.CLOCK]
     tracks, warnings = [], []
     for topic in wanted:
@@ -218,12 +246,13 @@ def run(argv: list[str] | None = None) -> int:
         if not topics or reader.message_count == 0:
             print(f"{PROG}: {args.bag}: no messages to play", flush=True)
             return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
-        played = _play(reader, tracks, args)
+        tracks, log_times = fitted_queues(tracks, reader.messages(topics))
+        played = _play(reader, tracks, log_times, args)
     print(f"{PROG}: played {played} messages from {args.bag}", flush=True)
     return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
 
 
-def _play(reader: BagReader, tracks: list[Track], args: argparse.Namespace) -> int:
+def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse.Namespace) -> int:
     import rclpy
     from rclpy.duration import Duration
     from rosgraph_msgs.msg import Clock
@@ -238,19 +267,23 @@ def _play(reader: BagReader, tracks: list[Track], args: argparse.Namespace) -> i
         raise ReplayError(f"cannot start ROS 2: {reason}") from None
     node = rclpy.create_node("auv_replay")
     try:
+        # the generated clock ticks at least once per distinct log time
+        clock_pub = None if args.no_clock else node.create_publisher(Clock, interface.CLOCK,
+                                                                     no_deeper_than(qos.CLOCK, log_times))
+        # with the generated clock, a recorded /clock only sets the pace: play_pass publishes its time
         publishers = {track.topic: node.create_publisher(track.message_class, track.topic, track.qos)
-                      for track in tracks}
-        clock_pub = None if args.no_clock else node.create_publisher(Clock, interface.CLOCK, qos.CLOCK)
+                      for track in tracks if not (track.topic == interface.CLOCK and clock_pub is not None)}
         everyone = list(publishers.values()) + ([clock_pub] if clock_pub is not None else [])
         deadline = time.monotonic() + args.wait
         while time.monotonic() < deadline and any(pub.get_subscription_count() < 1 for pub in everyone):
             time.sleep(0.02)
 
         def publish(message: BagMessage) -> None:
-            publishers[message.topic].publish(message.data)
+            if message.topic in publishers:
+                publishers[message.topic].publish(message.data)
 
         publish_clock = None if clock_pub is None else (lambda t_ns: clock_pub.publish(clock_message(t_ns)))
-        topics = list(publishers)
+        topics = [track.topic for track in tracks]
         print(f"{PROG}: playing {args.bag}: {len(topics)} topic(s) at {args.rate:g}x"
               + (", looping" if args.loop else "") + ("" if clock_pub is None else ", with /clock"), flush=True)
         played = 0
