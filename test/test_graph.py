@@ -22,6 +22,7 @@ from auv_bringup.bag import BagReader
 from auv_common import interface
 from auv_sonar.world import ObstacleWorld, Sphere
 from conftest import PAPER_SCENARIO, PARAMS_FILE, next_domain_id
+from test_bag import STEP_NS, checked_time_range
 
 SHORT = {
     "name": "short", "surge_speed": 1.0, "acceptance_radius": 5.0, "safe_distance": 2.0, "max_time": 120.0,
@@ -79,6 +80,27 @@ def guidance_status(bag: Path) -> dict:
     return last
 
 
+def assert_bag_spans_its_mission(bag: Path, end_s: float | None = None) -> None:
+    """The bag's time range is its mission's, in simulation time: every message from the first /clock (t = 0)
+    to the last, which is the vehicle's last state (its last odometry, within a step: the simulator may be
+    stopped between the two) and, for a run that ends at --max-time, ``end_s``; so are the bag's statistics
+    and chunk indexes. A bag whose recorder was killed has neither those nor the last odometry it had taken
+    (the recorder takes /clock ahead of the rest): its messages are checked against its last /clock."""
+    with BagReader(bag) as reader:
+        truncated = reader.truncated
+        times = [(m.topic, m.log_time_ns) for m in reader.messages()]
+    clock = [t for topic, t in times if topic == interface.CLOCK]
+    odometry = [t for topic, t in times if topic == interface.ODOMETRY]
+    assert clock[0] == 0 and clock == sorted(clock), clock[:3]
+    start, end = min(t for _, t in times), max(t for _, t in times)
+    assert (start, end) == (0, clock[-1]), (start, end, clock[-1])
+    if end_s is not None:
+        assert clock[-1] == round(end_s * 1e9), clock[-1]
+    if not truncated:
+        assert 0 <= clock[-1] - odometry[-1] <= STEP_NS, (clock[-1], odometry[-1])
+        assert checked_time_range(bag) == (start, end)
+
+
 # The paper mission once per method. MPC+SMC runs with 10 % of its QP solves forced to fail at random
 # (issue 8): the nominal MPC+SMC mission is the main job's (make run), and one paper mission fewer keeps
 # CI inside its budget.
@@ -119,6 +141,7 @@ def test_paper_mission_completes_through_the_process_graph_without_collision(pap
     assert code == 0, err[-3000:]
     assert "mission complete" in out and method in out
     assert_paper_mission_completed_without_collision(bag)
+    assert_bag_spans_its_mission(bag)
     failures = int(guidance_status(bag)["qp_failures"])
     if method == "mpc_smc":  # it completes with a tenth of the QP solves failing: ~10 % of ~4350 fell back
         assert failures > 300
@@ -147,7 +170,7 @@ def real_odometry(bag: Path) -> list[tuple[int, bytes]]:
                 if deserialize_message(m.data, Odometry).header.frame_id != FaultInjector.INJECTED]
 
 
-def test_shortened_mission_gives_a_complete_bag_with_every_step(short_run):
+def test_shortened_mission_gives_a_complete_bag_with_every_step_spanning_the_mission(short_run):
     # that a second run is byte for byte the same is checked by the fault-injection run below
     with BagReader(short_run) as reader:
         assert not reader.truncated
@@ -157,7 +180,8 @@ def test_shortened_mission_gives_a_complete_bag_with_every_step(short_run):
                 interface.DIAGNOSTICS, interface.ACTUATORS_COMMANDED}
     assert expected <= topics
     stamps = [t for t, _ in real_odometry(short_run)]  # the first odometry is at t = 0 and every step is there
-    assert len(stamps) > 1000 and stamps[0] == 0 and all(b - a == 20_000_000 for a, b in zip(stamps, stamps[1:]))
+    assert len(stamps) > 1000 and stamps[0] == 0 and all(b - a == STEP_NS for a, b in zip(stamps, stamps[1:]))
+    assert_bag_spans_its_mission(short_run)
 
 
 def test_bag_decodes_with_two_independent_readers(tmp_path):
@@ -181,6 +205,7 @@ def test_bag_decodes_with_two_independent_readers(tmp_path):
             reader.deserialize(raw, connection.msgtype)
             n += 1
     assert n == sum(counts.values()), (n, counts)
+    assert_bag_spans_its_mission(bag, end_s=20.0)
 
 
 VICTIMS = ["simulator", "sonar", "guidance", "controller", "recorder"]
@@ -246,6 +271,7 @@ def test_a_dead_or_stuck_node_stops_the_launcher_naming_it_and_keeps_a_readable_
     with BagReader(run["bag"]) as reader:  # complete (a stopped recorder is continued and finishes its file)
         assert reader.truncated == (victim == "recorder" and fault == "killed")  # or up to its last chunk
         assert sum(1 for _ in reader.messages([interface.ODOMETRY])) > 10
+    assert_bag_spans_its_mission(run["bag"])  # up to where it ended
 
 
 def _alive(pid: int) -> bool:
@@ -436,6 +462,7 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     assert len(odometry) > 1000
     for msg in odometry:  # the simulator's state: never a NaN
         state_from_odometry(msg)
+    assert_bag_spans_its_mission(bag)  # the injected messages, stamped ahead, are logged when they came
 
     counters = node_counters(bag)  # the faults reached the nodes and were counted there
     assert int(counters["auv_sim/simulator"]["rejected_commands"]) > 0
@@ -477,6 +504,7 @@ def test_in_real_time_a_stopped_guidance_gives_the_safe_command_and_control_resu
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 0 and "max-time 24 s reached" in out, err[-3000:]
+    assert_bag_spans_its_mission(bag, end_s=24.0)
 
     commands = [(ns_from_stamp(m.header.stamp) / 1e9, actuators_from_joint_state(m))
                 for m in decoded(bag, interface.ACTUATORS, JointState)]

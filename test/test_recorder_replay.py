@@ -10,6 +10,7 @@ import random
 import signal
 import subprocess
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -29,6 +30,7 @@ from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import (clock_message, joint_state_message, laser_scan_message, ns_from_stamp,
                                  odometry_message)
+from conftest import next_domain_id
 from test_bag import checked_time_range, complete_messages, random_cuts
 
 STEP_NS = 20_000_000  # the lockstep period
@@ -246,6 +248,9 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_com
     topics = f"topics:=[{interface.CLOCK}, {interface.ODOMETRY}]"
     killed = processes.start(recorder_command(tmp_path / "killed.mcap", topics), name="recorder-killed")
     terminated = processes.start(recorder_command(tmp_path / "terminated.mcap", topics), name="recorder-terminated")
+    # and one alone on a domain of its own, where no /clock ever comes: it records its own heartbeats
+    clockless = processes.start(["env", f"ROS_DOMAIN_ID={next_domain_id()}",
+                                 *recorder_command(tmp_path / "clockless.mcap")], name="recorder-clockless")
     assert ros_node.spin_until(lambda: odom.get_subscription_count() >= 2 and clock.get_subscription_count() >= 2,
                                20.0), processes.output(killed) + processes.output(terminated)
     # 10 Hz for 2.5 s: ~20 kB, less than one chunk -- only the once-a-second flush puts it on disk
@@ -257,8 +262,10 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_com
     assert killed.poll() is None and terminated.poll() is None, processes.output(killed)
     os.killpg(killed.pid, signal.SIGKILL)
     os.killpg(terminated.pid, signal.SIGTERM)
+    os.killpg(clockless.pid, signal.SIGTERM)
     killed.wait(timeout=5.0)
     assert terminated.wait(timeout=10.0) == 0, processes.output(terminated)
+    assert clockless.wait(timeout=10.0) == 0, processes.output(clockless)
 
     def positions(reader: BagReader) -> list[float]:
         return [deserialize_message(m.data, Odometry).pose.pose.position.x
@@ -272,6 +279,12 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_com
     with BagReader(tmp_path / "terminated.mcap") as reader:
         assert not reader.truncated, reader.problem
         assert positions(reader) == [0.5 * k for k in range(sent)]
+    # what was held for want of a /clock is not lost: written at 0 when the file is finished
+    with BagReader(tmp_path / "clockless.mcap") as reader:
+        assert not reader.truncated, reader.problem
+        held = list(reader.messages())
+    assert len(held) >= 3 and {m.topic for m in held} == {interface.DIAGNOSTICS}, held
+    assert {m.log_time_ns for m in held} == {0} and checked_time_range(tmp_path / "clockless.mcap") == (0, 0)
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -470,10 +483,15 @@ def test_replay_of_a_bag_cut_at_random_offsets_plays_its_complete_chunks_and_say
         summary = make_reader(f).get_summary()
     assert len(summary.chunk_indexes) >= 5
     cuts = random_cuts(data, summary, seed=8)
-    for cut in cuts:
+
+    def replay_cut(cut: int) -> subprocess.CompletedProcess:
         path = tmp_path / f"cut-{cut}.mcap"
         path.write_bytes(data[:cut])
-        result = run_replay(domain_id, str(path), "--rate", "1000", "--wait", "0")
+        return run_replay(domain_id, str(path), "--rate", "1000", "--wait", "0")
+
+    with ThreadPoolExecutor(max_workers=2) as pool:  # mostly interpreter start-up: two at a time
+        results = list(pool.map(replay_cut, cuts))
+    for cut, result in zip(cuts, results):
         assert_one_line_error(result, f"cut-{cut}.mcap", "truncated", "playing what is readable")
         # /clock is generated, not replayed: the rest of every chunk that lies wholly before the cut is played
         expected = [m for m in complete_messages(data, summary, cut) if m[0] != interface.CLOCK]

@@ -21,10 +21,10 @@ i.e. what a sim-time clock read on its arrival, however late the callback runs. 
 
 Crash safety: :class:`~auv_bringup.bag.BagWriter` writes each chunk as soon as it is complete, and the
 recorder also closes the chunk in progress once per wall-clock second, so a recorder killed with SIGKILL
-leaves a file readable up to its last complete chunk (at most about a second lost). What is held back before the first
-/clock is only in memory until then: a recorder killed before time starts leaves a bag with no messages.
-SIGINT and SIGTERM stop it gracefully: it keeps recording until its subscriptions have been quiet for a moment (at most
-:data:`DRAIN_LIMIT`), then finishes the file (summary, footer).
+leaves a file readable up to its last complete chunk (at most about a second lost). What is held back
+before the first /clock is in memory only: a recorder killed before time starts leaves a bag with no
+messages. SIGINT and SIGTERM stop it gracefully: it keeps recording until its subscriptions have been quiet
+for a moment (at most :data:`DRAIN_LIMIT`), then finishes the file (summary, footer).
 
 /diagnostics, once per wall-clock second: the message count per topic, and ``ready`` = whether every
 recorded topic's subscription has matched at least one publisher (``unmatched`` lists those that have not).

@@ -20,11 +20,14 @@ A pass ends with the bag's last message: a bag recorded by the recorder ends at 
 
 Before playing it waits (at most ``--wait`` S, default :data:`MATCH_TIMEOUT`) for every publisher to match
 a subscriber, and at the end (at most :data:`ACK_TIMEOUT`) for reliable subscribers to acknowledge what was
-sent. A keep-last queue is never deeper than its topic's messages in the bag (nor the generated clock's
-than the bag's distinct log times), which loses nothing and lets the acknowledgements come at once: Fast DDS
-sends a heartbeat, which is what a subscriber acknowledges, with every sample once a writer's history is
-full, and otherwise only every 3 s; a queue deeper than the messages it will hold kept a replay of a topic
-with few messages (the sonar of a short bag) waiting its full ACK_TIMEOUT past the bag's end. ``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
+sent. A keep-last queue is never deeper than the messages its topic has in the bag (the generated clock's
+than the distinct log times played: it ticks at least once at each), which drops nothing within a pass and
+lets the acknowledgements come at once: Fast DDS sends a heartbeat, which is what a subscriber
+acknowledges, with every sample once a writer's history is full, and otherwise only every 3 s; a queue
+deeper than what it would ever hold kept a replay of a topic with few messages (the sonar of a short bag)
+waiting its full ACK_TIMEOUT past the bag's end.
+
+``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
 
 Exit codes: 0 when the bag has been played; 2 on bad input, with one line on stderr: a missing or
 unreadable file, a file that is not MCAP, a topic named by --topics that the bag does not hold, a selected
