@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 
 from auv_bringup.bag import BagReader, BagWriter, message_definition, qos_to_yaml
 from auv_bringup.message_types import message_class, stamp_ns
+from auv_bringup.replay import ACK_TIMEOUT
 from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import (clock_message, joint_state_message, laser_scan_message, ns_from_stamp,
@@ -131,7 +132,7 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     path = serialize_message(path_message(1 * SECOND))
     pubs[interface.PATH].publish(path)  # before the recorder exists: transient local brings it late
     diagnostics: list[DiagnosticArray] = []
-    node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics.append, qos.DIAGNOSTICS)
+    statuses = node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics.append, qos.DIAGNOSTICS)
     recorder = processes.start(recorder_command(bag, "use_sim_time:=false"))  # as the launcher starts it
 
     def matched() -> bool:
@@ -228,6 +229,7 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     # auv-replay plays the bag's own clock (--topics /clock: every recorded tick, once, in order) and ends when
     # the bag does, 1.18 s of simulation at 2x -- a heartbeat logged at its wall-clock stamp would keep it
     # waiting for decades
+    node.destroy_subscription(statuses)  # auv-replay waits for one subscriber per topic: let there be one
     listener = Listener(node, (interface.CLOCK, interface.DIAGNOSTICS))
     proc = replay(processes, ros_node, bag, "--rate", "2", "--topics", interface.CLOCK, interface.DIAGNOSTICS)
     assert proc.returncode == 0, processes.output(proc)
@@ -364,9 +366,9 @@ def assert_ends_when_the_bag_ends(proc: subprocess.Popen, listener: Listener, ba
                                   rate: float) -> None:
     """auv-replay took about the bag's duration over ``rate`` from its first message to its exit."""
     played = proc.ended - listener.first_arrival()  # type: ignore[attr-defined]
-    # the lower bound: it did keep to the timing; the upper: at most the start of the next message to
-    # publish, the acknowledgements and rclpy's shutdown -- not a bag that runs on past its last message
-    assert 0.8 * bag_seconds / rate < played < bag_seconds / rate + 1.5, played
+    # the lower bound: it did keep to the timing; the upper: the wait for the acknowledgements (at most
+    # ACK_TIMEOUT, mostly a few ms) and rclpy's shutdown -- not a bag that runs on past its last message
+    assert 0.8 * bag_seconds / rate < played < bag_seconds / rate + ACK_TIMEOUT + 1.0, played
 
 
 def test_replay_publishes_the_recorded_bytes_in_order_on_scaled_timing_with_clock_then_loops_until_ctrl_c(

@@ -22,10 +22,11 @@ Before playing it waits (at most ``--wait`` S, default :data:`MATCH_TIMEOUT`) fo
 a subscriber, and at the end (at most :data:`ACK_TIMEOUT`) for reliable subscribers to acknowledge what was
 sent. A keep-last queue is never deeper than the messages its topic has in the bag (the generated clock's
 than the distinct log times played: it ticks at least once at each), which drops nothing within a pass and
-lets the acknowledgements come at once: Fast DDS sends a heartbeat, which is what a subscriber
-acknowledges, with every sample once a writer's history is full, and otherwise only every 3 s; a queue
-deeper than what it would ever hold kept a replay of a topic with few messages (the sonar of a short bag)
-waiting its full ACK_TIMEOUT past the bag's end.
+mostly lets the acknowledgements come at once: Fast DDS sends a heartbeat, which is what a subscriber
+acknowledges, with every sample once a writer's history is full, and otherwise only every 3 s. A queue
+deeper than what it would ever hold kept every replay of a topic with few messages (the sonar of a short
+bag) waiting its full ACK_TIMEOUT past the bag's end; now one in a few still does (measured: a topic whose
+last messages come in a burst), never longer.
 
 ``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
 
