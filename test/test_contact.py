@@ -23,7 +23,7 @@ from auv_sim.plant import Actuators
 from auv_sim.simulation import Simulation, SimulationSettings
 from auv_sonar.world import Box, ObstacleWorld, Sphere, VerticalCylinder
 from conftest import PARAMS_FILE
-from test_graph import launch
+from test_graph import assert_bag_spans_its_mission, launch
 
 HULL = HullSettings()
 BOW, STERN, RADIUS = 0.611, -(1.33 - 0.611), 0.191 / 2
@@ -149,6 +149,7 @@ def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_
     # where it touched: on the sphere's surface, within the hull's radius
     p = markers[0].pose.position
     assert math.dist((p.x, p.y, p.z), (14.0, 0.0, 5.0)) == pytest.approx(4.0, abs=RADIUS + 0.05)
+    assert_bag_spans_its_mission(bag)  # it ends at the contact
 
     # a study goes on through the contact and counts it; the run still ends with exit 3
     bag = tmp_path / "wall-continue.mcap"
@@ -156,3 +157,4 @@ def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_
     assert code == 3, err
     assert "max-time 30 s reached" in out and "contact" in out and "collision with obstacle 1" in out
     assert len(contact_messages(bag)) >= 1
+    assert_bag_spans_its_mission(bag, end_s=30.0)
