@@ -35,6 +35,7 @@ from typing import Any, Iterable
 import yaml
 
 from auv_bringup.scenario import Scenario, ScenarioError, load_scenario, load_yaml
+from auv_common.ament import ensure_own_prefix, executable_path
 from auv_common.interface import HEARTBEAT_PERIOD
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_COLLISION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -452,6 +453,7 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
 
 def run(argv: list[str] | None = None) -> int:
     args = _arguments(argv)
+    ensure_own_prefix()  # the nodes are found in, and inherit, the ament index of this tool's own prefix
     scenario = load_scenario(args.scenario)
     base = _load_params(args.params)
     if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
@@ -472,8 +474,6 @@ def run(argv: list[str] | None = None) -> int:
     bag.parent.mkdir(parents=True, exist_ok=True)
     work = bag.with_suffix(".d")
     (work / "logs").mkdir(parents=True, exist_ok=True)
-    from auv_common.ament import executable_path
-
     processes = {}
     for name, package, executable in NODES:
         params_file = work / f"{name}.yaml"
@@ -487,7 +487,6 @@ def run(argv: list[str] | None = None) -> int:
     if bag.exists():
         bag.unlink()
     env = dict(os.environ)
-    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     guidance_period_ns = round(float(params["guidance"].get("period", 0.1)) * 1e9)
     scan_period_ns = round(float(params["sonar"].get("scan_period", 0.5)) * 1e9)
     tty = sys.stderr.isatty()

@@ -53,6 +53,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from auv_bringup.bag import BagError, BagMessage, BagReader, qos_from_yaml
 from auv_bringup.message_types import message_class
 from auv_common import interface
+from auv_common.ament import ensure_own_prefix
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 130, 143
 MATCH_TIMEOUT = 2.0   # s (wall): longest wait for subscribers before playing
@@ -305,6 +306,7 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
 
 
 def main(argv: list[str] | None = None) -> None:
+    ensure_own_prefix()
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         code = run(argv)

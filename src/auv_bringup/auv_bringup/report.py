@@ -38,6 +38,7 @@ import numpy as np
 from auv_bringup import report_verdicts as verdicts
 from auv_bringup.bag import BagError, BagReader
 from auv_common import interface
+from auv_common.ament import ensure_own_prefix
 from auv_common.interface import NANOSECONDS
 
 # --------------------------------------------------------------------------------------------------------------
@@ -890,6 +891,7 @@ def _unique_names(paths: Sequence[Path]) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    ensure_own_prefix()
     parser = argparse.ArgumentParser(prog="auv-report", description="Metrics (SPEC §11), figures (the paper's "
                                      "Figs. 3-6) and a report comparing recorded missions.")
     parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="MCAP bags recorded by auv-launch")

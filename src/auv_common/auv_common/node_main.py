@@ -21,6 +21,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from auv_common import interface, qos
+from auv_common.ament import ensure_own_prefix
 from auv_common.messages import heartbeat_message
 from auv_common.parameters import ConfigurationError
 
@@ -68,6 +69,7 @@ def start_heartbeat(node: Node) -> None:
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """rclpy.init, build the node, spin until it exits or the process is told to stop, shut down."""
     args = sys.argv if args is None else args
+    ensure_own_prefix()  # run from a venv without AMENT_PREFIX_PATH (the recorder reads .msg files from the index)
     problem = _unreadable_params_file(args)
     if problem:
         print(f"{name}: {problem}", file=sys.stderr)
