@@ -23,6 +23,7 @@ import copy
 import importlib
 import math
 import os
+import shutil
 import signal
 import struct
 import subprocess
@@ -34,25 +35,28 @@ from typing import Any, Iterable
 
 import yaml
 
+from auv_bringup import graph
+from auv_bringup.graph import NODE_NAMES, NODES
 from auv_bringup.scenario import Scenario, ScenarioError, load_scenario, load_yaml
+from auv_common import interface
 from auv_common.ament import ensure_own_prefix, executable_path
 from auv_common.interface import HEARTBEAT_PERIOD
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_COLLISION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
-# (node name, package, executable); the simulator owns time
-NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"),
-         ("guidance", "auv_guidance", "guidance"), ("controller", "auv_control", "controller"),
-         ("simulator", "auv_sim", "simulator"))
 
 # The nodes work from the stamps of the messages they answer, not from their own clock, and the recorder
 # reads /clock itself to log in simulation time: use_sim_time's TimeSource would cost every node one
 # more /clock callback per step for nothing.
 ON_SIM_TIME: tuple[str, ...] = ()
-ODOMETRY_SUBSCRIBERS = ("recorder", "sonar", "guidance", "controller")  # + this launcher's monitor
 MISSION_COMPLETE = "mission complete"
 CONTACT_STATUS = "auv_sim/contact"  # the simulator's /diagnostics status of a contact (auv_sim.simulator_node)
 HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
+STARTUP_WAIT = 60.0        # s (wall): for the nodes the launcher starts to be discovered
+WIRING_TIMEOUT = 60.0      # s (wall): then for every endpoint of the graph (graph.expected_endpoints)
+EXTERNAL_WAIT = 120.0      # s (wall): default --external-timeout, for a node the user starts by hand
+STARTUP_TIMEOUT_MAX = 3600.0  # s: the simulator's largest startup_timeout
+PRESENCE_PERIOD = 0.5      # s (wall): how often the graph is looked at for an external node
 
 
 def _node_module(node: str) -> str:
@@ -83,8 +87,13 @@ def _floats(values) -> list[float]:
 
 
 def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, realtime: float,
-                    max_time: float, overrides: list[tuple[str, str, Any]]) -> dict[str, dict]:
-    """{node: ros__parameters} from the params file, the scenario and the command line."""
+                    max_time: float, overrides: list[tuple[str, str, Any]], external_wait: float = 0.0
+                    ) -> dict[str, dict]:
+    """{node: ros__parameters} from the params file, the scenario and the command line.
+
+    ``external_wait``: how long the launcher waits for an external node to join (0: none is external);
+    the simulator then waits as long for its first step.
+    """
     law, controller = METHODS[method]
     params = {}
     for node, _, _ in NODES:
@@ -100,8 +109,6 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
         "uncertainty_start": _floats(w.start for w in scenario.uncertainty),
         "uncertainty_end": _floats(w.end for w in scenario.uncertainty),
         "uncertainty_scale": _floats(w.scale for w in scenario.uncertainty),
-        "min_odometry_subscribers": len(ODOMETRY_SUBSCRIBERS) + 1,
-        "min_clock_subscribers": 1,  # the recorder
         "realtime_rate": float(realtime), "max_time": float(max_time), "wait_for_start": True,
     })
     obstacles = {"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
@@ -130,11 +137,13 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
         sim["command_timeout"] = 120.0
         ctrl["setpoint_timeout"] = 120.0
         guidance["scan_timeout"] = 120.0
+    if external_wait:  # the rest of the graph is up long before a node the user starts by hand
+        sim["startup_timeout"] = min(STARTUP_TIMEOUT_MAX, max(float(sim.get("startup_timeout", 0.0)),
+                                                              external_wait + WIRING_TIMEOUT))
     params["recorder"]["output"] = str(bag)
     for node, name, value in overrides:
         if node not in params:
-            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: no node '{node}' "
-                                          f"(nodes: {', '.join(n for n, _, _ in NODES)})")
+            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: no node '{node}' (nodes: {', '.join(NODE_NAMES)})")
         try:
             _set(params[node], name, value)
         except ValueError as exc:
@@ -158,6 +167,7 @@ class Sources:
     base: dict             # the params file as read
     overrides: list        # (node, name, value, the --set text)
     max_time_flag: bool    # --max-time was given
+    method: str = ""       # --method, which sets both laws and the reference lag
 
     def of(self, node: str, name: str, value: Any) -> str:
         for n, key, _, text in reversed(self.overrides):
@@ -169,6 +179,8 @@ class Sources:
             return "--realtime"
         if node == "simulator" and name == "max_time" and self.max_time_flag:
             return "--max-time"
+        if (node, name) in (("guidance", "method"), ("controller", "method"), ("controller", "reference_lag")):
+            return f"--method {self.method}"
         from auv_common.settings import flatten_parameters
 
         section = flatten_parameters(self.base.get(node, {}).get("ros__parameters", {}))
@@ -215,6 +227,25 @@ def check_node_parameters(params: dict[str, dict], sources: Sources) -> dict[str
     return checked
 
 
+def check_graph(params: dict[str, dict], sources: Sources, external: Iterable[str]) -> None:
+    """The checks across nodes, which no node can make on its own: one line (LaunchError) on the first."""
+    law, controller = params["guidance"]["method"], params["controller"]["method"]
+    if controller == "pid" and law != "los" and "guidance" not in external:
+        found = " + ".join(dict.fromkeys(sources.of(node, "method", value)
+                                         for node, value in (("controller", controller), ("guidance", law))))
+        raise LaunchError(EXIT_USAGE, f"{found}: controller.method 'pid' needs guidance.method 'los': the PID "
+                                      f"follows the LOS law's {interface.ATTITUDE_REFERENCE}, which the "
+                                      f"'{law}' law does not publish")
+
+
+def wire_simulator(params: dict[str, dict], expected: dict[str, tuple[int, int]], user_set: Iterable[str]) -> None:
+    """The simulator takes its first step once /auv/odom and /clock have as many subscribers as the wired
+    graph has (``expected``), unless the user set them (``user_set``: the simulator's --set names)."""
+    for name, topic in (("min_odometry_subscribers", interface.ODOMETRY), ("min_clock_subscribers", interface.CLOCK)):
+        if name not in user_set:
+            params["simulator"][name] = expected.get(topic, (0, 0))[1]
+
+
 def _parse_override(text: str) -> tuple[str, str, Any]:
     key, sep, value = text.partition("=")
     node, dot, name = key.partition(".")
@@ -237,10 +268,9 @@ def _load_params(path: Path) -> dict:
         raise LaunchError(EXIT_USAGE, f"{path.name}{where}: not valid YAML") from None
     if not isinstance(data, dict):
         raise LaunchError(EXIT_USAGE, f"{path.name}: not a ROS 2 params file (a mapping of node sections)")
-    unknown = [key for key in data if key not in {n for n, _, _ in NODES}]
+    unknown = [key for key in data if key not in NODE_NAMES]
     if unknown:
-        raise LaunchError(EXIT_USAGE, f"{path.name}: {unknown[0]}: unknown node section "
-                                      f"(nodes: {', '.join(n for n, _, _ in NODES)})")
+        raise LaunchError(EXIT_USAGE, f"{path.name}: {unknown[0]}: unknown node section (nodes: {', '.join(NODE_NAMES)})")
     for node, section in data.items():  # NODE: {ros__parameters: {...}}, nothing else (rcl would ignore it)
         if not isinstance(section, dict) or set(section) != {"ros__parameters"}:
             found = (", ".join(repr(k) for k in section) or "an empty section") if isinstance(section, dict) \
@@ -263,6 +293,7 @@ class NodeProcess:
     log_path: Path
     process: subprocess.Popen | None = None
     log: Any = None
+    interrupted: bool = False
 
     def start(self, env: dict) -> None:
         self.log = open(self.log_path, "w")
@@ -283,6 +314,7 @@ class NodeProcess:
     def interrupt(self) -> None:
         """SIGINT to the process group, continued first: a stopped process cannot take it."""
         if self.process is not None and self.process.poll() is None:
+            self.interrupted = True
             try:
                 os.killpg(self.process.pid, signal.SIGCONT)
                 os.killpg(self.process.pid, signal.SIGINT)
@@ -290,10 +322,12 @@ class NodeProcess:
                 pass
 
     def stop(self, timeout: float) -> None:
+        """Interrupt (once: a second SIGINT would land in the node's own shutdown), wait, then SIGKILL."""
         if self.process is None:
             return
         if self.process.poll() is None:
-            self.interrupt()
+            if not self.interrupted:
+                self.interrupt()
             try:
                 self.process.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
@@ -329,12 +363,15 @@ class Progress:
 class Monitor:
     """An rclpy node in the launcher: progress, completion and which node stopped answering."""
 
-    def __init__(self) -> None:
+    def __init__(self, answer_topics: Iterable[str] = ()) -> None:
+        """``answer_topics``: loop topics to follow the stamps of, for the nodes that publish none of our
+        diagnostics (external ones; graph.ANSWER_TOPICS)."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
 
+        from auv_bringup.message_types import message_class
         from auv_common import interface, qos
 
         self.interface = interface
@@ -350,6 +387,9 @@ class Monitor:
         self.node.create_subscription(Odometry, interface.ODOMETRY, self._stamper(interface.ODOMETRY), qos.LOCKSTEP,
                                       raw=True)
         self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, qos.DIAGNOSTICS)
+        for topic in answer_topics:
+            self.node.create_subscription(message_class(interface.RECORDED_TOPICS[topic]), topic,
+                                          self._stamper(topic), qos.TOPIC_QOS[topic], raw=True)
 
     def _stamper(self, topic: str):
         def on_message(data: bytes) -> None:
@@ -362,6 +402,8 @@ class Monitor:
                 if p.first_odometry_wall is None:
                     p.first_odometry_wall = p.progress_wall
                 p.stamps[topic] = t
+            elif topic != self.interface.ODOMETRY:
+                p.stamps[topic] = max(t, p.stamps.get(topic, -1))
             p.messages += 1
         return on_message
 
@@ -412,15 +454,22 @@ class Monitor:
         name = max(silence, key=silence.__getitem__)
         return (name, silence[name]) if silence[name] > timeout else None
 
-    def stalled_node(self, guidance_period_ns: int, scan_period_ns: int) -> str:
-        """The node whose answer for the current step is missing (its heartbeat says it is alive)."""
+    def stalled_node(self, guidance_period_ns: int, scan_period_ns: int, answers: dict[str, str]) -> str:
+        """The node whose answer for the current step is missing (its heartbeat says it is alive).
+
+        ``answers``: node -> the key of ``progress.stamps`` that says how far it has answered (its
+        diagnostics status, or the topic it answers on); no "sonar" when the guidance does not wait for
+        scans, "controller" only when its commands are followed (an external simulator or controller).
+        """
         s = self.progress.stamps
         t = s.get(self.interface.ODOMETRY, -1)
         due = t - t % guidance_period_ns  # the latest guidance step
-        if due % scan_period_ns == 0 and s.get("auv_sonar/sonar", -1) < due:
+        if "sonar" in answers and due % scan_period_ns == 0 and s.get(answers["sonar"], -1) < due:
             return "sonar"
-        if s.get("auv_guidance/guidance", -1) < due:
+        if s.get(answers["guidance"], -1) < due:
             return "guidance"
+        if "controller" in answers and s.get(answers["controller"], -1) >= t:
+            return "simulator"  # the command for the latest odometry is out: the next odometry is missing
         return "controller"  # the simulator waits for the controller's answer on every step
 
     def close(self) -> None:
@@ -448,106 +497,154 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--stall-timeout", type=float, default=15.0, metavar="S",
                         help="wall seconds without a node's heartbeat, or without simulation time moving, "
                              "before the run fails naming the stuck node")
+    parser.add_argument("--external", action="append", default=[], choices=NODE_NAMES, metavar="NODE",
+                        help="do not start NODE: the user starts their own, named NODE, with the params file "
+                             "the launcher writes to <bag>.d/NODE.yaml (repeatable)")
+    parser.add_argument("--external-timeout", type=float, default=EXTERNAL_WAIT, metavar="S",
+                        help=f"wall seconds to wait for an external node to join (default {EXTERNAL_WAIT:g})")
     return parser.parse_args(argv)
 
 
-def run(argv: list[str] | None = None) -> int:
-    args = _arguments(argv)
-    ensure_own_prefix()  # the nodes are found in, and inherit, the ament index of this tool's own prefix
+@dataclass(frozen=True)
+class Plan:
+    """A run as decided before anything is written or started."""
+
+    scenario: Scenario
+    method: str
+    params: dict[str, dict]                # node -> its checked ros__parameters, as its params file holds them
+    bag: Path
+    max_time: float
+    external: frozenset[str]               # nodes the user starts (--external)
+    expected: dict[str, tuple[int, int]]   # the wired graph: graph.expected_endpoints
+
+
+def plan_run(args: argparse.Namespace) -> Plan:
+    """Every check of the command line, the scenario and the parameters; LaunchError or ScenarioError (one
+    line, exit 2) on the first that fails."""
     scenario = load_scenario(args.scenario)
     base = _load_params(args.params)
     if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
         raise LaunchError(EXIT_USAGE, f"--realtime {args.realtime}: must be a positive rate")
     if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
         raise LaunchError(EXIT_USAGE, f"--max-time {args.max_time}: must be a positive time")
-    max_time = args.max_time or scenario.max_time
-    bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
     if not (math.isfinite(args.stall_timeout) and args.stall_timeout > HEARTBEAT_LATE):
         raise LaunchError(EXIT_USAGE, f"--stall-timeout {args.stall_timeout}: must be longer than {HEARTBEAT_LATE:g} s "
                                       f"(a heartbeat comes every {HEARTBEAT_PERIOD:g} s)")
+    longest = STARTUP_TIMEOUT_MAX - WIRING_TIMEOUT
+    if not (math.isfinite(args.external_timeout) and 0 < args.external_timeout <= longest):
+        raise LaunchError(EXIT_USAGE, f"--external-timeout {args.external_timeout}: must be a time in (0, {longest:g}] s")
+    external = frozenset(args.external)
+    max_time = args.max_time or scenario.max_time
+    bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
     overrides = [("simulator", "contact_action", args.on_contact)] + [_parse_override(text) for text in args.set]
     texts = [f"--on-contact {args.on_contact}"] + list(args.set)
-    params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides)
+    params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides,
+                             external_wait=args.external_timeout if external else 0.0)
     sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, texts)],
-                      args.max_time is not None)
-    params = check_node_parameters(params, sources)  # nothing is written or started before this
-    bag.parent.mkdir(parents=True, exist_ok=True)
+                      args.max_time is not None, args.method)
+    params = check_node_parameters(params, sources)
+    check_graph(params, sources, external)
+    expected = graph.expected_endpoints(params, external)
+    wire_simulator(params, expected, {name for node, name, _ in overrides if node == "simulator"})
+    return Plan(scenario, args.method, params, bag, max_time, external, expected)
+
+
+def prepare_output(bag: Path) -> bool:
+    """The bag's directory and ``<bag>.d/logs/``, and a bag that can be written, before any node starts.
+
+    One line (LaunchError, exit 2) naming the path if not. Returns whether ``<bag>.d`` was created here:
+    a start that fails before any node runs removes it again, as there is nothing in it to look at.
+    """
     work = bag.with_suffix(".d")
-    (work / "logs").mkdir(parents=True, exist_ok=True)
+    created = not work.exists()
+    try:
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        existed = bag.exists()
+        with open(bag, "ab"):  # can the recorder create (or replace) it?
+            pass
+        if not existed:
+            bag.unlink()
+        (work / "logs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LaunchError(EXIT_USAGE, f"--bag {bag}: cannot write {exc.filename or bag}: "
+                                      f"{exc.strerror or exc}") from None
+    return created
+
+
+def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:
+    """One params file per node in ``work`` -- an external node's too, to start it with -- and the processes
+    of the nodes the launcher starts, in the order of graph.NODES."""
     processes = {}
     for name, package, executable in NODES:
         params_file = work / f"{name}.yaml"
-        params_file.write_text(yaml.safe_dump({name: {"ros__parameters": params[name]}}, sort_keys=False))
+        try:
+            params_file.write_text(yaml.safe_dump({name: {"ros__parameters": plan.params[name]}}, sort_keys=False))
+        except OSError as exc:
+            raise LaunchError(EXIT_USAGE, f"--bag {plan.bag}: cannot write {params_file}: {exc.strerror}") from None
+        if name in plan.external:
+            continue
         try:
             path = executable_path(package, executable)
         except FileNotFoundError as exc:
             raise LaunchError(EXIT_USAGE, str(exc)) from None
         processes[name] = NodeProcess(name, [path, "--ros-args", "--params-file", str(params_file)],
                                       work / "logs" / f"{name}.log")
+    return processes
+
+
+def answer_keys(plan: Plan) -> dict[str, str]:
+    """node -> where the monitor reads how far it has answered the loop (see Monitor.stalled_node): its
+    diagnostics status, or for an external node, which need not publish ours, the topic it answers on."""
+    keys = {"guidance": "auv_guidance/guidance"}
+    if plan.params["guidance"].get("use_sonar", True):
+        keys["sonar"] = "auv_sonar/sonar"
+    for node in list(keys):
+        if node in plan.external:
+            keys[node] = graph.ANSWER_TOPICS[node]
+    if plan.external & {"controller", "simulator"}:
+        keys["controller"] = graph.ANSWER_TOPICS["controller"]
+    return keys
+
+
+def run(argv: list[str] | None = None) -> int:
+    args = _arguments(argv)
+    ensure_own_prefix()  # the nodes are found in, and inherit, the ament index of this tool's own prefix
+    plan = plan_run(args)  # nothing is written or started before this
+    bag, work = plan.bag, plan.bag.with_suffix(".d")
+    created = prepare_output(bag)
+    try:
+        processes = node_processes(plan, work)
+    except LaunchError:
+        if created:
+            shutil.rmtree(work, ignore_errors=True)
+        raise
     if bag.exists():
         bag.unlink()
+    for name in sorted(plan.external):
+        print(f"auv-launch: --external {name}: start your node, named '{name}', with --ros-args --params-file "
+              f"{(work / f'{name}.yaml').resolve()} (waiting up to {args.external_timeout:g} s)", flush=True)
     env = dict(os.environ)
-    guidance_period_ns = round(float(params["guidance"].get("period", 0.1)) * 1e9)
-    scan_period_ns = round(float(params["sonar"].get("scan_period", 0.5)) * 1e9)
+    answers = answer_keys(plan)
     tty = sys.stderr.isatty()
     started_wall = time.monotonic()
-    monitor = Monitor()
+    monitor = Monitor(answer_topics=[key for key in answers.values() if key.startswith("/")])
     interrupted = False
     outcome = collision = None
     try:
         # all at once; time starts when every endpoint of the loop is discovered (/auv/start), so that no
         # first message is lost to a reader its writer has not matched yet
-        for name in ("recorder", "sonar", "guidance", "controller", "simulator"):
-            processes[name].start(env)
-        _wait_for_nodes(monitor, processes, {"recorder", "sonar", "guidance", "controller", "simulator"}, 60.0)
-        _wait_for_endpoints(monitor, processes, expected_endpoints(args.method), 60.0)
+        for process in processes.values():
+            process.start(env)
+        _wait_for_nodes(monitor, processes, set(processes), STARTUP_WAIT,
+                        f"not discovered within {STARTUP_WAIT:g} s")
+        if plan.external:
+            _wait_for_nodes(monitor, processes, set(plan.external), args.external_timeout,
+                            f"(external) did not join within {args.external_timeout:g} s (--external-timeout); "
+                            f"start each as a node of that name with its params file in {work}")
+        _wait_for_endpoints(monitor, processes, plan.expected, WIRING_TIMEOUT)
         monitor.spin(0.2)  # discovery seen here is a few packets ahead of matching elsewhere
         monitor.start_time()
-        started_time_wall = time.monotonic()
-        last_draw = 0.0
-        while True:
-            monitor.spin(0.05)
-            p = monitor.progress
-            if p.complete:
-                outcome = "mission complete"
-                break
-            sim_code = processes["simulator"].exit_code()
-            if sim_code == 0:
-                outcome = f"max-time {max_time:g} s reached"
-                break
-            if sim_code == EXIT_COLLISION:
-                collision = processes["simulator"].last_line()
-                collision = collision[collision.find("collision with"):] if "collision with" in collision else (
-                    monitor.progress.contacts[0] if monitor.progress.contacts else "collision with an obstacle")
-                break
-            for name, proc in processes.items():
-                code = proc.exit_code()
-                if code is not None and not (name == "simulator" and code in (0, EXIT_COLLISION)):
-                    reason = proc.last_line()
-                    # the simulator gives up (exit 1) when its command does not come: name who is stuck
-                    gave_up = name == "simulator" and code == 1 and "no actuator command" in reason
-                    stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns) if gave_up else name
-                    if gave_up:
-                        raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
-                                                        f"(the simulator gave up: {reason})")
-                    raise LaunchError(EXIT_FAILURE, f"node '{name}' died (exit code {code}) at t = {p.time_s:.2f} s"
-                                                    + (f": {reason}" if reason else ""))
-            silent = monitor.silent_node(processes, started_time_wall, args.stall_timeout)
-            if silent:  # stopped, hung or stuck in a callback: no heartbeat, whether or not the loop goes on
-                raise LaunchError(EXIT_FAILURE, f"node '{silent[0]}' stopped answering at t = {p.time_s:.2f} s "
-                                                f"(no heartbeat for {silent[1]:.1f} s)")
-            if p.first_odometry_wall is not None and time.monotonic() - p.progress_wall > args.stall_timeout:
-                # alive but not answering: the oldest heartbeat, if it is late, else the missing answer
-                late = monitor.silent_node(processes, started_time_wall, HEARTBEAT_LATE)
-                stuck = late[0] if late else monitor.stalled_node(guidance_period_ns, scan_period_ns)
-                raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
-                                                f"(no progress for {args.stall_timeout:g} s)")
-            if tty and time.monotonic() - last_draw > 0.25:
-                last_draw = time.monotonic()
-                wall = time.monotonic() - started_wall
-                sys.stderr.write(f"\r  t = {p.time_s:7.1f} s   leg {p.leg}/{p.legs}   to go {p.to_go:6.1f} m   "
-                                 f"wall {wall:6.1f} s ")
-                sys.stderr.flush()
+        outcome, collision = supervise(plan, monitor, processes, answers, args.stall_timeout, started_wall, tty)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -559,27 +656,91 @@ def run(argv: list[str] | None = None) -> int:
     if interrupted:
         raise LaunchError(EXIT_INTERRUPTED, f"interrupted at t = {monitor.progress.time_s:.2f} s; bag kept: {bag}")
     p = monitor.progress
+    label = f"{plan.scenario.name} {plan.method}" + (f" (external {', '.join(sorted(plan.external))})"
+                                                     if plan.external else "")
     if collision is not None:  # a failed mission: one line, the bag kept
-        raise LaunchError(EXIT_COLLISION, f"{scenario.name} {args.method}: {collision}; bag kept: {bag}")
+        raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
     startup = (p.first_odometry_wall or time.monotonic()) - started_wall
     loop_wall = max(1e-9, p.progress_wall - (p.first_odometry_wall or p.progress_wall))
     contacts = (f"; {len(p.contacts)} contact{'s' if len(p.contacts) > 1 else ''}, the first: {p.contacts[0]}"
                 if p.contacts else "")
-    print(f"auv-launch: {scenario.name} {args.method}: {outcome} at t = {p.time_s:.2f} s{contacts}; {wall:.1f} s wall "
+    print(f"auv-launch: {label}: {outcome} at t = {p.time_s:.2f} s{contacts}; {wall:.1f} s wall "
           f"(graph start-up {startup:.1f} s, loop {p.time_s / loop_wall:.1f}× real time); bag {bag}")
     return EXIT_COLLISION if p.contacts else EXIT_OK
 
 
-def expected_endpoints(method: str) -> dict[str, tuple[int, int]]:
-    """topic -> (publishers, subscribers) the wired graph has (the monitor's own subscriptions included)."""
-    from auv_common import interface as i
+def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], answers: dict[str, str],
+              stall_timeout: float, started_wall: float, tty: bool) -> tuple[str | None, str | None]:
+    """Watch the running graph until the mission completes, max-time is reached or the hull touches an
+    obstacle: (outcome, None) or (None, the collision line). LaunchError (exit 1) naming the node that died,
+    fell silent or stopped answering.
 
-    law, controller = METHODS[method]
-    return {
-        i.CLOCK: (1, 1), i.ODOMETRY: (1, 5), i.SONAR: (1, 2), i.SETPOINT: (1, 2), i.ACTUATORS: (1, 2),
-        i.ACTUATORS_COMMANDED: (1, 1), i.PATH_ERROR: (1, 1), i.AVOIDANCE: (1, 1),
-        i.ATTITUDE_REFERENCE: (1, 2 if controller == "pid" else 1), i.DIAGNOSTICS: (5, 2), i.CONTACT: (1, 1),
-    }
+    Liveness: a node the launcher started is judged by its process and its heartbeat. An external node has
+    no process here and need not beat: it is judged by its heartbeat once it has sent one, by its presence
+    in the graph, and -- like every node -- by the loop's progress (simulation time moving forward).
+    """
+    started_time_wall = time.monotonic()
+    guidance_period_ns = round(float(plan.params["guidance"].get("period", 0.1)) * 1e9)
+    scan_period_ns = round(float(plan.params["sonar"].get("scan_period", 0.5)) * 1e9)
+    simulator = processes.get("simulator")
+    last_draw = last_presence = 0.0
+    while True:
+        monitor.spin(0.05)
+        p = monitor.progress
+        if p.complete:
+            return "mission complete", None
+        sim_code = simulator.exit_code() if simulator is not None else None
+        if sim_code == 0 or (simulator is None and p.time_s >= plan.max_time):
+            return f"max-time {plan.max_time:g} s reached", None
+        if sim_code == EXIT_COLLISION:
+            line = simulator.last_line()
+            return None, (line[line.find("collision with"):] if "collision with" in line else
+                          p.contacts[0] if p.contacts else "collision with an obstacle")
+        for name, proc in processes.items():
+            code = proc.exit_code()
+            if code is not None and not (name == "simulator" and code in (0, EXIT_COLLISION)):
+                reason = proc.last_line()
+                # the simulator gives up (exit 1) when its command does not come: name who is stuck
+                gave_up = name == "simulator" and code == 1 and "no actuator command" in reason
+                if gave_up:
+                    stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns, answers)
+                    raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
+                                                    f"(the simulator gave up: {reason})")
+                raise LaunchError(EXIT_FAILURE, f"node '{name}' died (exit code {code}) at t = {p.time_s:.2f} s"
+                                                + (f": {reason}" if reason else ""))
+        if plan.external and time.monotonic() - last_presence > PRESENCE_PERIOD:
+            last_presence = time.monotonic()
+            gone = sorted(plan.external - monitor.nodes_seen())
+            if gone:
+                raise LaunchError(EXIT_FAILURE, f"external node '{gone[0]}' left the graph at t = {p.time_s:.2f} s")
+        watched = list(processes) + [name for name in sorted(plan.external) if name in p.heard]
+        silent = monitor.silent_node(watched, started_time_wall, stall_timeout)
+        if silent:  # stopped, hung or stuck in a callback: no heartbeat, whether or not the loop goes on
+            raise LaunchError(EXIT_FAILURE, f"node '{silent[0]}' stopped answering at t = {p.time_s:.2f} s "
+                                            f"(no heartbeat for {silent[1]:.1f} s)")
+        if (p.first_odometry_wall is not None or plan.external) and \
+                time.monotonic() - max(p.progress_wall, started_time_wall) > stall_timeout:
+            # alive but not answering: the oldest heartbeat, if it is late, else the missing answer
+            late = monitor.silent_node(watched, started_time_wall, HEARTBEAT_LATE)
+            stuck = late[0] if late else monitor.stalled_node(guidance_period_ns, scan_period_ns, answers)
+            raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
+                                            f"(no progress for {stall_timeout:g} s)")
+        if tty and time.monotonic() - last_draw > 0.25:
+            last_draw = time.monotonic()
+            wall = time.monotonic() - started_wall
+            sys.stderr.write(f"\r  t = {p.time_s:7.1f} s   leg {p.leg}/{p.legs}   to go {p.to_go:6.1f} m   "
+                             f"wall {wall:6.1f} s ")
+            sys.stderr.flush()
+
+
+def _raise_if_exited(processes: dict[str, NodeProcess]) -> None:
+    """LaunchError naming the first node that has exited during the start (exit 2 if it refused its parameters)."""
+    for name, proc in processes.items():
+        code = proc.exit_code()
+        if code is not None:
+            reason = proc.last_line()
+            raise LaunchError(EXIT_FAILURE if code != 2 else EXIT_USAGE,
+                              f"node '{name}' exited at start-up (exit code {code})" + (f": {reason}" if reason else ""))
 
 
 def _wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, tuple[int, int]],
@@ -590,41 +751,37 @@ def _wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, t
                    if monitor.node.count_publishers(topic) < p or monitor.node.count_subscribers(topic) < s_]
         if not missing:
             return
-        for name, proc in processes.items():
-            if proc.exit_code() is not None:
-                raise LaunchError(EXIT_FAILURE, f"node '{name}' exited at start-up (exit code {proc.exit_code()})"
-                                                f": {proc.last_line()}")
+        _raise_if_exited(processes)
         if time.monotonic() > deadline:
-            raise LaunchError(EXIT_FAILURE, f"the graph is not wired after {timeout:g} s: {', '.join(missing)}")
+            raise LaunchError(EXIT_FAILURE, f"the graph is not wired after {timeout:g} s: {', '.join(missing)} "
+                                            f"(topic (publishers/subscribers) expected)")
         monitor.spin(0.05)
 
 
-def _wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout: float) -> None:
+def _wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout: float, failure: str) -> None:
+    """Until every node of ``names`` is in the graph; LaunchError "node(s) … ``failure``" after ``timeout``."""
     deadline = time.monotonic() + timeout
     while True:
-        for name in names:
-            code = processes[name].exit_code()
-            if code is not None:
-                reason = processes[name].last_line()
-                raise LaunchError(EXIT_FAILURE if code != 2 else EXIT_USAGE,
-                                  f"node '{name}' exited at start-up (exit code {code})" + (f": {reason}" if reason else ""))
+        _raise_if_exited(processes)
         missing = names - monitor.nodes_seen()
         if not missing:
             return
         if time.monotonic() > deadline:
-            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(sorted(missing))} not discovered within {timeout:g} s")
+            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(sorted(missing))} {failure}")
         monitor.spin(0.1)
 
 
-def _stop_all(processes: dict) -> None:
-    """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes."""
-    order = ["simulator", "sonar", "guidance", "controller", "recorder"]
-    for name in order[:-1]:
+def _stop_all(processes: dict[str, NodeProcess]) -> None:
+    """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes.
+    An external node is the user's: it is left running."""
+    order = [name for name in ("simulator", "sonar", "guidance", "controller") if name in processes]
+    for name in order:
         processes[name].interrupt()
-    for name in order[:-1]:
+    for name in order:
         processes[name].stop(timeout=5.0)
-    time.sleep(0.2)
-    processes["recorder"].stop(timeout=10.0)
+    if "recorder" in processes:
+        time.sleep(0.2)
+        processes["recorder"].stop(timeout=10.0)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,0 +1,100 @@
+"""The graph auv-launch wires: which node publishes and subscribes which topic, given its parameters.
+
+ROS-free. The launcher lets time start (/auv/start) only once every endpoint counted here is discovered,
+so the count must follow the parameters: a guidance with ``use_sonar: false`` has no /auv/sonar
+subscription, a recorder records only its ``topics``, only the PID subscribes /auv/attitude_reference.
+Each entry mirrors what the node's ``__init__`` creates.
+
+An *external* node (``auv-launch --external NODE``: the user's own, started by hand) is held to less: only
+the endpoints the rest of the loop waits for (:func:`loop_endpoints`), since a foreign node need not
+publish our diagnostics, path errors or avoidance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Mapping
+
+from auv_common import interface as i
+
+# (node name, package, executable) in the order the launcher starts them; the simulator owns time
+NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"),
+         ("guidance", "auv_guidance", "guidance"), ("controller", "auv_control", "controller"),
+         ("simulator", "auv_sim", "simulator"))
+NODE_NAMES = tuple(name for name, _, _ in NODES)
+
+
+@dataclass(frozen=True)
+class Endpoints:
+    publishes: frozenset[str] = frozenset()
+    subscribes: frozenset[str] = frozenset()
+
+
+# the launcher's own monitor (auv_bringup.launch.Monitor): progress, completion, heartbeats
+MONITOR = Endpoints(subscribes=frozenset({i.ODOMETRY, i.DIAGNOSTICS}))
+
+
+def _pid(params: Mapping[str, Mapping]) -> bool:
+    return params["controller"].get("method") == "pid"
+
+
+def _use_sonar(params: Mapping[str, Mapping]) -> bool:
+    return bool(params["guidance"].get("use_sonar", True))
+
+
+def node_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
+    """What ``node`` creates with ``params`` ({node: its checked ros__parameters, nested as in a params file})."""
+    if node == "recorder":  # /clock is its time base, subscribed whether or not it is recorded
+        return Endpoints(frozenset({i.DIAGNOSTICS}),
+                         frozenset({i.CLOCK, *params["recorder"].get("topics", i.RECORDED_TOPICS)}))
+    if node == "sonar":
+        return Endpoints(frozenset({i.SONAR, i.OBSTACLES, i.DIAGNOSTICS}), frozenset({i.ODOMETRY}))
+    if node == "guidance":
+        return Endpoints(frozenset({i.SETPOINT, i.PATH_ERROR, i.AVOIDANCE, i.ATTITUDE_REFERENCE, i.DIAGNOSTICS,
+                                    i.PATH}),
+                         frozenset({i.ODOMETRY} | ({i.SONAR} if _use_sonar(params) else set())))
+    if node == "controller":
+        return Endpoints(frozenset({i.ACTUATORS, i.ACTUATORS_COMMANDED, i.DIAGNOSTICS}),
+                         frozenset({i.ODOMETRY, i.SETPOINT} | ({i.ATTITUDE_REFERENCE} if _pid(params) else set())))
+    if node == "simulator":
+        return Endpoints(frozenset({i.CLOCK, i.ODOMETRY, i.DIAGNOSTICS, i.CONTACT}), frozenset({i.ACTUATORS}))
+    raise KeyError(node)
+
+
+def loop_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
+    """What the rest of the lockstep loop waits for from ``node``: all that an external node must offer.
+
+    Its inputs from the loop, and the outputs another node waits for at every step: the sonar's scan (when
+    the guidance uses it), the guidance's setpoint (and for the PID the attitude reference), the
+    controller's command, the simulator's clock and odometry. A recorder is waited for by nobody.
+    """
+    if node == "recorder":
+        return Endpoints()
+    if node == "sonar":
+        return Endpoints(frozenset({i.SONAR} if _use_sonar(params) else set()), frozenset({i.ODOMETRY}))
+    if node == "guidance":
+        return Endpoints(frozenset({i.SETPOINT} | ({i.ATTITUDE_REFERENCE} if _pid(params) else set())),
+                         frozenset({i.ODOMETRY}))
+    if node == "controller":
+        return Endpoints(frozenset({i.ACTUATORS}), frozenset({i.ODOMETRY, i.SETPOINT}))
+    if node == "simulator":
+        return Endpoints(frozenset({i.CLOCK, i.ODOMETRY}), frozenset({i.ACTUATORS}))
+    raise KeyError(node)
+
+
+def expected_endpoints(params: Mapping[str, Mapping], external: Iterable[str] = ()) -> dict[str, tuple[int, int]]:
+    """topic -> (publishers, subscribers) of the wired graph, the launcher's monitor included."""
+    external = set(external)
+    counts: dict[str, list[int]] = {}
+    every = [node_endpoints(n, params) if n not in external else loop_endpoints(n, params) for n in NODE_NAMES]
+    for endpoints in every + [MONITOR]:
+        for topic in endpoints.publishes:
+            counts.setdefault(topic, [0, 0])[0] += 1
+        for topic in endpoints.subscribes:
+            counts.setdefault(topic, [0, 0])[1] += 1
+    return {topic: (p, s) for topic, (p, s) in sorted(counts.items())}
+
+
+# the topic on which each node in the loop answers a step: how the launcher tells, for a node that
+# publishes none of our diagnostics (an external one), how far it has answered
+ANSWER_TOPICS = {"sonar": i.SONAR, "guidance": i.SETPOINT, "controller": i.ACTUATORS}
