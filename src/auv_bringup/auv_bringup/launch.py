@@ -557,18 +557,24 @@ def prepare_output(bag: Path) -> bool:
     """
     work = bag.with_suffix(".d")
     created = not work.exists()
-    try:
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        existed = bag.exists()
-        with open(bag, "ab"):  # can the recorder create (or replace) it?
-            pass
-        if not existed:
-            bag.unlink()
-        (work / "logs").mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise LaunchError(EXIT_USAGE, f"--bag {bag}: cannot write {exc.filename or bag}: "
-                                      f"{exc.strerror or exc}") from None
+    for what, make in (("create the directory", lambda: bag.parent.mkdir(parents=True, exist_ok=True)),
+                       ("write", lambda: _probe_writable(bag)),
+                       ("create the directory", lambda: (work / "logs").mkdir(parents=True, exist_ok=True))):
+        try:
+            make()
+        except OSError as exc:
+            raise LaunchError(EXIT_USAGE, f"--bag {bag}: cannot {what} {exc.filename or bag}: "
+                                          f"{exc.strerror or exc}") from None
     return created
+
+
+def _probe_writable(path: Path) -> None:
+    """OSError unless ``path`` can be created or replaced (by the recorder); leaves it as it was."""
+    existed = path.exists()
+    with open(path, "ab"):
+        pass
+    if not existed:
+        path.unlink()
 
 
 def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:

@@ -100,9 +100,18 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_OK
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        _shut_down(node)
+
+
+def _shut_down(node: Node | None) -> None:
+    """destroy_node, then rclpy's shutdown. A second SIGINT meanwhile (an impatient user's, or a
+    supervisor's) ends that step, not with a KeyboardInterrupt traceback: the node is stopping anyway."""
+    steps = ([node.destroy_node] if node is not None else []) + [rclpy.try_shutdown]
+    for step in steps:
+        try:
+            step()
+        except KeyboardInterrupt:
+            pass
 
 
 def main_for(name: str, factory: Callable[[], Node]) -> None:

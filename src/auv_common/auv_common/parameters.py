@@ -73,4 +73,5 @@ def declare_dataclasses(node: Node, *groups: tuple[type, str]) -> list[Any]:
 
 def reject_unknown_parameters(node: Node) -> None:
     """ConfigurationError naming every parameter in the params file that the node did not declare."""
-    reject_unknown(node.get_name(), (name for name in node._parameter_overrides if not node.has_parameter(name)))
+    reject_unknown(node.get_name(), (name for name in node._parameter_overrides if not node.has_parameter(name)),
+                   node._parameters)

@@ -10,6 +10,7 @@ float (``2`` for ``2.0``); anything else of the wrong type is an error.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import typing
 from typing import Any, Iterable, Mapping
 
@@ -65,7 +66,7 @@ def settings_from_values(node_name: str, values: Mapping[str, Any], *groups: tup
     """
     declared = [(cls, prefix, field_values(cls, prefix, values)) for cls, prefix in groups]
     names = {prefix + f.name for cls, prefix in groups for f, _ in field_specs(cls)}
-    reject_unknown(node_name, (name for name in values if name not in names))
+    reject_unknown(node_name, (name for name in values if name not in names), names)
     if not isinstance(values.get("use_sim_time", False), bool):  # rclpy would raise on it, not say it
         raise ConfigurationError(f"parameter 'use_sim_time' must be of type bool, got {values['use_sim_time']!r}",
                                  ("use_sim_time",))
@@ -122,9 +123,26 @@ def build_settings(declared: list[tuple[type, str, dict[str, Any]]]) -> list[Any
     return instances
 
 
-def reject_unknown(node_name: str, names: Iterable[str]) -> None:
+def reject_unknown(node_name: str, names: Iterable[str], known: Iterable[str] = ()) -> None:
+    """ConfigurationError naming every unknown parameter of ``names``, each with the ``known`` one it was
+    probably meant to be (:func:`suggestion`)."""
     unknown = sorted(name for name in names
                      if name not in RCLPY_PARAMETERS and not name.startswith("qos_overrides."))
     if unknown:
-        raise ConfigurationError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
-                                 f"{', '.join(repr(name) for name in unknown)} for node '{node_name}'", unknown)
+        known = sorted(set(known))
+        described = []
+        for name in unknown:
+            meant = suggestion(name, known)
+            described.append(f"{name!r} (did you mean {' or '.join(repr(m) for m in meant)}?)" if meant else repr(name))
+        raise ConfigurationError(f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(described)} "
+                                 f"for node '{node_name}'", unknown)
+
+
+def suggestion(name: str, known: Iterable[str]) -> list[str]:
+    """The known parameters ``name`` was probably meant to be: those with the same last component under
+    another group ('prediction_horizon' -> 'mpc.prediction_horizon', 'mpc.safe_distance' ->
+    'avoidance.safe_distance'), else the closest spelling ('mpc.prediction_horzion')."""
+    known = list(known)
+    leaf = name.rsplit(".", 1)[-1]
+    same_leaf = [k for k in known if k.rsplit(".", 1)[-1] == leaf and k != name]
+    return same_leaf or difflib.get_close_matches(name, known, n=1, cutoff=0.8)
