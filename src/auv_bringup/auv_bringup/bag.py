@@ -105,7 +105,7 @@ def full_type_name(type_name: str) -> str:
 def _msg_text(package: str, name: str) -> str:
     try:
         path = Path(get_package_share_directory(package)) / "msg" / f"{name}.msg"
-    except (PackageNotFoundError, ValueError):
+    except (PackageNotFoundError, ValueError, OSError):  # OSError: AMENT_PREFIX_PATH unset
         raise BagError(f"no definition of {package}/msg/{name}: package {package!r} is not in the ament index "
                        f"(is AMENT_PREFIX_PATH set?)") from None
     try:

@@ -739,14 +739,17 @@ def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], a
             sys.stderr.flush()
 
 
-def _raise_if_exited(processes: dict[str, NodeProcess]) -> None:
-    """LaunchError naming the first node that has exited during the start (exit 2 if it refused its parameters)."""
+def _ended_during_start(processes: dict[str, NodeProcess]) -> bool:
+    """LaunchError naming the first node that has exited during the start (exit 2 if it refused its
+    parameters); True if the simulator has already ended the run itself -- at max-time or a contact -- which
+    it can when it does not wait for /auv/start (simulator.wait_for_start false)."""
     for name, proc in processes.items():
         code = proc.exit_code()
-        if code is not None:
+        if code is not None and not (name == "simulator" and code in (EXIT_OK, EXIT_COLLISION)):
             reason = proc.last_line()
             raise LaunchError(EXIT_FAILURE if code != 2 else EXIT_USAGE,
                               f"node '{name}' exited at start-up (exit code {code})" + (f": {reason}" if reason else ""))
+    return "simulator" in processes and processes["simulator"].exit_code() is not None
 
 
 def _wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, tuple[int, int]],
@@ -755,9 +758,8 @@ def _wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, t
     while True:
         missing = [f"{topic} ({p}/{s_})" for topic, (p, s_) in expected.items()
                    if monitor.node.count_publishers(topic) < p or monitor.node.count_subscribers(topic) < s_]
-        if not missing:
+        if not missing or _ended_during_start(processes):
             return
-        _raise_if_exited(processes)
         if time.monotonic() > deadline:
             raise LaunchError(EXIT_FAILURE, f"the graph is not wired after {timeout:g} s: {', '.join(missing)} "
                                             f"(topic (publishers/subscribers) expected)")
@@ -768,9 +770,8 @@ def _wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout:
     """Until every node of ``names`` is in the graph; LaunchError "node(s) … ``failure``" after ``timeout``."""
     deadline = time.monotonic() + timeout
     while True:
-        _raise_if_exited(processes)
         missing = names - monitor.nodes_seen()
-        if not missing:
+        if not missing or _ended_during_start(processes):
             return
         if time.monotonic() > deadline:
             raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(sorted(missing))} {failure}")
