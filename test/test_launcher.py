@@ -46,6 +46,7 @@ STEP_NS, GUIDANCE_PERIOD_NS = 20_000_000, 100_000_000
 #             writes it, .venv/bin/auv-launch from the repository root, without AMENT_PREFIX_PATH and without
 #             the venv on PATH.
 #   external  --external guidance: a foreign guidance node written below joins the lockstep.
+#   absent    --external sonar, and nobody comes.
 # Elsewhere: every switch at its default (test_graph.py's short_run, MPC+SMC as params.yaml has it),
 # --realtime (test_graph.py's real-time run), guidance.method and controller.method (what --method sets; the
 # one pairing that cannot run, the PID after the MPC, is refused before the start: below).
@@ -129,8 +130,9 @@ def switch_run(tmp_path: Path, name: str) -> dict:
     return {"code": proc.returncode, "out": out, "err": err, "bag": bag}
 
 
-def external_run(tmp_path: Path) -> dict:
-    """auv-launch --external guidance, and the foreign guidance started with the params file it names."""
+def external_run(tmp_path: Path, node: str = "guidance", timeout: float = 120.0) -> dict:
+    """auv-launch --external NODE; for the guidance, the foreign one started with the params file it names
+    (for any other node nobody comes)."""
     scenario = tmp_path / "ahead.yaml"
     scenario.write_text(yaml.safe_dump(AHEAD))
     script = tmp_path / "foreign_guidance.py"
@@ -138,15 +140,15 @@ def external_run(tmp_path: Path) -> dict:
     bag = tmp_path / "external.mcap"
     env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()))
     launcher = subprocess.Popen([sys.executable, "-m", "auv_bringup.launch", "--scenario", str(scenario),
-                                 "--bag", str(bag), "--max-time", f"{MAX_TIME:g}", "--external", "guidance",
-                                 "--external-timeout", "120"],
+                                 "--bag", str(bag), "--max-time", f"{MAX_TIME:g}", "--external", node,
+                                 "--external-timeout", f"{timeout:g}"],
                                 cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 start_new_session=True)
     foreign = None
     try:
         announcement = launcher.stdout.readline()  # printed before the launcher waits for the node
         found = re.search(r"--params-file (\S+)", announcement)
-        if found:
+        if found and node == "guidance":
             with open(tmp_path / "foreign.log", "w") as log:
                 foreign = subprocess.Popen([sys.executable, str(script), "--ros-args", "--params-file", found[1]],
                                            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
@@ -168,9 +170,10 @@ def external_run(tmp_path: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, dict]:
-    """All four runs at once, each on its own ROS domain: most of a short run is start-up, which overlaps."""
+    """All the runs at once, each on its own ROS domain: most of a short run is start-up, which overlaps."""
     jobs = {name: (lambda name=name: switch_run(tmp_path_factory.mktemp(name), name)) for name in RUNS}
     jobs["external"] = lambda: external_run(tmp_path_factory.mktemp("external"))
+    jobs["absent"] = lambda: external_run(tmp_path_factory.mktemp("absent"), "sonar", timeout=2.0)
     with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
         futures = {name: pool.submit(job) for name, job in jobs.items()}
         return {name: future.result() for name, future in futures.items()}
@@ -270,6 +273,15 @@ def test_a_foreign_guidance_joins_the_lockstep_through_external(runs):
     surge = [m.twist.twist.linear.x for m in decoded(run["bag"], interface.ODOMETRY)]
     assert surge[-1] > 0.2  # the controller followed u_d = 1 (before any setpoint it holds the propeller)
     assert run["foreign_code"] == 0, run["foreign_log"]
+
+
+def test_an_external_node_that_never_joins_fails_the_start_in_one_line_naming_it(runs):
+    run = runs["absent"]
+    assert "--external sonar" in run["announcement"]
+    lines = run["err"].strip().splitlines()
+    assert run["code"] == 1 and len(lines) == 1, run["err"]
+    assert "sonar (external) did not join within 2 s" in lines[0] and "--external-timeout" in lines[0]
+    assert (run["bag"].with_suffix(".d") / "sonar.yaml").is_file()  # still there, to start it with
 
 
 # -- the README's commands without AMENT_PREFIX_PATH, and errors before the start ---------------------------
