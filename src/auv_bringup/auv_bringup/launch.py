@@ -1,19 +1,27 @@
 """``auv-launch``: the whole graph as separate processes, in lockstep, recorded to MCAP (SPEC §10, §12).
 
     auv-launch --scenario FILE [--params FILE] [--method los_pid|los_smc|mpc_smc] [--bag OUT.mcap]
-               [--realtime RATE] [--max-time S] [--set NODE.PARAMETER=VALUE ...]
+               [--realtime RATE] [--max-time S] [--on-contact stop|continue] [--set NODE.PARAMETER=VALUE ...]
+               [--external NODE ... [--external-timeout S]] [--stall-timeout S]
 
 It validates the scenario and the params file first (one line naming the key, exit 2), writes one
 params file per node (config/params.yaml plus the scenario), starts the five nodes through their installed
-executables on the current ROS_DOMAIN_ID, waits until every endpoint of the graph is discovered, then lets
-the simulator, which owns time, start (/auv/start). It shows progress on a terminal, stops every process
-when the mission completes or max-time is reached and prints a one-line summary (exit 0).
+executables on the current ROS_DOMAIN_ID, waits until every endpoint of the graph is discovered (which
+endpoints follows the parameters: auv_bringup.graph), then lets the simulator, which owns time, start
+(/auv/start). It shows progress on a terminal, stops every process when the mission completes or max-time
+is reached and prints a one-line summary (exit 0).
+
+``--external NODE``: NODE is the user's. Its params file is written and named in one line, and the launcher
+waits (``--external-timeout``) for a node of that name to join and offer what the loop needs of it
+(graph.loop_endpoints) instead of starting it; it is never stopped by the launcher.
 
 Supervision: a node that exits, or whose heartbeat (interface.HEARTBEAT_PREFIX) has been silent for
 ``--stall-timeout`` wall seconds -- stopped (SIGSTOP), hung, or stuck in a callback, the recorder included,
 which the loop does not wait for -- or a loop that has made no progress for as long, makes the launcher
 stop the rest, keep the bag, name the node and exit 1; Ctrl-C does the same with exit 130. A stopped
-process is continued before it is told to stop, so that the recorder can still finish its file.
+process is continued before it is told to stop, so that the recorder can still finish its file. An
+external node is judged by the loop's progress, its presence in the graph and, if it sends one, its
+heartbeat.
 """
 
 from __future__ import annotations
