@@ -565,14 +565,16 @@ def prepare_output(bag: Path) -> bool:
     """
     work = bag.with_suffix(".d")
     created = not work.exists()
-    for what, make in (("create the directory", lambda: bag.parent.mkdir(parents=True, exist_ok=True)),
-                       ("write", lambda: _probe_writable(bag)),
-                       ("create the directory", lambda: (work / "logs").mkdir(parents=True, exist_ok=True))):
-        try:
-            make()
-        except OSError as exc:
-            raise LaunchError(EXIT_USAGE, f"--bag {bag}: cannot {what} {exc.filename or bag}: "
-                                          f"{exc.strerror or exc}") from None
+    what = "create the directory"
+    try:
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        what = "write"
+        _probe_writable(bag)
+        what = "create the directory"
+        (work / "logs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LaunchError(EXIT_USAGE, f"--bag {bag}: cannot {what} {exc.filename or bag}: "
+                                      f"{exc.strerror or exc}") from None
     return created
 
 
