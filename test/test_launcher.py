@@ -171,9 +171,10 @@ def external_run(tmp_path: Path, node: str = "guidance", timeout: float = 120.0)
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, dict]:
     """All the runs at once, each on its own ROS domain: most of a short run is start-up, which overlaps."""
-    jobs = {name: (lambda name=name: switch_run(tmp_path_factory.mktemp(name), name)) for name in RUNS}
-    jobs["external"] = lambda: external_run(tmp_path_factory.mktemp("external"))
-    jobs["absent"] = lambda: external_run(tmp_path_factory.mktemp("absent"), "sonar", timeout=2.0)
+    where = {name: tmp_path_factory.mktemp(name) for name in [*RUNS, "external", "absent"]}  # not in threads
+    jobs = {name: (lambda name=name: switch_run(where[name], name)) for name in RUNS}
+    jobs["external"] = lambda: external_run(where["external"])
+    jobs["absent"] = lambda: external_run(where["absent"], "sonar", timeout=2.0)
     with ThreadPoolExecutor(max_workers=len(jobs)) as pool:
         futures = {name: pool.submit(job) for name, job in jobs.items()}
         return {name: future.result() for name, future in futures.items()}
