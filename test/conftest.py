@@ -178,3 +178,24 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         print(f"\nERROR: {len(leftover)} node process(es) were left running: "
               f"{[proc.args for proc in leftover]}", file=sys.stderr)
         session.exitstatus = 1
+
+
+def launch_in_process(*argv: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """auv-launch's ``main(argv)`` in this process: its exit code, stdout and stderr, with ``env`` added to the
+    environment meanwhile. For input the launcher must refuse before anything starts: the node modules its
+    checks import are imported once for the whole suite, not once per case (about 1 s each). A traceback is an
+    error of the test. Give a short --max-time: should a check be missing, the run would start, here."""
+    import contextlib
+    import io
+    from unittest import mock
+
+    from auv_bringup.launch import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with mock.patch.dict(os.environ, env or {}), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main(list(argv))
+            code = 0
+        except SystemExit as exc:
+            code = exc.code
+    return subprocess.CompletedProcess(["auv-launch", *argv], code, out.getvalue(), err.getvalue())

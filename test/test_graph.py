@@ -184,30 +184,6 @@ def test_shortened_mission_gives_a_complete_bag_with_every_step_spanning_the_mis
     assert_bag_spans_its_mission(short_run)
 
 
-def test_bag_decodes_with_two_independent_readers(tmp_path):
-    scenario = short_scenario(tmp_path)
-    bag = tmp_path / "c.mcap"
-    code, _, err = launch(tmp_path, scenario, "los_pid", bag, "--max-time", "20")
-    assert code == 0, err[-3000:]
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    counts: dict[str, int] = {}
-    with open(bag, "rb") as f:
-        for _, channel, _, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            counts[channel.topic] = counts.get(channel.topic, 0) + 1
-    assert counts[interface.ODOMETRY] >= 1000 and counts[interface.ATTITUDE_REFERENCE] >= 190, counts
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([bag]) as reader:
-        n = 0
-        for connection, _, raw in reader.messages():
-            reader.deserialize(raw, connection.msgtype)
-            n += 1
-    assert n == sum(counts.values()), (n, counts)
-    assert_bag_spans_its_mission(bag, end_s=20.0)
-
-
 VICTIMS = ["simulator", "sonar", "guidance", "controller", "recorder"]
 FAULTS = {"killed": signal.SIGKILL, "stopped": signal.SIGSTOP}
 

@@ -20,7 +20,8 @@ import yaml
 
 from auv_bringup.bag import BagReader
 from auv_common import interface
-from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO, next_domain_id
+from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO, launch_in_process, next_domain_id
+from test_graph import assert_bag_spans_its_mission
 
 # An obstacle dead ahead of the start, 22 m off: the first scan (t = 0) latches the avoidance, so that
 # y_ed says within a few simulated seconds whether the sonar is used and with which margin.
@@ -40,18 +41,22 @@ STEP_NS, GUIDANCE_PERIOD_NS = 20_000_000, 100_000_000
 # run goes straight over those 3 s, whatever its laws):
 #   los_smc   --method los_smc, controller.reference_lag=true (not what --method gives LOS). The baseline
 #             of the effects below: sonar on, no resolution margin, the SMC without conditional integration.
+#             Also: values as rcl reads them (1e1, a mixed list) reach the nodes as checked.
 #   mpc_smc   --method mpc_smc, guidance.mpc.stability_constraint=false, guidance.avoidance.resolution_margin=true,
 #             controller.reference_lag=false, controller.smc.conditional_integration=true.
 #   los_pid   --method los_pid, guidance.use_sonar=false, simulator.wait_for_start=false; run as the README
 #             writes it, .venv/bin/auv-launch from the repository root, without AMENT_PREFIX_PATH and without
-#             the venv on PATH.
+#             the venv on PATH. Also: its bag decodes with two independent readers.
 #   external  --external guidance: a foreign guidance node written below joins the lockstep.
 #   absent    --external sonar, and nobody comes.
 # Elsewhere: every switch at its default (test_graph.py's short_run, MPC+SMC as params.yaml has it),
 # --realtime (test_graph.py's real-time run), guidance.method and controller.method (what --method sets; the
 # one pairing that cannot run, the PID after the MPC, is refused before the start: below).
 RUNS = {
-    "los_smc": ("--method", "los_smc", "--set", "controller.reference_lag=true"),
+    "los_smc": ("--method", "los_smc", "--set", "controller.reference_lag=true",
+                # read as rcl reads them (each equal to its default, so the baseline stays the baseline)
+                "--set", "guidance.mpc.stability_penalty=1e1", "--set", "controller.smc.lambda1_decay=[1, 1, 1.0]",
+                "--set", "simulator.integration_step=1e-2"),
     "mpc_smc": ("--method", "mpc_smc", "--set", "guidance.mpc.stability_constraint=false",
                 "--set", "guidance.avoidance.resolution_margin=true", "--set", "controller.reference_lag=false",
                 "--set", "controller.smc.conditional_integration=true"),
@@ -214,6 +219,7 @@ def test_every_switch_starts_and_runs_every_step_and_the_node_logs_hold_no_trace
     assert f"max-time {MAX_TIME:g} s reached" in run["out"] and run["err"] == "", (run["out"], run["err"])
     stamps = [stamp_ns(m) for m in decoded(run["bag"], interface.ODOMETRY)]
     assert stamps == list(range(0, round(MAX_TIME * 1e9) + 1, STEP_NS))  # from t = 0, every step, once
+    assert_bag_spans_its_mission(run["bag"], end_s=MAX_TIME)
     for node, text in logs(run["bag"]).items():  # a clean stop, also at the SIGINT that ends the run
         assert "Traceback" not in text and "KeyboardInterrupt" not in text, (node, text[-2000:])
 
@@ -252,6 +258,38 @@ def test_conditional_integration_holds_the_saturated_surge_integral(runs):
     wound_up, held = commanded_propeller("los_smc"), commanded_propeller("mpc_smc")
     assert wound_up[0] == held[0]  # the same first command: the surge channels start alike
     assert wound_up[-1] > wound_up[len(wound_up) // 2] > held[len(held) // 2] > held[-1]
+
+
+def test_values_read_as_rcl_reads_them_pass_the_check_and_reach_the_nodes_as_checked(runs):
+    """1e1 is a float to rcl (not a string, as YAML 1.1 would have it); [1, 1, 1.0] is written as floats."""
+    work = runs["los_smc"]["bag"].with_suffix(".d")
+    written = {node: yaml.safe_load((work / f"{node}.yaml").read_text())[node]["ros__parameters"]
+               for node in ("guidance", "controller", "simulator")}
+    assert written["guidance"]["mpc"]["stability_penalty"] == 10.0
+    assert written["controller"]["smc"]["lambda1_decay"] == [1.0, 1.0, 1.0]
+    assert all(isinstance(v, float) for v in written["controller"]["smc"]["lambda1_decay"])
+    assert written["simulator"]["integration_step"] == 0.01
+
+
+def test_the_bag_decodes_with_two_independent_readers(runs):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+
+    bag = runs["los_pid"]["bag"]
+    counts: dict[str, int] = {}
+    with open(bag, "rb") as f:
+        for _, channel, _, _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    steps = round(MAX_TIME * 1e9) // STEP_NS + 1
+    assert counts[interface.ODOMETRY] == steps and counts[interface.ACTUATORS] == steps, counts
+    assert counts[interface.ATTITUDE_REFERENCE] == round(MAX_TIME * 1e9) // GUIDANCE_PERIOD_NS + 1, counts
+    with AnyReader([bag]) as reader:
+        n = 0
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            n += 1
+    assert n == sum(counts.values()), (n, counts)
 
 
 def test_reference_lag_follows_the_switch_not_the_method(runs):
@@ -311,14 +349,14 @@ def test_a_node_executable_runs_without_ament_prefix_path(tmp_path, domain_id):
 
 
 def launch_before_start(tmp_path: Path, *options: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "auv_bringup.launch", "--scenario", str(PAPER_SCENARIO),
-                           "--params", str(PARAMS_FILE), "--max-time", "0.1", *options], capture_output=True,
-                          text=True, timeout=120, env=dict(env or os.environ, ROS_DOMAIN_ID=str(next_domain_id())))
+    """In this process: every case here is refused before the start (see conftest.launch_in_process)."""
+    return launch_in_process("--scenario", str(PAPER_SCENARIO), "--params", str(PARAMS_FILE), "--max-time", "0.1",
+                             *options, env={"ROS_DOMAIN_ID": str(next_domain_id()), **(env or {})})
 
 
 def one_line(result: subprocess.CompletedProcess) -> str:
     lines = result.stderr.strip().splitlines()
-    assert result.returncode == 2 and len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
     return lines[0]
 
 
@@ -340,8 +378,7 @@ def test_a_start_that_fails_before_any_node_runs_leaves_no_bag_directory(tmp_pat
     for package in ("auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup"):
         (index / package).write_text("")
     bag = tmp_path / "out" / "run.mcap"
-    line = one_line(launch_before_start(tmp_path, "--bag", str(bag),
-                                        env=dict(os.environ, AMENT_PREFIX_PATH=str(prefix))))
+    line = one_line(launch_before_start(tmp_path, "--bag", str(bag), env={"AMENT_PREFIX_PATH": str(prefix)}))
     assert "no executable 'recorder'" in line
     assert not bag.with_suffix(".d").exists() and not bag.exists()
 
