@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from auv_common.fields import field_specs
-from auv_common.settings import flatten_parameters, parameter_values, settings_from_values
+from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 
 # each node's parameter groups, from the node module itself: (dataclass, name prefix)
@@ -43,6 +43,18 @@ def test_the_checked_values_written_back_are_read_back_the_same(node):
     written = parameter_values(*zip(settings, (prefix for _, prefix in groups)))
     assert yaml.safe_load(yaml.safe_dump(written)) == written  # plain YAML: no tuples, no objects
     assert settings_from_values(node, written, *groups) == settings
+
+
+@pytest.mark.parametrize("given, meant", [("prediction_horizon", "'mpc.prediction_horizon'"),  # without its group
+                                         ("mpc.safe_distance", "'avoidance.safe_distance'"),  # in another group
+                                         ("mpc.prediction_horzion", "'mpc.prediction_horizon'"),  # misspelt
+                                         ("nothing_like_it", None)])
+def test_an_unknown_parameter_names_the_one_it_was_probably_meant_to_be(given, meant):
+    groups = [(cls, prefix) for prefix, cls in NODE_SECTIONS["guidance"]]
+    with pytest.raises(ConfigurationError) as info:
+        settings_from_values("guidance", {"waypoints": [0.0, 0.0, 0.0, 10.0, 0.0, 0.0], given: 8}, *groups)
+    assert str(info.value) == (f"unknown parameter '{given}'" + (f" (did you mean {meant}?)" if meant else "")
+                               + " for node 'guidance'")
 
 
 def test_the_parameter_checks_load_without_ros():

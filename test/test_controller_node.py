@@ -302,7 +302,8 @@ def test_a_late_setpoint_gives_the_safe_command_and_the_loop_keeps_going(process
     ("controller:\n  ros__parameters:\n    smc:\n      z3_gain: [0.5, 0.5]\n", "z3_gain"),
     ("controller:\n  ros__parameters:\n    method: mpc\n", "method"),
     ("controller:\n  ros__parameters:\n    reference_lag: 1\n", "reference_lag"),
-    ("controller:\n  ros__parameters:\n    lag:\n      pitch_time_constnat: 1.0\n", "lag.pitch_time_constnat"),
+    ("controller:\n  ros__parameters:\n    lag:\n      pitch_time_constnat: 1.0\n",
+     "'lag.pitch_time_constnat' (did you mean 'lag.pitch_time_constant'?)"),
     ("controller:\n  ros__parameters:\n    guidance_period: 0.03\n", "guidance_period"),
     ("controller:\n  ros__parameters:\n    vehicle:\n      fin_limit: 2.0\n", "vehicle.fin_limit"),
 ])
