@@ -106,6 +106,17 @@ def test_simulator_exits_nonzero_when_no_command_arrives(processes, ros_node):
     assert "no actuator command" in output and "command_timeout" in output
 
 
+def test_simulator_that_cannot_start_says_what_it_lacked(processes):
+    # nobody subscribes to its odometry or publishes a command, and it waits for a /auv/start never sent
+    sim = processes.start(simulator_command("startup_timeout:=1.0", "wait_for_start:=true",
+                                            "min_odometry_subscribers:=2"))
+    assert sim.wait(timeout=20.0) == 1
+    output = processes.output(sim)
+    assert "not started within startup_timeout = 1 s" in output
+    assert "/auv/start from the launcher" in output and "2 /auv/odom subscriber(s) (have 0)" in output
+    assert "/auv/actuators publisher" in output and "/clock subscriber" not in output   # 0 needed, 0 missing
+
+
 @pytest.mark.parametrize("content, named", [
     ("simulator:\n  ros__parameters:\n    vehicle:\n      mass: -3.0\n", "vehicle.mass"),
     ("simulator:\n  ros__parameters:\n    step_perod: 0.02\n", "step_perod"),

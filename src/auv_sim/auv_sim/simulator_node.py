@@ -201,9 +201,16 @@ class SimulatorNode(Node):
                 if self.pace_timer is not None:
                     self.pace_timer.reset()
             elif now - self.created_wall > self.loop.startup_timeout:
-                raise NodeExit(EXIT_FAILURE, f"no actuator publisher and {self.loop.min_odometry_subscribers} "
-                                             f"odometry subscriber(s) within startup_timeout = "
-                                             f"{self.loop.startup_timeout:g} s")
+                missing = [what for what, ok in (
+                    (f"{interface.START} from the launcher", self.start_received),
+                    (f"{self.loop.min_odometry_subscribers} {interface.ODOMETRY} subscriber(s) "
+                     f"(have {self.odom_pub.get_subscription_count()})",
+                     self.odom_pub.get_subscription_count() >= self.loop.min_odometry_subscribers),
+                    (f"{self.loop.min_clock_subscribers} {interface.CLOCK} subscriber(s)",
+                     self.clock_pub.get_subscription_count() >= self.loop.min_clock_subscribers),
+                    (f"an {interface.ACTUATORS} publisher", self.command_sub.get_publisher_count() >= 1)) if not ok]
+                raise NodeExit(EXIT_FAILURE, f"not started within startup_timeout = {self.loop.startup_timeout:g} s: "
+                                             f"no {', no '.join(missing)}")
             return
         if now - self.last_command_wall > self.loop.command_timeout:
             t = self.simulation.time_ns / NANOSECONDS
