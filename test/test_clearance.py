@@ -88,6 +88,8 @@ SQUARE_RUNS = {"los_pid": [], "los_smc": [], "mpc_smc": [],
                "mpc_smc horizon 4 dropouts": [("guidance", "mpc.prediction_horizon", 4),
                                               ("sonar", "dropout_probability", 0.3)],
                "los_pid dropouts": [("sonar", "dropout_probability", 0.3)],
+               "los_smc dropouts": [("sonar", "dropout_probability", 0.3)],
+               "mpc_smc dropouts": [("sonar", "dropout_probability", 0.3)],
                "mpc_smc horizon 20 dropouts": [("guidance", "mpc.prediction_horizon", 20),
                                                ("sonar", "dropout_probability", 0.3)]}
 
