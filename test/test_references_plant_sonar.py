@@ -28,13 +28,14 @@ FULL_SPEED = 157.08   # 1500 rpm in rad/s
 
 
 def test_kinematics_match_fossen_5dof_worked_by_hand():
-    """Fossen 2011, eq. (2.18)-(2.29) with φ = p = 0 (SPEC §1, kinematics (1)), worked by hand.
+    """Fossen 2011 (Handbook of Marine Craft Hydrodynamics), §2.2: η' = J_Θ(η) ν with φ = p = 0 -- SPEC §1,
+    kinematics (1) -- worked by hand.
 
     θ = 30° (nose up), ψ = 60°, u = 2, v = 0.5, w = 0.2 m/s, q = 0.1, r = 0.2 rad/s:
-      ξ' = u cψ cθ − v sψ + w cψ sθ = 2·½·(√3/2) − 0.5·(√3/2) + 0.2·½·½ = √3/4 + 0.05    = 0.48301
-      η' = u sψ cθ + v cψ + w sψ sθ = 2·(√3/2)² + 0.5·½ + 0.2·(√3/2)·½ = 1.75 + √3/20     = 1.83660
-      ζ' = −u sθ + w cθ            = −2·½ + 0.2·(√3/2)          = −1 + √3/10            = −0.82679
-      θ' = q = 0.1,  ψ' = r / cθ = 0.2 / (√3/2) = 0.4/√3                                = 0.23094
+      ξ' = u cψ cθ − v sψ + w cψ sθ = 2·½·(√3/2) − 0.5·(√3/2) + 0.2·½·½ = √3/4 + 0.05 = 0.48301
+      η' = u sψ cθ + v cψ + w sψ sθ = 2·(√3/2)² + 0.5·½ + 0.2·(√3/2)·½ = 1.75 + √3/20 = 1.83660
+      ζ' = −u sθ + w cθ = −2·½ + 0.2·(√3/2) = −1 + √3/10 = −0.82679
+      θ' = q = 0.1,  ψ' = r / cθ = 0.2 / (√3/2) = 0.4/√3 = 0.23094
     Nose up and moving forward, the vehicle climbs: the depth rate is negative.
     """
     x = VehicleState(north=3.0, east=-4.0, down=12.0, pitch=math.radians(30.0), yaw=math.radians(60.0),
@@ -124,7 +125,7 @@ def test_steady_turn_track_is_a_circle_of_radius_speed_over_yaw_rate(steady_turn
 
 
 def test_steady_turn_heading_advances_at_the_yaw_rate(steady_turn):
-    """Kinematics ψ' = r / cos θ (Fossen 2011, θ ≈ 0 here): over 20 s the heading changes by r · 20 s, and
+    """Kinematics ψ' = r / cos θ (Fossen 2011, §2.2; θ ≈ 0 here): over 20 s the heading changes by r · 20 s, and
     the course of the track (from successive positions, 2 s apart) turns at the same rate."""
     first, last = steady_turn[0], steady_turn[-1]
     assert last[PSI] - first[PSI] == pytest.approx(first[R] * 20.0, rel=5e-4)

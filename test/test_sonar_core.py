@@ -92,7 +92,15 @@ def test_vehicle_inside_an_obstacle_reads_too_close_on_every_beam():
 
 
 def test_paper_obstacle_1_from_leg_6_to_7_spans_its_silhouette_in_the_path_frame():
-    """SPEC §5 / issue 3: about 40 m before obstacle 1 on leg 6 → 7 the returns span −6.4 … +3.6 m."""
+    """SPEC §5 / issue 3: about 40 m before obstacle 1 on leg 6 → 7 its silhouette spans −6.4 … +3.6 m.
+
+    Hand-worked: the vehicle is on the leg (ψ_F = 45°), the centre 40 m ahead and b = −√2 m across, so the
+    silhouette is b ± 5 = −6.414 … +3.586 m (the paper's −6.4 … +3.6, and y_ed = 3.586 + y_es ≈ 5.6 m). It
+    subtends atan2(b, 40) ± asin(5/40.025) = −2.02° ± 7.18°, so the 3° fan hits it with the five beams at
+    −9°, −6°, −3°, 0° and +3°; beam α hits at ρ = 40 cos α + b sin α − √(25 − (40 sin α − b cos α)²) and
+    y_ec = ρ sin α. The fan samples the silhouette from inside: its outermost returns are 0.38 m and 1.69 m
+    short of the edges, so they are checked against the hand-worked hits, not the edges.
+    """
     start, end = np.array([40.0, -30.0]), np.array([100.0, 30.0])
     psi_f = math.atan2(*(end - start)[::-1])
     along = np.array([math.cos(psi_f), math.sin(psi_f)])
@@ -108,10 +116,14 @@ def test_paper_obstacle_1_from_leg_6_to_7_spans_its_silhouette_in_the_path_frame
     near_obstacle_1 = np.linalg.norm(points - obstacle, axis=1) < 5.0 + 1e-6
     offsets = -math.sin(psi_f) * (points[near_obstacle_1, 0] - start[0]) \
         + math.cos(psi_f) * (points[near_obstacle_1, 1] - start[1])  # Step 2: y_ec
-    spacing_at_range = 45.0 * SPACING  # lateral beam spacing at the obstacle
-    assert offsets.min() == pytest.approx(-6.4, abs=spacing_at_range)
-    assert offsets.max() == pytest.approx(3.6, abs=spacing_at_range)
-    assert offsets.max() + 2.0 == pytest.approx(5.6, abs=spacing_at_range)  # the paper's y_ed = max y_ec + y_es
+    across = -math.sqrt(2.0)
+    assert (across - 5.0, across + 5.0) == pytest.approx((-6.4, 3.6), abs=0.05)   # the reference is the paper's
+    beams = np.radians([-9.0, -6.0, -3.0, 0.0, 3.0])
+    rho = 40.0 * np.cos(beams) + across * np.sin(beams) \
+        - np.sqrt(25.0 - (40.0 * np.sin(beams) - across * np.cos(beams)) ** 2)
+    assert np.flatnonzero(hits)[near_obstacle_1].tolist() == [27, 28, 29, 30, 31]   # beams −9° … +3°
+    assert offsets == pytest.approx(rho * np.sin(beams), abs=1e-6)   # −6.0315, −3.7389, −1.8352, 0, +1.9001
+    assert np.all((offsets > across - 5.0) & (offsets < across + 5.0))  # inside the silhouette
 
 
 def test_noise_and_dropouts_are_reproducible_with_a_seed_and_off_by_default():
