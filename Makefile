@@ -60,7 +60,7 @@ bench: setup
 	$(RUN_ENV) $(PY) bench/bench_plant.py
 	$(RUN_ENV) $(PY) bench/bench_simulator_lockstep.py
 	$(RUN_ENV) $(PY) bench/bench_sonar.py
-	cd bench && $(RUN_ENV) ../$(PY) bench_guidance.py
+	$(RUN_ENV) $(PY) bench/bench_guidance.py
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_graph.py
 
 clean:

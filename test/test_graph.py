@@ -123,6 +123,31 @@ def paper_runs(tmp_path_factory) -> dict[str, tuple[int, str, str, Path]]:
         return dict(zip(PAPER_RUNS, pool.map(run, PAPER_RUNS)))
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["los_pid", "los_smc", "mpc_smc"])
+def test_the_cores_in_one_process_give_the_graphs_metrics(paper_runs, method):
+    """auv_bringup.direct wires the cores as the graph does: the same paper mission (with the same --set, the
+    MPC's seeded QP failures included) gives auv-report's metrics to rounding -- the nodes read θ, ψ back from
+    the odometry's quaternion, the direct loop does not -- and the same counts and times exactly."""
+    from auv_bringup import report
+    from auv_bringup.direct import run_direct
+    from auv_bringup.launch import _parse_override
+    from auv_bringup.scenario import load_scenario
+
+    code, _, err, bag = paper_runs[method]
+    assert code == 0, err[-3000:]
+    graph = report.metrics(report.load_mission(bag)[0])
+    sets = [_parse_override(value) for flag, value in zip(PAPER_RUNS[method][::2], PAPER_RUNS[method][1::2])
+            if flag == "--set"]
+    direct = report.metrics(run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, sets).mission_data("d"))
+    assert set(direct) == set(graph)
+    for name, value in graph.items():
+        if isinstance(value, float) and not name.startswith("guidance_step_ms"):  # wall time differs
+            assert direct[name] == pytest.approx(value, rel=1e-6, abs=1e-6), name
+        elif not name.startswith("guidance_step_ms"):
+            assert direct[name] == value, name
+
+
 def assert_paper_mission_completed_without_collision(bag: Path) -> None:
     status = guidance_status(bag)
     assert status["message"] == "mission complete" and status["leg"] == "9"

@@ -21,6 +21,7 @@ rounding, not to the bit.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -52,10 +53,30 @@ class DirectResult:
     times: np.ndarray = field(repr=False)    # s, every guidance step
     legs: np.ndarray = field(repr=False)     # the active leg every guidance step
     cross_track: np.ndarray = field(repr=False)  # y_e every guidance step
+    record: dict = field(repr=False, default_factory=dict)  # what mission_data() needs, on the controller's grid
 
     @property
     def collided(self) -> bool:
         return bool(self.contacts)
+
+    def mission_data(self, name: str):
+        """The run as auv-report's :class:`~auv_bringup.report.MissionData`, as a bag of the same run would
+        give it (the controller's 0.02 s grid, guidance outputs held from their last update), so that the
+        report's own metrics and claims judge it."""
+        from auv_bringup import report
+
+        r = self.record
+        return report.MissionData(
+            name=name, t=r["t"], position=r["state"][:, 0:3], attitude=r["state"][:, 3:5],
+            velocity=r["state"][:, 5:10], actuators=r["applied"], commanded=r["commanded"],
+            path_error=r["path_error"], cross_offset=r["cross_offset"], setpoint=r["setpoint"], leg=r["leg"],
+            waypoints=r["waypoints"], obstacles=r["obstacles"],
+            completion_time=self.end_time if self.completed else None, step_ms=r["step_ms"],
+            stability_time=r["stability_time"], stability_value=r["stability_value"],
+            guidance_counters=r["counters"], truncated=False,
+            contacts=[report.Contact(c.time_ns / NANOSECONDS, c.obstacle, np.array(c.point), c.penetration)
+                      for c in self.contacts],
+            safe_distance=r["safe_distance"])
 
 
 def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
@@ -112,6 +133,9 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
     setpoint: Setpoint | None = None
     reference: AttitudeReference | None = None
     track, offsets, times, legs, cross_track = [], [], [], [], []
+    grid, states, applied, commanded, held = [], [], [], [], []
+    step_ms, stability = [], []
+    guidance_held = (np.full(5, np.nan), math.nan, np.full(3, np.nan), -1)  # path errors, y_ed, setpoint, leg
     switches, complete = 0, False
     centre = world.distance_to_surface(sim.state[:3]) if len(world) else math.inf
     while sim.time_ns < end_ns and not (stop and sim.contacts.contacts):
@@ -120,7 +144,9 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
         if sonar_input.use_sonar and schedule.due(t_ns):
             scan = (sonar.scan(world, x[0], x[1], x[2], x[4]), sonar.relative_angles)
         if t_ns % guidance_period_ns == 0:
+            started = time.perf_counter()
             out = guidance.step(x, scan)
+            step_ms.append((time.perf_counter() - started) * 1e3)
             if out.complete:
                 complete = True
                 break
@@ -134,11 +160,39 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
             times.append(t_ns / NANOSECONDS)
             legs.append(out.leg)
             cross_track.append(out.errors.cross_track)
+            e = out.errors
+            guidance_held = (np.array([e.along_track, e.cross_track, e.vertical, e.pitch, e.yaw]), out.cross_offset,
+                             np.array([out.surge_speed, out.pitch_rate, out.yaw_rate]), out.leg)
+            stability.append((t_ns / NANOSECONDS, out.stability_value))
         command = controller.step(x, setpoint, reference if controller.needs_attitude_reference else None)
+        grid.append(t_ns / NANOSECONDS)
+        states.append(x.copy())
+        applied.append(_actuator_values(command.applied))
+        commanded.append(_actuator_values(command.commanded))
+        held.append(guidance_held)
         sim.step(command.applied)
         if len(world):
             centre = min(centre, world.distance_to_surface(sim.state[:3]))
     offsets_array = np.array(offsets)
+    counts = guidance.mpc.counts if guidance.mpc is not None else None
+    counters = {"qp_failures": float(guidance.fallbacks),
+                "stability_inactive_steps": float(counts.inactive if counts else 0),
+                "stability_exact_steps": float(counts.exact if counts else 0),
+                "stability_capped_steps": float(counts.capped if counts else 0),
+                "stability_constraint_max": float(counts.maximum) if counts and math.isfinite(counts.maximum) else 0.0}
+    stability_array = np.array(stability, dtype=float).reshape(-1, 2)
+    record = {
+        "t": np.array(grid), "state": np.array(states).reshape(-1, 10), "applied": np.array(applied).reshape(-1, 3),
+        "commanded": np.array(commanded).reshape(-1, 3),
+        "path_error": np.array([h[0] for h in held]).reshape(-1, 5), "cross_offset": np.array([h[1] for h in held]),
+        "setpoint": np.array([h[2] for h in held]).reshape(-1, 3), "leg": np.array([h[3] for h in held], dtype=int),
+        "waypoints": np.array(scenario.waypoints, dtype=float).reshape(-1, 3),
+        "obstacles": [("sphere", np.array(o.center, dtype=float), np.full(3, 2.0 * o.radius))
+                      for o in scenario.obstacles],
+        "step_ms": np.array(step_ms), "stability_time": stability_array[:, 0],
+        "stability_value": stability_array[:, 1], "counters": counters,
+        "safe_distance": s["guidance"][4].safe_distance,
+    }
     return DirectResult(
         completed=complete, end_time=sim.time_ns / NANOSECONDS, contacts=list(sim.contacts.contacts),
         min_hull_clearance=sim.contacts.clearance, min_centre_clearance=centre, legs_switched=switches,
@@ -146,4 +200,8 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
         max_cross_offset=float(offsets_array.max()) if offsets_array.size else 0.0,
         min_cross_offset=float(offsets_array.min()) if offsets_array.size else 0.0,
         qp_failures=guidance.fallbacks, track=np.array(track).reshape(-1, 3), offsets=offsets_array,
-        times=np.array(times), legs=np.array(legs), cross_track=np.array(cross_track))
+        times=np.array(times), legs=np.array(legs), cross_track=np.array(cross_track), record=record)
+
+
+def _actuator_values(command) -> tuple[float, float, float]:
+    return command.propeller_speed, command.stern_plane, command.rudder
