@@ -74,14 +74,16 @@ def contact_marker(t: float, obstacle: int, position, penetration: float) -> Mar
 
 def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
                         waypoints=WAYPOINTS, obstacles=(OBSTACLE, FAR_OBSTACLE), safe_distance: float | None = None,
-                        contacts=None, contact_statuses=(), steps: int = STEPS, switch_time: float = 25.0) -> None:
+                        contacts=None, contact_statuses=(), steps: int = STEPS, switch_time: float = 25.0,
+                        drop_commands=()) -> None:
     """``corrupted``: every 97th step also carries non-finite odometry, commands, setpoints, path errors and
     avoidance offsets with the same stamps, as a foreign publisher on the graph would leave them in a bag.
 
     ``safe_distance``: reported by the guidance on /diagnostics (None: not, as before issue 12);
     ``contacts``: None (no /auv/contact topic, as before issue 12) or the (t, obstacle, position, penetration)
     of each contact marker; ``contact_statuses``: the simulator's auv_sim/contact statuses, the same tuples;
-    ``steps``, ``switch_time``: the mission's length (0.02 s steps) and when leg 2 begins (s)."""
+    ``steps``, ``switch_time``: the mission's length (0.02 s steps) and when leg 2 begins (s);
+    ``drop_commands``: steps whose commands the bag lacks (a recorder that fell behind)."""
     topics = {interface.ODOMETRY: qos.LOCKSTEP, interface.ACTUATORS: qos.LOCKSTEP,
               interface.ACTUATORS_COMMANDED: qos.LOCKSTEP, interface.PATH_ERROR: qos.LOCKSTEP,
               interface.AVOIDANCE: qos.LOCKSTEP, interface.SETPOINT: qos.LOCKSTEP, interface.PATH: qos.LATCHED,
@@ -127,8 +129,9 @@ def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = Fal
             # 30° commanded for the first 10 % of the steps (saturated to 25°), 10° after; stern plane −20°
             rudder = math.radians(30.0 if k < STEPS // 10 else 10.0)
             stern = math.radians(-20.0)
-            put(interface.ACTUATORS_COMMANDED, joint_state_message(1000.0, stern, rudder, t_ns), t_ns)
-            put(interface.ACTUATORS, joint_state_message(150.0, stern, min(rudder, FIN_LIMIT), t_ns), t_ns)
+            if k not in drop_commands:
+                put(interface.ACTUATORS_COMMANDED, joint_state_message(1000.0, stern, rudder, t_ns), t_ns)
+                put(interface.ACTUATORS, joint_state_message(150.0, stern, min(rudder, FIN_LIMIT), t_ns), t_ns)
             if corrupted and k % 97 == 0:
                 nan = math.nan
                 put(interface.ODOMETRY, odometry_message([nan, 0.0, 5.0, 0.0, 0.0, 1.0, 0, 0, 0, 0], t_ns), t_ns)
@@ -702,3 +705,20 @@ def test_the_hull_inside_an_obstacle_is_a_collision_while_the_centre_of_buoyancy
     assert r["collision"] is True and r["min_hull_clearance_obstacle"] == 1
     banner = report_markdown(results_of(mission), [], []).splitlines()[2]
     assert "the hull" in banner and "inside obstacle 1" in banner
+
+
+def test_steps_missing_from_a_bag_are_counted_never_silently_averaged_over():
+    from auv_bringup.report import _missing_steps
+
+    step = 20_000_000
+    full = [k * step for k in range(100)]
+    assert _missing_steps(full) == 0
+    assert _missing_steps(full[:40] + full[43:70] + full[71:]) == 4
+    assert _missing_steps(full[:2]) == 0
+
+
+def test_a_bag_with_holes_in_its_command_stream_gets_a_notice(tmp_path):
+    path = tmp_path / "holes-mpc_smc.mcap"
+    write_synthetic_bag(path, safe_distance=2.0, drop_commands=range(500, 510))
+    _, notice = load_mission(path)
+    assert notice is not None and "10 controller step(s) missing" in notice

@@ -133,6 +133,16 @@ _LEG_FRAME = re.compile(r"leg_(\d+)")
 _PENETRATION = re.compile(r"penetration\s+([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*m")
 
 
+def _missing_steps(stamps_ns: Sequence[int]) -> int:
+    """Steps absent from a stream that should hold one every step (the smallest gap is the step)."""
+    stamps = np.unique(np.asarray(stamps_ns, dtype=np.int64))
+    if stamps.size < 3:
+        return 0
+    gaps = np.diff(stamps)
+    step = int(gaps.min())
+    return int(np.sum(np.round(gaps / step).astype(np.int64) - 1)) if step > 0 else 0
+
+
 def _hold(source_t: np.ndarray, values: np.ndarray, grid: np.ndarray, fill: float = math.nan) -> np.ndarray:
     """Zero-order hold of samples (source_t sorted) onto ``grid``: the latest sample at or before each time."""
     values = np.asarray(values, dtype=float)
@@ -284,6 +294,10 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         skipped = (f"{path}: {decode.failures} message(s) skipped (not decodable or not finite)"
                    if decode.failures else None)
         notice = "; ".join(text for text in (reader.problem if truncated else None, skipped) if text) or None
+    missing = _missing_steps([t for t, _ in commanded] or [t for t, _ in odometry])
+    if missing:  # never silently: metrics over a grid with holes are not the mission's
+        text = f"{path}: {missing} controller step(s) missing between the first and the last (the recorder fell behind)"
+        notice = f"{notice}; {text}" if notice else text
 
     if not odometry:
         raise BagError(f"{path}: no usable {interface.ODOMETRY} message" + (" in what is readable" if truncated else ""))

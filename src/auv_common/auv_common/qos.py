@@ -12,7 +12,12 @@ from auv_common import interface
 # the writer then hands it the messages it missed instead of the loop stalling on a lost first step.
 # A publisher into the loop must offer transient local too (a volatile writer does not match these
 # readers).
-LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# Depth: the loop's nodes answer every step before the next one comes, but the recorder is not in the loop;
+# a reliable KEEP_LAST writer drops, for a reader that has fallen behind, the samples that left its history.
+# With 100, three paper missions at once on two cores lost ~50 odometry and command messages of a bag
+# (issue 12's session): 2000 is 40 s of odometry at 50 Hz of slack for the recorder.
+LOCKSTEP_DEPTH = 2000
+LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # /clock: reliable so that a lockstep recorder sees every tick; rclpy's own time source subscribes best
 # effort, which a reliable publisher serves.
