@@ -42,17 +42,7 @@ class DirectResult:
     end_time: float                       # s, simulation time when the run ended
     contacts: list                        # auv_sim.hull.Contact, in order
     min_hull_clearance: float             # m, the hull capsule's smallest clearance to any obstacle
-    min_centre_clearance: float           # m, the body origin's (what auv-report's clearance measures)
-    legs_switched: int
     latches: int                          # avoidance episodes begun
-    max_cross_offset: float               # m, largest y_ed
-    min_cross_offset: float               # m, smallest y_ed
-    qp_failures: int
-    track: np.ndarray = field(repr=False)  # (n, 3) position every guidance step
-    offsets: np.ndarray = field(repr=False)  # y_ed every guidance step
-    times: np.ndarray = field(repr=False)    # s, every guidance step
-    legs: np.ndarray = field(repr=False)     # the active leg every guidance step
-    cross_track: np.ndarray = field(repr=False)  # y_e every guidance step
     record: dict = field(repr=False, default_factory=dict)  # what mission_data() needs, on the controller's grid
 
     @property
@@ -132,12 +122,10 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
 
     setpoint: Setpoint | None = None
     reference: AttitudeReference | None = None
-    track, offsets, times, legs, cross_track = [], [], [], [], []
     grid, states, applied, commanded, held = [], [], [], [], []
     step_ms, stability = [], []
     guidance_held = (np.full(5, np.nan), math.nan, np.full(3, np.nan), -1)  # path errors, y_ed, setpoint, leg
-    switches, complete = 0, False
-    centre = world.distance_to_surface(sim.state[:3]) if len(world) else math.inf
+    complete = False
     while sim.time_ns < end_ns and not (stop and sim.contacts.contacts):
         t_ns, x = sim.time_ns, sim.state
         scan = None
@@ -150,16 +138,10 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
             if out.complete:
                 complete = True
                 break
-            switches += int(out.leg_switched)
             setpoint = Setpoint(out.surge_speed, out.pitch_rate, out.yaw_rate, out.pitch_rate_rate, out.yaw_rate_rate)
             los = out.los
             reference = AttitudeReference(los.pitch_reference, los.yaw_reference, los.pitch_reference_rate,
                                           los.yaw_reference_rate, out.path_pitch, out.path_yaw)
-            track.append(x[:3].copy())
-            offsets.append(out.cross_offset)
-            times.append(t_ns / NANOSECONDS)
-            legs.append(out.leg)
-            cross_track.append(out.errors.cross_track)
             e = out.errors
             guidance_held = (np.array([e.along_track, e.cross_track, e.vertical, e.pitch, e.yaw]), out.cross_offset,
                              np.array([out.surge_speed, out.pitch_rate, out.yaw_rate]), out.leg)
@@ -171,9 +153,6 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
         commanded.append(_actuator_values(command.commanded))
         held.append(guidance_held)
         sim.step(command.applied)
-        if len(world):
-            centre = min(centre, world.distance_to_surface(sim.state[:3]))
-    offsets_array = np.array(offsets)
     counts = guidance.mpc.counts if guidance.mpc is not None else None
     counters = {"qp_failures": float(guidance.fallbacks),
                 "stability_inactive_steps": float(counts.inactive if counts else 0),
@@ -195,12 +174,7 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
     }
     return DirectResult(
         completed=complete, end_time=sim.time_ns / NANOSECONDS, contacts=list(sim.contacts.contacts),
-        min_hull_clearance=sim.contacts.clearance, min_centre_clearance=centre, legs_switched=switches,
-        latches=guidance.avoidance.latches,
-        max_cross_offset=float(offsets_array.max()) if offsets_array.size else 0.0,
-        min_cross_offset=float(offsets_array.min()) if offsets_array.size else 0.0,
-        qp_failures=guidance.fallbacks, track=np.array(track).reshape(-1, 3), offsets=offsets_array,
-        times=np.array(times), legs=np.array(legs), cross_track=np.array(cross_track), record=record)
+        min_hull_clearance=sim.contacts.clearance, latches=guidance.avoidance.latches, record=record)
 
 
 def _actuator_values(command) -> tuple[float, float, float]:

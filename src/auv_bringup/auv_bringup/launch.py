@@ -58,7 +58,6 @@ METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mp
 # more /clock callback per step for nothing.
 ON_SIM_TIME: tuple[str, ...] = ()
 MISSION_COMPLETE = "mission complete"
-CONTACT_STATUS = "auv_sim/contact"  # the simulator's /diagnostics status of a contact (auv_sim.simulator_node)
 HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
 STARTUP_WAIT = 60.0        # s (wall): for the nodes the launcher starts to be discovered
 WIRING_TIMEOUT = 60.0      # s (wall): then for every endpoint of the graph (graph.expected_endpoints)
@@ -422,7 +421,7 @@ class Monitor:
                 self.progress.heard[status.name[len(self.interface.HEARTBEAT_PREFIX):]] = time.monotonic()
                 continue
             self.progress.stamps[status.name] = max(stamp, self.progress.stamps.get(status.name, -1))
-            if status.name == CONTACT_STATUS and status.message not in self.progress.contacts:
+            if status.name == interface.CONTACT_STATUS and status.message not in self.progress.contacts:
                 self.progress.contacts.append(status.message)
             if status.name == "auv_guidance/guidance":
                 values = {kv.key: kv.value for kv in status.values}

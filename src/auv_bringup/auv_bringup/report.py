@@ -48,7 +48,6 @@ SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch 
 CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WINDOW of a leg for "converged"
 CONVERGENCE_WINDOW = 2.0      # s
 GUIDANCE_STATUS = "auv_guidance/guidance"
-CONTACT_STATUS = "auv_sim/contact"    # the simulator's status on each contact: contacts, obstacle, time, penetration
 MISSION_COMPLETE = "mission complete"  # the guidance's status message at the end (auv_guidance.guidance_node)
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 
@@ -268,7 +267,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                 elif topic == interface.DIAGNOSTICS:
                     for status in msg.status:
                         values = {kv.key: kv.value for kv in status.values}
-                        if status.name == CONTACT_STATUS:
+                        if status.name == interface.CONTACT_STATUS:
                             when, obstacle, penetration = (_number(values.get(item, "nan"))
                                                            for item in ("time", "obstacle", "penetration"))
                             if math.isfinite(when):

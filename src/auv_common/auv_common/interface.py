@@ -24,6 +24,8 @@ START = "/auv/start"  # std_msgs/Empty from the launcher (transient local): the 
 # Liveness: every node publishes, on its wall clock, a /diagnostics status named HEARTBEAT_PREFIX + its node
 # name, whatever the loop is doing; a node that is stopped, hung or busy in one callback falls silent.
 HEARTBEAT_PREFIX = "heartbeat/"
+# The simulator's /diagnostics status on each contact (values contacts, obstacle, time, penetration).
+CONTACT_STATUS = "auv_sim/contact"
 HEARTBEAT_PERIOD = 0.5  # s (wall)
 
 # What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): SPEC §10's

@@ -41,7 +41,6 @@ from auv_sim.remus100 import Remus100
 from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
 from auv_sonar.world import WorldParameters
 
-CONTACT_STATUS = "auv_sim/contact"  # the /diagnostics status of a contact
 CONTACT_ACTIONS = ("stop", "continue")
 
 
@@ -223,7 +222,7 @@ class SimulatorNode(Node):
         applied = sim.applied
         monitor = sim.contacts
         if contact is not None:
-            self.diag_pub.publish(diagnostics_message(sim.time_ns, CONTACT_STATUS, contact.describe(), [
+            self.diag_pub.publish(diagnostics_message(sim.time_ns, interface.CONTACT_STATUS, contact.describe(), [
                 ("contacts", len(monitor.contacts)), ("obstacle", contact.obstacle), ("time", t),
                 ("penetration", contact.penetration)], DiagnosticStatus.ERROR))
             return
