@@ -81,7 +81,7 @@ def test_contacts_are_counted_once_each_with_the_obstacle_number_and_the_deepest
     assert [c.obstacle for c in began] == [2]
     assert began[0].penetration == pytest.approx(1.5 + BOW - 2.0, abs=1e-4)
     assert began[0].point[0] == pytest.approx(1.5 + BOW - RADIUS, abs=0.02)
-    assert began[0].describe() == "collision with obstacle 2 at t = 0.02 s, penetration 0.11 m"
+    assert began[0].describe() == "collision with obstacle 2 at t = 0.02 s, penetration 0.111 m"
     assert monitor.check(state(north=1.6), 40_000_000) == []     # still inside: the same contact
     assert monitor.deepest[2] == pytest.approx(1.6 + BOW - 2.0, abs=1e-4)
     assert monitor.check(state(north=-2.0), 60_000_000) == []    # out again

@@ -927,7 +927,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.paper_scenario is not None:
             print(f"auv-report: {exc}", file=sys.stderr)
             return 2
-        paper_note = f"no paper scenario to compare with ({exc}, in {Path.cwd()})"
+        paper_note = (f"the paper's scenario is not here to compare with ({PAPER_SCENARIO} is looked for where "
+                      f"auv-report runs, {Path.cwd()}; --paper-scenario FILE names it)")
     missions, notices, errors = [], [], []
     for path, name in zip(args.bags, _unique_names(args.bags)):
         try:

@@ -76,7 +76,7 @@ class Contact:
 
     def describe(self) -> str:
         return (f"collision with obstacle {self.obstacle} at t = {self.time_ns / 1e9:.2f} s, "
-                f"penetration {self.penetration:.2f} m")
+                f"penetration {self.penetration:.3f} m")  # found at the step it begins: mm, not cm
 
 
 class ContactMonitor:
