@@ -99,6 +99,13 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         return exc.code
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_OK
+    except Exception:
+        # SIGINT's handler shuts the context down; if that lands while the executor is inside rcl's wait, rcl
+        # raises "the given context is not valid" instead of ExternalShutdownException: a clean stop all the
+        # same (seen once in a fresh clone's suite, in the guidance's log). Anything else is a real failure.
+        if not rclpy.ok():
+            return EXIT_OK
+        raise
     finally:
         _shut_down(node)
 
