@@ -251,8 +251,12 @@ def run(argv: list[str] | None = None) -> int:
         if not topics or reader.message_count == 0:
             print(f"{PROG}: {args.bag}: no messages to play", flush=True)
             return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
-        tracks, log_times = fitted_queues(tracks, reader.messages(topics))
-        played = _play(reader, tracks, log_times, args)
+        fitted, log_times = fitted_queues(tracks, reader.messages(topics))
+        # only a pass that ends needs the fitted queues (they let the last acknowledgements come at once); a
+        # looping replay keeps the recorded depths: with a queue exactly one pass deep its writers run full
+        # from the second pass on, and in two fresh-clone suites a looping replay did not stop within 10 s
+        # of SIGINT (never seen in the main checkout; the cause not pinned down)
+        played = _play(reader, tracks, 1 << 30, args) if args.loop else _play(reader, fitted, log_times, args)
     print(f"{PROG}: played {played} messages from {args.bag}", flush=True)
     return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
 
