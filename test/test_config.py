@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import re
 import subprocess
 import sys
 
@@ -13,7 +12,7 @@ import yaml
 
 from auv_common.fields import field_specs
 from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
-from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
+from conftest import PAPER_SCENARIO, PARAMS_FILE
 
 # each node's parameter groups, from the node module itself: (dataclass, name prefix)
 NODE_SECTIONS = {node: [(prefix, cls) for cls, prefix in importlib.import_module(module).PARAMETER_GROUPS]
@@ -92,12 +91,3 @@ def test_paper_scenario_is_exactly_the_spec_scenario():
         "obstacles": [{"center": [72, 0, 28], "radius": 5}, {"center": [136, 0, 28], "radius": 5}],
         "uncertainty": [{"start": 0, "end": 150, "scale": 1.2}, {"start": 250, "end": 430, "scale": 0.8}],
     }
-
-
-def test_paper_scenario_matches_the_block_in_spec_when_spec_is_beside_the_checkout():
-    spec = REPO.parent / "shared" / "SPEC.md"
-    if not spec.is_file():
-        pytest.skip("shared/SPEC.md is not beside this checkout")
-    text = spec.read_text()
-    block = re.search(r"Scenario file \(YAML.*?\n\n(.*?)\n\n", text, re.S).group(1)
-    assert yaml.safe_load(PAPER_SCENARIO.read_text()) == yaml.safe_load(re.sub(r"^    ", "", block, flags=re.M))

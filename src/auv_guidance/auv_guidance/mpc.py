@@ -247,6 +247,8 @@ class ModelPredictiveGuidance:
 
     def _warm_up(self) -> None:
         """Compile (or load from numba's cache) the kernels now, so that the first real step is fast."""
+        # pragma: no mutate block -- its results are discarded: it changes when the kernels compile, not what
+        # they compute, so no test can tell a mutant of it from the original
         x = np.zeros(STATES)
         a, b = error_model(self.settings, self.sample_time, x, 1.0, 0.0, 0.0)
         self.stability_terms(self.condense(a, b, x), x)
