@@ -43,6 +43,32 @@ def test_errors_on_a_sloped_leg_by_hand():
     assert e.yaw == pytest.approx(math.cos(theta_f) * 0.2)  # ψ_e = cos θ_F · (ψ − ψ_F), eq. (6)
 
 
+@pytest.mark.parametrize("start, end", [((12.0, -7.0, 3.0), (-20.0, 31.0, 9.0)),     # south-east, descending
+                                        ((-5.0, 40.0, 30.0), (25.0, 10.0, 22.0))])   # north-west, climbing
+def test_errors_on_an_oblique_leg_against_the_leg_axes_built_by_geometry(start, end):
+    """(8) against the path frame built from the leg itself, not from ψ_F, θ_F: x_F along p_k → p_{k+1},
+    y_F horizontal and to the right of it (north-east-down: right of (d_n, d_e) is (−d_e, d_n)), z_F = x_F × y_F
+    (below the path); (6) with ψ_F = atan2(d_e, d_n)."""
+    p, q = np.array(start), np.array(end)
+    leg = Leg.between(1, start, end)
+    x_axis = (q - p) / np.linalg.norm(q - p)
+    y_axis = np.array([-(q - p)[1], (q - p)[0], 0.0]) / math.hypot((q - p)[0], (q - p)[1])
+    z_axis = np.cross(x_axis, y_axis)
+    integers = Leg.between(1, (0, 0, 0), (10, 5, 2))                 # YAML gives integers
+    assert integers.start.dtype == float and integers.end.dtype == float
+    assert leg.length == pytest.approx(np.linalg.norm(q - p), rel=1e-12)
+    assert leg.rotation == pytest.approx(np.array([x_axis, y_axis, z_axis]), abs=1e-12)
+    for position in ((3.0, 4.0, 5.0), (-30.0, 12.0, 40.0), tuple(q + 2.0 * y_axis - 1.5 * z_axis)):
+        d = np.array(position) - p
+        e = path_errors(leg, position, 0.2, 2.0)
+        assert (e.along_track, e.cross_track, e.vertical) == pytest.approx((d @ x_axis, d @ y_axis, d @ z_axis),
+                                                                          abs=1e-9)
+        psi_f = math.atan2((q - p)[1], (q - p)[0])
+        theta_f = math.atan2(-(q - p)[2], math.hypot((q - p)[0], (q - p)[1]))
+        assert e.pitch == pytest.approx(0.2 - theta_f, abs=1e-12)
+        assert e.yaw == pytest.approx(math.cos(theta_f) * math.remainder(2.0 - psi_f, 2 * math.pi), abs=1e-12)
+
+
 def test_yaw_error_wraps_across_north():
     leg = Leg.between(1, (0, 0, 0), (-10, -0.001, 0))  # heading almost due south, ψ_F ≈ −π
     e = path_errors(leg, (0, 0, 0), 0.0, math.pi - 0.05)
@@ -68,6 +94,32 @@ def test_leg_switches_in_the_acceptance_sphere_and_after_passing_the_end():
     assert path.leg.index == 3
 
 
+def test_the_acceptance_sphere_and_the_along_track_end_include_their_boundaries():
+    """A leg away from the origin: on the sphere (distance = R_k) the waypoint is reached, and so it is when
+    the along-track distance equals the leg's length; just short of either, it is not (exact in floats)."""
+    path = WaypointPath([[5, 7, 3], [25, 7, 3], [25, 47, 3]], 8.0)
+    assert path.waypoints.dtype == float and path.waypoints.tolist()[1] == [25.0, 7.0, 3.0]
+    assert path.complete is False
+    assert path.update((16.5, 7.0, 3.0)) is False               # 8.5 m short of waypoint 2
+    assert path.update((17.0, 7.0, 3.0)) is True and path.leg.index == 2   # exactly on the sphere
+    path = WaypointPath([[5, 7, 3], [25, 7, 3], [25, 47, 3]], 8.0)
+    assert path.update((24.5, 16.0, 3.0)) is False              # 9.01 m from it, 19.5 m along
+    assert path.update((25.0, 16.0, 3.0)) is True               # 9 m from it, exactly 20 m along
+    path = WaypointPath([[5, 7, 3], [25, 7, 3]], 8.0)
+    assert path.update((25.0, 7.0 + 9.0, 3.0)) is False and path.complete   # the last: no switch, complete
+
+
+def test_an_oblique_climbing_leg_ends_where_its_along_track_distance_passes_its_length():
+    """Leg p_1 = (5, 7, 3) → p_2 = (21, 19, −12): 25 m long, x_F = (0.64, 0.48, −0.6). Held 9 m to the right
+    of the end (outside the 8 m sphere), the leg ends once x_e passes 25 m, not before."""
+    start, end = np.array([5.0, 7.0, 3.0]), np.array([21.0, 19.0, -12.0])
+    x_axis = (end - start) / 25.0
+    right = np.array([-0.6, 0.8, 0.0])
+    for along, switches in ((24.5, False), (25.5, True)):
+        path = WaypointPath([start, end, end + 30.0 * right], 8.0)
+        assert path.update(start + along * x_axis + 9.0 * right) is switches, along
+
+
 def test_mission_completes_when_the_last_waypoint_is_accepted():
     path = WaypointPath([[0, 0, 0], [50, 0, 0], [50, 50, 0]], 5.0)
     path.update((46.0, 0.0, 0.0))
@@ -83,6 +135,11 @@ def test_bad_paths_are_rejected():
         WaypointPath([[0, 0, 0]], 1.0)
     with pytest.raises(ValueError, match="non-finite"):
         WaypointPath([[0, 0, 0], [math.nan, 1, 1]], 1.0)
+    with pytest.raises(ValueError, match="3-D waypoints"):
+        WaypointPath([[0, 0], [10, 0], [10, 10]], 1.0)
+    with pytest.raises(ValueError, match="acceptance radius"):
+        WaypointPath([[0, 0, 0], [10, 0, 0]], 0.0)
+    assert WaypointPath([[0, 0, 0], [0.5, 0, 0]], 1.0).leg.length == 0.5   # short legs are legal
 
 
 def test_los_law_by_hand_on_a_level_leg():
@@ -114,7 +171,9 @@ def test_penalty_shifts_the_line_followed():
 
 
 def test_los_rates_are_the_time_derivatives_along_the_motion():
-    """θ_ed', ψ_ed' and q_d', r_d' against a finite difference of a kinematic motion (u, v, w held)."""
+    """θ_ed', ψ_ed' and q_d', r_d' against a finite difference of a kinematic motion (u, v, w, q, r held):
+    on a level leg the error model (9) is exact, so the reference is Fossen's kinematics (1) and the path
+    errors (6), (8)."""
     gains = LosGains()
     leg = Leg.between(1, (0, 0, 0), (100, 0, 0))
     u, v, w, q, r = 1.0, 0.03, 0.02, 0.01, -0.02
@@ -130,11 +189,50 @@ def test_los_rates_are_the_time_derivatives_along_the_motion():
             -u * math.sin(th_m) + w * math.cos(th_m)])
         return los_law(gains, path_errors(leg, pos, theta, psi), 0.0, 0.0, theta, 0.0, u, v, w, q, r)
 
-    h = 1e-4
+    assert_rates_are_central_differences(at)
+
+
+def test_los_rates_on_a_climbing_leg_with_penalties_follow_the_error_model():
+    """The same on a climbing leg (θ_F = 0.3), with both penalties set, a large pitch error and heave, so
+    that every cos θ_F, heave and z̄_e term of (11), (14) and of their rates is weighed. Off a level leg
+    the paper's error model (9) with ψ_e' = r cos θ_F / cos θ (7) is an approximation of the kinematics
+    (ψ_e = cos θ_F · (ψ − ψ_F) is one), and the law differentiates along the model: so the reference
+    integrates (7), (9) themselves, written out here (midpoint rule)."""
+    gains = LosGains()
+    theta_f = 0.3
+    u, v, w, q, r = 1.2, -0.08, 0.15, 0.04, 0.06
+    y0, z0, th0, ps0 = 3.0, -4.0, -0.4, 0.5          # y_e, z_e, θ_e, ψ_e
+
+    def at(t: float):
+        th_m = th0 + q * t / 2
+        ps_m = ps0 + r * math.cos(theta_f) / math.cos(th_m + theta_f) * t / 2
+        y = y0 + t * (u * math.sin(ps_m) * math.cos(th_m) + v * math.cos(ps_m) + w * math.sin(ps_m) * math.sin(th_m))
+        z = z0 + t * (-u * math.sin(th_m) + w * math.cos(th_m))
+        th_e = th0 + q * t
+        ps_e = ps0 + t * r * math.cos(theta_f) / math.cos(th_m + theta_f)
+        errors = PathErrors(along_track=0.0, cross_track=y, vertical=z, pitch=th_e, yaw=ps_e)
+        return los_law(gains, errors, 2.5, -1.5, th_e + theta_f, theta_f, u, v, w, q, r)
+
+    assert_rates_are_central_differences(at)
+
+
+def assert_rates_are_central_differences(at, h: float = 1e-4) -> None:
     now, ahead, behind = at(0.0), at(h), at(-h)
-    assert now.yaw_reference_rate == pytest.approx((ahead.yaw_reference - behind.yaw_reference) / (2 * h), rel=1e-4)
-    assert now.pitch_reference_rate == pytest.approx((ahead.pitch_reference - behind.pitch_reference) / (2 * h),
-                                                     rel=1e-4)
-    assert now.yaw_rate_rate == pytest.approx((ahead.yaw_rate - behind.yaw_rate) / (2 * h), rel=1e-3, abs=1e-7)
-    assert now.pitch_rate_rate == pytest.approx((ahead.pitch_rate - behind.pitch_rate) / (2 * h), rel=1e-3,
-                                                abs=1e-7)
+    for value, rate, rel in (("yaw_reference", "yaw_reference_rate", 1e-4),
+                             ("pitch_reference", "pitch_reference_rate", 1e-4),
+                             ("yaw_rate", "yaw_rate_rate", 1e-3), ("pitch_rate", "pitch_rate_rate", 1e-3)):
+        difference = (getattr(ahead, value) - getattr(behind, value)) / (2 * h)
+        assert getattr(now, rate) == pytest.approx(difference, rel=rel, abs=1e-7), rate
+
+
+def test_los_law_by_hand_on_a_climbing_leg_with_both_penalties():
+    """(11), (14) worked by hand where θ_F ≠ 0 and z_ed ≠ 0: z̄_e = z_e − z_ed, ȳ_e = y_e − y_ed and
+    r_d = (cos θ / cos θ_F)(ψ_ed' + k_r ψ̃_e); the vehicle holds still (u = v = w = 0), so ψ_ed' = θ_ed' = 0."""
+    gains = LosGains()   # Δθ = Δψ = 10 m, k_q = k_r = 0.2
+    errors = PathErrors(along_track=5.0, cross_track=4.0, vertical=3.0, pitch=0.1, yaw=-0.2)
+    theta, theta_f = 0.3, 0.5
+    c = los_law(gains, errors, 1.0, -2.0, theta, theta_f, 0.0, 0.0, 0.0, 0.0, 0.0)
+    theta_ed, psi_ed = math.atan((3.0 + 2.0) / 10.0), -math.atan((4.0 - 1.0) / 10.0)
+    assert (c.pitch_reference, c.yaw_reference) == pytest.approx((theta_ed, psi_ed), abs=1e-12)
+    assert c.pitch_rate == pytest.approx(0.2 * (theta_ed - 0.1), abs=1e-12)
+    assert c.yaw_rate == pytest.approx(math.cos(0.3) / math.cos(0.5) * 0.2 * (psi_ed + 0.2), abs=1e-12)
