@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 import yaml
 
-from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, choose_offset, split_runs
+from auv_guidance.avoidance import (LEFT, RIGHT, AvoidanceSettings, ObstacleAvoidance, _ABEAM_TOLERANCE,
+                                   choose_offset, split_runs)
 from auv_sonar.sonar import Sonar
 from auv_sonar.world import ObstacleWorld, Sphere
 from conftest import PAPER_SCENARIO
@@ -87,6 +88,35 @@ def test_obstacle_touching_the_path_counts_as_on_it():
     assert choose_offset([-2.0, 0.0], 2.0) == pytest.approx(2.0)   # right
 
 
+def test_obstacle_right_of_path_within_a_metre_but_beyond_a_small_safe_distance_needs_no_penalty():
+    """Step 3 (Yao et al. 2020, §3.1.3): all y_ec > 0 with min y_ec > y_es give y_ed = 0, whatever y_es."""
+    assert choose_offset([0.8, 3.0], 0.5) == 0.0
+
+
+def test_obstacle_on_path_reaching_less_than_a_metre_right_still_passes_left():
+    """Step 5: mixed signs with |min y_ec| = 0.2 < |max y_ec| = 0.5 give y_ed = min y_ec − y_es = −2.2."""
+    assert choose_offset([-0.2, 0.5], 2.0) == pytest.approx(-0.2 - 2.0)
+
+
+@pytest.mark.parametrize("first_beams, later_beams, side", [
+    (range(0, 3), range(-3, 0), LEFT),      # y_ec = 0 … 2.10, then -3.09 … -1.03 come into view
+    (range(-2, 1), range(1, 4), RIGHT),     # y_ec = -2.10 … 0, then 1.03 … 3.09
+])
+def test_with_no_safe_distance_an_obstacle_touching_the_path_is_on_it_and_its_side_latches(
+        first_beams, later_beams, side):
+    """Steps 3 and 4 (Yao et al. 2020) ask for strict signs, so an obstacle touching the path (y_ec = 0) falls
+    to Step 5, which always picks a side: with y_es = 0 it asks y_ed = 0 on that side, and docs/avoidance.md
+    rule 5 latches the side, so the points seen later widen y_ed on it (afresh, Step 5 would pick the other)."""
+    avoidance = ObstacleAvoidance(AvoidanceSettings(safe_distance=0.0))
+    assert scan_north(avoidance, wall(20.0, first_beams)) == 0.0
+    assert avoidance.latched and avoidance.side == side
+    y_ed = scan_north(avoidance, wall(19.5, later_beams), north=0.5)
+    everything = [offset(20.0, j) for j in first_beams] + [offset(19.5, j) for j in later_beams]
+    assert np.sign(choose_offset(everything, 0.0)) == -side
+    extreme = min(everything) if side == LEFT else max(everything)
+    assert y_ed == pytest.approx(extreme) and avoidance.side == side
+
+
 def test_no_offsets_give_no_penalty():
     assert choose_offset([], 2.0) == 0.0
 
@@ -102,6 +132,22 @@ def test_scan_splits_into_runs_at_missing_beams_and_at_jumps_between_hits():
     runs = split_runs(ranges, points, 0.05, 3.0)
     assert [run.tolist() for run in runs] == [[0, 1, 2], [4, 5], [6, 7, 8], [10]]
     assert split_runs(np.full(4, np.inf), np.full((4, 2), np.nan), 0.05, 3.0) == []
+
+
+def test_hits_exactly_the_split_distance_apart_stay_one_run():
+    """split_runs' rule: a run is split where adjacent hits are *more* than run_split_distance + ρ·Δψ_b apart;
+    here 3 + 4 · 0.25 = 4 m exactly."""
+    ranges = np.array([4.0, 4.0])
+    assert len(split_runs(ranges, np.array([[0.0, 0.0], [0.0, 4.0]]), 0.25, 3.0)) == 1
+    assert len(split_runs(ranges, np.array([[0.0, 0.0], [0.0, 4.01]]), 0.25, 3.0)) == 2
+
+
+def test_split_distance_of_each_pair_uses_the_larger_of_its_two_ranges():
+    """split_runs' rule: ρ is the larger range of the two adjacent hits. Hits 2 and 3 (ranges 30 and 20) lie
+    9 m apart, within 3 + 30 · 0.25 = 10.5 m, though beyond 3 + 20 · 0.25 = 8 m."""
+    ranges = np.array([10.0, 30.0, 20.0])
+    points = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 10.0]])
+    assert [run.tolist() for run in split_runs(ranges, points, 0.25, 3.0)] == [[0, 1, 2]]
 
 
 def test_settings_are_range_checked_and_default_to_the_scenario_safe_distance():
@@ -143,6 +189,81 @@ def test_abeam_hits_inside_the_band_are_not_ahead_and_do_not_conflict():
     avoidance = ObstacleAvoidance()
     assert scan_north(avoidance, ranges) == 0.0
     assert not avoidance.latched
+
+
+@pytest.mark.parametrize("east, side", [(Y_ES, 1), (-Y_ES, -1)])
+def test_obstacle_exactly_the_safe_distance_beside_the_path_latches_nothing(east, side):
+    """Steps 3 and 4 (Yao et al. 2020): min |y_ec| = y_es asks y_ed = y_es − y_es = 0, no penalty; a side
+    is latched only with y_ed ≠ 0 (ObstacleAvoidance.side: +1 with y_ed > 0, −1 with y_ed < 0)."""
+    ahead = NO_RETURN.copy()
+    ahead[CENTRE] = 20.0                                     # y_ec = η = ±y_es exactly, on the band's edge
+    avoidance = ObstacleAvoidance()
+    assert scan_north(avoidance, ahead, east=east) == 0.0
+    assert not avoidance.latched and avoidance.side == 0 and avoidance.latches == 0
+
+
+@pytest.mark.parametrize("east, flank", [(Y_ES, 0), (-Y_ES, -1)])
+def test_an_obstacle_ahead_on_the_edge_of_the_band_conflicts(east, flank):
+    """docs/avoidance.md rule 3: the band [min(0, y_ed) − y_es, max(0, y_ed) + y_es] is closed, so a point
+    ahead at y_ec = ±y_es conflicts; rule 4 then works Steps 3–5 on every point not yet passed, here also the
+    obstacle's flank beside the vehicle at y_ec = ±0.5: Step 3 gives 0.5 − y_es, Step 4 −0.5 + y_es."""
+    ranges = NO_RETURN.copy()
+    ranges[CENTRE] = 5.0                                     # ahead, at y_ec = ±y_es
+    ranges[flank] = Y_ES - 0.5                               # the abeam beam towards the path: y_ec = ±0.5
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, ranges, east=east)
+    assert avoidance.remembered == 1 and avoidance.latched
+    assert y_ed == pytest.approx(0.5 - Y_ES if east > 0 else -0.5 + Y_ES)
+
+
+def test_an_obstacle_clear_of_the_band_does_not_hide_a_farther_conflicting_one():
+    """docs/avoidance.md rule 3: only obstacles with a point ahead inside [−y_es, y_es] conflict, and the
+    nearest conflicting one governs; one 2.5 m right of the path, nearer, does not conflict, so the one on
+    the path 30 m ahead (y_ec = −1.57, 0: Step 5 passes right with 0 + y_es) governs."""
+    near = wall(2.5 / math.tan(3 * SPACING), range(3, 4))    # y_ec = 2.5, 15.8 m ahead
+    far = wall(30.0, range(-1, 1))
+    avoidance = ObstacleAvoidance()
+    assert scan_north(avoidance, np.minimum(near, far)) == pytest.approx(Y_ES)
+    assert avoidance.remembered == 2 and avoidance.side == 1
+
+
+def test_on_release_from_a_right_pass_the_band_still_reaches_y_es_left_of_the_path():
+    """docs/avoidance.md rule 3: the band is [min(0, y_ed) − y_es, max(0, y_ed) + y_es], with y_ed = 3.05
+    in force at the release still reaching −y_es on the left; an obstacle ahead at y_ec = −1.5 then
+    conflicts and Step 4 passes it on the right with −1.5 + y_es."""
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, wall(20.0, range(-2, 2)))   # y_ec = -2.10 … 1.05: Step 5 passes right
+    assert y_ed == pytest.approx(offset(20.0, 1) + Y_ES) and y_ed > 1.0
+    distance = (y_ed + 1.5) / math.tan(3 * SPACING)          # beam 31 - 3 from (22, y_ed) reaches y_ec = -1.5
+    assert scan_north(avoidance, wall(distance, range(-3, -2)), north=22.0, east=y_ed) == pytest.approx(-1.5 + Y_ES)
+    assert avoidance.releases == 1 and avoidance.latches == 2 and avoidance.side == 1
+
+
+@pytest.mark.parametrize("first_beams, second_beams, in_force", [
+    (range(-2, 2), range(2, 4), 1),      # passing right (y_ed = 3.05); then y_ec = 4.20, 6.34
+    (range(-1, 3), range(-4, -2), -1),   # passing left (y_ed = -3.05); then y_ec = -6.34, -4.20
+])
+def test_after_a_release_an_obstacle_in_the_widened_band_but_clear_of_the_path_latches_nothing(
+        first_beams, second_beams, in_force):
+    """docs/avoidance.md rule 3: on a release the band still spans the y_ed in force (to ±5.05 m), so the
+    second obstacle conflicts; but Steps 3 and 4 (Yao et al. 2020) see it more than y_es beside the path and
+    ask y_ed = 0: nothing to hold, no side latched (ObstacleAvoidance.side is 0 when not latched)."""
+    avoidance = ObstacleAvoidance()
+    y_ed = scan_north(avoidance, np.minimum(wall(20.0, first_beams), wall(40.0, second_beams)))
+    assert np.sign(y_ed) == in_force and avoidance.remembered == 2
+    assert scan_north(avoidance, NO_RETURN, north=22.0) == 0.0
+    assert not avoidance.latched and avoidance.side == 0
+    assert avoidance.latches == 1 and avoidance.releases == 1
+
+
+def test_a_hit_exactly_at_the_abeam_tolerance_is_not_ahead():
+    """The module's rule for abeam hits: a hit is ahead only *beyond* _ABEAM_TOLERANCE along the leg."""
+    ahead = NO_RETURN.copy()
+    ahead[CENTRE] = _ABEAM_TOLERANCE                         # on the path, x_ec − x_e = the tolerance exactly
+    avoidance = ObstacleAvoidance()
+    assert scan_north(avoidance, ahead) == 0.0 and not avoidance.latched
+    ahead[CENTRE] = 2.0 * _ABEAM_TOLERANCE
+    assert scan_north(ObstacleAvoidance(), ahead) == pytest.approx(Y_ES)   # Step 5 on y_ec = 0: right
 
 
 def test_first_conflict_latches_the_side_of_steps_3_to_5():
@@ -268,6 +389,106 @@ def test_nearest_of_two_conflicting_obstacles_governs_and_the_other_latches_when
     assert avoidance.side == 1 and avoidance.releases == 1 and avoidance.latches == 2
 
 
+def test_release_when_every_point_is_exactly_the_passing_margin_behind():
+    """AvoidanceSettings.passing_margin: the obstacle is passed (and released) once all of it lies this far
+    behind the vehicle along the leg; here its one point, at ξ = 20, is 1 m behind a vehicle at ξ = 21."""
+    ahead = NO_RETURN.copy()
+    ahead[CENTRE] = 20.0
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, ahead)
+    assert avoidance.latched
+    assert scan_north(avoidance, NO_RETURN, north=20.0 + avoidance.settings.passing_margin) == 0.0
+    assert not avoidance.latched and avoidance.releases == 1
+
+
+def test_every_passed_obstacle_counts_one_release():
+    """docs/avoidance.md rule 6: each obstacle is released when passed; ObstacleAvoidance.releases counts
+    the latches released that way, here two obstacles passed one after the other."""
+    near = wall(20.0, range(1, 3))
+    far = wall(40.0, range(-1, 1))
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, np.minimum(near, far))
+    scan_north(avoidance, NO_RETURN, north=22.0)             # past the near one: the far one latches
+    assert avoidance.releases == 1 and avoidance.latched
+    assert scan_north(avoidance, NO_RETURN, north=42.0) == 0.0
+    assert avoidance.releases == 2 and avoidance.latches == 2 and not avoidance.latched
+
+
+def test_hits_in_different_memory_cells_along_the_leg_are_all_remembered():
+    """docs/avoidance.md rule 2 (one point per 0.1 m cell) and rule 6: hits at ξ = 25 and ξ = 20 are both
+    remembered, so the obstacle is not passed until the vehicle is past ξ = 25 + passing_margin."""
+    avoidance = ObstacleAvoidance()
+    for distance in (25.0, 20.0):                            # the far end seen first, then the near end
+        ahead = NO_RETURN.copy()
+        ahead[CENTRE] = distance
+        scan_north(avoidance, ahead)
+    assert avoidance.remembered == 1
+    assert scan_north(avoidance, NO_RETURN, north=21.5) == pytest.approx(Y_ES) and avoidance.latched
+    assert scan_north(avoidance, NO_RETURN, north=26.5) == 0.0 and not avoidance.latched
+
+
+def test_a_run_exactly_the_association_gate_away_is_the_same_obstacle():
+    """docs/avoidance.md rule 2: a run whose hits lie *within* association_gate of an obstacle's remembered
+    points is that obstacle; hits at ξ = 20 and ξ = 21 (gate 1 m) are one obstacle, at 21.01 two."""
+    for distance, obstacles in ((21.0, 1), (21.01, 2)):
+        avoidance = ObstacleAvoidance(AvoidanceSettings(association_gate=1.0))
+        for hit in (20.0, distance):
+            ahead = NO_RETURN.copy()
+            ahead[CENTRE] = hit
+            scan_north(avoidance, ahead, east=5.0)           # 5 m right of the path: clear, not latched
+        assert avoidance.remembered == obstacles
+
+
+def test_obstacle_exactly_the_memory_radius_away_is_kept():
+    """docs/avoidance.md rule 2: an obstacle is forgotten only when all of it is *farther* than
+    memory_radius; from a vehicle 5 m right of the path, its hit (20, 5) is 50 m from (−30, 5)."""
+    avoidance = ObstacleAvoidance(AvoidanceSettings(memory_radius=50.0))
+    ahead = NO_RETURN.copy()
+    ahead[CENTRE] = 20.0
+    scan_north(avoidance, ahead, east=5.0)                   # y_ec = 5: clear of the band
+    assert avoidance.remembered == 1 and not avoidance.latched
+    scan_north(avoidance, NO_RETURN, north=-30.0, east=5.0)
+    assert avoidance.remembered == 1
+    scan_north(avoidance, NO_RETURN, north=-30.01, east=5.0)
+    assert avoidance.remembered == 0
+
+
+def test_a_latched_obstacle_merged_into_an_earlier_one_stays_latched_as_the_merged_obstacle():
+    """docs/avoidance.md rules 2 and 5: a run reaching two remembered obstacles makes them one; the latch
+    (right, y_ed = 0 + y_es for y_ec = −1.05, 0) carries over to the merged obstacle and, keeping its side,
+    widens to its farthest right point: y_ed = 5.43 + y_es. The merge is no new latch."""
+    avoidance = ObstacleAvoidance(AvoidanceSettings(association_gate=1.0))
+    assert scan_north(avoidance, wall(20.0, range(3, 6))) == 0.0          # y_ec = 3.17 … 5.43: clear
+    assert scan_north(avoidance, wall(20.0, range(-1, 1))) == pytest.approx(Y_ES)
+    assert avoidance.remembered == 2 and avoidance.side == 1
+    y_ed = scan_north(avoidance, wall(20.0, range(-1, 6)))                 # the hits between join them
+    assert avoidance.remembered == 1
+    assert y_ed == pytest.approx(offset(20.0, 5) + Y_ES)
+    assert avoidance.side == 1 and avoidance.latches == 1
+
+
+def test_reset_forgets_the_latch_the_obstacles_and_the_leg_but_keeps_the_counters():
+    """ObstacleAvoidance.reset: forget the latch, every remembered obstacle and the leg (the counters are
+    kept); with nothing remembered, an empty scan at the same place then gives no penalty."""
+    avoidance = ObstacleAvoidance()
+    scan_north(avoidance, wall(20.0, range(-1, 3)))
+    avoidance.reset()
+    assert not avoidance.latched and avoidance.side == 0 and avoidance.cross_offset == 0.0
+    assert avoidance.remembered == 0 and avoidance.latches == 1 and avoidance.obstacle_centroid is None
+    assert scan_north(avoidance, NO_RETURN) == 0.0 and not avoidance.latched
+
+
+def test_equally_near_obstacles_the_one_seen_first_governs():
+    """docs/avoidance.md rule 3 (the nearest conflicting obstacle governs) leaves a tie open; the module
+    breaks it by the order in which the obstacles were first seen (runs in beam order, from the left), so the
+    left of two mirror-image hits governs: Step 4 passes it on the right with y_ec + y_es."""
+    angles = np.array([-0.075, 0.0, 0.075])                  # a three-beam sonar, the middle beam clear
+    avoidance = ObstacleAvoidance(AvoidanceSettings(association_gate=1.0))
+    y_ed = avoidance.update([20.0, np.inf, 20.0], angles, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0)
+    assert avoidance.remembered == 2
+    assert y_ed == pytest.approx(-20.0 * math.sin(0.075) + Y_ES) and avoidance.side == 1
+
+
 # ---- -inf and the resolution margin ------------------------------------------------------------------
 
 def test_negative_infinity_beams_are_hits_at_zero_range():
@@ -294,6 +515,38 @@ def test_resolution_margin_widens_the_extreme_offsets_by_half_the_beam_spacing_a
     assert scan_north(ObstacleAvoidance(), ahead, east=-1.0) == pytest.approx(-1.0 + Y_ES)
     widened = ObstacleAvoidance(AvoidanceSettings(resolution_margin=True))
     assert scan_north(widened, ahead, east=-1.0) == pytest.approx(-1.0 + half + Y_ES)
+
+
+def test_resolution_margin_narrows_the_near_side_of_an_obstacle_right_of_the_path():
+    """AvoidanceSettings.resolution_margin widens the offsets by ρ·Δψ_b/2 both ways; a hit 20 m straight
+    ahead of a vehicle 1 m right of the path has min y_ec = 1 − π/6, and Step 3 gives min y_ec − y_es."""
+    ahead = NO_RETURN.copy()
+    ahead[CENTRE] = 20.0
+    widened = ObstacleAvoidance(AvoidanceSettings(resolution_margin=True))
+    assert scan_north(widened, ahead, east=1.0) == pytest.approx(1.0 - 20.0 * SPACING / 2.0 - Y_ES)
+
+
+def test_resolution_margin_of_one_and_two_beam_sonars():
+    """ρ·Δψ_b/2 (AvoidanceSettings.resolution_margin) with Δψ_b the spacing of the beams given: none for a
+    single beam, 0.05 rad for two; a hit 20 m ahead of a vehicle 1 m left of the path, Step 4: max y_ec + y_es."""
+    widened = AvoidanceSettings(resolution_margin=True)
+    one = ObstacleAvoidance(widened).update([20.0], [0.0], 0.0, -1.0, 0.0, 0, 0.0, 0.0, 0.0)
+    assert one == pytest.approx(-1.0 + Y_ES)
+    two = ObstacleAvoidance(widened).update([20.0, np.inf], [0.0, 0.05], 0.0, -1.0, 0.0, 0, 0.0, 0.0, 0.0)
+    assert two == pytest.approx(-1.0 + 20.0 * 0.05 / 2.0 + Y_ES)
+
+
+def test_single_precision_scan_arrays_are_worked_in_double_precision():
+    """Step 1 (ξ_c = ξ + ρ cos ψ_c, η_c = η + ρ sin ψ_c) and the margin ρ·Δψ_b/2, worked in double precision
+    on the float32 values a LaserScan carries; beam 31 + 1 at 19.7 m from the origin, Step 3: min y_ec − y_es."""
+    angles = ANGLES.astype(np.float32)
+    ranges = NO_RETURN.astype(np.float32)
+    ranges[CENTRE + 1] = 19.7
+    rho, beam = float(ranges[CENTRE + 1]), float(angles[CENTRE + 1])
+    spacing = float(angles[1]) - float(angles[0])            # Δψ_b, the beams being evenly spaced
+    expected = rho * math.sin(beam) - rho * spacing / 2.0 - Y_ES
+    avoidance = ObstacleAvoidance(AvoidanceSettings(resolution_margin=True))
+    assert avoidance.update(ranges, angles, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0) == pytest.approx(expected, abs=1e-12)
 
 
 # ---- the paper's obstacles ---------------------------------------------------------------------------

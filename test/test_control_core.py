@@ -341,6 +341,96 @@ def test_pid_integrators_hold_while_the_fins_saturate_and_during_startup():
     assert not out.saturated()[2] and pid.yaw_integral == pytest.approx(-0.01 * DT)
 
 
+def test_pid_law_37_by_hand_with_every_reference_set_on_a_climbing_leg():
+    """(37) worked by hand with θ_ed, ψ_ed, their rates, θ_F and ψ_F all non-zero, over two steps: the first
+    has no integral and no u' (no history), the second adds h·error to each integrator (none saturates: a
+    negative pitch error integrates down, the rule holds only beyond a limit) and u' = Δu / h."""
+    ref = AttitudeReference(pitch_reference=0.05, yaw_reference=-0.04, pitch_reference_rate=0.01,
+                            yaw_reference_rate=-0.02, path_pitch=0.1, path_yaw=0.3)
+    pid = PidController()
+    n0 = NOMINAL.trim_propeller_speed(1.0)
+    x1 = VehicleState(surge=0.95, pitch=0.12, yaw=0.35, pitch_rate=0.02, yaw_rate=0.03)
+    pitch_e, yaw_e = (0.12 - 0.1) - 0.05, math.cos(0.1) * (0.35 - 0.3) - (-0.04)          # −0.03, +0.0898
+    pitch_e_rate, yaw_e_rate = 0.02 - 0.01, 0.03 * math.cos(0.1) / math.cos(0.12) - (-0.02)
+    first = pid.step(x1, 1.0, ref)
+    assert first.rejected is False and first.starting_up is False          # 0.95 ≥ 0.8 u_d: cruising
+    assert first.commanded.propeller_speed == pytest.approx(n0 - 20.0 * (0.95 - 1.0), rel=1e-12)
+    assert first.commanded.stern_plane == pytest.approx(2.0 * pitch_e + 2.0 * pitch_e_rate, abs=1e-12)
+    assert first.commanded.rudder == pytest.approx(2.0 * yaw_e + 2.0 * yaw_e_rate, abs=1e-12)
+    assert (pid.speed_integral, pid.pitch_integral, pid.yaw_integral) == pytest.approx(
+        (DT * -0.05, DT * pitch_e, DT * yaw_e), abs=1e-15)
+    second = pid.step(dataclasses.replace(x1, surge=0.96), 1.0, ref)
+    assert second.commanded.propeller_speed == pytest.approx(
+        n0 - 20.0 * -0.04 - 3.0 * DT * -0.05 - 8.0 * 0.01 / DT, rel=1e-12)
+    assert second.commanded.stern_plane == pytest.approx(2.0 * pitch_e + 0.1 * DT * pitch_e + 2.0 * pitch_e_rate,
+                                                         abs=1e-12)
+    assert second.commanded.rudder == pytest.approx(2.0 * yaw_e + 0.1 * DT * yaw_e + 2.0 * yaw_e_rate, abs=1e-12)
+
+
+def test_pid_propeller_integrator_holds_only_beyond_its_limits():
+    """The propeller loop's conditional integration: far below u_d the command exceeds n_max and the
+    integrator holds; a command inside [0, n_max] integrates, also when the vehicle is too fast."""
+    slow = PidController()
+    for _ in range(3):
+        out = slow.step(VehicleState(surge=-6.0), 1.0, AttitudeReference())   # n0 + 140 ≫ n_max
+    assert out.saturated()[0] and slow.speed_integral == 0.0
+    low_setpoint = 0.1
+    n0 = NOMINAL.trim_propeller_speed(low_setpoint)
+    fast = PidController()
+    surge = low_setpoint + (n0 - 0.5) / 20.0            # the command is 0.5 rad/s: inside, pushed down
+    out = fast.step(VehicleState(surge=surge), low_setpoint, AttitudeReference())
+    assert out.commanded.propeller_speed == pytest.approx(0.5, abs=1e-9) and not out.saturated()[0]
+    assert fast.speed_integral == pytest.approx(DT * (surge - low_setpoint), rel=1e-12)
+
+
+def test_conditional_integration_rule_at_and_beyond_the_limits():
+    """The rule itself: hold only when the output is *beyond* a limit and the step pushes it further out;
+    at the limit, or pushed back inside (however slightly), integrate."""
+    pid = PidController()
+    integrate = pid._integrate
+    assert integrate(1.0, 0.5, 1.0, 2.0, -1.0, 1.0) == 1.0                 # beyond upper, pushed up: hold
+    assert integrate(1.0, -0.5, 1.0, -2.0, -1.0, 1.0) == 1.0               # beyond lower, pushed down: hold
+    assert integrate(1.0, 0.5, 1.0, 1.0, -1.0, 1.0) == 1.0 + DT * 0.5      # at the upper limit: integrate
+    assert integrate(1.0, -0.5, 1.0, -1.0, -1.0, 1.0) == 1.0 - DT * 0.5    # at the lower limit: integrate
+    assert integrate(1.0, 0.5, 1.0, -2.0, -1.0, 1.0) == 1.0 + DT * 0.5     # beyond lower, pushed back up
+    assert integrate(1.0, 0.25, 1.0, -2.0, -1.0, 1.0) == 1.0 + DT * 0.25   # … by a small push too
+
+
+def test_pid_with_a_zero_integral_gain_is_pd_control():
+    """k_ir = k_is = 0 is a legal Table-2 variation (PD fins): the law runs, no integral term acts."""
+    gains = dataclasses.replace(PidGains(), stern_plane_integral=0.0, rudder_integral=0.0)
+    pid = PidController(gains)
+    for _ in range(3):
+        out = pid.step(VehicleState(surge=1.0, pitch=0.1, yaw=0.2), 1.0, AttitudeReference())
+    assert out.rejected is False
+    assert out.commanded.stern_plane == pytest.approx(2.0 * 0.1) and out.commanded.rudder == pytest.approx(2.0 * 0.2)
+
+
+def test_pid_refuses_a_bad_period_or_fin_coefficient_by_name():
+    for period in (0.0, -0.02, math.inf, math.nan):
+        with pytest.raises(ValueError, match="period"):
+            PidController(period=period)
+    for name in ("sternplane_pitch", "rudder_yaw"):
+        for value in (0.0, math.nan):
+            with pytest.raises(ValueError, match=f"'{name}' = "):
+                PidController(vehicle=dataclasses.replace(NOMINAL, **{name: value}))
+    unit = dataclasses.replace(NOMINAL, sternplane_pitch=1.0, rudder_yaw=-1.0)   # any non-zero value will do
+    assert (PidController(vehicle=unit).stern_plane_sign, PidController(vehicle=unit).rudder_sign) == (-1.0, 1.0)
+
+
+def test_pid_rejects_non_finite_input_with_the_safe_command_and_says_whether_it_is_starting_up():
+    """A rejected step: fins centred, the propeller at the trim of the last finite u_d (0 m/s before any),
+    and ``starting_up`` true until the start-up gate has opened."""
+    pid = PidController()
+    before = pid.step(VehicleState(surge=1.0), math.nan, AttitudeReference())
+    assert before.rejected and before.starting_up is True
+    assert before.applied == Actuators(NOMINAL.trim_propeller_speed(0.0), 0.0, 0.0)
+    pid.step(VehicleState(surge=1.0), 1.0, AttitudeReference())              # the gate opens
+    after = pid.step(VehicleState(surge=math.nan), 1.0, AttitudeReference())
+    assert after.rejected and after.starting_up is False
+    assert after.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+
+
 @pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
 def test_pid_turns_onto_a_level_leg_and_holds_it(plant_scale):
     # ψ_F = 0.3 rad, θ_F = 0, LOS references held at zero: heading → ψ_F, pitch → 0, from rest
