@@ -157,6 +157,65 @@ def test_smc_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
 
 # --- SMC on the plant ----------------------------------------------------------------------------------
 
+def test_safe_command_is_the_trim_of_a_finite_setpoint_and_a_stopped_propeller_otherwise():
+    """safe_command: fins centred; n_0 for u_d (Remus100.trim_propeller_speed), clipped to [0, n_max], and a
+    stopped propeller for a non-finite u_d."""
+    from auv_control.smc import safe_command
+    assert safe_command(NOMINAL, 1.0) == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+    for bad in (math.nan, math.inf, -math.inf):
+        assert safe_command(NOMINAL, bad) == Actuators(0.0, 0.0, 0.0)
+    assert safe_command(NOMINAL, 1e308).propeller_speed == NOMINAL.max_propeller_speed    # n_0 overflows
+    assert safe_command(NOMINAL, -1e308).propeller_speed == 0.0
+
+
+def test_smc_model_terms_32_by_hand_below_cruise_speed():
+    """D_a of (32): K_p/m11, M_uuδs u²/m55, N_uuδr u²/m66 at the measured u — and at 0.3 m/s below it (the
+    start-up floor that keeps the fin channels invertible)."""
+    smc = SlidingModeController()
+    p = NOMINAL
+    for u, uu in ((0.5, 0.25), (0.1, 0.09), (-0.6, 0.36)):
+        _, _, d = smc.model_terms(VehicleState(surge=u).as_array())
+        assert d == pytest.approx([p.propeller_thrust / p.m11, p.sternplane_pitch * uu / p.m55,
+                                   p.rudder_yaw * uu / p.m66], rel=1e-12)
+
+
+def test_smc_takes_any_sequence_of_three_setpoints_and_refuses_another_size():
+    flat = SlidingModeController().step(CRUISE, [1.0, 0.01, -0.02], [0.0, 0.001, 0.002])
+    column = SlidingModeController().step(CRUISE, [[1.0], [0.01], [-0.02]], [[0.0], [0.001], [0.002]])
+    assert column == flat and not flat.rejected
+    with pytest.raises(ValueError):
+        SlidingModeController().step(CRUISE, [1.0, 0.0, 0.0, 0.0], ZERO_RATE)
+    with pytest.raises(ValueError):
+        SlidingModeController().step(CRUISE, [1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
+
+
+def test_smc_rejects_an_overflowing_state_quietly():
+    """A finite state whose model terms overflow (u = 1e200: u² = inf) is rejected without a floating-point
+    warning: the law runs under np.errstate(all='ignore') and judges the result instead."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = SlidingModeController().step(VehicleState(surge=1e200).as_array(), [1.0, 0.0, 0.0], ZERO_RATE)
+    assert out.rejected
+
+
+def test_smc_refuses_a_bad_period():
+    for period in (0.0, -0.02, math.inf, math.nan):
+        with pytest.raises(ValueError, match="period"):
+            SlidingModeController(period=period)
+
+
+def test_smc_rejected_steps_keep_the_last_finite_surge_setpoint_and_say_whether_it_is_starting_up():
+    smc = SlidingModeController()
+    before = smc.step(CRUISE, [math.nan, 0.0, 0.0], ZERO_RATE)
+    assert before.rejected and before.starting_up is True
+    assert before.applied == Actuators(NOMINAL.trim_propeller_speed(0.0), 0.0, 0.0)   # no finite u_d yet
+    smc.step(CRUISE, [1.0, 0.0, 0.0], ZERO_RATE)                                       # u ≥ 0.8 u_d: open
+    after = smc.step(CRUISE, [math.nan, 0.0, 0.0], ZERO_RATE)
+    assert after.rejected and after.starting_up is False
+    assert after.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+
+
 @pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
 def test_smc_tracks_steps_in_surge_pitch_rate_and_yaw_rate(plant_scale):
     smc = SlidingModeController()

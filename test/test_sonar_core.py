@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from auv_sonar.sonar import ScanSchedule, Sonar, SonarSettings
+from auv_sonar.sonar import _GRAZING, ScanSchedule, Sonar, SonarSettings
 from auv_sonar.world import Box, ObstacleWorld, Sphere, VerticalCylinder, WorldParameters
 
 CENTRE = 30  # index of the beam straight ahead (beam c = 31 of 61)
@@ -220,3 +221,252 @@ def test_culled_ray_casting_equals_brute_force(spheres, yaw):
     sonar = fan()
     assert np.allclose(sonar.scan(world, 0.0, 0.0, 28.0, yaw), brute_force_ranges(sonar, spheres, 0.0, 0.0, 28.0, yaw),
                        rtol=0.0, atol=1e-9)
+
+
+def cylinder_world(*circles) -> ObstacleWorld:
+    """Full-height vertical cylinders: circles ((ξ, η), r) at every depth."""
+    return ObstacleWorld(cylinders=tuple(VerticalCylinder(c, r) for c, r in circles))
+
+
+def test_range_min_must_be_below_range_max():
+    """SonarSettings docstring contract: 'range_min' must be below 'range_max'; equal is rejected."""
+    with pytest.raises(ValueError, match="must be below"):
+        SonarSettings(range_min=5.0, range_max=5.0)
+    assert SonarSettings(range_min=4.999, range_max=5.0).range_max == 5.0
+
+
+def test_hits_at_exactly_range_min_and_range_max_are_valid_returns():
+    """REP 117 / sensor_msgs/LaserScan: only values < range_min or > range_max are out of range.
+
+    Hand-worked, beam straight ahead (ξ axis) from the origin: a circle at ξ = 5 of radius 4.5 is hit at
+    5 − 4.5 = 0.5 m; one at ξ = 105 of radius 5 at 105 − 5 = 100 m (all exact in binary).
+    """
+    close = fan(range_min=0.5).scan(cylinder_world(((5.0, 0.0), 4.5)), 0.0, 0.0, 0.0, 0.0)
+    assert close[CENTRE] == 0.5
+    far = fan(range_max=100.0).scan(cylinder_world(((105.0, 0.0), 5.0)), 0.0, 0.0, 0.0, 0.0)
+    assert far[CENTRE] == 100.0
+
+
+def test_vehicle_touching_a_circle_reads_too_close_on_the_beam_into_it():
+    """Module docstring: −inf for a hit closer than range_min (the vehicle touching an obstacle).
+
+    Geometry: the vehicle at the origin on the surface of the circle centred (5, 0), r = 5; the beam
+    straight ahead enters the circle at range 0 (b = −5, c = 0, t = 5 − 5 = 0) — REP 117: −inf, not 0.
+    """
+    ranges = fan().scan(cylinder_world(((5.0, 0.0), 5.0)), 0.0, 0.0, 0.0, 0.0)
+    assert np.isneginf(ranges[CENTRE])
+
+
+def test_obstacle_ahead_of_a_vehicle_away_from_the_origin():
+    """Geometry: vehicle at (ξ, η) = (0, 60) heading north, circle centre (40, 60), r = 5: hit at 35 m."""
+    ranges = fan().scan(cylinder_world(((40.0, 60.0), 5.0)), 0.0, 60.0, 0.0, 0.0)
+    assert ranges[CENTRE] == pytest.approx(35.0)
+    # heading east from (−20, 30) toward the circle centred (−20, 70): the same 35 m on the bow beam
+    ranges = fan().scan(cylinder_world(((-20.0, 70.0), 5.0)), -20.0, 30.0, 0.0, math.pi / 2)
+    assert ranges[CENTRE] == pytest.approx(35.0)
+
+
+def test_small_obstacle_close_by_is_seen_across_its_whole_silhouette():
+    """Geometry: a circle r = 0.3 centred 0.5 m ahead subtends ±asin(0.6) = ±36.87°, so the 3° fan hits it
+    with the beams at −36° … +36°, beam α at ρ = 0.5 cos α − √(0.09 − 0.25 sin² α); beams at ±39° miss."""
+    ranges = fan().scan(cylinder_world(((0.5, 0.0), 0.3)), 0.0, 0.0, 0.0, 0.0)
+    alpha = np.radians(np.arange(-36.0, 37.0, 3.0))
+    expected = 0.5 * np.cos(alpha) - np.sqrt(0.09 - 0.25 * np.sin(alpha) ** 2)
+    assert ranges[CENTRE - 12:CENTRE + 13] == pytest.approx(expected, abs=1e-9)
+    assert ranges[CENTRE + 10] == pytest.approx(0.43301 - 0.16583, abs=1e-5)   # +30°, worked by hand
+    assert np.isposinf(ranges[CENTRE - 13]) and np.isposinf(ranges[CENTRE + 13])
+
+
+def test_two_beam_fan_sees_along_each_beam():
+    """SonarSettings: beams span −fov/2 … +fov/2, so two beams over 180° point to port and starboard.
+    Geometry: heading north, a circle r = 5 centred 20 m east is hit by the starboard beam at 15 m, and
+    one centred 30 m west by the port beam at 25 m."""
+    two = fan(beams=2, field_of_view=math.pi)
+    ranges = two.scan(cylinder_world(((0.0, 20.0), 5.0), ((0.0, -30.0), 5.0)), 0.0, 0.0, 0.0, 0.0)
+    assert ranges == pytest.approx([25.0, 15.0])
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_full_circle_fan_sees_an_obstacle_astern_on_both_outermost_beams(side):
+    """SonarSettings: a 360° fan's outermost beams, at −180° and +180°, both point astern.
+
+    Geometry: heading north, a circle r = 3 centred (−20, ±1) lies across the line astern (η = 0), which
+    meets it at ξ = −20 + √(9 − 1), so both beams read 20 − 2√2 m — the silhouette straddles ±180°,
+    whichever side of the stern the centre lies.
+    """
+    full = fan(field_of_view=2.0 * math.pi)
+    ranges = full.scan(cylinder_world(((-20.0, side), 3.0)), 0.0, 0.0, 0.0, 0.0)
+    assert (ranges[0], ranges[-1]) == pytest.approx((20.0 - 2.0 * math.sqrt(2.0),) * 2)
+
+
+def test_tangent_beams_at_both_edges_of_a_silhouette_return_the_tangent_point():
+    """Module comment: a beam that grazes a circle (tangent, up to rounding) still returns its tangent point.
+
+    Geometry: a circle at distance d and bearing j·Δψ_b with r = d sin(k Δψ_b) subtends exactly ±k beams,
+    so beams j ± k are tangent to it at range d cos(k Δψ_b) — for every heading and both edges.
+    """
+    sonar = fan()
+    for yaw in (0.0, 0.3, -1.1, 2.0):
+        for j in range(-15, 16):
+            for k, d in ((5, 20.0), (10, 10.0), (3, 47.0)):
+                bearing = yaw + j * SPACING
+                world = cylinder_world(((d * math.cos(bearing), d * math.sin(bearing)), d * math.sin(k * SPACING)))
+                ranges = sonar.scan(world, 0.0, 0.0, 0.0, yaw)
+                for beam in (CENTRE + j - k, CENTRE + j + k):
+                    if 0 <= beam < len(ranges):
+                        assert ranges[beam] == pytest.approx(d * math.cos(k * SPACING), rel=1e-6), (yaw, j, k, beam)
+
+
+def grazing_world(fraction: float, ahead: float = 50.0, radius: float = 4.0) -> ObstacleWorld:
+    """A circle beside the ξ axis whose discriminant for the beam along it is −fraction · _GRAZING · d².
+
+    For the beam along ξ and a centre (a, y): b = −a, c = a² + y² − r², so b² − c = r² − y²; y² is chosen so
+    that r² − y² = −fraction · _GRAZING · (a² + y²).
+    """
+    g = fraction * _GRAZING
+    y = math.sqrt((radius ** 2 + g * ahead ** 2) / (1.0 - g))
+    return cylinder_world(((ahead, y), radius))
+
+
+def test_beam_grazing_a_circle_within_the_tolerance_returns_the_tangent_point():
+    """Module constant _GRAZING: a beam that grazes a circle within this fraction of the squared distance
+    still counts as a hit. Geometry: the beam along ξ passes the centre (50, y) at its foot ξ = 50, so the
+    grazing return is at 50 m."""
+    ranges = fan().scan(grazing_world(0.5), 0.0, 0.0, 0.0, 0.0)
+    assert ranges[CENTRE] == pytest.approx(50.0, abs=1e-9)
+
+
+def test_beam_passing_a_circle_beyond_the_tolerance_misses():
+    """Module constant _GRAZING (the tolerance is a fraction of d², no more) and geometry: a beam whose
+    discriminant is −2 _GRAZING d² passes clear of the circle and reads no return (REP 117: +inf)."""
+    ranges = fan().scan(grazing_world(2.0), 0.0, 0.0, 0.0, 0.0)
+    assert np.isposinf(ranges[CENTRE])
+
+
+def test_scan_raises_no_floating_point_warnings():
+    """REP 117: a beam without a return reads +inf — a normal result, not a floating-point error.
+    The scan below has beams missing a circle and a beam exactly parallel to a box's faces."""
+    world = ObstacleWorld(spheres=(Sphere((40.0, 3.0, 0.0), 2.0),),
+                          boxes=(Box((20.0, -30.0, -1.0), (25.0, -20.0, 1.0)),))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with np.errstate(all="warn"):
+            ranges = fan().scan(world, 0.0, 0.0, 0.0, 0.0)
+    assert np.isfinite(ranges[CENTRE + 1]) and np.isposinf(ranges[CENTRE + 10])
+
+
+def test_box_seen_from_a_vehicle_away_from_the_origin():
+    """Geometry: vehicle at (10, 3) heading north, box ξ ∈ [30, 40], η ∈ [0, 8]. Beam α meets the near
+    face ξ = 30 at η = 3 + 20 tan α: inside [0, 8] for α = 0° and +12° (η = 7.25), at 20 / cos α; at +15°
+    (η = 8.36) and −9° (η = −0.17) it passes outside the face and beside the box."""
+    world = ObstacleWorld(boxes=(Box((30.0, 0.0, -1.0), (40.0, 8.0, 1.0)),))
+    ranges = fan().scan(world, 10.0, 3.0, 0.0, 0.0)
+    assert ranges[CENTRE] == pytest.approx(20.0)
+    assert ranges[CENTRE + 4] == pytest.approx(20.0 / math.cos(4 * SPACING))
+    assert ranges[CENTRE - 2] == pytest.approx(20.0 / math.cos(2 * SPACING))
+    assert np.isposinf(ranges[CENTRE + 5]) and np.isposinf(ranges[CENTRE - 3])
+
+
+def test_box_to_starboard_is_seen_by_the_starboard_beam():
+    """SonarSettings.beam_angles: the last beam is +fov/2, to starboard; heading north in NED that is east.
+    Geometry: a box η ∈ [20, 30] abreast of the vehicle is 20 m away on the starboard beam only."""
+    world = ObstacleWorld(boxes=(Box((-5.0, 20.0, -1.0), (5.0, 30.0, 1.0)),))
+    ranges = fan().scan(world, 0.0, 0.0, 0.0, 0.0)
+    assert ranges[-1] == pytest.approx(20.0)
+    assert np.isposinf(ranges[0])
+
+
+def test_box_close_ahead_is_hit_at_its_near_face():
+    """Geometry: a box ξ ∈ [0.5, 0.8] spanning the bow beam is hit at its near face, 0.5 m (≥ range_min)."""
+    world = ObstacleWorld(boxes=(Box((0.5, -0.2, -1.0), (0.8, 0.2, 1.0)),))
+    assert fan().scan(world, 0.0, 0.0, 0.0, 0.0)[CENTRE] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("position", [(15.0, 0.0), (10.0, 0.0), (15.0, 5.0), (20.0, -5.0)])
+def test_vehicle_inside_or_touching_a_box_reads_too_close_on_every_beam(position):
+    """Module docstring: −inf for a hit closer than range_min (the vehicle touching or inside an obstacle).
+    Geometry: the box ξ ∈ [10, 20], η ∈ [−5, 5] is closed, so a vehicle inside it or on any of its faces
+    is within range 0 of it on every beam, whichever way it heads (here away from the face it touches)."""
+    world = ObstacleWorld(boxes=(Box((10.0, -5.0, -1.0), (20.0, 5.0, 1.0)),))
+    for yaw in (0.0, math.pi, math.pi / 2, -math.pi / 2):
+        assert np.all(np.isneginf(fan().scan(world, *position, 0.0, yaw)))
+
+
+def test_vehicle_touching_a_circle_reads_too_close_on_every_beam_as_for_a_box():
+    """Module docstring: −inf when the vehicle touches or is inside an obstacle, on every beam and whichever
+    way it heads, the same rule for a circle (a cylinder or a sphere's section) as for a box: on the surface
+    of the cylinder centred 5 m north with radius 5, facing away from it, every beam reads −inf."""
+    world = ObstacleWorld(cylinders=(VerticalCylinder((5.0, 0.0), 5.0),))
+    for yaw in (0.0, math.pi, math.pi / 2):
+        assert np.all(np.isneginf(fan().scan(world, 0.0, 0.0, 0.0, yaw)))
+    assert not np.any(np.isneginf(fan().scan(world, -0.5, 0.0, 0.0, math.pi)))   # half a metre off: no
+
+
+@pytest.mark.parametrize("corner", [(4.0, 3.0), (12.0, 5.0)])
+def test_beam_through_a_box_corner_touches_it_there(corner):
+    """Geometry: the beam toward the corner (ξ, η) of the box ξ ∈ [ξ, ξ + 10], η ∈ [η − 10, η] meets the box
+    only at that corner (before it ξ is smaller, after it η is larger), at √(ξ² + η²) = 5 or 13 m. The box
+    is closed, as in the slab test's docstring ("nearest non-negative hit"): a touch is a hit, as a tangent
+    beam is on a circle."""
+    x, y = corner
+    world = ObstacleWorld(boxes=(Box((x, y - 10.0, -1.0), (x + 10.0, y, 1.0)),))
+    ranges = fan().scan(world, 0.0, 0.0, 0.0, math.atan2(y, x))
+    assert ranges[CENTRE] == pytest.approx(math.hypot(x, y))
+
+
+def test_beam_a_femtoradian_off_the_axis_drifts_into_a_box():
+    """Geometry: heading ψ = −1e−15 rad, the bow beam's direction is (1, −1e−15) (exact in binary); it
+    crosses η = −5e−15 at 5 m, inside the box's span ξ ∈ [3, 20], so it enters the box η ∈ [−10, −5e−15]
+    through that face at 5 m."""
+    world = ObstacleWorld(boxes=(Box((3.0, -10.0, -1.0), (20.0, -5e-15, 1.0)),))
+    assert fan().scan(world, 0.0, 0.0, 0.0, -1e-15)[CENTRE] == pytest.approx(5.0)
+
+
+def test_range_noise_is_zero_mean_gaussian_of_the_given_sigma_on_every_beam():
+    """SonarSettings: range_noise is the standard deviation of Gaussian range noise, drawn per beam.
+
+    Against the clean scan of the same world, one noisy scan's errors over its 465 returning beams have
+    mean 0 and standard deviation σ (bounds at > 5 standard errors; the seed makes the draw fixed).
+    """
+    world = cylinder_world(((60.0, 0.0), 40.0))
+    clean = fan(beams=1001).scan(world, 0.0, 0.0, 0.0, 0.0)
+    returning = np.isfinite(clean)
+    sigma = 0.5
+    noisy = fan(beams=1001, range_noise=sigma, seed=3).scan(world, 0.0, 0.0, 0.0, 0.0)
+    assert np.array_equal(np.isfinite(noisy), returning)   # noise alone neither makes nor drops a return
+    errors = noisy[returning] - clean[returning]
+    n = errors.size
+    assert n > 400
+    assert abs(errors.mean()) < 5.0 * sigma / math.sqrt(n)
+    assert errors.std() == pytest.approx(sigma, rel=5.0 / math.sqrt(2.0 * n))
+
+
+def test_dropouts_alone_drop_returns_at_their_probability_and_leave_the_rest_exact():
+    """SonarSettings: dropout_probability is the probability that a returning beam reads no return
+    (REP 117: +inf); with range_noise = 0 the kept beams are the clean ranges."""
+    world = cylinder_world(((60.0, 0.0), 40.0))
+    clean = fan(beams=1001).scan(world, 0.0, 0.0, 0.0, 0.0)
+    returning = np.isfinite(clean)
+    p = 0.3
+    scan = fan(beams=1001, dropout_probability=p, seed=5).scan(world, 0.0, 0.0, 0.0, 0.0)
+    dropped = returning & np.isposinf(scan)
+    n = int(returning.sum())
+    assert abs(dropped.sum() / n - p) < 5.0 * math.sqrt(p * (1.0 - p) / n)
+    kept = returning & ~dropped
+    assert np.array_equal(scan[kept], clean[kept])
+    assert np.all(np.isposinf(scan[~returning]))
+
+
+def test_noisy_returns_stay_between_range_min_and_range_max():
+    """REP 117 / sensor_msgs/LaserScan: a finite range lies in [range_min, range_max]; noise alone keeps a
+    return a return (only dropouts remove one), so it may push a range to the bounds but not past them.
+    Geometry: circles hit at 0.3 m (beside range_min = 0.1) and at 99.5 m (beside range_max = 100)."""
+    world = cylinder_world(((0.8, 0.0), 0.5), ((0.0, 104.5), 5.0))
+    sonar = fan(range_noise=1.0, seed=11)
+    clean = fan().scan(world, 0.0, 0.0, 0.0, 0.0)
+    assert clean[CENTRE] == pytest.approx(0.3) and clean[-1] == pytest.approx(99.5)
+    for _ in range(20):   # σ = 1 m would take the 0.3 m return below 0.1 m, the 99.5 m one past 100 m, often
+        ranges = sonar.scan(world, 0.0, 0.0, 0.0, 0.0)
+        assert np.array_equal(np.isfinite(ranges), np.isfinite(clean))
+        finite = ranges[np.isfinite(ranges)]
+        assert np.all((finite >= 0.1) & (finite <= 100.0))

@@ -123,7 +123,7 @@ class StartupGate:
 def safe_command(vehicle: Remus100, surge_setpoint: float) -> Actuators:
     """Fins centred and the propeller at the trim speed n_0 for ``surge_setpoint``, inside the limits."""
     trim = vehicle.trim_propeller_speed(surge_setpoint) if math.isfinite(surge_setpoint) else 0.0
-    return Actuators(trim if math.isfinite(trim) else vehicle.max_propeller_speed, 0.0, 0.0).saturated(vehicle)
+    return Actuators(trim, 0.0, 0.0).saturated(vehicle)  # a trim that overflows (±inf) clips to its limit
 
 
 def state_vector(state: StateLike) -> np.ndarray:

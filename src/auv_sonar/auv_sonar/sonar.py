@@ -55,7 +55,8 @@ class SonarSettings:
 
 def _circle_hits(origin: np.ndarray, yaw: float, relative_angles: np.ndarray, spacing: float,
                  centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Nearest hit distance of every beam over all circles: ≥ 0, +inf for none, −inf from inside one.
+    """Nearest hit distance of every beam over all circles: ≥ 0, +inf for none, −inf on every beam from
+    inside or on one (touching, as for a box).
 
     Only the beams inside each circle's angular silhouette (bearing ± asin(r/d), one beam of margin) are
     cast against it, so the cost grows with the beam-circle pairs that can hit, not beams × circles.
@@ -63,7 +64,7 @@ def _circle_hits(origin: np.ndarray, yaw: float, relative_angles: np.ndarray, sp
     beams = len(relative_angles)
     offset = centers - origin                                   # (n, 2)
     distance = np.hypot(offset[:, 0], offset[:, 1])
-    if np.any(distance < radii):
+    if np.any(distance <= radii):
         return np.full(beams, -np.inf)
     bearing = np.arctan2(offset[:, 1], offset[:, 0]) - yaw
     bearing = (bearing + np.pi) % (2.0 * np.pi) - np.pi
