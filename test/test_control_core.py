@@ -298,6 +298,44 @@ def test_conditional_integration_holds_a_channel_only_while_it_saturates_that_wa
     assert held.integral[2] == 0.0 and held.integral[1] == 0.0
 
 
+def test_smc_conditional_integration_follows_its_rule_on_every_channel_and_case():
+    """The rule in _law's comment, evaluated here from the step's own output: ∫_i holds iff the actuator is
+    beyond a limit (commanded − applied ≠ 0) and sign(d_i)·e_i pushes it further that way; otherwise
+    ∫_i += h e_i. Over a grid of wound-up integrals and demands that covers every case -- inside the limits
+    with either sign of push, beyond either limit pushed out, and beyond either limit pushed back in
+    (by less than 1 in sign(d)·e: a small error must unwind) -- and saturation margins below 1."""
+    cases = set()
+    for preload in (-3.0, -0.1, 0.0, 0.1, 3.0):
+        for r_d in (-0.3, -0.05, -0.01, 0.01, 0.05, 0.3):
+            for u_d in (0.8, 1.2):
+                smc = SlidingModeController(SmcGains(conditional_integration=True))
+                smc.step(CRUISE, (1.0, 0.0, 0.0), ZERO_RATE)                       # the gate opens
+                smc.integral = np.array([preload, 0.0, preload])
+                before = smc.integral.copy()
+                out = smc.step(CRUISE, (u_d, 0.0, r_d), ZERO_RATE)
+                error = np.array([u_d, 0.0, r_d]) - np.array([1.0, 0.0, 0.0])
+                _, _, d = smc.model_terms(CRUISE)
+                push = np.sign(d) * error
+                beyond = np.subtract(dataclasses.astuple(out.commanded), dataclasses.astuple(out.applied))
+                for i in (0, 2):
+                    held = (beyond[i] > 0.0 and push[i] > 0.0) or (beyond[i] < 0.0 and push[i] < 0.0)
+                    expected = before[i] if held else before[i] + DT * error[i]
+                    assert smc.integral[i] == pytest.approx(expected, abs=1e-15), (preload, r_d, u_d, i)
+                    cases.add((int(np.sign(beyond[i])), int(np.sign(push[i])), abs(beyond[i]) < 1.0))
+    assert {(b, p_) for b, p_, _ in cases} >= {(0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1)}
+    assert (1, 1, True) in cases and (-1, 1, True) in cases     # saturated by less than 1 rad, held / unwound
+
+
+def test_smc_start_up_gate_opens_at_eight_tenths_of_the_surge_setpoint():
+    """The start-up rule (SPEC §6): closed from rest, open for good once u ≥ 0.8 u_d (here u_d = 2 m/s)."""
+    smc = SlidingModeController()
+    assert smc.gate.open is False
+    assert smc.step(VehicleState(surge=1.5).as_array(), (2.0, 0.1, 0.1), ZERO_RATE).starting_up is True
+    out = smc.step(VehicleState(surge=1.6).as_array(), (2.0, 0.1, 0.1), ZERO_RATE)
+    assert out.starting_up is False and out.rejected is False
+    assert smc.step(VehicleState(surge=0.5).as_array(), (2.0, 0.1, 0.1), ZERO_RATE).starting_up is False
+
+
 @pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
 def test_conditional_integration_cuts_the_startup_surge_overshoot(plant_scale):
     # the paper's law (the xfail test above): u overshoots ~45 % and needs ~34 s to settle within 2 %

@@ -77,6 +77,28 @@ def test_an_edge_between_integration_steps_applies_from_the_next_step():
     assert np.array_equal(plant.advance(x0, command, 0, 40_000_000), by_hand)
 
 
+def test_an_advance_from_mid_mission_across_two_window_edges_equals_one_step_at_a_time():
+    """One advance from t = 0.07 s over 0.12 s crosses the edges at 0.10, 0.13 and 0.16 s: it must equal 12
+    single RK4 steps, each with the scale of the window its start lies in (the schedule's rule)."""
+    schedule = UncertaintySchedule((UncertaintyWindow(0.10, 0.13, 1.2), UncertaintyWindow(0.13, 0.16, 0.8)))
+    plant = Plant(uncertainty=schedule)
+    x0 = VehicleState(surge=1.0, yaw_rate=0.1, pitch_rate=-0.05).as_array()
+    by_hand = x0
+    for k in range(12):
+        scale = schedule.scale_at(0.07 + 0.01 * k)
+        by_hand = rk4_advance(by_hand, 120.0, 0.1, -0.2, plant.coefficients(scale), 0.01, 1)
+    assert [schedule.scale_at(0.07 + 0.01 * k) for k in (0, 3, 6, 9)] == [1.0, 1.2, 0.8, 1.0]
+    one_call = plant.advance(x0, Actuators(120.0, 0.1, -0.2), 70_000_000, 120_000_000)
+    assert np.allclose(one_call, by_hand, rtol=0.0, atol=1e-15)
+
+
+def test_the_integration_step_must_be_positive_and_may_be_a_nanosecond():
+    for step in (0.0, -0.01):
+        with pytest.raises(ValueError, match="integration_step"):
+            Plant(integration_step=step)
+    assert Plant(integration_step=1e-9).integration_step_ns == 1
+
+
 def test_overlapping_or_malformed_windows_are_rejected():
     with pytest.raises(ValueError, match="overlap"):
         UncertaintySchedule((UncertaintyWindow(0.0, 10.0, 1.2), UncertaintyWindow(5.0, 20.0, 0.8)))

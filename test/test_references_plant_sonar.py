@@ -53,6 +53,53 @@ def coasting_vehicle() -> Remus100:
     return dataclasses.replace(Remus100().scaled(0.0), cg_below_cb=0.0)
 
 
+def test_accelerations_are_prestero_5dof_written_out_term_by_term():
+    """M ν' = F at a state where every velocity, the pitch, both fins and the propeller are non-zero.
+
+    Written out here from the coefficients' names, not from the packed vector: Fossen's rigid-body
+    equations for x_g = y_g = 0 with p = 0 (m(u' − vr + wq + z_g q') = X, m(v' + ur + z_g qr) = Y,
+    m(w' − uq − z_g q²) = Z, I_y q' + m z_g(u' − vr + wq) = M, I_z r' = N) plus Prestero's hydrodynamic
+    terms (ch. 4; the combined u·r, u·q, u·w, u·v coefficients with the Munk terms folded in) and the
+    added-mass Coriolis terms of surge, −Y_v̇ vr + Z_ẇ wq. M holds the added masses, the m z_g
+    couplings of surge and pitch and the sway-yaw, heave-pitch cross terms, all with Prestero's signs.
+    """
+    p = Remus100()
+    theta, u, v, w, q, r = 0.2, 1.3, 0.11, -0.07, 0.05, -0.09
+    n, delta_s, delta_r = 120.0, 0.1, -0.15
+    mzg = p.mass * p.cg_below_cb
+    mass = np.array([
+        [p.mass - p.added_mass_surge, 0.0, 0.0, mzg, 0.0],
+        [0.0, p.mass - p.added_mass_sway, 0.0, 0.0, -p.added_mass_sway_yaw],
+        [0.0, 0.0, p.mass - p.added_mass_heave, -p.added_mass_heave_pitch, 0.0],
+        [mzg, 0.0, -p.added_mass_pitch_heave, p.inertia_pitch - p.added_inertia_pitch, 0.0],
+        [0.0, -p.added_mass_yaw_sway, 0.0, 0.0, p.inertia_yaw - p.added_inertia_yaw]])
+    surge = ((p.mass - p.added_mass_sway) * v * r - (p.mass - p.added_mass_heave) * w * q
+             + p.surge_drag * u * abs(u) + p.propeller_thrust * n * abs(n)
+             + p.surge_from_pitch_rate * q * q + p.surge_from_yaw_rate * r * r)
+    sway = ((p.sway_from_surge_yaw - p.mass) * u * r + p.sway_lift * u * v + p.sway_crossflow * v * abs(v)
+            + p.sway_from_yaw_rate * r * abs(r) + p.rudder_sway * u * u * delta_r - mzg * q * r)
+    heave = ((p.heave_from_surge_pitch + p.mass) * u * q + p.heave_lift * u * w + p.heave_crossflow * w * abs(w)
+             + p.heave_from_pitch_rate * q * abs(q) + p.sternplane_heave * u * u * delta_s + mzg * q * q)
+    pitch = (p.pitch_from_surge_heave * u * w + p.pitch_damping * u * q + p.pitch_crossflow * q * abs(q)
+             + p.pitch_from_heave * w * abs(w) + p.sternplane_pitch * u * u * delta_s
+             - p.cg_below_cb * p.weight * math.sin(theta) + mzg * (v * r - w * q))
+    yaw = (p.yaw_from_surge_sway * u * v + p.yaw_damping * u * r + p.yaw_crossflow * r * abs(r)
+           + p.yaw_from_sway * v * abs(v) + p.rudder_yaw * u * u * delta_r)
+    expected = np.linalg.solve(mass, [surge, sway, heave, pitch, yaw])
+    x = VehicleState(pitch=theta, surge=u, sway=v, heave=w, pitch_rate=q, yaw_rate=r).as_array()
+    got = derivatives(x, Actuators(n, delta_s, delta_r), pack_coefficients(p))[U:]
+    assert got == pytest.approx(expected, rel=1e-12, abs=1e-15)
+
+
+def test_a_state_built_from_integers_or_any_sequence_is_float():
+    assert VehicleState(*range(10)).as_array().dtype == np.float64      # every field an int (YAML)
+    assert VehicleState.from_sequence(range(10)) == VehicleState(*map(float, range(10)))
+    assert all(type(value) is float for value in dataclasses.astuple(VehicleState.from_sequence(range(10))))
+    assert VehicleState().is_finite()
+    for field in dataclasses.fields(VehicleState):
+        assert not VehicleState(**{field.name: math.nan}).is_finite(), field.name
+
+
 def test_coasting_straight_run_advances_u_t_along_the_nose_and_climbs_when_pitched_up():
     """Geometry: a body moving at u along its nose (θ = +10° nose up, ψ = 30°) for t = 10 s is displaced by
     u t along the nose: north u t cθ cψ, east u t cθ sψ, and it rises u t sθ (the depth *decreases*).

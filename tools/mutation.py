@@ -140,13 +140,16 @@ def results() -> dict[str, dict[str, str]]:
 
 
 def show(name: str) -> str:
-    done = subprocess.run([sys.executable, "-m", "mutmut", "show", name], cwd=STAGE, capture_output=True,
-                          text=True)
-    return done.stdout.strip() or done.stderr.strip()
+    """The mutant's diff against the original (mutmut reads its configuration from the working directory,
+    so this runs in the stage, where ``report`` has moved)."""
+    from mutmut.mutation.diff_apply import find_mutant, get_diff_for_mutant
+
+    return get_diff_for_mutant(name, path=find_mutant(name).path).strip()
 
 
 def report(goal: float) -> int:
     equivalents = load_equivalents()
+    os.chdir(STAGE)
     statuses = results()
     lines, survivors, failing = [], [], []
     seen_equivalents = set()

@@ -18,7 +18,7 @@ a remembered, latched obstacle that is released only on evidence that it has bee
   band [min(0, y_ed) − y_es, max(0, y_ed) + y_es]; the nearest conflicting obstacle governs;
 - on the first conflict Steps 3–5 (on the obstacle's points not yet passed) choose the side, which is then
   latched, and y_ed is recomputed from the obstacle's points at every scan, never shrinking in magnitude;
-- the latch is released only when the obstacle is passed: every point of it lies more than
+- the latch is released only when the obstacle is passed: every point of it lies at least
   ``passing_margin`` behind the vehicle along the leg. Not on its absence from a scan, and not when the
   points still ahead look clear of the path: the vehicle returns to the path across the corridor between
   y_ed and 0, which the obstacle's flank beside it still occupies. Nothing is blacklisted: a released
