@@ -402,8 +402,15 @@ def test_a_complete_chunk_is_on_disk_at_once_even_when_it_is_smaller_than_the_fi
             writer.write(interface.CLOCK, serialize_message(clock_message(k * STEP_NS)), k * STEP_NS)
             with BagReader(path) as reader:
                 seen.append(reader.message_count)
-    # each chunk (a few hundred bytes, far less than Python's 8 KiB file buffer) is readable once complete
-    assert seen[-1] >= 30 and len(set(seen)) >= 5 and seen == sorted(seen)
+    # each chunk (a few hundred bytes, far less than Python's 8 KiB file buffer) is readable right after the
+    # write that completed it: after message k, exactly the messages of the chunks that mcap's own reader of
+    # the finished file says end at or before it (up to the next-to-last message: the last chunk may be
+    # completed by close instead)
+    data = path.read_bytes()
+    with open(path, "rb") as f:
+        chunks = [chunk_log_times(data, ci) for ci in make_reader(f).get_summary().chunk_indexes]
+    assert len(chunks) >= 5
+    assert seen[:39] == [sum(len(times) for times in chunks if max(times) <= k * STEP_NS) for k in range(39)], seen
 
 
 def test_flush_chunk_puts_what_was_written_on_disk(tmp_path):

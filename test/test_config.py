@@ -70,11 +70,15 @@ def test_params_file_mirrors_the_declared_defaults(node):
         declared.update(defaults(prefix, cls))
     assert set(in_file) == set(declared), f"missing: {set(declared) - set(in_file)}, extra: {set(in_file) - set(declared)}"
     for name, value in declared.items():
-        assert in_file[name] == pytest.approx(value), name
+        # equal, not close: both are the same decimal literals, parsed to the same doubles (a value rounded
+        # in the file, e.g. an angle to 6 digits, is a second source of truth and must fail here)
+        assert in_file[name] == value, (name, in_file[name], value)
         assert type(in_file[name]) is type(value) or isinstance(value, list), f"{name}: write {value!r}"
 
 
-def test_every_parameter_has_a_description_and_unit_or_symbol():
+def test_every_parameter_has_a_description():
+    # not "and a unit or symbol": the counts, switches, choices, seeds and probabilities
+    # (e.g. wait_for_start, method, seed, dropout_probability) rightly have neither
     for _, classes in NODE_SECTIONS.items():
         for _, cls in classes:
             for f, spec in field_specs(cls):

@@ -23,7 +23,7 @@ from auv_sim.plant import Actuators
 from auv_sim.simulation import Simulation, SimulationSettings
 from auv_sonar.world import Box, ObstacleWorld, Sphere, VerticalCylinder
 from conftest import PARAMS_FILE
-from test_graph import assert_bag_spans_its_mission, launch
+from test_graph import assert_bag_spans_its_mission, launch, node_counters
 
 HULL = HullSettings()
 BOW, STERN, RADIUS = 0.611, -(1.33 - 0.611), 0.191 / 2
@@ -31,6 +31,11 @@ BOW, STERN, RADIUS = 0.611, -(1.33 - 0.611), 0.191 / 2
 
 def state(north=0.0, east=0.0, down=0.0, pitch=0.0, yaw=0.0) -> np.ndarray:
     return np.array([north, east, down, pitch, yaw, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def axis_points(x: np.ndarray) -> np.ndarray:
+    """The sampled points of the capsule's axis (world_ned) for the state [ξ, η, ζ, θ, ψ, ...]."""
+    return x[:3] + HULL.axis_offsets()[:, None] * forward_axis(x[3], x[4])
 
 
 # ---- the capsule ----------------------------------------------------------------------------------------
@@ -79,11 +84,13 @@ def test_contacts_are_counted_once_each_with_the_obstacle_number_and_the_deepest
     assert monitor.check(state(), 0) == []
     began = monitor.check(state(north=1.5), 20_000_000)          # bow at 2.111: 0.111 m inside sphere 2
     assert [c.obstacle for c in began] == [2]
-    assert began[0].penetration == pytest.approx(1.5 + BOW - 2.0, abs=1e-4)
-    assert began[0].point[0] == pytest.approx(1.5 + BOW - RADIUS, abs=0.02)
+    # head-on, the deepest axis sample is the first one, the bow hemisphere's centre itself (BOW − d/2 ahead):
+    # no sampling error, so to rounding
+    assert began[0].penetration == pytest.approx(1.5 + BOW - 2.0, abs=1e-12)
+    assert began[0].point == pytest.approx((1.5 + BOW - RADIUS, 0.0, 0.0), abs=1e-12)
     assert began[0].describe() == "collision with obstacle 2 at t = 0.02 s, penetration 0.111 m"
     assert monitor.check(state(north=1.6), 40_000_000) == []     # still inside: the same contact
-    assert monitor.deepest[2] == pytest.approx(1.6 + BOW - 2.0, abs=1e-4)
+    assert monitor.deepest[2] == pytest.approx(1.6 + BOW - 2.0, abs=1e-12)
     assert monitor.check(state(north=-2.0), 60_000_000) == []    # out again
     assert [c.obstacle for c in monitor.check(state(north=1.5), 80_000_000)] == [2]   # a second contact
     assert len(monitor.contacts) == 2 and monitor.clearance < 0.0
@@ -95,12 +102,17 @@ def test_the_simulation_checks_every_state_it_integrates():
     assert sim.new_contacts == []
     steps = 0
     while not sim.new_contacts and steps < 2000:
+        before = sim.state.copy()
         sim.step(Actuators(120.0, 0.0, 0.0))
         steps += 1
     contact = sim.new_contacts[0]
     assert contact.obstacle == 1 and contact.time_ns == sim.time_ns
-    assert 0.0 < contact.penetration < 0.05                       # found at the step it began
-    assert sim.state[0] + BOW == pytest.approx(3.0, abs=0.05)
+    # found at the step it began: the hull was outside one step before, and a distance to a surface moves no
+    # more than the point it is measured from, so the penetration is at most how far an axis point moved in
+    # that step (about 0.011 m at the 0.55 m/s reached here)
+    advance = float(np.max(np.linalg.norm(axis_points(sim.state) - axis_points(before), axis=1)))
+    assert 0.0 < contact.penetration <= advance
+    assert sim.state[0] + BOW == pytest.approx(3.0, abs=advance)  # head-on: the nose on the surface, x = 3
     assert Simulation(SimulationSettings()).contacts.clearance == math.inf     # no obstacles, no contact
 
 
@@ -146,9 +158,11 @@ def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_
     assert len(markers) == 1 and markers[0].id == 1 and markers[0].ns == "contact"
     assert markers[0].header.frame_id == interface.WORLD_FRAME
     assert markers[0].text in lines[0]
-    # where it touched: on the sphere's surface, within the hull's radius
+    # where it touched: the hull's axis point deepest inside, R + d/2 − penetration from the sphere's centre
+    # (the penetration as the simulator's auv_sim/contact status gives it, at repr precision)
     p = markers[0].pose.position
-    assert math.dist((p.x, p.y, p.z), (14.0, 0.0, 5.0)) == pytest.approx(4.0, abs=RADIUS + 0.05)
+    penetration = float(node_counters(bag)[interface.CONTACT_STATUS]["penetration"])
+    assert math.dist((p.x, p.y, p.z), (14.0, 0.0, 5.0)) == pytest.approx(4.0 + RADIUS - penetration, abs=1e-9)
     assert_bag_spans_its_mission(bag)  # it ends at the contact
 
     # a study goes on through the contact and counts it; the run still ends with exit 3

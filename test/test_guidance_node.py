@@ -102,7 +102,8 @@ def test_guidance_answers_each_due_odometry_with_a_setpoint_stamped_the_same_tim
     assert proc.poll() is None
 
 
-def test_guidance_announces_mission_complete_and_stops_commanding(processes, ros_node):
+def test_guidance_inside_the_last_acceptance_sphere_announces_mission_complete_and_sends_no_setpoint(
+        processes, ros_node):
     processes.start(guidance_command("use_sonar:=false"))
     peer = Peer(ros_node)
     peer.wait_matched(scans=False)

@@ -700,8 +700,11 @@ def test_the_hull_inside_an_obstacle_is_a_collision_while_the_centre_of_buoyancy
     write_synthetic_bag(path, obstacles=(GRAZE,), safe_distance=2.0, contacts=[])
     mission, _ = load_mission(path)
     r = results_of(mission)["graze-mpc_smc"]
-    assert 0.0 < r["min_obstacle_clearance_m"] < 0.0955
-    assert r["min_hull_clearance_m"] < 0.0
+    # by hand: at t = 40 s (step 2000, x = 0 exactly) the centre is 2.05 − 2 = 0.05 m from the surface, the
+    # hull's side 0.05 − 0.0955 m; the hull's axis is sampled every AXIS_SAMPLE_SPACING, so a sample lies
+    # within 0.01 m of abeam: sqrt(2.05² + 0.01²) − 2.05 < 3e-5 m of under-estimated penetration
+    assert r["min_obstacle_clearance_m"] == pytest.approx(0.05, abs=1e-9)
+    assert r["min_hull_clearance_m"] == pytest.approx(0.05 - 0.0955, abs=1e-4)
     assert r["collision"] is True and r["min_hull_clearance_obstacle"] == 1
     banner = report_markdown(results_of(mission), [], []).splitlines()[2]
     assert "the hull" in banner and "inside obstacle 1" in banner

@@ -59,7 +59,8 @@ def test_sonar_answers_odometry_with_scans_on_the_grid_and_ignores_bad_odometry(
         # LaserScan carries float32
         assert scan.angle_min == np.float32(-math.pi / 2) and scan.angle_max == np.float32(math.pi / 2)
         assert scan.angle_increment == np.float32(math.radians(3.0))
-        assert scan.range_max == 100.0 and 0.0 < scan.range_min < 1.0
+        # params.yaml's range_min, which is the default (test_config.py), as float32
+        assert scan.range_max == 100.0 and scan.range_min == np.float32(expected_sonar.settings.range_min)
         x = poses[t_ns // STEP_NS]
         expected = expected_sonar.scan(world, x[0], x[1], x[2], x[4]).astype(np.float32)
         assert np.array_equal(np.array(scan.ranges, dtype=np.float32), expected)

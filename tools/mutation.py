@@ -203,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
             stage()
         elif not (STAGE / "mutants").exists():
             parser.error("no earlier run in build/mutation to rerun mutants of")
+        else:  # the tests as they are now (mutmut copies them on into its mutants/)
+            shutil.copytree(REPO / "test", STAGE / "test", dirs_exist_ok=True,
+                            ignore=shutil.ignore_patterns("__pycache__"))
         env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONHASHSEED="0")
         started = time.monotonic()
         done = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(args.max_children),
