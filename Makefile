@@ -11,7 +11,7 @@ PACKAGE_FILES := $(shell find $(addprefix src/,$(PACKAGES)) -type f \
 RUN_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH
 PYTEST_ARGS ?=
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test bench mutation clean
 
 setup: $(VENV)/.packages-installed
 
@@ -62,6 +62,10 @@ bench: setup
 	$(RUN_ENV) $(PY) bench/bench_sonar.py
 	$(RUN_ENV) $(PY) bench/bench_guidance.py
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_graph.py
+
+# mutmut over the cores with the in-process tests (tools/mutation.py); ends with one line per module
+mutation: setup
+	$(RUN_ENV) $(PY) tools/mutation.py $(MUTATION_ARGS)
 
 clean:
 	rm -rf $(VENV) build install log runs
