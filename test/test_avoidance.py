@@ -227,6 +227,19 @@ def test_an_obstacle_clear_of_the_band_does_not_hide_a_farther_conflicting_one()
     assert avoidance.remembered == 2 and avoidance.side == 1
 
 
+def test_a_nearer_obstacle_on_the_bands_edge_does_not_hide_one_on_the_path():
+    """docs/avoidance.md rule 3: a hit exactly y_es = 2 m right of the path, 10 m ahead, is inside the band
+    (it conflicts) but Step 3 sees it clear of the path (no penalty); the obstacle on the path 30 m ahead
+    still governs: y_ed = y_es (Step 5: a single point on the path passes right with 0 + y_es)."""
+    avoidance = ObstacleAvoidance()
+    # the vehicle at (0, 2) heading north along the path from (0, 0): one beam hits (30, 0) on the path,
+    # one straight ahead hits (10, 2), 2 m right of it
+    ranges, angles = [math.hypot(30.0, 2.0), 10.0], [math.atan2(-2.0, 30.0), 0.0]
+    y_ed = avoidance.update(ranges, angles, 0.0, 2.0, 0.0, 0, 0.0, 0.0, 0.0)
+    alone = ObstacleAvoidance().update(ranges[:1], angles[:1], 0.0, 2.0, 0.0, 0, 0.0, 0.0, 0.0)
+    assert alone == pytest.approx(Y_ES) and y_ed == alone
+
+
 def test_on_release_from_a_right_pass_the_band_still_reaches_y_es_left_of_the_path():
     """docs/avoidance.md rule 3: the band is [min(0, y_ed) − y_es, max(0, y_ed) + y_es], with y_ed = 3.05
     in force at the release still reaching −y_es on the left; an obstacle ahead at y_ec = −1.5 then

@@ -341,13 +341,11 @@ class ObstacleAvoidance:
             conflict = ahead & (high >= band_low) & (low <= band_high)
             if np.any(conflict):
                 candidates.append((float(frame.range_to(track.points).min()), track.number, track, low, high))
-        if not candidates:
-            return
-        _, _, track, low, high = min(candidates, key=lambda c: c[:2])
-        penalty, side = _steps_3_to_5(np.concatenate((low, high)), y_es)
-        if side == 0:
-            # Steps 3–5 see the obstacle clear of the path itself (possible when the band was widened by
-            # the penalty just released): nothing to hold.
-            return
-        self._penalty, self._side, self._latched = penalty, side, track
-        self._latches += 1
+        # the nearest that Steps 3–5 find in the way governs; one they see clear of the path itself (on the
+        # band's edge, or in the band just widened by a released penalty) does not hide a farther one
+        for _, _, track, low, high in sorted(candidates, key=lambda c: c[:2]):
+            penalty, side = _steps_3_to_5(np.concatenate((low, high)), y_es)
+            if side != 0:
+                self._penalty, self._side, self._latched = penalty, side, track
+                self._latches += 1
+                return
