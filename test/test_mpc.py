@@ -254,7 +254,7 @@ def test_settings_accept_a_control_horizon_equal_to_the_prediction():
     x = np.array([1.0, 0.5, 0.02, -0.1, 0.0, 0.01])
     a, b = error_model(s, T, x, 1.0, 0.02, 0.0)
     e, f = mpc.cost(mpc.condense(a, b, x))
-    result = mpc.solve(x, 1.0, 0.02, 0.0)
+    assert mpc.solve(x, 1.0, 0.02, 0.0).solved
     assert np.allclose(mpc.previous, -np.linalg.solve(e, f), atol=1e-9) and len(mpc.previous) == 6
 
 
@@ -641,20 +641,35 @@ def jump(at, before, after):
     return lambda lam: np.array(before if lam < at else after)
 
 
-@pytest.mark.parametrize("rho, move", [
-    (10.0, jump(3.3, (0.15, 0.0), (0.05, 0.0))),        # g jumps from +0.025 to −0.015: the bracket narrows
-    (10.0, jump(7.0, (3.0, 0.0), (0.0, 0.0))),          # +18 to −0.02: the 60-point cap is reached
-    (1.0, jump(0.37, (0.15, 0.0), (0.05, 0.0))),        # ρ < 2: the width test with max(1, ρ) = 1
-    (1.0, jump(0.61, (0.2, 0.0), (0.0, 0.0))),
-    (1.5, jump(0.9, (0.12, 0.0), (0.08, 0.0))),
-    (40.0, jump(0.02, (0.15, 0.0), (0.05, 0.0))),
-    (1e-14, jump(5e-15, (0.15, 0.0), (0.05, 0.0))),     # a bracket [0, ρ] exactly as wide as the width test
-], ids=["jump at 3.3", "jump to the cap", "rho 1 a", "rho 1 b", "rho 1.5", "rho 40", "rho 1e-14"])
-def test_multiplier_search_follows_illinois_when_g_jumps(rho, move):
+def extreme_jump(at, g_before, g_after_magnitude, r=1e6):
+    """(move, u_{k−1|k−1}, r) for a jump of g from ≈ g_before to −g_after_magnitude at λ = at (Q = 0, R = r·I):
+    u_{k−1|k−1} = (p, 0) with r p² = g_after_magnitude, the last move 0 after the jump."""
+    p = math.sqrt(g_after_magnitude / r)
+    before = (math.sqrt((g_before + p * (r * p)) / r), 0.0)
+    return jump(at, before, (0.0, 0.0)), (p, 0.0), r
+
+
+SMALL = ((0.1, 0.0), 2.0)     # u_{k−1|k−1} = (0.1, 0), R = 2 I: g = 2 |u_l|² − 0.02
+
+
+@pytest.mark.parametrize("rho, move, first, r", [
+    (10.0, jump(3.3, (0.15, 0.0), (0.05, 0.0)), *SMALL),     # g jumps from +0.025 to −0.015: the bracket narrows
+    (10.0, jump(7.0, (3.0, 0.0), (0.0, 0.0)), *SMALL),       # +18 to −0.02: the 60-point cap is reached
+    (1.0, jump(0.37, (0.15, 0.0), (0.05, 0.0)), *SMALL),     # ρ < 2: the width test with max(1, ρ) = 1
+    (1.0, jump(0.61, (0.2, 0.0), (0.0, 0.0)), *SMALL),
+    (1.5, jump(0.9, (0.12, 0.0), (0.08, 0.0)), *SMALL),
+    (40.0, jump(0.02, (0.15, 0.0), (0.05, 0.0)), *SMALL),
+    (1e-14, jump(5e-15, (0.15, 0.0), (0.05, 0.0)), *SMALL),  # a bracket [0, ρ] exactly as wide as the width test
+    # g(low) ≪ |g(high)| or the reverse: the secant point rounds onto an end of the bracket, the midpoint is taken
+    (10.0, *extreme_jump(8.79075766171301, 9.08188890996488e-09, 17115091.239560075)),
+    (10.0, *extreme_jump(9.560342718892494, 9047940.6, 1.042136529e-09)),
+], ids=["jump at 3.3", "jump to the cap", "rho 1 a", "rho 1 b", "rho 1.5", "rho 40", "rho 1e-14",
+        "secant onto low", "secant onto high"])
+def test_multiplier_search_follows_illinois_when_g_jumps(rho, move, first, r):
     """Source: as test_exact_multiplier_search_is_the_illinois_method_on_the_box_qp, on a g(λ) that has no root
     (a jump from g > 0 to g < 0): the λ's tried, the number of box QPs and the λ kept are illinois_search()'s —
-    its width test and 60-point cap decide where it stops."""
-    result, multipliers, phi = scripted_step(move, rho)
+    its width test, 60-point cap and midpoint safeguard decide where it goes and stops."""
+    result, multipliers, phi = scripted_step(move, rho, first_move=first, input_weight=r)
     tried, lam_kept, g_kept = illinois_search(phi, rho, phi(0.0), phi(rho))
     assert result.stability_status == "exact" and result.solves == len(multipliers) == 2 + len(tried)
     np.testing.assert_allclose(multipliers, [0.0, rho, *tried], rtol=1e-12, atol=1e-15 * max(1.0, rho))
@@ -691,3 +706,12 @@ def test_search_goes_on_while_g_is_minus_1e_10_exactly():
     assert phi(10.0) == -1e-10
     tried, lam_kept, g_kept = illinois_search(phi, 10.0, phi(0.0), phi(10.0))
     assert len(tried) > 0 and result.solves == 2 + len(tried) and result.multiplier == lam_kept
+
+
+def test_an_integer_error_state_is_taken_as_floats():
+    """Source: solve()'s contract, x is the error state (numbers): an integer array gives the same step as its
+    float copy — the compiled kernels take float64 only, so solve() must convert (under numba an int64 state
+    is a typing error)."""
+    as_int = ModelPredictiveGuidance(None, T).solve(np.array([2, -1, 0, 0, 0, 0]), 1.0, 0.0, 0.0)
+    as_float = ModelPredictiveGuidance(None, T).solve(np.array([2.0, -1.0, 0.0, 0.0, 0.0, 0.0]), 1.0, 0.0, 0.0)
+    assert np.array_equal(as_int.first_move, as_float.first_move) and as_int.solved
