@@ -6,6 +6,7 @@ host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), and the suite fails if any proce
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 import signal
@@ -31,6 +32,17 @@ os.environ["PATH"] = f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PA
 # Property tests explore the same examples on every run, so that CI is reproducible.
 hypothesis_settings.register_profile("auv", derandomize=True, deadline=None)
 hypothesis_settings.load_profile("auv")
+
+@functools.cache
+def direct_paper_mission(method: str, overrides: tuple = ()):
+    """The paper mission with the cores in one process (auv_bringup.direct) on the launcher's parameters,
+    run once per (method, overrides) for the whole session: test_paper_missions judges it, test_graph
+    compares the graph's bag with it."""
+    from auv_bringup.direct import run_direct
+    from auv_bringup.scenario import load_scenario
+
+    return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, list(overrides))
+
 
 _domains = itertools.count()
 _spawned: list[subprocess.Popen] = []

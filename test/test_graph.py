@@ -21,7 +21,7 @@ import yaml
 from auv_bringup.bag import BagReader
 from auv_common import interface
 from auv_sonar.world import ObstacleWorld, Sphere
-from conftest import PAPER_SCENARIO, PARAMS_FILE, next_domain_id
+from conftest import PAPER_SCENARIO, PARAMS_FILE, direct_paper_mission, next_domain_id
 from test_bag import STEP_NS, checked_time_range
 
 SHORT = {
@@ -130,16 +130,14 @@ def test_the_cores_in_one_process_give_the_graphs_metrics(paper_runs, method):
     MPC's seeded QP failures included) gives auv-report's metrics to rounding -- the nodes read θ, ψ back from
     the odometry's quaternion, the direct loop does not -- and the same counts and times exactly."""
     from auv_bringup import report
-    from auv_bringup.direct import run_direct
     from auv_bringup.launch import _parse_override
-    from auv_bringup.scenario import load_scenario
 
     code, _, err, bag = paper_runs[method]
     assert code == 0, err[-3000:]
     graph = report.metrics(report.load_mission(bag)[0])
     sets = [_parse_override(value) for flag, value in zip(PAPER_RUNS[method][::2], PAPER_RUNS[method][1::2])
             if flag == "--set"]
-    direct = report.metrics(run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, sets).mission_data("d"))
+    direct = report.metrics(direct_paper_mission(method, tuple(sets)).mission_data("d"))
     assert set(direct) == set(graph)
     for name, value in graph.items():
         if isinstance(value, float) and not name.startswith("guidance_step_ms"):  # wall time differs

@@ -19,9 +19,8 @@ from __future__ import annotations
 import pytest
 
 from auv_bringup import report
-from auv_bringup.direct import run_direct
 from auv_bringup.scenario import load_scenario
-from conftest import PAPER_SCENARIO, PARAMS_FILE
+from conftest import PAPER_SCENARIO, direct_paper_mission
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 
@@ -32,7 +31,7 @@ def paper() -> dict[str, dict]:
     scenario = load_scenario(PAPER_SCENARIO)
     results = {}
     for method in METHODS:
-        mission = run_direct(scenario, method, PARAMS_FILE).mission_data(f"paper-{method}")
+        mission = direct_paper_mission(method).mission_data(f"paper-{method}")
         results[f"paper-{method}"] = {**report.metrics(mission), **report.run_facts(mission, paper=scenario)}
     return results
 
