@@ -257,6 +257,21 @@ def test_vehicle_touching_a_circle_reads_too_close_on_the_beam_into_it():
     assert np.isneginf(ranges[CENTRE])
 
 
+@pytest.mark.parametrize("yaw", [3.0, -3.0, 7.0, -9.5])
+def test_a_scan_turns_with_the_vehicle_whatever_its_heading(yaw):
+    """Geometry: rotating the vehicle and the world together changes nothing a beam sees. An obstacle
+    0.18 rad to starboard of the heading, 20 m away, reads the same at a heading near ±π or beyond ±2π (where
+    the bearing of the obstacle minus ψ leaves (−π, π] and must wrap) as at heading 0."""
+    def scan(heading: float) -> np.ndarray:
+        direction = heading + 0.18
+        world = ObstacleWorld(cylinders=(VerticalCylinder((20.0 * math.cos(direction), 20.0 * math.sin(direction)),
+                                                          2.0),))
+        return fan().scan(world, 0.0, 0.0, 0.0, heading)
+    reference = scan(0.0)
+    assert np.isfinite(reference).sum() >= 3
+    assert scan(yaw) == pytest.approx(reference, abs=1e-9)
+
+
 def test_obstacle_ahead_of_a_vehicle_away_from_the_origin():
     """Geometry: vehicle at (ξ, η) = (0, 60) heading north, circle centre (40, 60), r = 5: hit at 35 m."""
     ranges = fan().scan(cylinder_world(((40.0, 60.0), 5.0)), 0.0, 60.0, 0.0, 0.0)
