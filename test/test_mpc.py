@@ -14,6 +14,7 @@ from auv_guidance.guidance import Guidance, GuidanceSettings
 from auv_guidance.los import los_law
 from auv_guidance.mpc import DaqpSolver, ModelPredictiveGuidance, MpcSettings, QpSolversSolver, error_model
 from auv_guidance.path import path_errors
+from test_references_mpc_smc import EXACT_CASES, spec_model  # (18) by hand; steps that end "exact"
 
 T = 0.1
 STATE_SCALE = np.array([3.0, 1.0, 0.1, 0.3, 0.05, 0.1])
@@ -198,21 +199,6 @@ def test_settings_reject_non_positive_horizons_and_bounds_naming_the_field(setti
 
 # --- the error model (18) at other lags and on the band's edge ----------------------------------------------
 
-def model_18_by_hand(x, surge, pitch, path_pitch, t, t1, t2):
-    """A_k, B_k of (18) written out from SPEC §4.2, with the singularity rule |·| ≤ π/12 → the limit."""
-    theta_e, psi_e = x[2], x[3]
-    k_y = math.cos(theta_e) if abs(psi_e) <= math.pi / 12 else math.cos(theta_e) * math.sin(psi_e) / psi_e
-    k_z = 1.0 if abs(theta_e) <= math.pi / 12 else math.sin(theta_e) / theta_e
-    a = np.array([[1, 0, 0, t * surge * k_y, 0, 0],
-                  [0, 1, -t * surge * k_z, 0, 0, 0],
-                  [0, 0, 1, 0, t, 0],
-                  [0, 0, 0, 1, 0, t * math.cos(path_pitch) / math.cos(pitch)],
-                  [0, 0, 0, 0, 1 - t / t1, 0],
-                  [0, 0, 0, 0, 0, 1 - t / t2]], dtype=float)
-    b = np.array([[0, 0], [0, 0], [0, 0], [0, 0], [t / t1, 0], [0, t / t2]], dtype=float)
-    return a, b
-
-
 @pytest.mark.parametrize("t, t1, t2", [(0.1, 2.0, 0.5), (0.5, 3.0, 4.0), (0.2, 0.25, 1.5)])
 def test_error_model_18_with_distinct_lags_and_sample_time(t, t1, t2):
     """Source: SPEC §4.2 (15), (18): the lag entries are 1 − T/T1, 1 − T/T2 and T/T1, T/T2 — with T1 ≠ T2 ≠ 1 s
@@ -220,7 +206,7 @@ def test_error_model_18_with_distinct_lags_and_sample_time(t, t1, t2):
     s = MpcSettings(pitch_lag=t1, yaw_lag=t2)
     x = np.array([0.4, -0.3, 0.5, 0.6, 0.02, -0.01])
     a, b = error_model(s, t, x, 1.3, 0.45, 0.1)
-    a_ref, b_ref = model_18_by_hand(x, 1.3, 0.45, 0.1, t, t1, t2)
+    a_ref, b_ref = spec_model(s, x, 1.3, 0.45, 0.1, t)
     np.testing.assert_allclose(a, a_ref, rtol=1e-14, atol=0.0)
     np.testing.assert_allclose(b, b_ref, rtol=1e-14, atol=0.0)
 
@@ -364,15 +350,6 @@ class RecordingSolver:
         return u
 
 
-# (x, U_{k−1}, surge, θ_F) whose step ends "exact" (test_references_mpc_smc.py's EXACT_CASES)
-EXACT_CASES = [
-    ([-4.6968, 0.9122, -0.0199, 0.0666, -0.0264, -0.2087], [-0.0548, -0.0174, -0.1473, -0.1939, 0.0021, 0.1268],
-     1.492, -0.094),
-    ([0.5065, -1.3675, 0.0989, -0.7464, 0.0533, 0.0251], [-0.1382, -0.0578, 0.0166, -0.0361, 0.0179, 0.1396],
-     1.12, 0.091),
-    ([-0.046, -0.1679, 0.0513, -0.0745, 0.0443, -0.2081], [-0.1363, 0.1312, 0.0478, 0.0115, -0.0632, -0.0462],
-     0.52, 0.084),
-]
 
 
 def stability_problem(mpc, x, surge, path_pitch):

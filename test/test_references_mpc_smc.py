@@ -30,20 +30,22 @@ STATE_SCALE = np.array([3.0, 1.0, 0.1, 0.3, 0.05, 0.1])
 
 # --- the independent reference: SPEC §4.2 written out again ----------------------------------------------
 
-def spec_model(s: MpcSettings, x: np.ndarray, surge: float, pitch: float, path_pitch: float):
-    """A_k, B_k of (18) from SPEC §4.2, the singularity rule with the limit inside ±π/12."""
+def spec_model(s: MpcSettings, x: np.ndarray, surge: float, pitch: float, path_pitch: float,
+               t: float = T):
+    """A_k, B_k of (18) from SPEC §4.2 for the sample time t and the lags of ``s``, the singularity rule
+    with the limit inside ±π/12."""
     theta_e, psi_e = x[2], x[3]
     k_y = math.cos(theta_e) if abs(psi_e) <= math.pi / 12 else math.cos(theta_e) * math.sin(psi_e) / psi_e
     k_z = 1.0 if abs(theta_e) <= math.pi / 12 else math.sin(theta_e) / theta_e
     t1, t2 = s.pitch_lag, s.yaw_lag
-    a = np.array([[1, 0, 0, T * surge * k_y, 0, 0],
-                  [0, 1, -T * surge * k_z, 0, 0, 0],
-                  [0, 0, 1, 0, T, 0],
-                  [0, 0, 0, 1, 0, T * math.cos(path_pitch) / math.cos(pitch)],
-                  [0, 0, 0, 0, 1 - T / t1, 0],
-                  [0, 0, 0, 0, 0, 1 - T / t2]], dtype=float)
+    a = np.array([[1, 0, 0, t * surge * k_y, 0, 0],
+                  [0, 1, -t * surge * k_z, 0, 0, 0],
+                  [0, 0, 1, 0, t, 0],
+                  [0, 0, 0, 1, 0, t * math.cos(path_pitch) / math.cos(pitch)],
+                  [0, 0, 0, 0, 1 - t / t1, 0],
+                  [0, 0, 0, 0, 0, 1 - t / t2]], dtype=float)
     b = np.zeros((6, 2))
-    b[4, 0], b[5, 1] = T / t1, T / t2
+    b[4, 0], b[5, 1] = t / t1, t / t2
     return a, b
 
 
