@@ -13,9 +13,10 @@ import math
 import statistics
 import time
 
-from auv_sim.plant import Actuators, Plant, VehicleState
+from auv_model.state import Actuators, VehicleState
+from auv_sim.plant import Plant
 from auv_sim.simulation import Simulation, SimulationSettings
-from auv_sonar.world import ObstacleWorld, Sphere
+from auv_model.world import ObstacleWorld, Sphere
 
 STEP_NS = 20_000_000
 DURATION = 600.0

@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from auv_sonar.sonar import Sonar
-from auv_sonar.world import ObstacleWorld, Sphere
+from auv_model.world import ObstacleWorld, Sphere
 
 REPEATS = 2000
 

@@ -18,7 +18,7 @@ import yaml
 from auv_guidance.avoidance import (LEFT, RIGHT, AvoidanceSettings, ObstacleAvoidance, _ABEAM_TOLERANCE,
                                    choose_offset, split_runs)
 from auv_sonar.sonar import Sonar
-from auv_sonar.world import ObstacleWorld, Sphere
+from auv_model.world import ObstacleWorld, Sphere
 from conftest import PAPER_SCENARIO
 
 SCENARIO = yaml.safe_load(PAPER_SCENARIO.read_text())

@@ -3,7 +3,7 @@
 obstacle, for every method, with and without sonar dropouts, across MPC horizons: 4-20 on the new
 user's square, 6-20 on random two-leg missions.
 
-The clearance is the hull capsule's (auv_sim.hull), not the body origin's. Known limit, named below: MPC
+The clearance is the hull capsule's (auv_model.hull), not the body origin's. Known limit, named below: MPC
 horizons of 4 and 5 steps on random missions.
 """
 

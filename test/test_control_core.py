@@ -18,12 +18,15 @@ from hypothesis import strategies as st
 from auv_control.controller import ControllerSettings, DynamicsController, Setpoint, actuator_efforts
 from auv_control.pid import AttitudeReference, PidController, PidGains
 from auv_control.reference import ReferenceLag, ReferenceLagSettings
-from auv_control.smc import ControlOutput, SlidingModeController, SmcGains
-from auv_sim.plant import Actuators, Plant, VehicleState
-from auv_sim.remus100 import Remus100
+from auv_control.output import ControlOutput
+from auv_control.smc import SlidingModeController, SmcGains
+from auv_model.state import Actuators, VehicleState
+from auv_sim.plant import Plant
+from auv_model.remus100 import Remus100
 
 STEP_NS = 20_000_000  # the dynamics controller's 0.02 s
-DT = 0.02
+PERIOD = ControllerSettings().period  # s, the dynamics controller's period (config/params.yaml)
+DT = PERIOD
 THETA, PSI, U, V, W, Q, R = 3, 4, 5, 6, 7, 8, 9
 NOMINAL = Remus100()
 FIN = NOMINAL.fin_limit
@@ -102,7 +105,7 @@ def test_first_smc_step_is_law_36_worked_out_from_the_nominal_model():
     d = np.array([p.propeller_thrust / p.m11, p.sternplane_pitch * u * u / p.m55, p.rudder_yaw * u * u / p.m66])
     e = v_d - np.array([u, q, r])
     tau = ((0.1 + 0.5) * e + v_d_rate - c_v - g + 14.0 * e) / d
-    out = SlidingModeController().step(x, v_d, v_d_rate)
+    out = SlidingModeController(period=PERIOD).step(x, v_d, v_d_rate)
     assert not out.rejected and not out.starting_up
     assert out.commanded.propeller_speed == pytest.approx(math.copysign(math.sqrt(abs(tau[0])), tau[0]), rel=1e-12)
     assert out.commanded.stern_plane == pytest.approx(tau[1], rel=1e-12)
@@ -112,13 +115,13 @@ def test_first_smc_step_is_law_36_worked_out_from_the_nominal_model():
 
 def test_setpoint_rate_enters_as_feedforward_not_as_a_difference_of_setpoints():
     x = VehicleState(surge=1.0)
-    plain = SlidingModeController().step(x, (1.0, 0.0, 0.05), ZERO_RATE)
-    fed = SlidingModeController().step(x, (1.0, 0.0, 0.05), (0.0, 0.0, 0.1))
+    plain = SlidingModeController(period=PERIOD).step(x, (1.0, 0.0, 0.05), ZERO_RATE)
+    fed = SlidingModeController(period=PERIOD).step(x, (1.0, 0.0, 0.05), (0.0, 0.0, 0.1))
     d_r = NOMINAL.rudder_yaw / NOMINAL.m66
     assert fed.commanded.rudder - plain.commanded.rudder == pytest.approx(0.1 / d_r, rel=1e-9)
     # a setpoint that jumps between steps with v_d' = 0 adds no derivative kick: the second step of a
     # controller that saw r_d = 0 first commands the same as a fresh controller would, but for its ∫
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     smc.step(x, (1.0, 0.0, 0.0), ZERO_RATE)
     jumped = smc.step(x, (1.0, 0.0, 0.05), ZERO_RATE)
     assert jumped.commanded.rudder == pytest.approx(plain.commanded.rudder, rel=1e-9)
@@ -126,9 +129,9 @@ def test_setpoint_rate_enters_as_feedforward_not_as_a_difference_of_setpoints():
 
 def test_startup_holds_pitch_and_yaw_demand_and_freezes_their_integrators():
     at_rest = VehicleState()
-    held = SlidingModeController()
+    held = SlidingModeController(period=PERIOD)
     out = held.step(at_rest, (1.0, 0.1, 0.2), (0.0, 1.0, 1.0))
-    reference = SlidingModeController().step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
+    reference = SlidingModeController(period=PERIOD).step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
     assert out.starting_up and out.commanded == reference.commanded
     for _ in range(50):
         held.step(VehicleState(surge=0.5, pitch_rate=0.01, yaw_rate=-0.02), (1.0, 0.1, 0.2), ZERO_RATE)
@@ -142,7 +145,7 @@ def test_startup_holds_pitch_and_yaw_demand_and_freezes_their_integrators():
 
 
 def test_smc_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     smc.step(CRUISE, (1.0, 0.0, 0.0), ZERO_RATE)
     states = (smc.integral.copy(), smc.lambda1.copy(), smc.lambda2.copy())
     out = smc.step(VehicleState(surge=float("nan")), (1.0, 0.0, 0.0), ZERO_RATE)
@@ -160,7 +163,7 @@ def test_smc_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
 def test_safe_command_is_the_trim_of_a_finite_setpoint_and_a_stopped_propeller_otherwise():
     """safe_command: fins centred; n_0 for u_d (Remus100.trim_propeller_speed), clipped to [0, n_max], and a
     stopped propeller for a non-finite u_d."""
-    from auv_control.smc import safe_command
+    from auv_control.output import safe_command
     assert safe_command(NOMINAL, 1.0) == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
     for bad in (math.nan, math.inf, -math.inf):
         assert safe_command(NOMINAL, bad) == Actuators(0.0, 0.0, 0.0)
@@ -171,7 +174,7 @@ def test_safe_command_is_the_trim_of_a_finite_setpoint_and_a_stopped_propeller_o
 def test_smc_model_terms_32_by_hand_below_cruise_speed():
     """D_a of (32): K_p/m11, M_uuδs u²/m55, N_uuδr u²/m66 at the measured u — and at 0.3 m/s below it (the
     start-up floor that keeps the fin channels invertible)."""
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     p = NOMINAL
     for u, uu in ((0.5, 0.25), (0.1, 0.09), (-0.6, 0.36)):
         _, _, d = smc.model_terms(VehicleState(surge=u).as_array())
@@ -180,13 +183,13 @@ def test_smc_model_terms_32_by_hand_below_cruise_speed():
 
 
 def test_smc_takes_any_sequence_of_three_setpoints_and_refuses_another_size():
-    flat = SlidingModeController().step(CRUISE, [1.0, 0.01, -0.02], [0.0, 0.001, 0.002])
-    column = SlidingModeController().step(CRUISE, [[1.0], [0.01], [-0.02]], [[0.0], [0.001], [0.002]])
+    flat = SlidingModeController(period=PERIOD).step(CRUISE, [1.0, 0.01, -0.02], [0.0, 0.001, 0.002])
+    column = SlidingModeController(period=PERIOD).step(CRUISE, [[1.0], [0.01], [-0.02]], [[0.0], [0.001], [0.002]])
     assert column == flat and not flat.rejected
     with pytest.raises(ValueError):
-        SlidingModeController().step(CRUISE, [1.0, 0.0, 0.0, 0.0], ZERO_RATE)
+        SlidingModeController(period=PERIOD).step(CRUISE, [1.0, 0.0, 0.0, 0.0], ZERO_RATE)
     with pytest.raises(ValueError):
-        SlidingModeController().step(CRUISE, [1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
+        SlidingModeController(period=PERIOD).step(CRUISE, [1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
 
 
 def test_smc_rejects_an_overflowing_state_quietly():
@@ -195,7 +198,7 @@ def test_smc_rejects_an_overflowing_state_quietly():
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        out = SlidingModeController().step(VehicleState(surge=1e200).as_array(), [1.0, 0.0, 0.0], ZERO_RATE)
+        out = SlidingModeController(period=PERIOD).step(VehicleState(surge=1e200).as_array(), [1.0, 0.0, 0.0], ZERO_RATE)
     assert out.rejected
 
 
@@ -206,7 +209,7 @@ def test_smc_refuses_a_bad_period():
 
 
 def test_smc_rejected_steps_keep_the_last_finite_surge_setpoint_and_say_whether_it_is_starting_up():
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     before = smc.step(CRUISE, [math.nan, 0.0, 0.0], ZERO_RATE)
     assert before.rejected and before.starting_up is True
     assert before.applied == Actuators(NOMINAL.trim_propeller_speed(0.0), 0.0, 0.0)   # no finite u_d yet
@@ -218,7 +221,7 @@ def test_smc_rejected_steps_keep_the_last_finite_surge_setpoint_and_say_whether_
 
 @pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
 def test_smc_tracks_steps_in_surge_pitch_rate_and_yaw_rate(plant_scale):
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     loop = Loop(smc, plant_scale)
     loop.run(50.0, (1.0, 0.0, 0.0), ZERO_RATE)                # from rest to u_d = 1 m/s
     loop.run(15.0, (1.0, 0.0, 0.05), ZERO_RATE)               # a starboard turn
@@ -241,7 +244,7 @@ def test_smc_tracks_steps_in_surge_pitch_rate_and_yaw_rate(plant_scale):
 
 
 def test_smc_keeps_lambda_bounded_and_z1_small_while_the_rudder_saturates():
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     loop = Loop(smc, x=CRUISE)
     loop.run(10.0, (1.0, 0.0, 0.0), ZERO_RATE)
     loop.run(10.0, (1.0, 0.0, 0.5), ZERO_RATE)    # about 2.4 × the full-rudder turn rate at 1 m/s
@@ -264,7 +267,7 @@ def test_smc_keeps_lambda_bounded_and_z1_small_while_the_rudder_saturates():
     "SPEC §6 as written: λ1 hides the wound-up ∫(v_d − v_a) during saturation and releases it afterwards; "
     "after 10 s of r_d = 0.5 the rudder stays saturated ~17 s longer and r settles ~23 s after the drop"))
 def test_smc_recovers_from_rudder_saturation_within_five_seconds():
-    loop = Loop(SlidingModeController(), x=CRUISE)
+    loop = Loop(SlidingModeController(period=PERIOD), x=CRUISE)
     loop.run(10.0, (1.0, 0.0, 0.5), ZERO_RATE)
     loop.run(5.0, (1.0, 0.0, 0.05), ZERO_RATE)
     assert abs(loop.x[R] - 0.05) < 0.0025
@@ -274,13 +277,13 @@ def test_smc_recovers_from_rudder_saturation_within_five_seconds():
     "SPEC §6 as written: from rest the propeller saturates for ~10 s while the surge ∫ winds up; "
     "u overshoots to ~1.45 m/s and needs ~34 s to settle within 2 %"))
 def test_smc_accelerates_from_rest_with_less_than_ten_percent_overshoot():
-    loop = Loop(SlidingModeController()).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    loop = Loop(SlidingModeController(period=PERIOD)).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
     assert np.max(np.array(loop.states)[:, U]) < 1.1
 
 
 def test_conditional_integration_holds_a_channel_only_while_it_saturates_that_way():
     at_rest = VehicleState()
-    paper, held = SlidingModeController(), SlidingModeController(SmcGains(conditional_integration=True))
+    paper, held = SlidingModeController(period=PERIOD), SlidingModeController(SmcGains(conditional_integration=True), period=PERIOD)
     for _ in range(50):  # from rest the propeller is at n_max and u_d − u > 0 would wind the surge ∫ up
         out = held.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
         paper.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
@@ -308,7 +311,7 @@ def test_smc_conditional_integration_follows_its_rule_on_every_channel_and_case(
     for preload in (-3.0, -0.1, 0.0, 0.1, 3.0):
         for r_d in (-0.3, -0.05, -0.01, 0.01, 0.05, 0.3):
             for u_d in (0.8, 1.2):
-                smc = SlidingModeController(SmcGains(conditional_integration=True))
+                smc = SlidingModeController(SmcGains(conditional_integration=True), period=PERIOD)
                 smc.step(CRUISE, (1.0, 0.0, 0.0), ZERO_RATE)                       # the gate opens
                 smc.integral = np.array([preload, 0.0, preload])
                 before = smc.integral.copy()
@@ -328,7 +331,7 @@ def test_smc_conditional_integration_follows_its_rule_on_every_channel_and_case(
 
 def test_smc_start_up_gate_opens_at_eight_tenths_of_the_surge_setpoint():
     """The start-up rule (SPEC §6): closed from rest, open for good once u ≥ 0.8 u_d (here u_d = 2 m/s)."""
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     assert smc.gate.open is False
     assert smc.step(VehicleState(surge=1.5).as_array(), (2.0, 0.1, 0.1), ZERO_RATE).starting_up is True
     out = smc.step(VehicleState(surge=1.6).as_array(), (2.0, 0.1, 0.1), ZERO_RATE)
@@ -339,10 +342,10 @@ def test_smc_start_up_gate_opens_at_eight_tenths_of_the_surge_setpoint():
 @pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
 def test_conditional_integration_cuts_the_startup_surge_overshoot(plant_scale):
     # the paper's law (the xfail test above): u overshoots ~45 % and needs ~34 s to settle within 2 %
-    paper = Loop(SlidingModeController(), plant_scale).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    paper = Loop(SlidingModeController(period=PERIOD), plant_scale).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
     assert np.max(np.array(paper.states)[:, U]) > 1.4
     # measured with conditional integration: ~1 % overshoot, inside 2 % after 8–12 s
-    loop = Loop(SlidingModeController(SmcGains(conditional_integration=True)), plant_scale)
+    loop = Loop(SlidingModeController(SmcGains(conditional_integration=True), period=PERIOD), plant_scale)
     loop.run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
     assert np.max(np.array(loop.states)[:, U]) < 1.03
     assert np.max(np.abs(loop.window(15.0, 40.0)[:, U] - 1.0)) < 0.02
@@ -357,13 +360,13 @@ def test_reference_lag_rests_while_the_smc_starts_up():
     for _ in range(100):
         out = controller.step(VehicleState(surge=0.5), turn)
         assert out.starting_up
-    assert copy.deepcopy(controller.lag).step(0.0, 0.05) == ReferenceLag().step(0.0, 0.05)  # still at rest
+    assert copy.deepcopy(controller.lag).step(0.0, 0.05) == ReferenceLag(period=PERIOD).step(0.0, 0.05)  # still at rest
     out = controller.step(VehicleState(surge=0.9), turn)  # u ≥ 0.8 u_d: the lag starts from zero now
     assert not out.starting_up
     after = copy.deepcopy(controller.lag).step(0.0, 0.05)
     assert after.yaw_rate == pytest.approx(0.05 * -math.expm1(-DT / 1.0), rel=1e-12)
     # the SMC saw r_d = 0 (the lag's output at its first step) with r_d' = 0.05 / T2
-    reference = SlidingModeController()
+    reference = SlidingModeController(period=PERIOD)
     for _ in range(100):
         reference.step(VehicleState(surge=0.5), (1.0, 0.0, 0.0), ZERO_RATE)
     assert out.commanded == reference.step(VehicleState(surge=0.9), (1.0, 0.0, 0.0), (0.0, 0.0, 0.05)).commanded
@@ -385,7 +388,7 @@ def test_controller_safe_command_and_efforts():
 # --- PID -----------------------------------------------------------------------------------------------
 
 def test_pid_propeller_is_trim_minus_gains_with_a_backward_difference():
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     n0 = NOMINAL.trim_propeller_speed(1.0)
     first = pid.step(VehicleState(surge=1.0), 1.0, AttitudeReference())
     assert first.commanded == Actuators(n0, 0.0, 0.0)          # on speed, level, no history: trim
@@ -399,12 +402,12 @@ def test_pid_propeller_is_trim_minus_gains_with_a_backward_difference():
 def test_pid_fin_signs_follow_the_fin_coefficients():
     cruise = VehicleState(surge=1.0, pitch=0.1, yaw=0.4)      # nose up, heading right of ψ_F = 0.3
     ref = AttitudeReference(path_yaw=0.3)
-    out = PidController().step(cruise, 1.0, ref)
+    out = PidController(period=PERIOD).step(cruise, 1.0, ref)
     # Prestero: M_uuδs, N_uuδr < 0, so δ_s > 0 (nose down) and δ_r > 0 (nose to port), as (37) is written
     assert out.commanded.stern_plane == pytest.approx(2.0 * 0.1)
     assert out.commanded.rudder == pytest.approx(2.0 * 0.1)
     flipped = dataclasses.replace(NOMINAL, sternplane_pitch=6.15, rudder_yaw=6.15)
-    mirrored = PidController(vehicle=flipped).step(cruise, 1.0, ref)
+    mirrored = PidController(vehicle=flipped, period=PERIOD).step(cruise, 1.0, ref)
     assert mirrored.commanded.stern_plane == pytest.approx(-0.2) and mirrored.commanded.rudder == pytest.approx(-0.2)
     # the moment each fin makes has the stabilising sign either way
     for vehicle, result in ((NOMINAL, out), (flipped, mirrored)):
@@ -416,7 +419,7 @@ def test_pid_path_frame_errors_use_the_leg_angles():
     # a climbing leg (θ_F = 0.2 > 0, ζ decreasing), heading across ±π: ψ − ψ_F wraps
     ref = AttitudeReference(path_pitch=0.2, path_yaw=math.pi - 0.05)
     x = VehicleState(surge=1.0, pitch=0.25, yaw=-math.pi + 0.05, yaw_rate=0.01)
-    out = PidController().step(x, 1.0, ref)
+    out = PidController(period=PERIOD).step(x, 1.0, ref)
     psi_e = math.cos(0.2) * 0.1
     psi_e_rate = 0.01 * math.cos(0.2) / math.cos(0.25)
     assert out.commanded.stern_plane == pytest.approx(2.0 * 0.05)
@@ -424,7 +427,7 @@ def test_pid_path_frame_errors_use_the_leg_angles():
 
 
 def test_pid_integrators_hold_while_the_fins_saturate_and_during_startup():
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     for _ in range(100):  # start-up: u < 0.8 u_d, the fin integrators hold
         out = pid.step(VehicleState(surge=0.5, pitch=0.01, yaw=0.01), 1.0, AttitudeReference())
     assert out.starting_up and pid.pitch_integral == 0.0 and pid.yaw_integral == 0.0
@@ -444,7 +447,7 @@ def test_pid_law_37_by_hand_with_every_reference_set_on_a_climbing_leg():
     negative pitch error integrates down, the rule holds only beyond a limit) and u' = Δu / h."""
     ref = AttitudeReference(pitch_reference=0.05, yaw_reference=-0.04, pitch_reference_rate=0.01,
                             yaw_reference_rate=-0.02, path_pitch=0.1, path_yaw=0.3)
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     n0 = NOMINAL.trim_propeller_speed(1.0)
     x1 = VehicleState(surge=0.95, pitch=0.12, yaw=0.35, pitch_rate=0.02, yaw_rate=0.03)
     pitch_e, yaw_e = (0.12 - 0.1) - 0.05, math.cos(0.1) * (0.35 - 0.3) - (-0.04)          # −0.03, +0.0898
@@ -467,13 +470,13 @@ def test_pid_law_37_by_hand_with_every_reference_set_on_a_climbing_leg():
 def test_pid_propeller_integrator_holds_only_beyond_its_limits():
     """The propeller loop's conditional integration: far below u_d the command exceeds n_max and the
     integrator holds; a command inside [0, n_max] integrates, also when the vehicle is too fast."""
-    slow = PidController()
+    slow = PidController(period=PERIOD)
     for _ in range(3):
         out = slow.step(VehicleState(surge=-6.0), 1.0, AttitudeReference())   # n0 + 140 ≫ n_max
     assert out.saturated()[0] and slow.speed_integral == 0.0
     low_setpoint = 0.1
     n0 = NOMINAL.trim_propeller_speed(low_setpoint)
-    fast = PidController()
+    fast = PidController(period=PERIOD)
     surge = low_setpoint + (n0 - 0.5) / 20.0            # the command is 0.5 rad/s: inside, pushed down
     out = fast.step(VehicleState(surge=surge), low_setpoint, AttitudeReference())
     assert out.commanded.propeller_speed == pytest.approx(0.5, abs=1e-9) and not out.saturated()[0]
@@ -483,7 +486,7 @@ def test_pid_propeller_integrator_holds_only_beyond_its_limits():
 def test_conditional_integration_rule_at_and_beyond_the_limits():
     """The rule itself: hold only when the output is *beyond* a limit and the step pushes it further out;
     at the limit, or pushed back inside (however slightly), integrate."""
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     integrate = pid._integrate
     assert integrate(1.0, 0.5, 1.0, 2.0, -1.0, 1.0) == 1.0                 # beyond upper, pushed up: hold
     assert integrate(1.0, -0.5, 1.0, -2.0, -1.0, 1.0) == 1.0               # beyond lower, pushed down: hold
@@ -496,7 +499,7 @@ def test_conditional_integration_rule_at_and_beyond_the_limits():
 def test_pid_with_a_zero_integral_gain_is_pd_control():
     """k_ir = k_is = 0 is a legal Table-2 variation (PD fins): the law runs, no integral term acts."""
     gains = dataclasses.replace(PidGains(), stern_plane_integral=0.0, rudder_integral=0.0)
-    pid = PidController(gains)
+    pid = PidController(gains, period=PERIOD)
     for _ in range(3):
         out = pid.step(VehicleState(surge=1.0, pitch=0.1, yaw=0.2), 1.0, AttitudeReference())
     assert out.rejected is False
@@ -510,15 +513,15 @@ def test_pid_refuses_a_bad_period_or_fin_coefficient_by_name():
     for name in ("sternplane_pitch", "rudder_yaw"):
         for value in (0.0, math.nan):
             with pytest.raises(ValueError, match=f"'{name}' = "):
-                PidController(vehicle=dataclasses.replace(NOMINAL, **{name: value}))
+                PidController(vehicle=dataclasses.replace(NOMINAL, **{name: value}), period=PERIOD)
     unit = dataclasses.replace(NOMINAL, sternplane_pitch=1.0, rudder_yaw=-1.0)   # any non-zero value will do
-    assert (PidController(vehicle=unit).stern_plane_sign, PidController(vehicle=unit).rudder_sign) == (-1.0, 1.0)
+    assert (PidController(vehicle=unit, period=PERIOD).stern_plane_sign, PidController(vehicle=unit, period=PERIOD).rudder_sign) == (-1.0, 1.0)
 
 
 def test_pid_rejects_non_finite_input_with_the_safe_command_and_says_whether_it_is_starting_up():
     """A rejected step: fins centred, the propeller at the trim of the last finite u_d (0 m/s before any),
     and ``starting_up`` true until the start-up gate has opened."""
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     before = pid.step(VehicleState(surge=1.0), math.nan, AttitudeReference())
     assert before.rejected and before.starting_up is True
     assert before.applied == Actuators(NOMINAL.trim_propeller_speed(0.0), 0.0, 0.0)
@@ -531,7 +534,7 @@ def test_pid_rejects_non_finite_input_with_the_safe_command_and_says_whether_it_
 @pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
 def test_pid_turns_onto_a_level_leg_and_holds_it(plant_scale):
     # ψ_F = 0.3 rad, θ_F = 0, LOS references held at zero: heading → ψ_F, pitch → 0, from rest
-    loop = Loop(PidController(), plant_scale)
+    loop = Loop(PidController(period=PERIOD), plant_scale)
     loop.run(60.0, 1.0, AttitudeReference(path_yaw=0.3))
     late = loop.window(40.0, 60.0)
     assert np.max(np.abs(late[:, PSI] - 0.3)) < 2e-3
@@ -544,7 +547,7 @@ def test_pid_turns_onto_a_level_leg_and_holds_it(plant_scale):
 
 
 def test_pid_holds_cruise_speed_through_the_turn():
-    loop = Loop(PidController(), x=CRUISE).run(40.0, 1.0, AttitudeReference(path_yaw=0.3))
+    loop = Loop(PidController(period=PERIOD), x=CRUISE).run(40.0, 1.0, AttitudeReference(path_yaw=0.3))
     states = np.array(loop.states)
     assert np.max(np.abs(states[:, U] - 1.0)) < 0.03  # measured: a 2.2 % dip at full rudder
     # inside 2 % of the 0.3 rad heading step after 21 s; the k_ir = 0.1 integral leaves a slow tail
@@ -553,7 +556,7 @@ def test_pid_holds_cruise_speed_through_the_turn():
 
 
 def test_pid_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     out = pid.step(CRUISE, 1.0, AttitudeReference(yaw_reference_rate=math.nan))
     assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
     out = pid.step(CRUISE, math.inf, AttitudeReference())
@@ -564,7 +567,7 @@ def test_pid_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
 # --- reference lag -------------------------------------------------------------------------------------
 
 def test_reference_lag_matches_the_analytic_first_order_step_response():
-    lag = ReferenceLag(ReferenceLagSettings(pitch_time_constant=1.0, yaw_time_constant=0.5))
+    lag = ReferenceLag(ReferenceLagSettings(pitch_time_constant=1.0, yaw_time_constant=0.5), period=PERIOD)
     for k in range(300):
         t = k * DT
         out = lag.step(0.1, -0.2)
@@ -575,10 +578,10 @@ def test_reference_lag_matches_the_analytic_first_order_step_response():
 
 
 def test_reference_lag_holds_the_last_finite_input():
-    lag = ReferenceLag()
+    lag = ReferenceLag(period=PERIOD)
     for _ in range(10):
         lag.step(0.1, 0.1)
-    clean = ReferenceLag()
+    clean = ReferenceLag(period=PERIOD)
     for _ in range(10):
         clean.step(0.1, 0.1)
     assert lag.step(math.nan, math.inf) == clean.step(0.1, 0.1)
@@ -599,7 +602,7 @@ triples = st.lists(values, min_size=3, max_size=3)
 @settings(max_examples=150)
 @given(st.lists(st.tuples(states, triples, triples), min_size=1, max_size=6))
 def test_smc_never_applies_a_command_outside_the_limits(conditional_integration, steps):
-    smc = SlidingModeController(SmcGains(conditional_integration=conditional_integration))
+    smc = SlidingModeController(SmcGains(conditional_integration=conditional_integration), period=PERIOD)
     for state, setpoint, rate in steps:
         out = smc.step(state, setpoint, rate)
         assert within_limits(out.applied) and out.commanded.is_finite()
@@ -612,7 +615,7 @@ def test_smc_never_applies_a_command_outside_the_limits(conditional_integration,
 @settings(max_examples=150)
 @given(st.lists(st.tuples(states, values, st.lists(values, min_size=6, max_size=6)), min_size=1, max_size=6))
 def test_pid_never_applies_a_command_outside_the_limits(steps):
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     for state, surge_setpoint, reference in steps:
         out = pid.step(state, surge_setpoint, AttitudeReference(*reference))
         assert within_limits(out.applied) and out.commanded.is_finite()
@@ -624,17 +627,17 @@ def test_pid_never_applies_a_command_outside_the_limits(steps):
 @settings(max_examples=100)
 @given(st.lists(st.tuples(values, values), min_size=1, max_size=8))
 def test_reference_lag_output_is_always_finite(inputs):
-    lag = ReferenceLag()
+    lag = ReferenceLag(period=PERIOD)
     for q_d, r_d in inputs:
         out = lag.step(q_d, r_d)
         assert all(math.isfinite(v) for v in dataclasses.astuple(out))
 
 
 def test_finite_inputs_whose_result_overflows_are_rejected_too():
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     out = smc.step(VehicleState(surge=1.0, sway=1e300, yaw_rate=1e300), (1.0, 0.0, 0.0), ZERO_RATE)
     assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
     assert not np.any(smc.integral) and not np.any(smc.lambda1) and not np.any(smc.lambda2)
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     out = pid.step(VehicleState(surge=1.0, pitch=math.pi / 2, yaw_rate=1e300), 1.0, AttitudeReference())
     assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)

@@ -14,15 +14,16 @@ from sensor_msgs.msg import JointState
 from auv_common import interface, qos
 from auv_common.messages import (attitude_reference_message, ns_from_stamp, odometry_message, setpoint_message,
                                  state_from_odometry)
-from auv_control.controller import Setpoint
+from auv_control.controller import ControllerSettings, Setpoint
 from auv_control.pid import AttitudeReference, PidController
 from auv_control.reference import ReferenceLag
 from auv_control.smc import SlidingModeController
-from auv_sim.plant import Actuators
-from auv_sim.remus100 import Remus100
+from auv_model.state import Actuators
+from auv_model.remus100 import Remus100
 from conftest import node_command, node_statuses, params_file_error
 
 STEP_NS = 20_000_000       # the controller's period, one lockstep step
+PERIOD = ControllerSettings().period  # s, the dynamics controller's period (config/params.yaml)
 GUIDANCE_STEPS = 5         # the guidance answers every fifth odometry (T = 0.1 s)
 NOMINAL = Remus100()
 FIN = NOMINAL.fin_limit
@@ -131,8 +132,8 @@ class SmcReference:
     """SlidingModeController (behind ReferenceLag when lagged) wired as SPEC §6 describes, for comparison."""
 
     def __init__(self, lagged: bool) -> None:
-        self.smc = SlidingModeController()
-        self.lag = ReferenceLag() if lagged else None
+        self.smc = SlidingModeController(period=PERIOD)
+        self.lag = ReferenceLag(period=PERIOD) if lagged else None
 
     def step(self, x, s: Setpoint):
         if self.lag is None:
@@ -202,12 +203,12 @@ def test_pid_waits_for_the_attitude_reference_and_steers_on_it(processes, ros_no
     ros_node.spin_for(0.1)
     assert len(peer.applied) == steps
 
-    pid = PidController()
+    pid = PidController(period=PERIOD)
     for k, (applied, commanded) in enumerate(zip(peer.applied, peer.commanded)):
         held = k - k % GUIDANCE_STEPS
         out = pid.step(received_state(k), setpoint_at(held).surge_speed, reference_at(held))
         assert values(commanded) == out.commanded and values(applied) == out.applied, k
-    blind = PidController()  # the same odometry and setpoints without the references steer differently
+    blind = PidController(period=PERIOD)  # the same odometry and setpoints without the references steer differently
     without = [blind.step(received_state(k), 1.0, AttitudeReference()).applied for k in range(steps)]
     assert [values(m) for m in peer.applied] != without
     _, keys = peer.status_at(0)
@@ -250,7 +251,7 @@ def test_non_finite_inputs_never_reach_an_actuator_and_saturation_is_reported(pr
     assert all(within_limits(a) for a in applied)
     assert all(c.is_finite() for c in commanded) and all(math.isfinite(v) for m in peer.applied for v in m.effort)
     assert [ns_from_stamp(m.header.stamp) for m in peer.applied] == [k * STEP_NS for k in (0, 1, 2, 3, 4, 5, 10, 50)]
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     expected = [smc.step(cruise, (1.0, 0.0, 0.02), (0.0, 0.0, 0.0)) for _ in range(6)]  # odometry 0-5
     assert applied[:6] == [out.applied for out in expected]
     # r_d = 5 rad/s: the commanded rudder goes past the limit, the applied one is clipped to it
@@ -284,7 +285,7 @@ def test_a_late_setpoint_gives_the_safe_command_and_the_loop_keeps_going(process
         peer.send_odometry(k, cruise)
         peer.wait_commands(k + 1)
     assert [values(m) for m in peer.applied[2:5]] == [Actuators(0.0, 0.0, 0.0)] * 3  # no setpoint held yet
-    smc = SlidingModeController()
+    smc = SlidingModeController(period=PERIOD)
     assert [values(m) for m in peer.applied[5:10]] == [smc.step(cruise, (1.0, 0.0, 0.05), (0.0, 0.0, 0.0)).applied
                                                        for _ in range(5)]
     started = time.monotonic()

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 import yaml
 
-from auv_bringup.bag import BagReader
+from auv_bringup.bag_reader import BagReader
 from auv_common import interface
-from auv_sonar.world import ObstacleWorld, Sphere
+from auv_model.world import ObstacleWorld, Sphere
 from conftest import PAPER_SCENARIO, PARAMS_FILE, direct_paper_mission, next_domain_id
 from test_bag import STEP_NS, checked_time_range
 
@@ -427,7 +427,7 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     from sensor_msgs.msg import JointState
 
     from auv_common.messages import actuators_from_joint_state, state_from_odometry
-    from auv_sim.remus100 import Remus100
+    from auv_model.remus100 import Remus100
 
     domain = next_domain_id()
     injector = FaultInjector(domain, seed)

@@ -10,8 +10,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from auv_common.fields import field_specs
-from auv_sim.plant import Actuators, Plant, VehicleState, derivatives, rk4_advance
-from auv_sim.remus100 import Remus100
+from auv_model.state import Actuators, VehicleState
+from auv_sim.plant import derivatives, Plant, rk4_advance
+from auv_model.remus100 import Remus100
 from auv_sim.uncertainty import UncertaintySchedule, UncertaintyWindow
 
 TRIM = 101.586

@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from auv_sim.plant import Actuators, Plant, VehicleState
-from auv_sim.remus100 import Remus100
+from auv_model.state import Actuators, VehicleState
+from auv_sim.plant import Plant
+from auv_model.remus100 import Remus100
 
 STEP_NS = 20_000_000  # the dynamics controller's 0.02 s
 FULL_SPEED = 157.08   # 1500 rpm in rad/s

@@ -18,11 +18,14 @@ import math
 import numpy as np
 import pytest
 
+from auv_control.controller import ControllerSettings
 from auv_control.smc import SlidingModeController, SmcGains
 from auv_guidance.mpc import ModelPredictiveGuidance, MpcSettings
 from auv_guidance.path import Leg, path_errors
-from auv_sim.plant import VehicleState
-from auv_sim.remus100 import Remus100
+from auv_model.state import VehicleState
+from auv_model.remus100 import Remus100
+
+PERIOD = ControllerSettings().period  # s, the dynamics controller's period (config/params.yaml)
 
 T = 0.1
 STATE_SCALE = np.array([3.0, 1.0, 0.1, 0.3, 0.05, 0.1])
@@ -279,7 +282,7 @@ def test_law_36_with_lambda_set_by_hand(gains):
     v_d, v_d_rate = np.array([1.0, 0.02, 0.04]), np.array([0.0, 0.005, -0.01])
     integral = np.array([0.02, -0.01, 0.015])
     lam1, lam2 = np.array([-0.05, 0.03, 0.04]), np.array([0.08, -0.06, 0.05])
-    smc = SlidingModeController(gains, p)
+    smc = SlidingModeController(gains, p, period=PERIOD)
     smc.gate.open = True
     smc.integral, smc.lambda1, smc.lambda2 = integral.copy(), lam1.copy(), lam2.copy()
     out = smc.step(state, v_d, v_d_rate)
@@ -295,7 +298,7 @@ def test_law_36_after_the_rudder_has_saturated_for_a_while():
     Δτ_a drives λ1, λ2 away from zero by (34); the next step's command is then (36) by hand with the
     controller's own ∫, λ1, λ2. The vehicle state is held (no plant), so only the controller moves."""
     p = Remus100()
-    smc = SlidingModeController(None, p)
+    smc = SlidingModeController(None, p, period=PERIOD)
     state = VehicleState(surge=1.0, yaw_rate=0.0)
     v_d, v_d_rate = np.array([1.0, 0.0, 0.5]), np.zeros(3)
     saturated = 0
@@ -317,7 +320,7 @@ def test_auxiliary_system_34_integrates_the_saturation_deficit():
 
     p = Remus100()
     gains = SmcGains(lambda1_decay=[1.0, 1.0, 0.6], lambda2_decay=[1.0, 1.0, 1.7])
-    smc = SlidingModeController(gains, p)
+    smc = SlidingModeController(gains, p, period=PERIOD)
     state = VehicleState(surge=1.0)
     v_d = np.array([1.0, 0.0, 0.5])
     for _ in range(10):

@@ -13,10 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from auv_sim.plant import Actuators, Plant, VehicleState, derivatives, pack_coefficients
-from auv_sim.remus100 import Remus100
+from auv_model.state import Actuators, VehicleState
+from auv_sim.plant import derivatives, pack_coefficients, Plant
+from auv_model.remus100 import Remus100
 from auv_sonar.sonar import Sonar, SonarSettings
-from auv_sonar.world import ObstacleWorld, Sphere
+from auv_model.world import ObstacleWorld, Sphere
 
 NORTH, EAST, DOWN, THETA, PSI, U, V, W, Q, R = range(10)
 STEP_NS = 20_000_000  # the dynamics controller's 0.02 s

@@ -29,7 +29,8 @@ from mcap.writer import Writer
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker
 
-from auv_bringup.bag import BagWriter, qos_to_yaml
+from auv_bringup.bag_qos import qos_to_yaml
+from auv_bringup.bag_writer import BagWriter
 from auv_bringup.report import (FACTS, MissionData, evaluate_claims, figure_caption, load_mission, method_bags,
                                 metrics, report_markdown, run_facts, tracking_mask)
 from auv_bringup.report_verdicts import SCENARIO_TOLERANCE, scenario_mismatch
@@ -38,7 +39,7 @@ from auv_common import interface, qos
 from auv_common.messages import (avoidance_message, diagnostics_message, joint_state_message, odometry_message,
                                  path_error_message, path_message, setpoint_message, stamp_from_ns)
 from auv_sonar.sonar_node import obstacle_markers
-from auv_sonar.world import ObstacleWorld, Sphere
+from auv_model.world import ObstacleWorld, Sphere
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 from test_bag import random_cuts
 

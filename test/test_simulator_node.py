@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 
 from auv_common import interface, qos
 from auv_common.messages import joint_state_message, ns_from_stamp, state_from_odometry
-from auv_sim.plant import Actuators
+from auv_model.state import Actuators
 from auv_sim.simulation import Simulation, SimulationSettings
 from conftest import node_command, node_statuses, params_file_error
 

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from auv_sonar.sonar import _GRAZING, ScanSchedule, Sonar, SonarSettings
-from auv_sonar.world import Box, ObstacleWorld, Sphere, VerticalCylinder, WorldParameters
+from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder, WorldParameters
 
 CENTRE = 30  # index of the beam straight ahead (beam c = 31 of 61)
 SPACING = math.radians(3.0)

@@ -14,7 +14,7 @@ from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import ns_from_stamp, odometry_message
 from auv_sonar.sonar import Sonar
-from auv_sonar.world import ObstacleWorld, Sphere
+from auv_model.world import ObstacleWorld, Sphere
 from conftest import PARAMS_FILE, node_statuses
 
 STEP_NS = 20_000_000

@@ -37,10 +37,13 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 STAGE = REPO / "build" / "mutation"
-PACKAGES = ("auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup")
+PACKAGES = ("auv_common", "auv_model", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup")
 
-# The laws and models (issue 13): guidance, MPC, avoidance, plant, SMC, PID, sonar.
+# The laws and models (issue 13): guidance, MPC, avoidance, plant, SMC, PID, sonar, and the shared model terms
+# and state layout they use (issue 14 moved those out of the plant and the SMC into auv_model).
 CORE_MODULES = (
+    "auv_model/state.py",
+    "auv_model/terms.py",
     "auv_guidance/path.py",
     "auv_guidance/los.py",
     "auv_guidance/mpc.py",
@@ -48,6 +51,7 @@ CORE_MODULES = (
     "auv_sim/plant.py",
     "auv_control/smc.py",
     "auv_control/pid.py",
+    "auv_control/output.py",
     "auv_sonar/sonar.py",
 )
 

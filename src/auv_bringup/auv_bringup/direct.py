@@ -40,7 +40,7 @@ class DirectResult:
 
     completed: bool                       # the guidance accepted the last waypoint
     end_time: float                       # s, simulation time when the run ended
-    contacts: list                        # auv_sim.hull.Contact, in order
+    contacts: list                        # auv_sim.contact.Contact, in order
     min_hull_clearance: float             # m, the hull capsule's smallest clearance to any obstacle
     latches: int                          # avoidance episodes begun
     record: dict = field(repr=False, default_factory=dict)  # what mission_data() needs, on the controller's grid

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 from auv_common.fields import spec, validate
 from auv_control.pid import AttitudeReference, PidController, PidGains
 from auv_control.reference import ReferenceLag, ReferenceLagSettings
-from auv_control.smc import (CONTROL_PERIOD, ControlOutput, SlidingModeController, SmcGains, StateLike,
-                             safe_command, state_vector)
-from auv_sim.plant import Actuators
-from auv_sim.remus100 import Remus100
+from auv_control.output import ControlOutput, safe_command
+from auv_control.smc import SlidingModeController, SmcGains
+from auv_model.remus100 import Remus100
+from auv_model.state import Actuators, StateLike, state_vector
 
 METHODS = ("smc", "pid")
 
@@ -35,7 +35,7 @@ class ControllerSettings:
     """Which law runs, and how often."""
 
     method: str = spec("smc", "", "", "dynamics controller: 'smc' (sliding mode, SPEC §6) or 'pid' (baseline, §7)")
-    period: float = spec(CONTROL_PERIOD, "", "s", "controller period: one command per odometry (the simulator's "
+    period: float = spec(0.02, "", "s", "controller period: one command per odometry (the simulator's "
                          "step_period)", minimum=1e-3, maximum=1.0)
     reference_lag: bool = spec(True, "", "", "SMC only: q_d, r_d through the MPC's lag (15) first (SPEC §6 "
                                "mpc_reference_lag); false for LOS+SMC")
@@ -76,11 +76,11 @@ class DynamicsController:
         period = self.settings.period
         self.smc = self.pid = self.lag = None
         if self.settings.method == "smc":
-            self.smc = SlidingModeController(smc_gains, self.vehicle, period)
+            self.smc = SlidingModeController(smc_gains, self.vehicle, period=period)
             if self.settings.reference_lag:
-                self.lag = ReferenceLag(lag_settings, period)
+                self.lag = ReferenceLag(lag_settings, period=period)
         else:
-            self.pid = PidController(pid_gains, self.vehicle, period)
+            self.pid = PidController(pid_gains, self.vehicle, period=period)
 
     @property
     def needs_attitude_reference(self) -> bool:

@@ -61,8 +61,9 @@ from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_control.controller import ControllerSettings, DynamicsController, Setpoint, actuator_efforts
 from auv_control.pid import AttitudeReference, PidGains
 from auv_control.reference import ReferenceLagSettings
-from auv_control.smc import ControlOutput, SmcGains
-from auv_sim.remus100 import Remus100
+from auv_control.output import ControlOutput
+from auv_control.smc import SmcGains
+from auv_model.remus100 import Remus100
 
 NANOSECONDS = interface.NANOSECONDS
 _SURGE = 5  # index of u in the state [ξ, η, ζ, θ, ψ, u, v, w, q, r]

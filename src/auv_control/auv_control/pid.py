@@ -24,12 +24,9 @@ from dataclasses import astuple, dataclass
 
 from auv_common.fields import spec, validate
 from auv_common.geometry import wrap_angle
-from auv_control.smc import (CONTROL_PERIOD, ControlOutput, StartupGate, StateLike, safe_command,
-                             state_vector)
-from auv_sim.plant import Actuators
-from auv_sim.remus100 import Remus100
-
-_THETA, _PSI, _U, _Q, _R = 3, 4, 5, 8, 9  # indices into the plant state [ξ, η, ζ, θ, ψ, u, v, w, q, r]
+from auv_control.output import ControlOutput, StartupGate, safe_command
+from auv_model.remus100 import Remus100
+from auv_model.state import PITCH, PITCH_RATE, SURGE, YAW, YAW_RATE, Actuators, StateLike, state_vector
 
 _GAIN = {"minimum": 0.0, "maximum": 1e4}
 
@@ -81,8 +78,7 @@ def _fin_sign(coefficient: float, name: str) -> float:
 class PidController:
     """(37) at the dynamics controller's period, with conditional-integration anti-windup."""
 
-    def __init__(self, gains: PidGains | None = None, vehicle: Remus100 | None = None,
-                 period: float = CONTROL_PERIOD) -> None:
+    def __init__(self, gains: PidGains | None = None, vehicle: Remus100 | None = None, *, period: float) -> None:
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f"period = {period} must be a positive number of seconds")
         self.gains = gains or PidGains()
@@ -116,7 +112,7 @@ class PidController:
 
     def _law(self, x: list[float], u_d: float, ref: AttitudeReference) -> ControlOutput:
         g, h = self.gains, self.period
-        theta, psi, u, q, r = x[_THETA], x[_PSI], x[_U], x[_Q], x[_R]
+        theta, psi, u, q, r = x[PITCH], x[YAW], x[SURGE], x[PITCH_RATE], x[YAW_RATE]
         cruising = self.gate.update(u, u_d)
 
         # path-frame errors (6), (7), from the measured state at this period's rate

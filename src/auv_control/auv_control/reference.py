@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 from auv_common.fields import spec, validate
-from auv_control.smc import CONTROL_PERIOD
 
 
 @dataclass(frozen=True)
@@ -47,7 +46,7 @@ class LaggedReference:
 class ReferenceLag:
     """Two first-order lags stepped once per controller period."""
 
-    def __init__(self, settings: ReferenceLagSettings | None = None, period: float = CONTROL_PERIOD) -> None:
+    def __init__(self, settings: ReferenceLagSettings | None = None, *, period: float) -> None:
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f"period = {period} must be a positive number of seconds")
         self.settings = settings or ReferenceLagSettings()

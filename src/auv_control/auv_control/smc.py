@@ -1,12 +1,6 @@
 """Sliding-mode control of v_a = [u, q, r] with input-saturation compensation (SPEC §6, eq. (31)–(36)).
 
-The nominal model (32), with Prestero's combined coefficients M_uw, N_uv where the paper writes the Munk
-terms (m33 − m11), (m11 − m22):
-
-    v_a' = C_a v_a + G_a + D_a τ̄_a + b_a
-    C_a v_a = [ (d11 u − m33 w q + m22 v r)/m11,  (M_uw u w + d55 q)/m55,  (N_uv u v + d66 r)/m66 ]
-    G_a = [0, −z_g W sin θ / m55, 0],   D_a = diag(k_p/m11, M_uuδs u²/m55, N_uuδr u²/m66)
-
+The nominal model (32), v_a' = C_a v_a + G_a + D_a τ̄_a + b_a (:func:`auv_model.terms.surge_pitch_yaw_model`);
 the auxiliary system (34) driven by the saturation deficit Δτ_a = τ̄_a − τ_a (33),
 
     λ1' = −c1 λ1 + λ2,   λ2' = −c2 λ2 + D_a Δτ_a
@@ -25,9 +19,6 @@ out. As written, the auxiliary system only hides the wound-up integral in λ1 wh
 saturates and releases it afterwards: from rest the propeller saturates for ~10 s and u overshoots by
 ~45 %; with the option the overshoot is ~1 % (test_control_core).
 
-This module also holds what the PID baseline (:mod:`auv_control.pid`) shares with it: the result type,
-the start-up gate and the safe command.
-
 References: X. Yao et al., Sensors 20(3), 795, 2020, section 3.2; T. Prestero, MIT MS thesis, 2001.
 """
 
@@ -40,17 +31,12 @@ from typing import Sequence
 import numpy as np
 
 from auv_common.fields import spec, validate
-from auv_sim.plant import STATE_SIZE, Actuators, VehicleState
-from auv_sim.remus100 import Remus100
+from auv_control.output import STARTUP_MIN_SURGE, ControlOutput, StartupGate, safe_command
+from auv_model.remus100 import Remus100
+from auv_model.state import PITCH_RATE, SURGE, YAW_RATE, Actuators, StateLike, state_vector
+from auv_model.terms import surge_pitch_yaw_model
 
-CONTROL_PERIOD = 0.02  # s, the dynamics controller's period (SPEC §6 "Rates"), one lockstep step
-STARTUP_SPEED_FRACTION = 0.8  # start-up ends when u ≥ 0.8 u_d (SPEC §6 "Start-up")
-STARTUP_MIN_SURGE = 0.3  # m/s, D_a uses max(u², 0.3²): at rest the fins have no authority (SPEC §6)
 PITCH, YAW = 1, 2  # channels of v_a = [u, q, r] that the start-up rule holds
-
-_THETA, _U, _V, _W, _Q, _R = 3, 5, 6, 7, 8, 9  # indices into the plant state [ξ, η, ζ, θ, ψ, u, v, w, q, r]
-
-StateLike = VehicleState | Sequence[float] | np.ndarray
 
 
 @dataclass(frozen=True)
@@ -83,57 +69,6 @@ class SmcGains:
         return 1.0 / (2.0 * self.attenuation ** 2) + 0.5 + np.asarray(self.reaching_gain, dtype=float)
 
 
-@dataclass(frozen=True)
-class ControlOutput:
-    """One step of a dynamics controller.
-
-    ``commanded`` is the law's output before saturation (τ_a of (33) for the SMC, (37) for the PID);
-    ``applied`` is what the actuators may receive, always finite and inside the limits. ``rejected``:
-    an input or the result was not finite, and ``applied`` is the safe command (fins centred,
-    propeller at trim). ``starting_up``: the start-up rule of SPEC §6 held this step.
-    """
-
-    commanded: Actuators
-    applied: Actuators
-    rejected: bool = False
-    starting_up: bool = False
-
-    def saturated(self) -> tuple[bool, bool, bool]:
-        """(propeller, stern plane, rudder): did saturation change the command (SPEC §11 saturation rate)."""
-        return (self.commanded.propeller_speed != self.applied.propeller_speed,
-                self.commanded.stern_plane != self.applied.stern_plane,
-                self.commanded.rudder != self.applied.rudder)
-
-
-class StartupGate:
-    """SPEC §6 start-up rule: closed from rest until u ≥ 0.8 u_d is first reached, then open for good.
-
-    Latched, because a turn that slows the vehicle below 0.8 u_d mid-mission must not zero q_d, r_d.
-    """
-
-    def __init__(self) -> None:
-        self.open = False
-
-    def update(self, surge: float, surge_setpoint: float) -> bool:
-        if not self.open and surge >= STARTUP_SPEED_FRACTION * surge_setpoint:
-            self.open = True
-        return self.open
-
-
-def safe_command(vehicle: Remus100, surge_setpoint: float) -> Actuators:
-    """Fins centred and the propeller at the trim speed n_0 for ``surge_setpoint``, inside the limits."""
-    trim = vehicle.trim_propeller_speed(surge_setpoint) if math.isfinite(surge_setpoint) else 0.0
-    return Actuators(trim, 0.0, 0.0).saturated(vehicle)  # a trim that overflows (±inf) clips to its limit
-
-
-def state_vector(state: StateLike) -> np.ndarray:
-    """The plant state [ξ, η, ζ, θ, ψ, u, v, w, q, r] as a float array (ValueError if it has the wrong size)."""
-    x = state.as_array() if isinstance(state, VehicleState) else np.asarray(state, dtype=np.float64)
-    if x.shape != (STATE_SIZE,):
-        raise ValueError(f"the vehicle state needs {STATE_SIZE} values, got shape {x.shape}")
-    return x
-
-
 def _relative_expm1(x: float) -> float:
     """(eˣ − 1)/x, continuous at x = 0."""
     return math.expm1(x) / x if x != 0.0 else 1.0
@@ -146,8 +81,7 @@ class SlidingModeController:
     and the saturation deficit held (zero-order hold), the auxiliary system discretised exactly.
     """
 
-    def __init__(self, gains: SmcGains | None = None, vehicle: Remus100 | None = None,
-                 period: float = CONTROL_PERIOD) -> None:
+    def __init__(self, gains: SmcGains | None = None, vehicle: Remus100 | None = None, *, period: float) -> None:
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f"period = {period} must be a positive number of seconds")
         self.gains = gains or SmcGains()
@@ -176,23 +110,8 @@ class SlidingModeController:
 
     # -- the nominal model (32) --------------------------------------------------------------------
     def model_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(C_a v_a, G_a, D_a diagonal) of (32) at the state x."""
-        p = self.vehicle
-        theta = x[_THETA]
-        u, v, w, q, r = x[_U], x[_V], x[_W], x[_Q], x[_R]
-        d11 = p.surge_drag * abs(u)
-        d55 = p.pitch_damping * u + p.pitch_crossflow * abs(q)
-        d66 = p.yaw_damping * u + p.yaw_crossflow * abs(r)
-        c_v = np.array([
-            (d11 * u - p.m33 * w * q + p.m22 * v * r) / p.m11,
-            (p.pitch_from_surge_heave * u * w + d55 * q) / p.m55,
-            (p.yaw_from_surge_sway * u * v + d66 * r) / p.m66,
-        ])
-        g = np.array([0.0, -p.cg_below_cb * p.weight * math.sin(theta) / p.m55, 0.0])
-        # at rest D_a is singular; max(u², 0.3²) keeps the fin channels invertible (SPEC §6 start-up)
-        uu = max(u * u, STARTUP_MIN_SURGE * STARTUP_MIN_SURGE)
-        d = np.array([p.propeller_thrust / p.m11, p.sternplane_pitch * uu / p.m55, p.rudder_yaw * uu / p.m66])
-        return c_v, g, d
+        """(C_a v_a, G_a, D_a diagonal) of (32) at the state x, D_a kept invertible at rest (docs/design.md §6)."""
+        return surge_pitch_yaw_model(self.vehicle, x, STARTUP_MIN_SURGE)
 
     # -- one controller period --------------------------------------------------------------------
     def step(self, state: StateLike, setpoint: Sequence[float], setpoint_rate: Sequence[float]) -> ControlOutput:
@@ -214,12 +133,12 @@ class SlidingModeController:
             return self._rejected()
 
     def _law(self, x: np.ndarray, v_d: np.ndarray, v_d_rate: np.ndarray) -> ControlOutput:
-        cruising = self.gate.update(float(x[_U]), float(v_d[0]))
+        cruising = self.gate.update(float(x[SURGE]), float(v_d[0]))
         if not cruising:
             # hold q_d = r_d = 0 and v_d' = 0 until the fins have authority (SPEC §6 start-up)
             v_d = np.array([v_d[0], 0.0, 0.0])
             v_d_rate = np.zeros(3)
-        v_a = np.array([x[_U], x[_Q], x[_R]])
+        v_a = np.array([x[SURGE], x[PITCH_RATE], x[YAW_RATE]])
         c_v, g, d = self.model_terms(x)
 
         error = v_d - v_a

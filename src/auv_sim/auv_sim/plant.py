@@ -1,7 +1,7 @@
 """The 5-DOF REMUS 100 plant: Prestero's model with roll neglected (SPEC §1, §2).
 
-State x = [ξ, η, ζ, θ, ψ, u, v, w, q, r] (NED position, pitch, yaw; FRD body velocities), the actuator
-inputs held constant over a command period (zero-order hold), fixed-step RK4 at 0.01 s.
+State x = [ξ, η, ζ, θ, ψ, u, v, w, q, r] of :mod:`auv_model.state` (NED position, pitch, yaw; FRD body
+velocities), the actuator inputs held constant over a command period (zero-order hold), fixed-step RK4 at 0.01 s.
 
 The right-hand side and the RK4 loop are compiled with numba when it is installed (a 600 s run takes
 tens of milliseconds instead of about 1.5 s); the same source runs interpreted without it.
@@ -10,77 +10,16 @@ tens of milliseconds instead of about 1.5 s); the same source runs interpreted w
 from __future__ import annotations
 
 import math
-from dataclasses import astuple, dataclass
-from typing import Sequence
 
 import numpy as np
 
+from auv_common.interface import NANOSECONDS
 from auv_common.jit import njit
-from auv_sim.remus100 import Remus100
+from auv_model.remus100 import Remus100
+from auv_model.state import (DOWN, EAST, HEAVE, NORTH, PITCH, PITCH_RATE, STATE_SIZE, SURGE, SWAY, YAW, YAW_RATE,
+                             Actuators)
+from auv_model.terms import mass_matrix
 from auv_sim.uncertainty import UncertaintySchedule
-
-STATE_SIZE = 10
-NANOSECONDS = 1_000_000_000
-
-
-@dataclass(frozen=True)
-class VehicleState:
-    """Pose η = [ξ, η, ζ, θ, ψ] in NED and velocity ν = [u, v, w, q, r] in the FRD body frame."""
-
-    north: float = 0.0       # ξ, m
-    east: float = 0.0        # η, m
-    down: float = 0.0        # ζ, m (depth)
-    pitch: float = 0.0       # θ, rad, positive nose up
-    yaw: float = 0.0         # ψ, rad, positive clockwise from north
-    surge: float = 0.0       # u, m/s
-    sway: float = 0.0        # v, m/s
-    heave: float = 0.0       # w, m/s
-    pitch_rate: float = 0.0  # q, rad/s
-    yaw_rate: float = 0.0    # r, rad/s
-
-    def as_array(self) -> np.ndarray:
-        return np.array(astuple(self), dtype=np.float64)
-
-    @classmethod
-    def from_sequence(cls, x: Sequence[float]) -> "VehicleState":
-        return cls(*(float(value) for value in x))
-
-    def is_finite(self) -> bool:
-        return all(math.isfinite(value) for value in astuple(self))
-
-
-@dataclass(frozen=True)
-class Actuators:
-    """Propeller speed n_p (rad/s), stern-plane angle δ_s and rudder angle δ_r (rad)."""
-
-    propeller_speed: float = 0.0
-    stern_plane: float = 0.0
-    rudder: float = 0.0
-
-    def is_finite(self) -> bool:
-        return all(math.isfinite(value) for value in astuple(self))
-
-    def saturated(self, vehicle: Remus100) -> "Actuators":
-        """Clip to the actuator limits: 0 ≤ n_p ≤ n_max, |δ_s|, |δ_r| ≤ δ_max."""
-        fin = vehicle.fin_limit
-        return Actuators(
-            min(max(self.propeller_speed, 0.0), vehicle.max_propeller_speed),
-            min(max(self.stern_plane, -fin), fin),
-            min(max(self.rudder, -fin), fin),
-        )
-
-
-def mass_matrix(p: Remus100) -> np.ndarray:
-    """M of SPEC §2: rigid body plus added mass, with the [+] off-diagonal couplings."""
-    mzg = p.mass * p.cg_below_cb
-    return np.array([
-        [p.m11, 0.0, 0.0, mzg, 0.0],
-        [0.0, p.m22, 0.0, 0.0, -p.added_mass_sway_yaw],
-        [0.0, 0.0, p.m33, -p.added_mass_heave_pitch, 0.0],
-        [mzg, 0.0, -p.added_mass_pitch_heave, p.m55, 0.0],
-        [0.0, -p.added_mass_yaw_sway, 0.0, 0.0, p.m66],
-    ])
-
 
 # Layout of the packed coefficient vector that the compiled right-hand side reads.
 (_M22, _M33, _X_UU, _K_P, _X_QQ, _X_RR,
@@ -120,8 +59,8 @@ def derivatives_into(x, n_p, delta_s, delta_r, c, out):  # pragma: no cover - co
 
     The inputs are the *applied* (saturated) actuator values.
     """
-    theta, psi = x[3], x[4]
-    u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
+    theta, psi = x[PITCH], x[YAW]
+    u, v, w, q, r = x[SURGE], x[SWAY], x[HEAVE], x[PITCH_RATE], x[YAW_RATE]
     cth, sth, cps, sps = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
     uu = u * u
     mzg = c[_MZG]
@@ -135,14 +74,14 @@ def derivatives_into(x, n_p, delta_s, delta_r, c, out):  # pragma: no cover - co
           + c[_M_DS] * uu * delta_s - c[_ZGW] * sth + mzg * (v * r - w * q))
     fn = (c[_N_UV] * u * v + c[_N_UR] * u * r + c[_N_RR] * r * abs(r) + c[_N_VV] * v * abs(v)
           + c[_N_DR] * uu * delta_r)
-    out[0] = u * cps * cth - v * sps + w * cps * sth
-    out[1] = u * sps * cth + v * cps + w * sps * sth
-    out[2] = -u * sth + w * cth
-    out[3] = q
-    out[4] = r / cth
+    out[NORTH] = u * cps * cth - v * sps + w * cps * sth
+    out[EAST] = u * sps * cth + v * cps + w * sps * sth
+    out[DOWN] = -u * sth + w * cth
+    out[PITCH] = q
+    out[YAW] = r / cth
     for i in range(5):
         k = _MINV + 5 * i
-        out[5 + i] = c[k] * fx + c[k + 1] * fy + c[k + 2] * fz + c[k + 3] * fm + c[k + 4] * fn
+        out[SURGE + i] = c[k] * fx + c[k + 1] * fy + c[k + 2] * fz + c[k + 3] * fm + c[k + 4] * fn
 
 
 @njit(cache=True)

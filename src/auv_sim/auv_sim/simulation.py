@@ -2,7 +2,7 @@
 
 SPEC §10 lockstep: the state at t_k is published, the actuator command for t_k arrives, the plant
 integrates to t_{k+1} = t_k + step_period holding that command. Every state, the initial one included,
-is checked for contact between the hull and the obstacles (:mod:`auv_sim.hull`, ground truth): the
+is checked for contact between the hull and the obstacles (:mod:`auv_sim.contact`, ground truth): the
 contacts that began at the latest step are in ``new_contacts``, all of them in ``contacts.contacts``.
 """
 
@@ -14,11 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_common.fields import spec, validate
-from auv_sim.hull import Contact, ContactMonitor, HullSettings
-from auv_sim.plant import NANOSECONDS, Actuators, Plant, VehicleState
-from auv_sim.remus100 import Remus100
+from auv_model.hull import HullSettings
+from auv_sim.contact import Contact, ContactMonitor
+from auv_common.interface import NANOSECONDS
+from auv_model.state import Actuators, VehicleState
+from auv_sim.plant import Plant
+from auv_model.remus100 import Remus100
 from auv_sim.uncertainty import UncertaintySchedule
-from auv_sonar.world import ObstacleWorld
+from auv_model.world import ObstacleWorld
 
 
 @dataclass(frozen=True)

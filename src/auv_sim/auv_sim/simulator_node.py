@@ -7,7 +7,7 @@ does not come within ``command_timeout`` wall-clock seconds ends the node with e
 error line, and a non-finite command is rejected (logged, counted) with the last valid one held.
 
 Contact: every state is checked against the obstacles (the same ``sphere_centers`` … parameters as the
-sonar's, ground truth) with the hull capsule ``hull.*`` (:mod:`auv_sim.hull`). A contact is published on
+sonar's, ground truth) with the hull capsule ``hull.*`` (:mod:`auv_model.hull`). A contact is published on
 /auv/contact (a Marker, kept for late joiners) and /diagnostics (status ``auv_sim/contact``). With
 ``contact_action: stop`` (the default) the node then ends with exit code 3 (:data:`EXIT_COLLISION`) and
 the one line "collision with obstacle k at t = … s, penetration … m"; with ``continue`` the run goes on
@@ -35,11 +35,13 @@ from auv_common.messages import (MessageError, actuators_from_joint_state, clock
                                  diagnostics_message, ns_from_stamp, odometry_message)
 from auv_common.node_main import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, NodeExit, main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
-from auv_sim.hull import Contact, HullSettings
-from auv_sim.plant import NANOSECONDS, Actuators
-from auv_sim.remus100 import Remus100
+from auv_model.hull import HullSettings
+from auv_sim.contact import Contact
+from auv_common.interface import NANOSECONDS
+from auv_model.state import Actuators
+from auv_model.remus100 import Remus100
 from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
-from auv_sonar.world import WorldParameters
+from auv_model.world import WorldParameters
 
 CONTACT_ACTIONS = ("stop", "continue")
 

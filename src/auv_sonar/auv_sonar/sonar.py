@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_common.fields import spec, validate
-from auv_sonar.world import ObstacleWorld
+from auv_model.world import ObstacleWorld
 
 # A beam that grazes a circle within this fraction of the squared distance still counts as a hit.
 _GRAZING = 1e-9

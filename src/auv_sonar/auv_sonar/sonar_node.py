@@ -21,7 +21,7 @@ from auv_common.messages import (MessageError, diagnostics_message, laser_scan_m
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_sonar.sonar import ScanSchedule, Sonar, SonarSettings
-from auv_sonar.world import ObstacleWorld, WorldParameters
+from auv_model.world import ObstacleWorld, WorldParameters
 
 NANOSECONDS = interface.NANOSECONDS
 

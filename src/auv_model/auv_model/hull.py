@@ -10,7 +10,7 @@ early at the tapered ends -- the honest side to err on for a safety check.
 The clearance of the hull to an obstacle is the smallest signed distance from the capsule's axis to the
 obstacle's surface, minus d/2: negative is penetration. The axis is sampled every
 :data:`AXIS_SAMPLE_SPACING` metres; for the spheres, cylinders and boxes of
-:class:`auv_sonar.world.ObstacleWorld` that under-estimates the penetration by at most
+:class:`auv_model.world.ObstacleWorld` that under-estimates the penetration by at most
 spacing² / (8 r) for an obstacle of radius r (0.03 mm at r = 2 m), so it never misses a contact deeper
 than that.
 """
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_common.fields import spec, validate
-from auv_sonar.world import ObstacleWorld
+from auv_model.world import ObstacleWorld
 
 AXIS_SAMPLE_SPACING = 0.02  # m between the points at which the capsule's axis is checked
 EXACT_WITHIN = 5.0          # m: closer than this to an obstacle the clearance is exact, farther a lower bound
@@ -65,27 +65,8 @@ def forward_axis(pitch: float, yaw: float) -> np.ndarray:
     return np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), -math.sin(pitch)])
 
 
-@dataclass(frozen=True)
-class Contact:
-    """The hull touching or inside one obstacle at one step."""
-
-    obstacle: int                        # the obstacle's number, 1-based, in the world's order
-    time_ns: int                         # simulation time of the step
-    penetration: float                   # m, how deep the hull is inside the obstacle (> 0)
-    point: tuple[float, float, float]    # the hull point deepest inside (world_ned, m)
-
-    def describe(self) -> str:
-        return (f"collision with obstacle {self.obstacle} at t = {self.time_ns / 1e9:.2f} s, "
-                f"penetration {self.penetration:.3f} m")  # found at the step it begins: mm, not cm
-
-
-class ContactMonitor:
-    """Checks the hull against every obstacle at every step; counts contacts (a contact begins when the
-    hull enters an obstacle it was not touching at the step before).
-
-    ``check`` returns the contacts that began at this step; ``deepest`` holds, per obstacle, the deepest
-    penetration seen, and ``clearance`` the hull's smallest clearance to any obstacle so far.
-    """
+class HullCapsule:
+    """The hull's capsule placed in a world of obstacles: its clearance to each of them at a pose."""
 
     def __init__(self, world: ObstacleWorld, hull: HullSettings | None = None) -> None:
         self.world = world
@@ -94,12 +75,8 @@ class ContactMonitor:
         # an obstacle is examined along the whole axis when the body origin is within EXACT_WITHIN of its
         # surface; farther away its clearance is the lower bound "origin's clearance − the axis's reach"
         self._axis_reach = max(abs(self._offsets[0]), abs(self._offsets[-1]))
-        self.touching: set[int] = set()
-        self.contacts: list[Contact] = []
-        self.deepest: dict[int, float] = {}
-        self.clearance = math.inf
 
-    def hull_clearances(self, position: np.ndarray, pitch: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    def clearances(self, position: np.ndarray, pitch: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
         """(clearance of the hull to each obstacle (m, negative inside), the deepest hull point per obstacle).
 
         Exact within EXACT_WITHIN of an obstacle; beyond, a lower bound (the body origin's clearance less the
@@ -118,29 +95,9 @@ class ContactMonitor:
             points[near] = axis[nearest]
         return clearances, points
 
-    def check(self, state: np.ndarray, time_ns: int) -> list[Contact]:
-        """The contacts that begin at this step, for the state [ξ, η, ζ, θ, ψ, ...]."""
-        if not len(self.world):
-            return []
-        clearances, points = self.hull_clearances(state[:3], float(state[3]), float(state[4]))
-        self.clearance = min(self.clearance, float(clearances.min()))
-        began = []
-        inside = set()
-        for index in np.flatnonzero(clearances < 0.0):
-            number = int(index) + 1
-            depth = -float(clearances[index])
-            inside.add(number)
-            self.deepest[number] = max(self.deepest.get(number, 0.0), depth)
-            if number not in self.touching:
-                began.append(Contact(number, time_ns, depth, tuple(float(v) for v in points[index])))
-        self.touching = inside
-        self.contacts.extend(began)
-        return began
-
 
 def hull_clearance(world: ObstacleWorld, position, pitch: float, yaw: float, hull: HullSettings | None = None) -> float:
     """The hull's smallest clearance (m) to any obstacle of ``world`` at one pose; +inf without obstacles."""
     if not len(world):
         return math.inf
-    return float(ContactMonitor(world, hull).hull_clearances(np.asarray(position, dtype=float), pitch, yaw)[0].min())
-
+    return float(HullCapsule(world, hull).clearances(np.asarray(position, dtype=float), pitch, yaw)[0].min())

@@ -1,0 +1,182 @@
+"""Obstacles of the sonar's world: spheres (the paper's), vertical cylinders and axis-aligned boxes.
+
+All in world_ned (ξ north, η east, ζ down), metres. The sonar fan is horizontal, so every obstacle is
+seen through its slice at the vehicle's depth: a sphere as a circle of radius √(r² − (ζ − ζ_c)²), a
+cylinder as its circle while ζ lies within its depth range, a box as its rectangle likewise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from auv_common.fields import spec, validate
+
+
+def _finite(name: str, values: Sequence[float]) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} has a non-finite value: {list(values)}")
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """Centre (ξ, η, ζ) and radius r (m)."""
+
+    center: tuple[float, float, float]
+    radius: float
+
+    def __post_init__(self) -> None:
+        _finite("sphere centre", self.center)
+        if len(self.center) != 3 or not self.radius > 0.0:
+            raise ValueError(f"a sphere needs a 3-D centre and a positive radius, got {self}")
+
+
+@dataclass(frozen=True)
+class VerticalCylinder:
+    """Axis through (ξ, η), radius r, spanning depths ζ_top ≤ ζ ≤ ζ_bottom (m)."""
+
+    center: tuple[float, float]
+    radius: float
+    top: float = -math.inf
+    bottom: float = math.inf
+
+    def __post_init__(self) -> None:
+        _finite("cylinder centre", self.center)
+        if len(self.center) != 2 or not self.radius > 0.0 or not self.top < self.bottom:
+            raise ValueError(f"a cylinder needs a 2-D axis, a positive radius and top < bottom, got {self}")
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned box between corners ``lower`` and ``upper`` (ξ, η, ζ), m."""
+
+    lower: tuple[float, float, float]
+    upper: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        _finite("box corner", list(self.lower) + list(self.upper))
+        if len(self.lower) != 3 or len(self.upper) != 3 or not all(a < b for a, b in zip(self.lower, self.upper)):
+            raise ValueError(f"a box needs lower < upper in every axis, got {self}")
+
+
+@dataclass(frozen=True)
+class ObstacleWorld:
+    """The obstacles, also held as arrays for vectorised ray casting."""
+
+    spheres: tuple[Sphere, ...] = ()
+    cylinders: tuple[VerticalCylinder, ...] = ()
+    boxes: tuple[Box, ...] = ()
+    _arrays: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        arrays = {
+            "sphere_centers": np.array([s.center for s in self.spheres], dtype=float).reshape(-1, 3),
+            "sphere_radii": np.array([s.radius for s in self.spheres], dtype=float),
+            "cylinder_centers": np.array([c.center for c in self.cylinders], dtype=float).reshape(-1, 2),
+            "cylinder_radii": np.array([c.radius for c in self.cylinders], dtype=float),
+            "cylinder_top": np.array([c.top for c in self.cylinders], dtype=float),
+            "cylinder_bottom": np.array([c.bottom for c in self.cylinders], dtype=float),
+            "box_lower": np.array([b.lower for b in self.boxes], dtype=float).reshape(-1, 3),
+            "box_upper": np.array([b.upper for b in self.boxes], dtype=float).reshape(-1, 3),
+        }
+        object.__setattr__(self, "_arrays", arrays)
+
+    def __len__(self) -> int:
+        return len(self.spheres) + len(self.cylinders) + len(self.boxes)
+
+    def circles_at_depth(self, depth: float) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (n × 2) and radii of every sphere and cylinder slice at ``depth``."""
+        a = self._arrays
+        dz = depth - a["sphere_centers"][:, 2]
+        squared = a["sphere_radii"] ** 2 - dz * dz
+        cut = squared > 0.0
+        in_span = (a["cylinder_top"] <= depth) & (depth <= a["cylinder_bottom"])
+        centers = np.concatenate([a["sphere_centers"][cut, :2], a["cylinder_centers"][in_span]])
+        radii = np.concatenate([np.sqrt(squared[cut]), a["cylinder_radii"][in_span]])
+        return centers, radii
+
+    def rectangles_at_depth(self, depth: float) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper (ξ, η) corners of every box whose depth range contains ``depth``."""
+        a = self._arrays
+        cut = (a["box_lower"][:, 2] <= depth) & (depth <= a["box_upper"][:, 2])
+        return a["box_lower"][cut, :2], a["box_upper"][cut, :2]
+
+    def surface_distances(self, points: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+        """Signed distance (m) from each point (n × 3) to each obstacle's surface (n × len(self); negative
+        inside), the obstacles in the order spheres, cylinders, boxes -- the order of their numbers."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        a = self._arrays
+        columns = [np.linalg.norm(p[:, None, :] - a["sphere_centers"][None, :, :], axis=2) - a["sphere_radii"]]
+        if len(self.cylinders):
+            radial = np.linalg.norm(p[:, None, :2] - a["cylinder_centers"][None, :, :], axis=2) - a["cylinder_radii"]
+            vertical = np.maximum(a["cylinder_top"] - p[:, None, 2], p[:, None, 2] - a["cylinder_bottom"])
+            columns.append(_box_like_distance(radial, vertical))
+        if len(self.boxes):
+            outside = np.maximum(a["box_lower"][None, :, :] - p[:, None, :], p[:, None, :] - a["box_upper"][None, :, :])
+            inside = np.minimum(np.max(outside, axis=2), 0.0)
+            columns.append(np.linalg.norm(np.maximum(outside, 0.0), axis=2) + inside)
+        return np.concatenate(columns, axis=1)
+
+    def distance_to_surface(self, point: Sequence[float]) -> float:
+        """Smallest distance from ``point`` to any obstacle surface (negative inside one); +inf if empty."""
+        distances = self.surface_distances([point])
+        return float(distances.min()) if distances.size else math.inf
+
+
+def _box_like_distance(radial: np.ndarray, vertical: np.ndarray) -> np.ndarray:
+    """Signed distance to a solid made of a radial and a vertical extent (a finite cylinder)."""
+    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(vertical, 0.0))
+    return outside + np.minimum(np.maximum(radial, vertical), 0.0)
+
+
+@dataclass(frozen=True)
+class WorldParameters:
+    """The obstacles as flat ROS 2 parameter arrays (a params file cannot hold a list of records)."""
+
+    sphere_centers: list[float] = spec([], "", "m", "ξ, η, ζ of each sphere, concatenated")
+    sphere_radii: list[float] = spec([], "r", "m", "radius of each sphere", minimum=0.0)
+    cylinder_centers: list[float] = spec([], "", "m", "ξ, η of each vertical cylinder's axis, concatenated")
+    cylinder_radii: list[float] = spec([], "", "m", "radius of each cylinder", minimum=0.0)
+    cylinder_tops: list[float] = spec([], "", "m", "depth of each cylinder's top")
+    cylinder_bottoms: list[float] = spec([], "", "m", "depth of each cylinder's bottom")
+    box_lower_corners: list[float] = spec([], "", "m", "ξ, η, ζ of each box's lower corner, concatenated")
+    box_upper_corners: list[float] = spec([], "", "m", "ξ, η, ζ of each box's upper corner, concatenated")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def world(self) -> ObstacleWorld:
+        """The ObstacleWorld these arrays describe; ValueError naming the parameter if they do not fit."""
+        def groups(name: str, width: int, count: int) -> list[tuple[float, ...]]:
+            values = getattr(self, name)
+            if len(values) != width * count:
+                raise ValueError(f"'{name}' needs {width} values per obstacle ({width * count}), got {len(values)}")
+            return [tuple(values[i:i + width]) for i in range(0, len(values), width)]
+
+        spheres = tuple(Sphere(c, r) for c, r in zip(groups("sphere_centers", 3, len(self.sphere_radii)),
+                                                     self.sphere_radii))
+        n = len(self.cylinder_radii)
+        for name in ("cylinder_tops", "cylinder_bottoms"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"'{name}' needs one value per cylinder ({n}), got {len(getattr(self, name))}")
+        cylinders = tuple(VerticalCylinder(c, r, top, bottom) for c, r, top, bottom in zip(
+            groups("cylinder_centers", 2, n), self.cylinder_radii, self.cylinder_tops, self.cylinder_bottoms))
+        lowers = groups("box_lower_corners", 3, len(self.box_lower_corners) // 3)
+        boxes = tuple(Box(lo, up) for lo, up in zip(lowers, groups("box_upper_corners", 3, len(lowers))))
+        return ObstacleWorld(spheres, cylinders, boxes)
+
+    @classmethod
+    def from_world(cls, world: ObstacleWorld) -> "WorldParameters":
+        return cls(
+            sphere_centers=[float(v) for s in world.spheres for v in s.center],
+            sphere_radii=[float(s.radius) for s in world.spheres],
+            cylinder_centers=[float(v) for c in world.cylinders for v in c.center],
+            cylinder_radii=[float(c.radius) for c in world.cylinders],
+            cylinder_tops=[float(c.top) for c in world.cylinders],
+            cylinder_bottoms=[float(c.bottom) for c in world.cylinders],
+            box_lower_corners=[float(v) for b in world.boxes for v in b.lower],
+            box_upper_corners=[float(v) for b in world.boxes for v in b.upper],
+        )
