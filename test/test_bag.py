@@ -32,8 +32,11 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        qos_profile_sensor_data)
 from rclpy.serialization import deserialize_message, serialize_message
 
-from auv_bringup.bag import (BagError, BagReader, BagWriter, TruncatedBagWarning, channels,
-                             message_definition, qos_from_yaml, qos_to_yaml, read_messages, type_hash)
+from auv_bringup.bag_definitions import message_definition, type_hash
+from auv_bringup.bag_errors import BagError
+from auv_bringup.bag_qos import qos_from_yaml, qos_to_yaml
+from auv_bringup.bag_reader import BagReader, TruncatedBagWarning, channels, read_messages
+from auv_bringup.bag_writer import BagWriter
 from auv_common import interface, qos
 from auv_common.messages import clock_message, joint_state_message, laser_scan_message, odometry_message
 from conftest import REPO
@@ -622,7 +625,7 @@ def test_a_file_that_is_not_mcap_is_a_one_line_bag_error(tmp_path, content):
 WRITER_PROCESS = r"""
 import sys, time
 from rclpy.serialization import serialize_message
-from auv_bringup.bag import BagWriter
+from auv_bringup.bag_writer import BagWriter
 from auv_common import interface, qos
 from auv_common.messages import clock_message, odometry_message
 

@@ -24,7 +24,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
-from auv_bringup.bag import BagReader, BagWriter, message_definition, qos_to_yaml
+from auv_bringup.bag_definitions import message_definition
+from auv_bringup.bag_qos import qos_to_yaml
+from auv_bringup.bag_reader import BagReader
+from auv_bringup.bag_writer import BagWriter
 from auv_bringup.message_types import message_class, stamp_ns
 from auv_bringup.replay import ACK_TIMEOUT
 from auv_common import interface, qos

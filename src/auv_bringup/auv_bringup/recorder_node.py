@@ -19,7 +19,7 @@ i.e. what a sim-time clock read on its arrival, however late the callback runs. 
 
 /clock is subscribed to as the time base even when it is not recorded; ``use_sim_time`` plays no part.
 
-Crash safety: :class:`~auv_bringup.bag.BagWriter` writes each chunk as soon as it is complete, and the
+Crash safety: :class:`~auv_bringup.bag_writer.BagWriter` writes each chunk as soon as it is complete, and the
 recorder also closes the chunk in progress once per wall-clock second, so a recorder killed with SIGKILL
 leaves a file readable up to its last complete chunk (at most about a second lost). What is held back
 before the first /clock is in memory only: a recorder killed before time starts leaves a bag with no
@@ -43,7 +43,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 
-from auv_bringup.bag import BagError, BagWriter
+from auv_bringup.bag_errors import BagError
+from auv_bringup.bag_writer import BagWriter
 from auv_bringup.message_types import message_class, stamp_ns
 from auv_common import interface, qos
 from auv_common.fields import spec

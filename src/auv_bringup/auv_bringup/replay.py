@@ -50,7 +50,9 @@ from typing import Callable, Iterable, NoReturn
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from auv_bringup.bag import BagError, BagMessage, BagReader, qos_from_yaml
+from auv_bringup.bag_errors import BagError
+from auv_bringup.bag_qos import qos_from_yaml
+from auv_bringup.bag_reader import BagMessage, BagReader
 from auv_bringup.message_types import message_class
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix

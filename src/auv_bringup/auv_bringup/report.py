@@ -36,7 +36,8 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from auv_bringup import report_verdicts as verdicts
-from auv_bringup.bag import BagError, BagReader
+from auv_bringup.bag_errors import BagError
+from auv_bringup.bag_reader import BagReader
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
 from auv_common.interface import NANOSECONDS
