@@ -1,13 +1,15 @@
 # ROS 2 params file of the auv-pathfollow graph: one section per node (SPEC §8, §9, §10).
 # The launcher adds the scenario's values (start, waypoints, obstacles, uncertainty) on top of this file;
-# every node also runs from it alone: ros2 run auv_sim simulator --ros-args --params-file config/params.yaml
+# every node also runs from it alone: ros2 run auv_sonar sonar --ros-args --params-file config/params.yaml
+# The simulator and the controller also load the vehicle's coefficients, config/vehicle/remus100.yaml, as a second
+# params file (its comment says how); auv-launch gives them both its values (--vehicle).
 # Every value here mirrors a dataclass default in the package that declares it (a test checks that), and
 # every parameter is declared read-only with its range; an unknown key stops the node with exit code 2.
 # Floats are written as floats (2.0, not 2): an integer is accepted for a float parameter, but not elsewhere.
 
 simulator:
   ros__parameters:
-    use_sim_time: false  # the simulator owns /clock
+    use_sim_time: false  # the simulator owns /clock: it must be false here
     realtime_rate: 0.0  # ×, 0: lockstep; > 0: paced at this multiple of real time
     command_timeout: 10.0  # s (wall), longest wait for an actuator command before failing
     startup_timeout: 30.0  # s (wall), longest wait for the graph before the first step
@@ -39,51 +41,10 @@ simulator:
       length: 1.33  # L, m, overall hull length (the capsule's, ends included)
       diameter: 0.191  # d, m, maximum hull diameter (the capsule's)
       nose_ahead_of_origin: 0.611  # m, distance from the centre of buoyancy (the body origin) forward to the nose
-    vehicle:
-      mass: 30.48  # m, kg, vehicle mass
-      weight: 299.0  # W, N, weight, equal to buoyancy B
-      cg_below_cb: 0.0196  # z_g, m, centre of gravity below centre of buoyancy
-      inertia_pitch: 3.45  # I_y, kg m^2, pitch moment of inertia
-      inertia_yaw: 3.45  # I_z, kg m^2, yaw moment of inertia
-      added_mass_surge: -0.93  # X_u̇, kg, surge added mass
-      added_mass_sway: -35.5  # Y_v̇, kg, sway added mass
-      added_mass_heave: -35.5  # Z_ẇ, kg, heave added mass
-      added_mass_sway_yaw: 1.93  # Y_ṙ, kg m, sway force from yaw acceleration
-      added_mass_yaw_sway: 1.93  # N_v̇, kg m, yaw moment from sway acceleration
-      added_mass_heave_pitch: -1.93  # Z_q̇, kg m, heave force from pitch acceleration
-      added_mass_pitch_heave: -1.93  # M_ẇ, kg m, pitch moment from heave acceleration
-      added_inertia_pitch: -4.88  # M_q̇, kg m^2, pitch added inertia
-      added_inertia_yaw: -4.88  # N_ṙ, kg m^2, yaw added inertia
-      surge_drag: -1.62  # X_u|u|, kg/m, axial drag
-      surge_from_pitch_rate: -1.93  # X_qq, kg m, surge force from q²
-      surge_from_yaw_rate: -1.93  # X_rr, kg m, surge force from r²
-      sway_crossflow: -1310.0  # Y_v|v|, kg/m, sway cross-flow drag
-      heave_crossflow: -131.0  # Z_w|w|, kg/m, heave cross-flow drag
-      pitch_crossflow: -188.0  # M_q|q|, kg m^2, pitch rotational drag
-      yaw_crossflow: -94.0  # N_r|r|, kg m^2, yaw rotational drag
-      sway_from_yaw_rate: 0.632  # Y_r|r|, kg, sway force from r|r|
-      heave_from_pitch_rate: -0.632  # Z_q|q|, kg, heave force from q|q|
-      pitch_from_heave: 3.18  # M_w|w|, kg, pitch moment from w|w|
-      yaw_from_sway: -3.18  # N_v|v|, kg, yaw moment from v|v|
-      sway_lift: -28.6  # Y_uv, kg/m, body and fin lift in sway
-      heave_lift: -28.6  # Z_uw, kg/m, body and fin lift in heave
-      sway_from_surge_yaw: 5.22  # Y_ur, kg, combined u·r sway coefficient
-      heave_from_surge_pitch: -5.22  # Z_uq, kg, combined u·q heave coefficient
-      pitch_from_surge_heave: 24.0  # M_uw, kg, combined u·w pitch coefficient
-      yaw_from_surge_sway: -24.0  # N_uv, kg, combined u·v yaw coefficient
-      pitch_damping: -2.0  # M_uq, kg m, pitch damping from u·q
-      yaw_damping: -2.0  # N_ur, kg m, yaw damping from u·r
-      rudder_sway: 9.64  # Y_uuδr, kg/(m rad), sway force per u²δ_r
-      rudder_yaw: -6.15  # N_uuδr, kg/rad, yaw moment per u²δ_r
-      sternplane_heave: -9.64  # Z_uuδs, kg/(m rad), heave force per u²δ_s
-      sternplane_pitch: -6.15  # M_uuδs, kg/rad, pitch moment per u²δ_s
-      propeller_thrust: 0.00015698  # k_p, N s², thrust per n_p|n_p| (n_p in rad/s)
-      max_propeller_speed: 157.08  # n_max, rad/s, propeller speed limit (1500 rpm)
-      fin_limit: 0.4363323129985824  # δ_max, rad, stern-plane and rudder limit (paper ±25°; Prestero's hardware ±13.6° = 0.2374)
 
 sonar:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false  # the node answers the stamps of what it receives; ROS time plays no part (docs/design.md §10)
     beams: 61  # s, number of beams
     field_of_view: 3.141592653589793  # rad, angle between the outermost beams
     range_min: 0.1  # m, closest measurable range; closer hits read −inf
@@ -103,7 +64,7 @@ sonar:
 
 guidance:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false  # the node answers the stamps of what it receives; ROS time plays no part (docs/design.md §10)
     method: mpc  # kinematic law: 'los' (LOS + backstepping) or 'mpc'
     period: 0.1  # T, s, guidance period, also the MPC sample time
     surge_speed: 1.0  # u_d, m/s, desired surge speed
@@ -139,7 +100,7 @@ guidance:
 
 controller:
   ros__parameters:
-    use_sim_time: true
+    use_sim_time: false  # the node answers the stamps of what it receives; ROS time plays no part (docs/design.md §10)
     method: smc  # dynamics controller: 'smc' (sliding mode, SPEC §6) or 'pid' (baseline, §7)
     period: 0.02  # s, controller period: one command per odometry (the simulator's step_period)
     reference_lag: true  # SMC only: q_d, r_d through the MPC's lag (15) first (SPEC §6 mpc_reference_lag); false for LOS+SMC
@@ -171,45 +132,3 @@ controller:
     lag:
       pitch_time_constant: 1.0  # T1, s, pitch-rate inner-loop time constant of the MPC model (15)
       yaw_time_constant: 1.0  # T2, s, yaw-rate inner-loop time constant of the MPC model (15)
-    # the nominal vehicle of the control laws: the simulator's values (its plant alone carries the uncertainty)
-    vehicle:
-      mass: 30.48  # m, kg, vehicle mass
-      weight: 299.0  # W, N, weight, equal to buoyancy B
-      cg_below_cb: 0.0196  # z_g, m, centre of gravity below centre of buoyancy
-      inertia_pitch: 3.45  # I_y, kg m^2, pitch moment of inertia
-      inertia_yaw: 3.45  # I_z, kg m^2, yaw moment of inertia
-      added_mass_surge: -0.93  # X_u̇, kg, surge added mass
-      added_mass_sway: -35.5  # Y_v̇, kg, sway added mass
-      added_mass_heave: -35.5  # Z_ẇ, kg, heave added mass
-      added_mass_sway_yaw: 1.93  # Y_ṙ, kg m, sway force from yaw acceleration
-      added_mass_yaw_sway: 1.93  # N_v̇, kg m, yaw moment from sway acceleration
-      added_mass_heave_pitch: -1.93  # Z_q̇, kg m, heave force from pitch acceleration
-      added_mass_pitch_heave: -1.93  # M_ẇ, kg m, pitch moment from heave acceleration
-      added_inertia_pitch: -4.88  # M_q̇, kg m^2, pitch added inertia
-      added_inertia_yaw: -4.88  # N_ṙ, kg m^2, yaw added inertia
-      surge_drag: -1.62  # X_u|u|, kg/m, axial drag
-      surge_from_pitch_rate: -1.93  # X_qq, kg m, surge force from q²
-      surge_from_yaw_rate: -1.93  # X_rr, kg m, surge force from r²
-      sway_crossflow: -1310.0  # Y_v|v|, kg/m, sway cross-flow drag
-      heave_crossflow: -131.0  # Z_w|w|, kg/m, heave cross-flow drag
-      pitch_crossflow: -188.0  # M_q|q|, kg m^2, pitch rotational drag
-      yaw_crossflow: -94.0  # N_r|r|, kg m^2, yaw rotational drag
-      sway_from_yaw_rate: 0.632  # Y_r|r|, kg, sway force from r|r|
-      heave_from_pitch_rate: -0.632  # Z_q|q|, kg, heave force from q|q|
-      pitch_from_heave: 3.18  # M_w|w|, kg, pitch moment from w|w|
-      yaw_from_sway: -3.18  # N_v|v|, kg, yaw moment from v|v|
-      sway_lift: -28.6  # Y_uv, kg/m, body and fin lift in sway
-      heave_lift: -28.6  # Z_uw, kg/m, body and fin lift in heave
-      sway_from_surge_yaw: 5.22  # Y_ur, kg, combined u·r sway coefficient
-      heave_from_surge_pitch: -5.22  # Z_uq, kg, combined u·q heave coefficient
-      pitch_from_surge_heave: 24.0  # M_uw, kg, combined u·w pitch coefficient
-      yaw_from_surge_sway: -24.0  # N_uv, kg, combined u·v yaw coefficient
-      pitch_damping: -2.0  # M_uq, kg m, pitch damping from u·q
-      yaw_damping: -2.0  # N_ur, kg m, yaw damping from u·r
-      rudder_sway: 9.64  # Y_uuδr, kg/(m rad), sway force per u²δ_r
-      rudder_yaw: -6.15  # N_uuδr, kg/rad, yaw moment per u²δ_r
-      sternplane_heave: -9.64  # Z_uuδs, kg/(m rad), heave force per u²δ_s
-      sternplane_pitch: -6.15  # M_uuδs, kg/rad, pitch moment per u²δ_s
-      propeller_thrust: 0.00015698  # k_p, N s², thrust per n_p|n_p| (n_p in rad/s)
-      max_propeller_speed: 157.08  # n_max, rad/s, propeller speed limit (1500 rpm)
-      fin_limit: 0.4363323129985824  # δ_max, rad, stern-plane and rudder limit (paper ±25°; Prestero's hardware ±13.6° = 0.2374)

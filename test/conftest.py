@@ -22,6 +22,7 @@ from hypothesis import settings as hypothesis_settings
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
 PARAMS_FILE = CONFIG / "params.yaml"
+VEHICLE_FILE = CONFIG / "vehicle" / "remus100.yaml"  # the simulator's and the controller's second params file
 PAPER_SCENARIO = CONFIG / "scenarios" / "paper.yaml"
 
 # The ament index of the venv (SPEC §13) and localhost-only discovery, for this process and its children.

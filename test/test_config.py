@@ -11,8 +11,9 @@ import pytest
 import yaml
 
 from auv_common.fields import field_specs
+from auv_model.remus100 import Remus100
 from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
-from conftest import PAPER_SCENARIO, PARAMS_FILE
+from conftest import PAPER_SCENARIO, PARAMS_FILE, VEHICLE_FILE
 
 # each node's parameter groups, from the node module itself: (dataclass, name prefix)
 NODE_SECTIONS = {node: [(prefix, cls) for cls, prefix in importlib.import_module(module).PARAMETER_GROUPS]
@@ -20,7 +21,17 @@ NODE_SECTIONS = {node: [(prefix, cls) for cls, prefix in importlib.import_module
                                       "guidance": "auv_guidance.guidance_node",
                                       "controller": "auv_control.controller_node"}.items()}
 RCLPY_PARAMETERS = {"use_sim_time"}
+VEHICLE_NODES = ("simulator", "controller")  # the nodes that load the vehicle file too
 flatten = flatten_parameters
+
+
+def node_file_values(node: str) -> dict:
+    """The flat parameters a node reads from config/: its section of params.yaml, and the vehicle file for the
+    simulator and the controller (the second params file; the later file wins, as in rcl)."""
+    values = dict(flatten(yaml.safe_load(VEHICLE_FILE.read_text())["/**"]["ros__parameters"])) \
+        if node in VEHICLE_NODES else {}
+    values.update(flatten(yaml.safe_load(PARAMS_FILE.read_text())[node]["ros__parameters"]))
+    return values
 
 
 def defaults(prefix: str, cls: type) -> dict:
@@ -35,7 +46,7 @@ def defaults(prefix: str, cls: type) -> dict:
 def test_the_checked_values_written_back_are_read_back_the_same(node):
     """What auv-launch writes after checking (parameter_values) passes the same checks to the same settings."""
     groups = [(cls, prefix) for prefix, cls in NODE_SECTIONS[node]]
-    values = flatten(yaml.safe_load(PARAMS_FILE.read_text())[node]["ros__parameters"])
+    values = node_file_values(node)
     if node == "guidance":  # the one value the scenario must give
         values["waypoints"] = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0]
     settings = settings_from_values(node, values, *groups)
@@ -63,8 +74,7 @@ def test_the_parameter_checks_load_without_ros():
 
 @pytest.mark.parametrize("node", sorted(NODE_SECTIONS))
 def test_params_file_mirrors_the_declared_defaults(node):
-    params = yaml.safe_load(PARAMS_FILE.read_text())
-    in_file = {k: v for k, v in flatten(params[node]["ros__parameters"]).items() if k not in RCLPY_PARAMETERS}
+    in_file = {k: v for k, v in node_file_values(node).items() if k not in RCLPY_PARAMETERS}
     declared = {}
     for prefix, cls in NODE_SECTIONS[node]:
         declared.update(defaults(prefix, cls))
@@ -74,6 +84,24 @@ def test_params_file_mirrors_the_declared_defaults(node):
         # in the file, e.g. an angle to 6 digits, is a second source of truth and must fail here)
         assert in_file[name] == value, (name, in_file[name], value)
         assert type(in_file[name]) is type(value) or isinstance(value, list), f"{name}: write {value!r}"
+
+
+def test_the_vehicle_coefficients_live_in_the_vehicle_file_alone():
+    """One home: params.yaml holds no vehicle.* of its own, and the vehicle file nothing but vehicle.*, all of
+    them, in the one /** section."""
+    params = yaml.safe_load(PARAMS_FILE.read_text())
+    for node, section in params.items():
+        assert not any(name.startswith("vehicle.") for name in flatten(section["ros__parameters"])), node
+    vehicle = yaml.safe_load(VEHICLE_FILE.read_text())
+    assert list(vehicle) == ["/**"] and list(vehicle["/**"]) == ["ros__parameters"]
+    assert set(flatten(vehicle["/**"]["ros__parameters"])) == set(defaults("vehicle.", Remus100))
+
+
+def test_every_node_is_on_its_own_clock_as_the_design_says():
+    """use_sim_time is false everywhere (docs/design.md §10): the nodes answer the stamps they receive."""
+    params = yaml.safe_load(PARAMS_FILE.read_text())
+    assert {node: section["ros__parameters"]["use_sim_time"] for node, section in params.items()
+            if "use_sim_time" in section["ros__parameters"]} == {node: False for node in NODE_SECTIONS}
 
 
 def test_every_parameter_has_a_description():

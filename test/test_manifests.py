@@ -81,9 +81,6 @@ NOT_IMPORTED = {
              "and read their definitions from the ament index (bag_definitions)"
         for key in ("geometry_msgs", "sensor_msgs", "visualization_msgs")},
 }
-# Third-party distributions requirements.txt does not pin itself: {distribution: the pinned one that requires it}.
-# requirements.txt is outside the change that added this test; pin them there and delete these entries.
-PINNED_THROUGH = {"zstandard": "mcap", "lz4": "mcap"}
 
 RUN_DEPENDS = ("depend", "exec_depend")
 ALL_DEPENDS = ("depend", "exec_depend", "build_depend", "build_export_depend", "buildtool_depend",
@@ -219,16 +216,7 @@ def test_every_third_party_import_is_pinned():
                 users[p.pip].update(f"{package}/{f}" for f in files)
     unpinned = {}
     for distribution, files in users.items():
-        if canonical(distribution) in pinned:
-            continue
-        carrier = PINNED_THROUGH.get(distribution)
-        if carrier is not None and canonical(carrier) in pinned:
-            requires = {canonical(re.split(r"[\s;<>=!~\[(]", r, maxsplit=1)[0])
-                        for r in importlib.metadata.requires(carrier) or []}
-            if canonical(distribution) in requires:
-                continue
-        unpinned[distribution] = files
+        if canonical(distribution) not in pinned:
+            unpinned[distribution] = files
     assert not unpinned, "requirements.txt pins no version of " + "; ".join(
         f"{distribution} (imported by {where(files)})" for distribution, files in sorted(unpinned.items()))
-    needless = sorted(d for d in PINNED_THROUGH if canonical(d) in pinned or d not in users)
-    assert not needless, f"PINNED_THROUGH entries are pinned or unused now; remove: {needless}"

@@ -663,7 +663,7 @@ def test_the_safe_distance_is_read_from_the_bag_else_from_the_launchers_params_f
     assert load_mission(old)[0].safe_distance is None and load_mission(new)[0].safe_distance == 2.0
     # the guidance's params file as auv-launch writes it beside the bag, with another safe distance
     scenario = load_scenario(PAPER_SCENARIO)
-    params = node_parameters(scenario, load_yaml(PARAMS_FILE.read_text()), "mpc_smc", old, 0.0, 600.0,
+    params = node_parameters(scenario, load_yaml(PARAMS_FILE.read_text()), {}, "mpc_smc", old, 0.0, 600.0,
                              [("guidance", "avoidance.safe_distance", 3.5)])
     for bag in (old, new):
         bag.with_suffix(".d").mkdir()

@@ -31,7 +31,6 @@ import numpy as np
 from auv_bringup.scenario import Scenario
 from auv_common.interface import NANOSECONDS
 
-DEFAULT_PARAMS = Path("config/params.yaml")  # as auv-launch's --params
 
 
 @dataclass
@@ -74,12 +73,14 @@ def node_settings(scenario: Scenario, method: str, params: dict | Path | None = 
     """{node: its settings, in its PARAMETER_GROUPS order}, checked as auv-launch checks them."""
     import importlib
 
-    from auv_bringup.launch import NODES, _load_params, _node_module, node_parameters
+    from auv_bringup.launch import (DEFAULT_PARAMS, DEFAULT_VEHICLE, NODES, _load_params, _load_vehicle,
+                                    _node_module, node_parameters)
     from auv_common.settings import flatten_parameters, settings_from_values
 
     if params is None or isinstance(params, (str, Path)):
         params = _load_params(Path(params or DEFAULT_PARAMS))
-    tree = node_parameters(scenario, params, method, Path("direct.mcap"), 0.0, max_time or scenario.max_time,
+    vehicle = _load_vehicle(DEFAULT_VEHICLE)  # as auv-launch's --vehicle default
+    tree = node_parameters(scenario, params, vehicle, method, Path("direct.mcap"), 0.0, max_time or scenario.max_time,
                            list(overrides))
     settings = {}
     for node, _, _ in NODES:

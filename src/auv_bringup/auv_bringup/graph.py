@@ -43,7 +43,15 @@ def _use_sonar(params: Mapping[str, Mapping]) -> bool:
 
 
 def node_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
-    """What ``node`` creates with ``params`` ({node: its checked ros__parameters, nested as in a params file})."""
+    """What ``node`` creates with ``params`` ({node: its checked ros__parameters, nested as in a params file}),
+    with rclpy's /clock subscription when the node is on ``use_sim_time``."""
+    own = _own_endpoints(node, params)
+    if node != "recorder" and params[node].get("use_sim_time"):
+        return Endpoints(own.publishes, own.subscribes | {i.CLOCK})
+    return own
+
+
+def _own_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
     if node == "recorder":  # /clock is its time base, subscribed whether or not it is recorded
         return Endpoints(frozenset({i.DIAGNOSTICS}),
                          frozenset({i.CLOCK, *params["recorder"].get("topics", i.RECORDED_TOPICS)}))

@@ -47,16 +47,13 @@ from auv_bringup import graph
 from auv_bringup.graph import NODE_NAMES, NODES
 from auv_bringup.scenario import Scenario, ScenarioError, load_scenario, load_yaml
 from auv_common import interface
+from auv_common.settings import flatten_parameters
 from auv_common.ament import ensure_own_prefix, executable_path
 from auv_common.interface import HEARTBEAT_PERIOD
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_COLLISION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
 
-# The nodes work from the stamps of the messages they answer, not from their own clock, and the recorder
-# reads /clock itself to log in simulation time: use_sim_time's TimeSource would cost every node one
-# more /clock callback per step for nothing.
-ON_SIM_TIME: tuple[str, ...] = ()
 MISSION_COMPLETE = "mission complete"
 HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
 STARTUP_WAIT = 60.0        # s (wall): for the nodes the launcher starts to be discovered
@@ -89,14 +86,32 @@ def _set(tree: dict, dotted: str, value: Any) -> None:
     tree[leaf] = value
 
 
+def _get(tree: dict, dotted: str) -> Any:
+    """tree[a][b] for 'a.b' (KeyError if absent)."""
+    for key in dotted.split("."):
+        tree = tree[key]
+    return tree
+
+
 def _floats(values) -> list[float]:
     return [float(v) for v in values]
 
 
-def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, realtime: float,
+def _merged(base: dict, top: dict) -> dict:
+    """``base`` with ``top`` laid over it, group by group (as rcl reads two params files: the later wins)."""
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            _merged(base[key], value)
+        else:
+            base[key] = value
+    return base
+
+
+def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, bag: Path, realtime: float,
                     max_time: float, overrides: list[tuple[str, str, Any]], external_wait: float = 0.0
                     ) -> dict[str, dict]:
-    """{node: ros__parameters} from the params file, the scenario and the command line.
+    """{node: ros__parameters} from the params file, the vehicle file (``vehicle``: its /** parameters, for the
+    simulator and the controller), the scenario and the command line.
 
     ``external_wait``: how long the launcher waits for an external node to join (0: none is external);
     the simulator then waits as long for its first step.
@@ -106,11 +121,10 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
     for node, _, _ in NODES:
         section = base.get(node, {})
         params[node] = copy.deepcopy(section.get("ros__parameters", {})) if isinstance(section, dict) else {}
-    for node in ("sonar", "guidance", "controller", "recorder"):
-        params[node]["use_sim_time"] = node in ON_SIM_TIME
+    for node in ("simulator", "controller"):  # the vehicle file first, a node's own vehicle.* on top of it
+        params[node] = _merged(copy.deepcopy(vehicle), params[node])
     sim = params["simulator"]
     sim.update({
-        "use_sim_time": False,
         "initial_position": _floats(scenario.start_position), "initial_pitch": scenario.start_pitch,
         "initial_yaw": scenario.start_yaw,
         "uncertainty_start": _floats(w.start for w in scenario.uncertainty),
@@ -130,14 +144,6 @@ def node_parameters(scenario: Scenario, base: dict, method: str, bag: Path, real
     ctrl = params["controller"]
     ctrl["method"] = controller
     ctrl["reference_lag"] = law == "mpc"  # the MPC's modelled inner-loop lag (SPEC §6); off for LOS
-    if "vehicle" in sim:  # the controllers' nominal model is the plant's nominal model: one source
-        ctrl["vehicle"] = copy.deepcopy(sim["vehicle"])
-    mpc = guidance.get("mpc", {})
-    for lag, source in (("pitch_time_constant", "pitch_lag"), ("yaw_time_constant", "yaw_lag")):
-        if source in mpc:  # the reference lag is the MPC's modelled inner loop (15): the same T1, T2
-            _set(ctrl, f"lag.{lag}", mpc[source])
-    if "period" in guidance:
-        ctrl["guidance_period"] = guidance["period"]
     if not realtime:
         # In lockstep a slow step is not a fault: nobody may fall back to a substitute answer (that would
         # break determinism); a dead or stuck node is the launcher's to detect.
@@ -175,28 +181,27 @@ class Sources:
     overrides: list        # (node, name, value, the --set text)
     max_time_flag: bool    # --max-time was given
     method: str = ""       # --method, which sets both laws and the reference lag
+    vehicle_file: Path | None = None  # --vehicle, the simulator's and the controller's vehicle.*
 
     def of(self, node: str, name: str, value: Any) -> str:
         for n, key, _, text in reversed(self.overrides):
             if (n, key) == (node, name):
                 return text if text.startswith("--on-contact") else f"--set {text}"
-        if node == "controller" and name.startswith("vehicle."):
-            return self.of("simulator", name, value)  # the launcher gives the controller the plant's model
+        own = flatten_parameters(self.base.get(node, {}).get("ros__parameters", {}))
+        if name.startswith("vehicle.") and name not in own and self.vehicle_file is not None:
+            return self.vehicle_file.name
         if node == "simulator" and name == "realtime_rate" and value:
             return "--realtime"
         if node == "simulator" and name == "max_time" and self.max_time_flag:
             return "--max-time"
         if (node, name) in (("guidance", "method"), ("controller", "method"), ("controller", "reference_lag")):
             return f"--method {self.method}"
-        from auv_common.settings import flatten_parameters
-
-        section = flatten_parameters(self.base.get(node, {}).get("ros__parameters", {}))
-        if name in section and section[name] == value:
+        if name in own and own[name] == value:
             return self.params_file.name
         return self.params_file.name if name not in _SCENARIO_KEYS.get(node, ()) else self.scenario_file.name
 
 
-_LAUNCHER_SET = ("use_sim_time",)  # parameters the launcher sets for every node, never the user
+_RCLPY_OWN = ("use_sim_time",)  # rclpy's own parameters: never what a node's settings refuse
 # the parameters node_parameters() takes from the scenario
 _SCENARIO_KEYS = {"simulator": ("initial_position", "initial_pitch", "initial_yaw", "uncertainty_start",
                                 "uncertainty_end", "uncertainty_scale", "max_time", "sphere_centers",
@@ -224,7 +229,7 @@ def check_node_parameters(params: dict[str, dict], sources: Sources) -> dict[str
             settings = settings_from_values(node, values, *module.PARAMETER_GROUPS)
             module.configure(*settings)
         except ConfigurationError as exc:
-            names = exc.parameters or [name for name in values if not name.startswith(_LAUNCHER_SET)]
+            names = exc.parameters or [name for name in values if not name.startswith(_RCLPY_OWN)]
             found = list(dict.fromkeys(sources.of(node, name, values.get(name)) for name in names))
             raise LaunchError(EXIT_USAGE, f"{' + '.join(found) or sources.params_file.name}: node '{node}': "
                                           f"{exc}") from None
@@ -236,6 +241,21 @@ def check_node_parameters(params: dict[str, dict], sources: Sources) -> dict[str
 
 def check_graph(params: dict[str, dict], sources: Sources, external: Iterable[str]) -> None:
     """The checks across nodes, which no node can make on its own: one line (LaunchError) on the first."""
+    if params["simulator"].get("use_sim_time"):
+        raise LaunchError(EXIT_USAGE, f"{sources.of('simulator', 'use_sim_time', True)}: simulator.use_sim_time must "
+                                      f"be false: the simulator is the source of {interface.CLOCK}")
+    # values two nodes must agree on: the launcher copies neither, it says which differ
+    guidance, controller_params = params["guidance"], params["controller"]
+    pairs = [("period", "guidance_period")]
+    if guidance["method"] == "mpc" and controller_params.get("reference_lag"):
+        pairs += [("mpc.pitch_lag", "lag.pitch_time_constant"), ("mpc.yaw_lag", "lag.yaw_time_constant")]
+    for guidance_name, controller_name in pairs:
+        g, c = _get(guidance, guidance_name), _get(controller_params, controller_name)
+        if g != c:
+            found = " + ".join(dict.fromkeys((sources.of("guidance", guidance_name, g),
+                                              sources.of("controller", controller_name, c))))
+            raise LaunchError(EXIT_USAGE, f"{found}: guidance.{guidance_name} = {g!r} but controller.{controller_name}"
+                                          f" = {c!r}: the two must be equal (set both)")
     law, controller = params["guidance"]["method"], params["controller"]["method"]
     if controller == "pid" and law != "los" and "guidance" not in external:
         found = " + ".join(dict.fromkeys(sources.of(node, "method", value)
@@ -290,6 +310,31 @@ def _load_params(path: Path) -> dict:
             raise LaunchError(EXIT_USAGE, f"{path.name}: {node}.ros__parameters: expected a mapping of parameters, "
                                           f"found {section['ros__parameters']!r}")
     return data
+
+
+VEHICLE_SECTION = "/**"  # the vehicle file's one section: every node that loads the file reads it
+
+
+DEFAULT_PARAMS = Path("config/params.yaml")             # --params
+DEFAULT_VEHICLE = Path("config/vehicle/remus100.yaml")  # --vehicle
+
+
+def _load_vehicle(path: Path) -> dict:
+    """The /** parameters of the vehicle file (a ROS 2 params file with that one section)."""
+    try:
+        data = load_yaml(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise LaunchError(EXIT_USAGE, f"--vehicle {path}: cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise LaunchError(EXIT_USAGE, f"{path.name}{where}: not valid YAML") from None
+    section = data.get(VEHICLE_SECTION) if isinstance(data, dict) else None
+    if not isinstance(data, dict) or set(data) != {VEHICLE_SECTION} or not isinstance(section, dict) \
+            or set(section) != {"ros__parameters"} or not isinstance(section["ros__parameters"], dict):
+        raise LaunchError(EXIT_USAGE, f"{path.name}: expected one section '{VEHICLE_SECTION}:' holding "
+                                      f"'ros__parameters:' (a mapping of the vehicle's parameters)")
+    return section["ros__parameters"]
 
 
 # -- processes --------------------------------------------------------------------------------------------
@@ -491,7 +536,9 @@ class Monitor:
 def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="auv-launch", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", required=True, type=Path, help="scenario YAML (config/scenarios/paper.yaml)")
-    parser.add_argument("--params", type=Path, default=Path("config/params.yaml"), help="ROS 2 params file")
+    parser.add_argument("--params", type=Path, default=DEFAULT_PARAMS, help="ROS 2 params file")
+    parser.add_argument("--vehicle", type=Path, default=DEFAULT_VEHICLE, metavar="FILE",
+                        help="the vehicle's params file (a /** section), for the simulator and the controller")
     parser.add_argument("--method", choices=sorted(METHODS), default="mpc_smc")
     parser.add_argument("--bag", type=Path, help="output MCAP (default runs/<scenario>-<method>.mcap)")
     parser.add_argument("--realtime", type=float, metavar="RATE", help="pace the loop at RATE × real time")
@@ -530,6 +577,7 @@ def plan_run(args: argparse.Namespace) -> Plan:
     line, exit 2) on the first that fails."""
     scenario = load_scenario(args.scenario)
     base = _load_params(args.params)
+    vehicle = _load_vehicle(args.vehicle)
     if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
         raise LaunchError(EXIT_USAGE, f"--realtime {args.realtime}: must be a positive rate")
     if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
@@ -545,10 +593,10 @@ def plan_run(args: argparse.Namespace) -> Plan:
     bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
     overrides = [("simulator", "contact_action", args.on_contact)] + [_parse_override(text) for text in args.set]
     texts = [f"--on-contact {args.on_contact}"] + list(args.set)
-    params = node_parameters(scenario, base, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides,
+    params = node_parameters(scenario, base, vehicle, args.method, bag.resolve(), args.realtime or 0.0, max_time, overrides,
                              external_wait=args.external_timeout if external else 0.0)
     sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, texts)],
-                      args.max_time is not None, args.method)
+                      args.max_time is not None, args.method, args.vehicle)
     params = check_node_parameters(params, sources)
     check_graph(params, sources, external)
     expected = graph.expected_endpoints(params, external)

@@ -55,7 +55,7 @@ METHODS = ("los_pid", "los_smc", "mpc_smc")
 
 def _fin_limit() -> float:
     """δ_max (rad), the stern-plane and rudder limit: the vehicle dataclass's default, the one source of it."""
-    from auv_sim.remus100 import Remus100
+    from auv_model.remus100 import Remus100
 
     return float(Remus100().fin_limit)
 
@@ -398,7 +398,7 @@ def _obstacles_from_markers(msg) -> list[tuple[str, np.ndarray, np.ndarray]]:
 
 def obstacle_world(obstacles: Iterable[tuple[str, np.ndarray, np.ndarray]]):
     """The sonar's ObstacleWorld of the recorded markers (spheres, vertical cylinders, boxes)."""
-    from auv_sonar.world import Box, ObstacleWorld, Sphere, VerticalCylinder
+    from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder
 
     spheres, cylinders, boxes = [], [], []
     for shape, centre, size in obstacles:
@@ -425,18 +425,18 @@ def clearance(position: np.ndarray, obstacles: Sequence[tuple[str, np.ndarray, n
 
 def hull_clearance(position: np.ndarray, attitude: np.ndarray,
                    obstacles: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> np.ndarray:
-    """Clearance (m) of the REMUS 100 hull capsule (auv_sim.hull) at each pose (N × 3 positions, N × 2 θ, ψ)
+    """Clearance (m) of the REMUS 100 hull capsule (auv_model.hull) at each pose (N × 3 positions, N × 2 θ, ψ)
     to the nearest obstacle; negative inside; +inf if none. The simulator's contact check uses the same
     capsule."""
-    from auv_sim.hull import ContactMonitor
+    from auv_model.hull import HullCapsule
 
     out = np.full(len(position), math.inf)
     if not obstacles:
         return out
-    monitor = ContactMonitor(obstacle_world(obstacles))
+    capsule = HullCapsule(obstacle_world(obstacles))
     finite = np.all(np.isfinite(position), axis=1) & np.all(np.isfinite(attitude), axis=1)
     for i in np.flatnonzero(finite):
-        out[i] = monitor.hull_clearances(position[i], float(attitude[i, 0]), float(attitude[i, 1]))[0].min()
+        out[i] = capsule.clearances(position[i], float(attitude[i, 0]), float(attitude[i, 1]))[0].min()
     return out
 
 

@@ -281,6 +281,9 @@ class ControllerNode(Node):
         values = [
             ("time", t_ns / NANOSECONDS), ("method", c.settings.method), ("reference_lag", c.lag is not None),
             ("starting_up", c.starting_up), ("stale", self.stale),
+            # the limits the saturation counts are taken against, and which vehicle the laws model
+            ("fin_limit", c.vehicle.fin_limit), ("max_propeller_speed", c.vehicle.max_propeller_speed),
+            ("vehicle_digest", c.vehicle.digest()),
         ] + list(self.counters.items())
         self.diag_pub.publish(diagnostics_message(t_ns, "auv_control/controller", message, values, level))
 

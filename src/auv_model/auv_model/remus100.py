@@ -14,6 +14,7 @@ Prestero's *combined* coefficients (Munk moment, body and fin lift together), se
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass
 
@@ -106,6 +107,14 @@ class Remus100:
     def trim_propeller_speed(self, surge_speed: float) -> float:
         """Propeller speed n_0 (rad/s) that holds ``surge_speed`` straight ahead: k_p n² = −X_u|u| u²."""
         return surge_speed * math.sqrt(-self.surge_drag / self.propeller_thrust)
+
+    def digest(self) -> str:
+        """A short fingerprint of every coefficient (12 hex digits): equal for two nodes holding the same vehicle.
+
+        The simulator and the controller report it in their diagnostics, so that a bag shows whether the
+        controllers' nominal model was the plant's."""
+        text = ",".join(f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self))
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
 
     def scaled(self, factor: float) -> "Remus100":
         """The same vehicle with every hydrodynamic coefficient multiplied by ``factor`` (SPEC §2, b).
