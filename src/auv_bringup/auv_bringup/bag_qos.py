@@ -13,8 +13,7 @@ from rclpy.duration import Duration, Infinite
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
 from auv_bringup.bag_errors import BagError
-
-_NANOSECONDS = 1_000_000_000
+from auv_common.interface import NANOSECONDS
 
 # The duration values that Foxy-era middlewares reported for "infinite"; rosbag2 reads them as infinite.
 _LEGACY_INFINITE = {(0x7FFFFFFF, 0xFFFFFFFF), (0x7FFFFFFF, 0x7FFFFFFF)}
@@ -24,7 +23,7 @@ _DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
 
 
 def _duration_to_yaml(duration: Duration) -> dict[str, int]:
-    sec, nsec = divmod(duration.nanoseconds, _NANOSECONDS)
+    sec, nsec = divmod(duration.nanoseconds, NANOSECONDS)
     return {"sec": sec, "nsec": nsec}
 
 
@@ -65,7 +64,7 @@ def _duration_from_yaml(key: str, value: object) -> Duration:
         sec, nsec = int(value["sec"]), int(value["nsec"])  # type: ignore[index]
     except (KeyError, TypeError, ValueError):
         raise BagError(f"offered_qos_profiles: {key} {value!r} is not {{sec, nsec}}") from None
-    total = sec * _NANOSECONDS + nsec
+    total = sec * NANOSECONDS + nsec
     if (sec, nsec) in _LEGACY_INFINITE or total >= Infinite.nanoseconds:
         return Infinite
     if total < 0:

@@ -49,12 +49,11 @@ from auv_bringup.scenario import Scenario, ScenarioError, load_scenario, load_ya
 from auv_common import interface
 from auv_common.settings import flatten_parameters
 from auv_common.ament import ensure_own_prefix, executable_path
-from auv_common.interface import HEARTBEAT_PERIOD
+from auv_common.interface import HEARTBEAT_PERIOD, NANOSECONDS
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_COLLISION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
 
-MISSION_COMPLETE = "mission complete"
 HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
 STARTUP_WAIT = 60.0        # s (wall): for the nodes the launcher starts to be discovered
 WIRING_TIMEOUT = 60.0      # s (wall): then for every endpoint of the graph (graph.expected_endpoints)
@@ -394,7 +393,7 @@ class NodeProcess:
 def _stamp(data: bytes) -> int:
     """Header.stamp (or Clock.clock) in ns from a CDR payload: int32 sec, uint32 nanosec after 4 bytes."""
     sec, nanosec = struct.unpack_from("<iI", data, 4) if data[1] == 1 else struct.unpack_from(">iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
+    return sec * NANOSECONDS + nanosec
 
 
 @dataclass
@@ -450,7 +449,7 @@ class Monitor:
             # progress is time moving forward: a stamp seen before (or a foreign publisher's) is not progress
             if topic == self.interface.ODOMETRY and t > p.stamps.get(topic, -1):
                 p.progress_wall = time.monotonic()
-                p.time_s = t / 1e9
+                p.time_s = t / NANOSECONDS
                 if p.first_odometry_wall is None:
                     p.first_odometry_wall = p.progress_wall
                 p.stamps[topic] = t
@@ -460,7 +459,7 @@ class Monitor:
         return on_message
 
     def _on_diagnostics(self, msg) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = msg.header.stamp.sec * NANOSECONDS + msg.header.stamp.nanosec
         for status in msg.status:
             if status.name.startswith(self.interface.HEARTBEAT_PREFIX):
                 self.progress.heard[status.name[len(self.interface.HEARTBEAT_PREFIX):]] = time.monotonic()
@@ -468,14 +467,14 @@ class Monitor:
             self.progress.stamps[status.name] = max(stamp, self.progress.stamps.get(status.name, -1))
             if status.name == interface.CONTACT_STATUS and status.message not in self.progress.contacts:
                 self.progress.contacts.append(status.message)
-            if status.name == "auv_guidance/guidance":
+            if status.name == interface.GUIDANCE_STATUS:
                 values = {kv.key: kv.value for kv in status.values}
                 self.progress.leg, self.progress.legs = values.get("leg", "?"), values.get("legs", "?")
                 try:
                     self.progress.to_go = float(values.get("distance_to_go", "nan"))
                 except ValueError:
                     pass
-                if status.message == MISSION_COMPLETE:
+                if status.message == interface.MISSION_COMPLETE:
                     self.progress.complete = True
 
     def start_time(self) -> None:
@@ -658,9 +657,9 @@ def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:
 def answer_keys(plan: Plan) -> dict[str, str]:
     """node -> where the monitor reads how far it has answered the loop (see Monitor.stalled_node): its
     diagnostics status, or for an external node, which need not publish ours, the topic it answers on."""
-    keys = {"guidance": "auv_guidance/guidance"}
+    keys = {"guidance": interface.GUIDANCE_STATUS}
     if plan.params["guidance"].get("use_sonar", True):
-        keys["sonar"] = "auv_sonar/sonar"
+        keys["sonar"] = interface.SONAR_STATUS
     for node in list(keys):
         if node in plan.external:
             keys[node] = graph.ANSWER_TOPICS[node]
@@ -743,15 +742,15 @@ def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], a
     in the graph, and -- like every node -- by the loop's progress (simulation time moving forward).
     """
     started_time_wall = time.monotonic()
-    guidance_period_ns = round(float(plan.params["guidance"].get("period", 0.1)) * 1e9)
-    scan_period_ns = round(float(plan.params["sonar"].get("scan_period", 0.5)) * 1e9)
+    guidance_period_ns = round(plan.params["guidance"]["period"] * NANOSECONDS)
+    scan_period_ns = round(plan.params["sonar"]["scan_period"] * NANOSECONDS)
     simulator = processes.get("simulator")
     last_draw = last_presence = 0.0
     while True:
         monitor.spin(0.05)
         p = monitor.progress
         if p.complete:
-            return "mission complete", None
+            return interface.MISSION_COMPLETE, None
         sim_code = simulator.exit_code() if simulator is not None else None
         if sim_code == 0 or (simulator is None and p.time_s >= plan.max_time):
             return f"max-time {plan.max_time:g} s reached", None

@@ -257,7 +257,7 @@ class RecorderNode(Node):
                                             ("output", str(self.path)), ("messages", self.writer.message_count)]
         values += list(self.counts.items())
         self.diag_pub.publish(diagnostics_message(
-            self.sim_clock.latest or 0, "auv_bringup/recorder",
+            self.sim_clock.latest or 0, interface.RECORDER_STATUS,
             "recording" if ready else "waiting for publishers",
             values, DiagnosticStatus.OK if ready else DiagnosticStatus.WARN))
 

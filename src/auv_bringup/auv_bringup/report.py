@@ -48,8 +48,6 @@ from auv_common.interface import NANOSECONDS
 SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch and after each release (SPEC §11)
 CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WINDOW of a leg for "converged"
 CONVERGENCE_WINDOW = 2.0      # s
-GUIDANCE_STATUS = "auv_guidance/guidance"
-MISSION_COMPLETE = "mission complete"  # the guidance's status message at the end (auv_guidance.guidance_node)
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 
 
@@ -274,7 +272,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                             if math.isfinite(when):
                                 contact = (round(when, 6), int(obstacle) if math.isfinite(obstacle) else 0)
                                 contact_statuses[contact] = penetration if math.isfinite(penetration) else None
-                        if status.name != GUIDANCE_STATUS:
+                        if status.name != interface.GUIDANCE_STATUS:
                             continue
                         t_ns = ns_from_stamp(msg.header.stamp)
                         if math.isfinite(_number(values.get("safe_distance", "nan"))):
@@ -284,7 +282,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                         if "stability_value" in values:
                             stability.append((t_ns, (_number(values["stability_value"]),)))
                         counters = {key: _number(values[key]) for key in values}
-                        if (status.message == MISSION_COMPLETE or values.get("complete") == "True") \
+                        if (status.message == interface.MISSION_COMPLETE or values.get("complete") == "True") \
                                 and completion_ns is None:
                             completion_ns = t_ns
             except (MessageError, _NotFinite):

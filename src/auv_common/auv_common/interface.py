@@ -26,6 +26,13 @@ START = "/auv/start"  # std_msgs/Empty from the launcher (transient local): the 
 HEARTBEAT_PREFIX = "heartbeat/"
 # The simulator's /diagnostics status on each contact (values contacts, obstacle, time, penetration).
 CONTACT_STATUS = "auv_sim/contact"
+# Each node's own /diagnostics status: its state, counters and the values a report needs from the run.
+SIMULATOR_STATUS = "auv_sim/simulator"
+SONAR_STATUS = "auv_sonar/sonar"
+GUIDANCE_STATUS = "auv_guidance/guidance"
+CONTROLLER_STATUS = "auv_control/controller"
+RECORDER_STATUS = "auv_bringup/recorder"
+MISSION_COMPLETE = "mission complete"  # the guidance's status message once the last waypoint is accepted
 HEARTBEAT_PERIOD = 0.5  # s (wall)
 
 # What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): SPEC §10's

@@ -56,6 +56,7 @@ from auv_common import interface, qos
 from auv_common.fields import spec
 from auv_common.messages import (MessageError, attitude_reference_from_message, diagnostics_message,
                                  joint_state_message, ns_from_stamp, setpoint_from_message, state_from_odometry)
+from auv_common.interface import NANOSECONDS
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_control.controller import ControllerSettings, DynamicsController, Setpoint, actuator_efforts
@@ -65,7 +66,6 @@ from auv_control.output import ControlOutput
 from auv_control.smc import SmcGains
 from auv_model.remus100 import Remus100
 
-NANOSECONDS = interface.NANOSECONDS
 _SURGE = 5  # index of u in the state [ξ, η, ζ, θ, ψ, u, v, w, q, r]
 
 T = TypeVar("T")
@@ -285,7 +285,7 @@ class ControllerNode(Node):
             ("fin_limit", c.vehicle.fin_limit), ("max_propeller_speed", c.vehicle.max_propeller_speed),
             ("vehicle_digest", c.vehicle.digest()),
         ] + list(self.counters.items())
-        self.diag_pub.publish(diagnostics_message(t_ns, "auv_control/controller", message, values, level))
+        self.diag_pub.publish(diagnostics_message(t_ns, interface.CONTROLLER_STATUS, message, values, level))
 
 
 def main() -> None:

@@ -27,6 +27,7 @@ from auv_common.fields import spec
 from auv_common.messages import (MessageError, attitude_reference_message, avoidance_message, diagnostics_message,
                                  ns_from_stamp, path_error_message, path_message, ranges_from_laser_scan,
                                  setpoint_message, state_from_odometry)
+from auv_common.interface import NANOSECONDS
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_guidance.avoidance import AvoidanceSettings
@@ -34,8 +35,6 @@ from auv_guidance.guidance import Guidance, GuidanceOutput, GuidanceSettings
 from auv_guidance.los import LosGains
 from auv_guidance.mpc import MpcSettings
 
-NANOSECONDS = interface.NANOSECONDS
-MISSION_COMPLETE = "mission complete"
 
 
 @dataclass(frozen=True)
@@ -151,7 +150,7 @@ class GuidanceNode(Node):
 
     def publish(self, out: GuidanceOutput, t_ns: int) -> None:
         if out.complete:
-            self.get_logger().info(f"{MISSION_COMPLETE} at t = {t_ns / NANOSECONDS:.2f} s")
+            self.get_logger().info(f"{interface.MISSION_COMPLETE} at t = {t_ns / NANOSECONDS:.2f} s")
             self.publish_diagnostics(out, t_ns)
             return
         self.setpoint_pub.publish(setpoint_message(out.surge_speed, out.pitch_rate, out.yaw_rate,
@@ -187,8 +186,8 @@ class GuidanceNode(Node):
             ("safe_distance", g.avoidance.settings.safe_distance),  # y_es: what auv-report judges clearance by
             ("distance_to_go", float(_distance_to_go(g, out))),
         ] + list(self.counters.items())
-        message = MISSION_COMPLETE if out.complete else "guiding"
-        self.diag_pub.publish(diagnostics_message(t_ns, "auv_guidance/guidance", message, values, level))
+        message = interface.MISSION_COMPLETE if out.complete else "guiding"
+        self.diag_pub.publish(diagnostics_message(t_ns, interface.GUIDANCE_STATUS, message, values, level))
 
 
 def _distance_to_go(guidance: Guidance, out: GuidanceOutput) -> float:

@@ -230,7 +230,7 @@ class SimulatorNode(Node):
             return
         level = DiagnosticStatus.WARN if sim.rejected_commands else DiagnosticStatus.OK
         level = DiagnosticStatus.ERROR if monitor.contacts else level
-        self.diag_pub.publish(diagnostics_message(sim.time_ns, "auv_sim/simulator", "running", [
+        self.diag_pub.publish(diagnostics_message(sim.time_ns, interface.SIMULATOR_STATUS, "running", [
             ("time", t),
             ("step", sim.step_index),
             ("uncertainty_scale", sim.plant.uncertainty.scale_at_ns(sim.time_ns)),

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-NANOSECONDS = 1_000_000_000
+from auv_common.interface import NANOSECONDS
+
 
 
 @dataclass(frozen=True)

@@ -18,12 +18,11 @@ from visualization_msgs.msg import Marker, MarkerArray
 from auv_common import interface, qos
 from auv_common.messages import (MessageError, diagnostics_message, laser_scan_message, ns_from_stamp,
                                  state_from_odometry)
+from auv_common.interface import NANOSECONDS
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_sonar.sonar import ScanSchedule, Sonar, SonarSettings
 from auv_model.world import ObstacleWorld, WorldParameters
-
-NANOSECONDS = interface.NANOSECONDS
 
 
 def obstacle_markers(world: ObstacleWorld) -> MarkerArray:
@@ -107,7 +106,7 @@ class SonarNode(Node):
 
     def publish_diagnostics(self, t_ns: int) -> None:
         level = DiagnosticStatus.WARN if self.rejected_odometry else DiagnosticStatus.OK
-        self.diag_pub.publish(diagnostics_message(t_ns, "auv_sonar/sonar", "scanning", [
+        self.diag_pub.publish(diagnostics_message(t_ns, interface.SONAR_STATUS, "scanning", [
             ("scans", self.scans),
             ("rejected_odometry", self.rejected_odometry),
             ("obstacles", len(self.world)),
