@@ -241,8 +241,8 @@ def test_non_finite_inputs_never_reach_an_actuator_and_saturation_is_reported(pr
     peer.send_setpoint(10, Setpoint(1.0, 0.0, 5.0))  # far beyond what the rudder can give
     peer.send_odometry(10, cruise)
     peer.wait_commands(7)
-    peer.send_setpoint(50, Setpoint(1.0, 0.0, 5.0))
     peer.send_odometry(50, cruise)  # t = 1 s: the periodic /diagnostics
+    peer.send_setpoint(50, Setpoint(1.0, 0.0, 5.0))
     peer.wait_commands(8)
     ros_node.spin_for(0.2)
 
@@ -261,6 +261,40 @@ def test_non_finite_inputs_never_reach_an_actuator_and_saturation_is_reported(pr
     assert status.level == DiagnosticStatus.WARN
     assert (keys["rejected_odometry"], keys["rejected_setpoints"], keys["safe_commands"]) == ("1", "1", "0")
     assert keys["saturated_rudder"] == "2" and keys["commands"] == "8" and keys["setpoint_timeouts"] == "0"
+
+
+def test_a_setpoint_the_guidance_cannot_have_sent_is_refused_counted_and_never_taken_as_an_answer(
+        processes, ros_node):
+    """Stamped two guidance steps ahead of the newest odometry, or between guidance steps: not buffered (the
+    buffer stays bounded), counted, and the step it claims to answer still waits for the real setpoint."""
+    processes.start(controller_command("reference_lag:=false"))
+    peer = Peer(ros_node)
+    peer.wait_matched()
+    cruise = [0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+    peer.send_setpoint(0, Setpoint(1.0, 0.0, 0.02))
+    peer.send_odometry(0, cruise)
+    peer.wait_commands(1)
+    foreign = Setpoint(1.0, 0.0, -0.2)
+    peer.send_setpoint(2 * GUIDANCE_STEPS, foreign)  # t = 0.2 s while the newest odometry is t = 0
+    peer.send_setpoint(3, foreign)                    # t = 0.06 s: no guidance step
+    for k in range(1, 2 * GUIDANCE_STEPS):
+        peer.send_odometry(k, cruise)
+        if k == GUIDANCE_STEPS:
+            peer.no_new_command(k)  # the real answer to t = 0.1 s is still to come
+            peer.send_setpoint(k, Setpoint(1.0, 0.0, 0.02))
+        peer.wait_commands(k + 1)
+    peer.send_odometry(2 * GUIDANCE_STEPS, cruise)
+    peer.no_new_command(2 * GUIDANCE_STEPS)  # the foreign setpoint of t = 0.2 s was not kept
+    peer.send_setpoint(2 * GUIDANCE_STEPS, Setpoint(1.0, 0.0, 0.02))
+    peer.wait_commands(2 * GUIDANCE_STEPS + 1)
+    smc = SlidingModeController(period=PERIOD)
+    assert [values(m) for m in peer.applied] == [smc.step(cruise, (1.0, 0.0, 0.02), (0.0, 0.0, 0.0)).applied
+                                                 for _ in range(2 * GUIDANCE_STEPS + 1)]
+    peer.send_odometry(50, cruise)  # t = 1 s: the periodic /diagnostics
+    peer.send_setpoint(50, Setpoint(1.0, 0.0, 0.02))
+    status, keys = peer.status_at(50)
+    assert status.level == DiagnosticStatus.WARN and keys["unexpected_setpoints"] == "2"
+    assert keys["rejected_setpoints"] == "0" and keys["setpoint_timeouts"] == "0"
 
 
 def test_a_late_setpoint_gives_the_safe_command_and_the_loop_keeps_going(processes, ros_node):

@@ -161,3 +161,21 @@ def test_non_finite_odometry_and_scans_are_rejected_and_the_step_waits_for_valid
     keys = {kv.key: kv.value for kv in peer.diagnostics[-1].status[0].values}
     assert (keys["rejected_odometry"], keys["rejected_scans"]) == ("2", "5")
     assert proc.poll() is None
+
+
+def test_a_step_still_waiting_for_its_scan_when_the_next_odometry_comes_is_counted_as_skipped(processes, ros_node):
+    """Never in lockstep; in a run that outpaces the sonar the older step is dropped, and /diagnostics says so."""
+    processes.start(guidance_command("method:=los"))
+    peer = Peer(ros_node)
+    peer.wait_matched()
+    peer.odom.publish(odometry_message(state_at(0), 0))  # the step of t = 0 waits for the scan of t = 0
+    ros_node.spin_for(0.3)
+    peer.odom.publish(odometry_message(state_at(5), 5 * STEP_NS))  # the next step comes first
+    ros_node.spin_for(0.3)
+    peer.send_scan(0, [math.inf] * 61)
+    assert ros_node.spin_until(lambda: len(peer.setpoints) == 1, 10.0)
+    assert ns_from_stamp(peer.setpoints[0].header.stamp) == 5 * STEP_NS  # the newer step, with the scan of t = 0
+    assert ros_node.spin_until(lambda: any(ns_from_stamp(d.header.stamp) == 5 * STEP_NS for d in peer.diagnostics),
+                               5.0)
+    status = [d for d in peer.diagnostics if ns_from_stamp(d.header.stamp) == 5 * STEP_NS][-1].status[0]
+    assert {kv.key: kv.value for kv in status.values}["skipped_steps"] == "1"

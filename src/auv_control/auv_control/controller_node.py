@@ -87,17 +87,32 @@ class StampedInput(Generic[T]):
     """Messages buffered by stamp and taken in stamp order as the odometry reaches them.
 
     ``value`` is the newest one taken (held between guidance steps), ``stamp`` its stamp. Only valid
-    values are put: a rejected message is not an answer.
+    values are put: a rejected message is not an answer. Only the guidance's answers can be put: a stamp on
+    the guidance grid, newer than what is held and at most one guidance period ahead of the newest odometry
+    (the simulator steps only once this node has answered, so the guidance can never be further ahead).
+    Anything else is refused, so that the buffer stays bounded and a foreign message stamped in the future
+    can never be taken later as the guidance's answer; a second message for a stamp already buffered is
+    refused too (the first one is the answer).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, guidance_period_ns: int) -> None:
+        self.guidance_period_ns = guidance_period_ns
         self.pending: dict[int, T] = {}
         self.value: T | None = None
         self.stamp = -1
 
-    def put(self, t_ns: int, value: T) -> None:
-        if t_ns > self.stamp:  # older than what is held: obsolete
-            self.pending[t_ns] = value
+    def put(self, t_ns: int, value: T, newest_odometry_ns: int) -> str | None:
+        """Buffer ``value`` for ``t_ns``; None, or why it was refused."""
+        if t_ns <= self.stamp:
+            return "older than the one held"  # obsolete
+        if t_ns % self.guidance_period_ns:
+            return "not stamped on a guidance step"
+        if t_ns > max(newest_odometry_ns, 0) + self.guidance_period_ns:
+            return "stamped ahead of any odometry the guidance can have answered"
+        if t_ns in self.pending:
+            return "a second message for a step already answered"
+        self.pending[t_ns] = value
+        return None
 
     def take_until(self, t_ns: int) -> None:
         for stamp in sorted(s for s in self.pending if s <= t_ns):
@@ -140,14 +155,15 @@ class ControllerNode(Node):
         self.odometry: deque[tuple[int, tuple[float, ...]]] = deque()  # waiting to be answered, in order
         self.last_odometry_ns = -1
         self.waiting_since: float | None = None  # wall time the head of the queue began to wait
-        self.setpoints: StampedInput[Setpoint] = StampedInput()
-        self.references: StampedInput[AttitudeReference] = StampedInput()
+        self.setpoints: StampedInput[Setpoint] = StampedInput(self.guidance_period_ns)
+        self.references: StampedInput[AttitudeReference] = StampedInput(self.guidance_period_ns)
         self.required = {"setpoint", "reference"} if controller.needs_attitude_reference else {"setpoint"}
         self.stale = False  # a due setpoint timed out and the guidance has not been heard since
         self.heard: set[str] = set()
         self.event = False  # something worth an immediate /diagnostics message happened
         self.counters = {"commands": 0, "rejected_odometry": 0, "rejected_setpoints": 0, "rejected_references": 0,
-                         "rejected_results": 0, "out_of_order_odometry": 0, "setpoint_timeouts": 0,
+                         "rejected_results": 0, "unexpected_setpoints": 0,
+                         "unexpected_references": 0, "out_of_order_odometry": 0, "setpoint_timeouts": 0,
                          "safe_commands": 0, "saturated_propeller": 0, "saturated_stern_plane": 0,
                          "saturated_rudder": 0}
 
@@ -179,22 +195,26 @@ class ControllerNode(Node):
         self.answer_ready()
 
     def on_setpoint(self, msg: TwistStamped) -> None:
-        self.take(msg, lambda m: Setpoint(*setpoint_from_message(m)), self.setpoints, "rejected_setpoints",
-                  "setpoint", "setpoint")
+        self.take(msg, lambda m: Setpoint(*setpoint_from_message(m)), self.setpoints, "setpoints", "setpoint",
+                  "setpoint")
 
     def on_reference(self, msg: JointState) -> None:
         self.take(msg, lambda m: AttitudeReference(*attitude_reference_from_message(m)), self.references,
-                  "rejected_references", "attitude reference", "reference")
+                  "references", "attitude reference", "reference")
 
-    def take(self, msg, convert, store, counter: str, what: str, kind: str) -> None:
-        """Buffer a guidance message by its stamp; a malformed one is rejected (not an answer)."""
+    def take(self, msg, convert, store, counted: str, what: str, kind: str) -> None:
+        """Buffer a guidance message by its stamp; a malformed one is rejected, and one the guidance cannot have
+        sent (see StampedInput) is refused: neither is an answer. An obsolete one is dropped quietly."""
         t_ns = ns_from_stamp(msg.header.stamp)
         try:
             value = convert(msg)
         except MessageError as exc:
-            self.reject(counter, f"rejected {what} at t = {t_ns / NANOSECONDS:.2f} s: {exc}")
+            self.reject(f"rejected_{counted}", f"rejected {what} at t = {t_ns / NANOSECONDS:.2f} s: {exc}")
             return
-        store.put(t_ns, value)
+        refused = store.put(t_ns, value, self.last_odometry_ns)
+        if refused is not None and not refused.startswith("older"):
+            self.reject(f"unexpected_{counted}", f"refused {what} at t = {t_ns / NANOSECONDS:.2f} s: {refused}")
+            return
         self.hear(kind)
 
     def reject(self, counter: str, text: str) -> None:
@@ -275,7 +295,7 @@ class ControllerNode(Node):
     def publish_diagnostics(self, t_ns: int) -> None:
         c = self.controller
         degraded = self.stale or any(v for k, v in self.counters.items()
-                                     if k.startswith(("rejected", "setpoint_timeouts", "safe", "out_of_order")))
+                                     if k.startswith(("rejected", "unexpected", "setpoint_timeouts", "safe", "out_of_order")))
         level = DiagnosticStatus.WARN if degraded else DiagnosticStatus.OK
         message = "safe command: no setpoint" if self.stale else "controlling"
         values = [

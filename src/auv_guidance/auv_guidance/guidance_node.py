@@ -74,7 +74,9 @@ class GuidanceNode(Node):
         self.pending: tuple[int, tuple[float, ...]] | None = None
         self.pending_since = 0.0
         self.latest_scan: tuple[int, list[float], list[float]] | None = None
-        self.counters = {"rejected_odometry": 0, "rejected_scans": 0, "scan_timeouts": 0}
+        # skipped_steps: a guidance step still waiting for its scan when the next step's odometry came (never
+        # in lockstep, where the simulator waits for the command; a real-time run that outpaces the sonar)
+        self.counters = {"rejected_odometry": 0, "rejected_scans": 0, "scan_timeouts": 0, "skipped_steps": 0}
         self.step_ms = 0.0
 
         self.setpoint_pub = self.create_publisher(TwistStamped, interface.SETPOINT, qos.LOCKSTEP)
@@ -103,6 +105,11 @@ class GuidanceNode(Node):
             self.get_logger().warn(f"ignored odometry at t = {t_ns / NANOSECONDS:.2f} s: {exc}",
                                    throttle_duration_sec=1.0)
             return
+        if self.pending is not None:
+            self.counters["skipped_steps"] += 1
+            self.get_logger().warn(f"skipped the guidance step of t = {self.pending[0] / NANOSECONDS:.2f} s: its "
+                                   f"scan had not come when the odometry of t = {t_ns / NANOSECONDS:.2f} s did",
+                                   throttle_duration_sec=1.0)
         self.pending, self.pending_since = (t_ns, state), time.monotonic()
         self.try_step()
 
@@ -184,6 +191,9 @@ class GuidanceNode(Node):
             ("qp_failures", g.fallbacks), ("cross_offset", out.cross_offset),
             ("avoidance_latched", g.avoidance.latched), ("obstacles_remembered", g.avoidance.remembered),
             ("safe_distance", g.avoidance.settings.safe_distance),  # y_es: what auv-report judges clearance by
+            # the MPC's bounds on q_d, r_d (what auv-report draws); 0 for the LOS law, which has none
+            ("max_pitch_rate", g.mpc.settings.max_pitch_rate if g.mpc is not None else 0.0),
+            ("max_yaw_rate", g.mpc.settings.max_yaw_rate if g.mpc is not None else 0.0),
             ("distance_to_go", float(_distance_to_go(g, out))),
         ] + list(self.counters.items())
         message = interface.MISSION_COMPLETE if out.complete else "guiding"
