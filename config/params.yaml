@@ -88,8 +88,6 @@ guidance:
       max_yaw_rate: 0.2  # u_max,2, rad/s, bound on r_d
       stability_constraint: true  # impose the stability constraint (28)
       stability_penalty: 10.0  # ρ, L1 exact-penalty weight of the stability constraint
-      forced_failure_rate: 0.0  # fault injection: fraction of QP solves made to fail (tests only)
-      forced_failure_seed: 0  # seed of the fault injection
     avoidance:
       safe_distance: 2.0  # y_es, m, safe distance kept between the vehicle and an obstacle
       run_split_distance: 3.0  # m, adjacent hits farther apart than this plus ρ·Δψ_b belong to different obstacles

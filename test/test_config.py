@@ -10,16 +10,15 @@ import sys
 import pytest
 import yaml
 
+from auv_bringup.graph import node_module
 from auv_common.fields import field_specs
 from auv_model.remus100 import Remus100
 from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
-from conftest import PAPER_SCENARIO, PARAMS_FILE, VEHICLE_FILE
+from conftest import PAPER_SCENARIO, PARAMS_FILE, VEHICLE_FILE, next_domain_id
 
 # each node's parameter groups, from the node module itself: (dataclass, name prefix)
-NODE_SECTIONS = {node: [(prefix, cls) for cls, prefix in importlib.import_module(module).PARAMETER_GROUPS]
-                 for node, module in {"simulator": "auv_sim.simulator_node", "sonar": "auv_sonar.sonar_node",
-                                      "guidance": "auv_guidance.guidance_node",
-                                      "controller": "auv_control.controller_node"}.items()}
+NODE_SECTIONS = {node: [(prefix, cls) for cls, prefix in importlib.import_module(node_module(node)).PARAMETER_GROUPS]
+                 for node in ("simulator", "sonar", "guidance", "controller")}
 RCLPY_PARAMETERS = {"use_sim_time"}
 VEHICLE_NODES = ("simulator", "controller")  # the nodes that load the vehicle file too
 flatten = flatten_parameters
@@ -123,3 +122,22 @@ def test_paper_scenario_is_exactly_the_spec_scenario():
         "obstacles": [{"center": [72, 0, 28], "radius": 5}, {"center": [136, 0, 28], "radius": 5}],
         "uncertainty": [{"start": 0, "end": 150, "scale": 1.2}, {"start": 250, "end": 430, "scale": 0.8}],
     }
+
+
+def test_rclpy_still_offers_no_public_route_to_the_params_file_values(tmp_path):
+    """auv_common.parameters.params_file_values reads rclpy's private Node._parameter_overrides because the public
+    route -- automatically_declare_parameters_from_overrides -- fails on an empty list, which our params files
+    hold. When this test fails, rclpy has fixed that: switch to the public route."""
+    import rclpy
+    from rclpy.node import Node
+
+    params = tmp_path / "empty_list.yaml"
+    params.write_text("probe:\n  ros__parameters:\n    uncertainty_start: []\n")
+    context = rclpy.Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(params)], context=context, domain_id=next_domain_id())
+    try:
+        assert "uncertainty_start" in Node("probe", context=context)._parameter_overrides
+        with pytest.raises(ValueError, match="PARAMETER_NOT_SET"):
+            Node("probe", context=context, automatically_declare_parameters_from_overrides=True)
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -14,6 +14,7 @@ from auv_guidance.guidance import Guidance, GuidanceSettings
 from auv_guidance.los import los_law
 from auv_guidance.mpc import DaqpSolver, ModelPredictiveGuidance, MpcSettings, QpSolversSolver, error_model
 from auv_guidance.path import path_errors
+from faults import FailingSolver
 from test_references_mpc_smc import EXACT_CASES, spec_model  # (18) by hand; steps that end "exact"
 
 T = 0.1
@@ -134,14 +135,9 @@ def test_capped_steps_keep_the_penalty_solution_and_report_positive_g():
         assert mpc.counts.capped == 1
 
 
-class FailingSolver:
-    def solve(self, hessian, linear, lower, upper):
-        return None
-
-
 def test_a_failed_qp_falls_back_to_the_clipped_los_law_and_is_counted():
     settings_ = GuidanceSettings(method="mpc", waypoints=[0.0, 0.0, 0.0, 100.0, 0.0, 0.0])
-    guidance = Guidance(settings_, mpc=ModelPredictiveGuidance(None, T, FailingSolver()))
+    guidance = Guidance(settings_, mpc=ModelPredictiveGuidance(None, T, FailingSolver(DaqpSolver(), 1.0, 0)))
     state = [10.0, 30.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]  # 30 m right of the path
     out = guidance.step(state)
     errors = path_errors(guidance.path.leg, state[:3], 0.0, 0.0)
@@ -175,10 +171,15 @@ def test_daqp_reports_an_infeasible_box_and_an_overflowed_prediction_never_reach
     assert not result.solved and mpc.failures == 1 and np.all(np.isfinite(result.first_move))
 
 
-def test_forced_failures_are_injected_at_the_requested_rate():
-    mpc = ModelPredictiveGuidance(MpcSettings(forced_failure_rate=0.1, forced_failure_seed=5), T)
-    outcomes = [mpc.solve(x, 1.0, 0.0, 0.0).solved for x in np.random.default_rng(0).normal(0, 0.1, (1000, 6))]
-    assert 60 <= outcomes.count(False) <= 160
+def test_a_failing_solver_is_counted_and_the_fallback_stays_inside_the_box():
+    """A solver that fails (returns None) a tenth of the time: each failure is counted, and the move used
+    instead is finite and inside the bounds (the fallback of docs/design.md §4.2)."""
+    solver = FailingSolver(DaqpSolver(), 0.1, 5)
+    mpc = ModelPredictiveGuidance(None, T, solver)
+    results = [mpc.solve(x, 1.0, 0.0, 0.0) for x in np.random.default_rng(0).normal(0, 0.1, (300, 6))]
+    assert solver.failed > 10 and mpc.failures == solver.failed == sum(not r.solved for r in results)
+    bound = mpc.settings.input_bound
+    assert all(np.all(np.abs(r.first_move) <= bound) and np.all(np.isfinite(r.first_move)) for r in results)
 
 
 def test_settings_reject_a_control_horizon_longer_than_the_prediction():
@@ -461,7 +462,7 @@ def test_a_failed_step_is_the_documented_fallback_and_every_failure_is_counted()
     """Source: MpcResult's comments and SPEC §4.2 ("a QP that fails ... falls back ..., counted"): a failed step
     is status "fallback", solved = False, zero moves (the caller applies the clipped LOS law), g = nan, λ = 0,
     solves = the box QPs tried (here the first, then the λ = ρ one); failures counts each failed step."""
-    mpc = ModelPredictiveGuidance(None, T, FailingSolver())
+    mpc = ModelPredictiveGuidance(None, T, FailingSolver(DaqpSolver(), 1.0, 0))
     for k in range(1, 4):
         result = mpc.solve(np.array([0.0, 5.0, 0.0, 0.0, 0.1, 0.0]), 1.0, 0.0, 0.0)
         assert mpc.failures == k
@@ -496,28 +497,6 @@ def test_clip_bounds_the_los_fallback_on_both_sides():
     assert np.array_equal(mpc.clip(np.array([1.0, -1.0])), [0.15, -0.2])
     assert np.array_equal(mpc.clip(np.array([-1.0, 1.0])), [-0.15, 0.2])
     assert np.array_equal(mpc.clip(np.array([0.1, -0.1])), [0.1, -0.1])
-
-
-def test_forced_failures_repeat_with_the_seed():
-    """Source: MpcSettings.forced_failure_seed, "seed of the fault injection": two controllers with the same
-    seed fail the same steps; another seed fails others."""
-    def pattern(seed):
-        mpc = ModelPredictiveGuidance(MpcSettings(forced_failure_rate=0.5, forced_failure_seed=seed,
-                                                  stability_constraint=False), T)
-        return [mpc.solve(np.zeros(6), 1.0, 0.0, 0.0).solved for _ in range(64)]
-    assert pattern(7) == pattern(7) and pattern(7) != pattern(8)
-
-
-def test_a_forced_failure_happens_when_the_draw_is_below_the_rate():
-    """Source: MpcSettings.forced_failure_rate, "fraction of QP solves made to fail": a solve fails when its draw
-    u from numpy's Generator.random — uniform on the half-open [0, 1) — falls in [0, rate), the subset of measure
-    rate (so rate 1 fails every solve, and 0 none); a draw equal to the rate is outside it."""
-    rate = float(np.random.default_rng(3).random())          # the controller's first draw, used as the rate
-    mpc = ModelPredictiveGuidance(MpcSettings(forced_failure_rate=rate, forced_failure_seed=3,
-                                              stability_constraint=False), T)
-    assert mpc.solve(np.zeros(6), 1.0, 0.0, 0.0).solved
-    always = ModelPredictiveGuidance(MpcSettings(forced_failure_rate=1.0, stability_constraint=False), T)
-    assert not any(always.solve(np.zeros(6), 1.0, 0.0, 0.0).solved for _ in range(20))
 
 
 # --- the multiplier search: Illinois regula falsi on g(λ) ------------------------------------------------------

@@ -52,7 +52,7 @@ def declare_dataclasses(node: Node, *groups: tuple[type, str]) -> list[Any]:
     in the file that no group declares (a typo) is reported before the values are checked against each
     other. Raises ConfigurationError. :func:`auv_common.settings.settings_from_values` makes the same checks without a node.
     """
-    overrides = {name: p.value for name, p in node._parameter_overrides.items()}  # the params file's values
+    overrides = {name: p.value for name, p in params_file_values(node).items()}
     declared = []
     for cls, prefix in groups:
         values = field_values(cls, prefix, overrides)
@@ -71,7 +71,20 @@ def declare_dataclasses(node: Node, *groups: tuple[type, str]) -> list[Any]:
     return build_settings(declared)
 
 
+def params_file_values(node: Node) -> dict[str, Parameter]:
+    """The parameters the params files (and -p overrides) give this node, declared or not.
+
+    rclpy (Jazzy, 7.1) has no public accessor for them: ``Node._parameter_overrides`` is where rcl's parsed
+    values are kept. The public route, ``automatically_declare_parameters_from_overrides=True``, declares
+    every one at construction and fails on an empty list -- ``uncertainty_start: []`` parses as
+    PARAMETER_NOT_SET ("Cannot declare a statically typed parameter with default value of type
+    PARAMETER_NOT_SET") -- so it cannot read our params files. test_config pins both facts: when the public
+    route starts to work, that test fails and this function should switch to it.
+    """
+    return node._parameter_overrides
+
+
 def reject_unknown_parameters(node: Node) -> None:
     """ConfigurationError naming every parameter in the params file that the node did not declare."""
-    reject_unknown(node.get_name(), (name for name in node._parameter_overrides if not node.has_parameter(name)),
-                   node._parameters)
+    reject_unknown(node.get_name(), (name for name in params_file_values(node) if not node.has_parameter(name)),
+                   node.get_parameters_by_prefix(""))  # every declared parameter, for "did you mean"?

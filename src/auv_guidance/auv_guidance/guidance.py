@@ -16,7 +16,7 @@ import numpy as np
 from auv_common.fields import spec, validate
 from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance
 from auv_guidance.los import LosCommand, LosGains, los_law
-from auv_guidance.mpc import ModelPredictiveGuidance, MpcSettings
+from auv_guidance.mpc import BoxQpSolver, ModelPredictiveGuidance, MpcSettings
 from auv_guidance.path import PathErrors, WaypointPath, path_errors
 
 METHODS = ("los", "mpc")
@@ -72,12 +72,15 @@ class Guidance:
 
     def __init__(self, settings: GuidanceSettings, los_gains: LosGains | None = None,
                  mpc_settings: MpcSettings | None = None, avoidance: AvoidanceSettings | None = None,
-                 mpc: ModelPredictiveGuidance | None = None) -> None:
+                 mpc: ModelPredictiveGuidance | None = None, solver: BoxQpSolver | None = None) -> None:
+        """``solver``: the MPC's QP solver (default DAQP); any :class:`~auv_guidance.mpc.BoxQpSolver` will do,
+        e.g. one that fails on purpose, to test the fallback."""
         self.settings = settings
         self.path = WaypointPath(settings.waypoint_array(), settings.acceptance_radius)
         self.los_gains = los_gains or LosGains()
         self.avoidance = ObstacleAvoidance(avoidance or AvoidanceSettings())
-        self.mpc = (mpc or ModelPredictiveGuidance(mpc_settings, settings.period)) if settings.method == "mpc" else None
+        self.mpc = ((mpc or ModelPredictiveGuidance(mpc_settings, settings.period, solver))
+                    if settings.method == "mpc" else None)
         self.cross_offset = 0.0
         self.fallbacks = 0
 

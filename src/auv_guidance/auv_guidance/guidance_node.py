@@ -33,7 +33,7 @@ from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_guidance.avoidance import AvoidanceSettings
 from auv_guidance.guidance import Guidance, GuidanceOutput, GuidanceSettings
 from auv_guidance.los import LosGains
-from auv_guidance.mpc import MpcSettings
+from auv_guidance.mpc import BoxQpSolver, MpcSettings
 
 
 
@@ -53,10 +53,11 @@ PARAMETER_GROUPS = ((SonarInput, ""), (GuidanceSettings, ""), (LosGains, "los.")
 
 
 def configure(inputs: SonarInput, settings: GuidanceSettings, los: LosGains, mpc: MpcSettings,
-              avoidance: AvoidanceSettings) -> Guidance:
-    """The guidance core from the node's parameters (no rclpy); ConfigurationError when they do not fit."""
+              avoidance: AvoidanceSettings, solver: BoxQpSolver | None = None) -> Guidance:
+    """The guidance core from the node's parameters (no rclpy); ConfigurationError when they do not fit.
+    ``solver``: the MPC's QP solver, DAQP unless a test hands in another."""
     try:
-        return Guidance(settings, los, mpc, avoidance)
+        return Guidance(settings, los, mpc, avoidance, solver=solver)
     except ValueError as exc:
         raise ConfigurationError(str(exc)) from None
 
@@ -64,11 +65,11 @@ def configure(inputs: SonarInput, settings: GuidanceSettings, los: LosGains, mpc
 class GuidanceNode(Node):
     """rclpy wrapper around :class:`auv_guidance.guidance.Guidance`."""
 
-    def __init__(self) -> None:
+    def __init__(self, solver: BoxQpSolver | None = None) -> None:
         super().__init__("guidance")
         parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
         self.inputs, settings = parameters[:2]
-        self.guidance = guidance = configure(*parameters)
+        self.guidance = guidance = configure(*parameters, solver=solver)
         self.period_ns = round(settings.period * NANOSECONDS)
         self.next_scan_ns = 0 if self.inputs.use_sonar else None
         self.pending: tuple[int, tuple[float, ...]] | None = None

@@ -51,9 +51,6 @@ class MpcSettings:
     stability_constraint: bool = spec(True, "", "", "impose the stability constraint (28)")
     stability_penalty: float = spec(10.0, "ρ", "", "L1 exact-penalty weight of the stability constraint",
                                     minimum=0.0, maximum=1e6)
-    forced_failure_rate: float = spec(0.0, "", "", "fault injection: fraction of QP solves made to fail "
-                                      "(tests only)", minimum=0.0, maximum=1.0)
-    forced_failure_seed: int = spec(0, "", "", "seed of the fault injection", minimum=0, maximum=2**31 - 1)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -242,7 +239,6 @@ class ModelPredictiveGuidance:
         self.previous = np.zeros(nc * INPUTS)                     # U_{k−1}
         self.counts = StabilityCounts()
         self.failures = 0
-        self._fault_rng = np.random.default_rng(s.forced_failure_seed)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -280,8 +276,6 @@ class ModelPredictiveGuidance:
 
     # -- the step ---------------------------------------------------------------------------------------
     def _solve_box(self, e: np.ndarray, f: np.ndarray) -> np.ndarray | None:
-        if self.settings.forced_failure_rate > 0.0 and self._fault_rng.random() < self.settings.forced_failure_rate:
-            return None
         if not (np.all(np.isfinite(e)) and np.all(np.isfinite(f))):
             return None  # an overflowed prediction: no solver can make sense of it
         # min Uᵀ E U + 2 Fᵀ U has the minimiser of ½ Uᵀ E U + Fᵀ U: hand E and F over unscaled
