@@ -54,11 +54,17 @@ def next_domain_id() -> int:
     return 1 + (os.getpid() * 13 + next(_domains)) % 100
 
 
-def node_command(package: str, executable: str, *overrides: str, params_file: Path = PARAMS_FILE) -> list[str]:
-    """The node as `ros2 run PACKAGE EXECUTABLE --ros-args --params-file … -p NAME:=VALUE …` would start it."""
+def node_executable(node: str) -> str:
+    """The installed executable of ``node`` (graph.NODES: its package and executable), as `ros2 run` finds it."""
+    from auv_bringup.graph import package_executable
     from auv_common.ament import executable_path
 
-    command = [executable_path(package, executable), "--ros-args", "--params-file", str(params_file)]
+    return executable_path(*package_executable(node))
+
+
+def node_command(node: str, *overrides: str, params_file: Path = PARAMS_FILE) -> list[str]:
+    """The node as `ros2 run PACKAGE EXECUTABLE --ros-args --params-file … -p NAME:=VALUE …` would start it."""
+    command = [node_executable(node), "--ros-args", "--params-file", str(params_file)]
     for override in overrides:
         command += ["-p", override]
     return command
@@ -119,14 +125,11 @@ def node_statuses(into: list) -> Callable:
     return on_diagnostics
 
 
-def params_file_error(processes: "NodeProcesses", tmp_path: Path, package: str, executable: str,
-                      content: str) -> str:
+def params_file_error(processes: "NodeProcesses", tmp_path: Path, node: str, content: str) -> str:
     """Start the node on a params file holding ``content``; it must exit 2 with exactly one line: that line."""
-    from auv_common.ament import executable_path
-
     bad = tmp_path / "bad.yaml"
     bad.write_text(content)
-    proc = processes.start([executable_path(package, executable), "--ros-args", "--params-file", str(bad)])
+    proc = processes.start([node_executable(node), "--ros-args", "--params-file", str(bad)])
     assert proc.wait(timeout=30) == 2
     lines = [line for line in processes.output(proc).splitlines() if line.strip()]
     assert len(lines) == 1, lines

@@ -31,7 +31,7 @@ TRIM = NOMINAL.trim_propeller_speed(1.0)
 
 
 def controller_command(*overrides: str) -> list[str]:
-    return node_command("auv_control", "controller", *overrides)
+    return node_command("controller", *overrides)
 
 
 class Peer:
@@ -343,4 +343,4 @@ def test_a_late_setpoint_gives_the_safe_command_and_the_loop_keeps_going(process
     ("controller:\n  ros__parameters:\n    vehicle:\n      fin_limit: 2.0\n", "vehicle.fin_limit"),
 ])
 def test_controller_rejects_an_invalid_params_file_naming_the_key(processes, tmp_path, content, named):
-    assert named in params_file_error(processes, tmp_path, "auv_control", "controller", content)
+    assert named in params_file_error(processes, tmp_path, "controller", content)

@@ -21,7 +21,7 @@ import yaml
 from auv_bringup.bag_reader import BagReader
 from auv_common import interface
 from auv_model.world import ObstacleWorld, Sphere
-from conftest import PAPER_SCENARIO, PARAMS_FILE, direct_paper_mission, next_domain_id
+from conftest import PAPER_SCENARIO, PARAMS_FILE, direct_paper_mission, next_domain_id, node_command
 from test_bag import STEP_NS, checked_time_range
 
 SHORT = {
@@ -130,12 +130,12 @@ def test_the_cores_in_one_process_give_the_graphs_metrics(paper_runs, method):
     MPC's seeded QP failures included) gives auv-report's metrics to rounding -- the nodes read θ, ψ back from
     the odometry's quaternion, the direct loop does not -- and the same counts and times exactly."""
     from auv_bringup import report
-    from auv_bringup.launch import _parse_override
+    from auv_bringup.launch_config import parse_override
 
     code, _, err, bag = paper_runs[method]
     assert code == 0, err[-3000:]
     graph = report.metrics(report.load_mission(bag)[0])
-    sets = [_parse_override(value) for flag, value in zip(PAPER_RUNS[method][::2], PAPER_RUNS[method][1::2])
+    sets = [parse_override(value) for flag, value in zip(PAPER_RUNS[method][::2], PAPER_RUNS[method][1::2])
             if flag == "--set"]
     direct = report.metrics(direct_paper_mission(method, tuple(sets)).mission_data("d"))
     assert set(direct) == set(graph)
@@ -286,14 +286,13 @@ def test_replaying_odometry_and_sonar_into_a_fresh_guidance_reproduces_the_setpo
     from rclpy.serialization import deserialize_message
 
     from auv_common import qos
-    from auv_common.ament import executable_path
 
     with BagReader(short_run) as reader:
         recorded = [deserialize_message(m.data, TwistStamped) for m in reader.messages([interface.SETPOINT])]
     received: list[TwistStamped] = []
     sub = ros_node.node.create_subscription(TwistStamped, interface.SETPOINT, received.append, qos.LOCKSTEP)
     params = short_run.with_suffix(".d") / "guidance.yaml"
-    processes.start([executable_path("auv_guidance", "guidance"), "--ros-args", "--params-file", str(params)])
+    processes.start(node_command("guidance", params_file=params))
     assert ros_node.spin_until(lambda: sub.get_publisher_count() >= 1, 30.0)
     replay = processes.start(["auv-replay", str(short_run), "--rate", "20", "--topics", interface.ODOMETRY,
                               interface.SONAR, "--wait", "20"])

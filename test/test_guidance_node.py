@@ -11,17 +11,16 @@ from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import JointState, LaserScan
 
 from auv_common import interface, qos
-from auv_common.ament import executable_path
 from auv_common.messages import laser_scan_message, ns_from_stamp, odometry_message
 from auv_guidance.guidance import Guidance, GuidanceSettings
-from conftest import PARAMS_FILE, node_command, node_statuses
+from conftest import node_command, node_statuses
 
 STEP_NS = 20_000_000
 WAYPOINTS = "waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0, 100.0, 100.0, 5.0]"
 
 
 def guidance_command(*overrides: str) -> list[str]:
-    return node_command("auv_guidance", "guidance", WAYPOINTS, *overrides)
+    return node_command("guidance", WAYPOINTS, *overrides)
 
 
 class Peer:
@@ -126,8 +125,7 @@ def test_guidance_reports_its_safe_distance_on_diagnostics(processes, ros_node):
 
 
 def test_guidance_rejects_too_few_waypoints(processes, tmp_path):
-    proc = processes.start([executable_path("auv_guidance", "guidance"), "--ros-args", "--params-file",
-                            str(PARAMS_FILE), "-p", "waypoints:=[1.0, 2.0, 3.0]"])
+    proc = processes.start(node_command("guidance", "waypoints:=[1.0, 2.0, 3.0]"))
     assert proc.wait(timeout=30) == 2
     assert "waypoints" in processes.output(proc)
 

@@ -20,7 +20,7 @@ import yaml
 
 from auv_bringup.bag_reader import BagReader
 from auv_common import interface
-from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO, launch_in_process, next_domain_id
+from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO, launch_in_process, next_domain_id, node_executable
 from test_graph import assert_bag_spans_its_mission
 
 # An obstacle dead ahead of the start, 22 m off: the first scan (t = 0) latches the avoidance, so that
@@ -314,6 +314,12 @@ def test_a_foreign_guidance_joins_the_lockstep_through_external(runs):
     assert run["foreign_code"] == 0, run["foreign_log"]
 
 
+def test_an_external_node_gives_the_simulator_as_long_to_start_as_the_launcher_waits_for_it(runs):
+    """startup_timeout raised from the checked value: --external-timeout (120 s) + the wiring's 60 s."""
+    written = yaml.safe_load((runs["external"]["bag"].with_suffix(".d") / "simulator.yaml").read_text())
+    assert written["simulator"]["ros__parameters"]["startup_timeout"] == 180.0
+
+
 def test_an_external_node_that_never_joins_fails_the_start_in_one_line_naming_it(runs):
     run = runs["absent"]
     assert "--external sonar" in run["announcement"]
@@ -331,7 +337,7 @@ def test_a_node_executable_runs_without_ament_prefix_path(tmp_path, domain_id):
     env = dict(without_ament(os.environ), ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1")
     log = tmp_path / "recorder.log"
     with open(log, "w") as out:
-        proc = subprocess.Popen([str(Path(sys.prefix) / "lib" / "auv_bringup" / "recorder"), "--ros-args",
+        proc = subprocess.Popen([node_executable("recorder"), "--ros-args",  # found here, with the index
                                  "-p", f"output:={bag}"], env=env, stdout=out, stderr=subprocess.STDOUT,
                                 start_new_session=True)
     try:
@@ -381,6 +387,21 @@ def test_a_start_that_fails_before_any_node_runs_leaves_no_bag_directory(tmp_pat
     line = one_line(launch_before_start(tmp_path, "--bag", str(bag), env={"AMENT_PREFIX_PATH": str(prefix)}))
     assert "no executable 'recorder'" in line
     assert not bag.with_suffix(".d").exists() and not bag.exists()
+
+
+@pytest.mark.parametrize("value", ["soon", -1.0, 4000.0])
+def test_an_external_run_checks_the_startup_timeout_of_the_params_file_as_any_run_does(tmp_path, value):
+    """The launcher reads the simulator's checked startup_timeout, with no default of its own: a bad value in
+    the params file is refused in one line, not read as a number (a traceback) nor hidden by the raise for
+    the external node."""
+    data = yaml.safe_load(PARAMS_FILE.read_text())
+    data["simulator"]["ros__parameters"]["startup_timeout"] = value
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump(data, sort_keys=False))
+    line = one_line(launch_before_start(tmp_path, "--params", str(params), "--bag", str(tmp_path / "x.mcap"),
+                                        "--external", "guidance", "--external-timeout", "1"))
+    assert line.startswith("auv-launch: params.yaml: node 'simulator': ") and "'startup_timeout'" in line, line
+    assert not (tmp_path / "x.d").exists()
 
 
 def test_the_pid_after_the_mpc_is_refused_before_the_start(tmp_path):

@@ -12,12 +12,11 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
+from auv_bringup.graph import NODES
 from auv_common.ament import executable_path
 from conftest import REPO
 
 PACKAGES = ["auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup"]
-EXECUTABLES = {"auv_sim": ["simulator"], "auv_sonar": ["sonar"], "auv_guidance": ["guidance"],
-               "auv_control": ["controller"], "auv_bringup": ["recorder"]}
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -37,13 +36,13 @@ def test_package_is_an_ament_python_package(package):
     assert (Path(get_package_share_directory(package)) / "package.xml").is_file()
 
 
-@pytest.mark.parametrize("package, executable", [(p, e) for p, exes in EXECUTABLES.items() for e in exes])
-def test_ros2_run_lookup_finds_an_executable_that_starts_the_node(package, executable, tmp_path):
+@pytest.mark.parametrize("node, package, executable", NODES)  # what auv-launch starts
+def test_ros2_run_lookup_finds_an_executable_that_starts_the_node(node, package, executable, tmp_path):
     path = executable_path(package, executable)  # get_package_prefix + lib/<package>/<executable>
     assert Path(path) == Path(sys.prefix) / "lib" / package / executable
     assert shutil.which(executable) == str(Path(sys.prefix) / "bin" / executable)  # also on PATH in the venv
     bad = tmp_path / "bad.yaml"
-    bad.write_text(f"{executable}:\n  ros__parameters:\n    no_such_parameter: 1.0\n")
+    bad.write_text(f"{node}:\n  ros__parameters:\n    no_such_parameter: 1.0\n")
     for command in ([path], [executable]):
         result = subprocess.run(command + ["--ros-args", "--params-file", str(bad)], capture_output=True,
                                 text=True, timeout=60, env=dict(os.environ, ROS_DOMAIN_ID="99"))
@@ -62,8 +61,7 @@ def test_colcon_builds_the_workspace_into_lib_package(tmp_path):
         prefix = tmp_path / "install" / package
         assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
         assert (prefix / "share" / package / "package.xml").is_file()
-    for package, executables in EXECUTABLES.items():
-        for executable in executables:
-            path = tmp_path / "install" / package / "lib" / package / executable
-            assert path.is_file() and os.access(path, os.X_OK), path
+    for _, package, executable in NODES:
+        path = tmp_path / "install" / package / "lib" / package / executable
+        assert path.is_file() and os.access(path, os.X_OK), path
     assert not list((REPO / "src").glob("*/build")), "colcon must not build inside the source tree"

@@ -31,10 +31,9 @@ from auv_bringup.bag_writer import BagWriter
 from auv_bringup.message_types import message_class, stamp_ns
 from auv_bringup.replay import ACK_TIMEOUT
 from auv_common import interface, qos
-from auv_common.ament import executable_path
 from auv_common.messages import (clock_message, joint_state_message, laser_scan_message, ns_from_stamp,
                                  odometry_message)
-from conftest import next_domain_id
+from conftest import next_domain_id, node_executable
 from test_bag import checked_time_range, complete_messages, random_cuts
 
 STEP_NS = 20_000_000  # the lockstep period
@@ -44,7 +43,7 @@ DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # a test 
 
 
 def recorder_command(bag: Path, *parameters: str) -> list[str]:
-    command = [executable_path("auv_bringup", "recorder"), "--ros-args", "-p", f"output:={bag}"]
+    command = [node_executable("recorder"), "--ros-args", "-p", f"output:={bag}"]
     for parameter in parameters:
         command += ["-p", parameter]
     return command

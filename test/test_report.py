@@ -655,7 +655,7 @@ def test_a_run_entirely_inside_the_exclusion_windows_says_so_instead_of_a_dash(t
 
 
 def test_the_safe_distance_is_read_from_the_bag_else_from_the_launchers_params_file(tmp_path):
-    from auv_bringup.launch import node_parameters
+    from auv_bringup.launch_config import node_parameters
 
     old, new = tmp_path / "old-mpc_smc.mcap", tmp_path / "new-mpc_smc.mcap"
     write_synthetic_bag(old)

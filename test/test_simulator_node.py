@@ -23,7 +23,7 @@ STEP_NS = 20_000_000
 
 
 def simulator_command(*overrides: str) -> list[str]:
-    return node_command("auv_sim", "simulator", *overrides)
+    return node_command("simulator", *overrides)
 
 
 class LockstepPeer:
@@ -126,7 +126,7 @@ def test_simulator_that_cannot_start_says_what_it_lacked(processes):
     ("simulator:\n  ros__parameters:\n    initial_position: [1.0, 2.0\n", "params file"),
 ])
 def test_simulator_rejects_an_invalid_params_file_naming_the_problem(processes, tmp_path, content, named):
-    assert named in params_file_error(processes, tmp_path, "auv_sim", "simulator", content)
+    assert named in params_file_error(processes, tmp_path, "simulator", content)
 
 
 def test_realtime_mode_paces_the_loop_and_holds_the_latest_command(processes, ros_node):

@@ -11,21 +11,17 @@ from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
 from auv_common import interface, qos
-from auv_common.ament import executable_path
 from auv_common.messages import ns_from_stamp, odometry_message
 from auv_sonar.sonar import Sonar
 from auv_model.world import ObstacleWorld, Sphere
-from conftest import PARAMS_FILE, node_statuses
+from conftest import node_command, node_statuses
 
 STEP_NS = 20_000_000
 PAPER_OBSTACLES = ["sphere_centers:=[72.0, 0.0, 28.0, 136.0, 0.0, 28.0]", "sphere_radii:=[5.0, 5.0]"]
 
 
 def test_sonar_answers_odometry_with_scans_on_the_grid_and_ignores_bad_odometry(processes, ros_node):
-    command = [executable_path("auv_sonar", "sonar"), "--ros-args", "--params-file", str(PARAMS_FILE)]
-    for override in PAPER_OBSTACLES:
-        command += ["-p", override]
-    sonar = processes.start(command)
+    sonar = processes.start(node_command("sonar", *PAPER_OBSTACLES))
     node = ros_node.node
     scans: list[LaserScan] = []
     diagnostics: list[DiagnosticArray] = []

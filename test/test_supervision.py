@@ -6,22 +6,21 @@ from __future__ import annotations
 
 import os
 import signal
+import struct
 import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 
+from auv_bringup.graph import NODE_NAMES
 from auv_common import interface, qos
 from conftest import node_command
-
-NODES = [("auv_sim", "simulator"), ("auv_sonar", "sonar"), ("auv_guidance", "guidance"),
-         ("auv_control", "controller"), ("auv_bringup", "recorder")]
 
 
 def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_again_when_continued(
         processes, ros_node, tmp_path: Path):
     """All five nodes at once, each on its own (nothing to answer: each only waits for its inputs)."""
-    heard: dict[str, list[float]] = {executable: [] for _, executable in NODES}
+    heard: dict[str, list[float]] = {node: [] for node in NODE_NAMES}
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -33,8 +32,7 @@ def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_
     overrides = {"recorder": [f"output:={tmp_path / 'bag.mcap'}"],
                  "guidance": ["waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0]"],
                  "simulator": ["startup_timeout:=600.0", "wait_for_start:=true"]}  # so that time never starts
-    procs = {executable: processes.start(node_command(package, executable, *overrides.get(executable, [])))
-             for package, executable in NODES}
+    procs = {node: processes.start(node_command(node, *overrides.get(node, []))) for node in NODE_NAMES}
     assert ros_node.spin_until(lambda: all(len(times) >= 2 for times in heard.values()), 60.0), \
         {name: processes.output(proc) for name, proc in procs.items() if len(heard[name]) < 2}
 
@@ -61,7 +59,7 @@ def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_i
     """A foreign or repeated odometry stamp is not progress (so it cannot hide a stalled loop)."""
     from rclpy.serialization import serialize_message
 
-    from auv_bringup.launch import Monitor
+    from auv_bringup.launch_monitor import Monitor
     from auv_common.messages import odometry_message
 
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
@@ -77,5 +75,60 @@ def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_i
         assert monitor.progress.progress_wall == moved and monitor.progress.time_s == 0.04
         on_odometry(serialize_message(odometry_message(state, 60_000_000)))
         assert monitor.progress.progress_wall > moved and monitor.progress.time_s == 0.06
+    finally:
+        monitor.close()
+
+
+def odometry_payload(t_ns: int) -> bytes:
+    """The CDR bytes of an odometry stamped ``t_ns``, as the raw subscription of the launcher gets them."""
+    from rclpy.serialization import serialize_message
+
+    from auv_common.messages import odometry_message
+
+    return serialize_message(odometry_message([0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], t_ns))
+
+
+def test_the_launcher_reads_a_stamp_only_from_a_payload_that_holds_one():
+    """launch_monitor.cdr_stamp: None for what a foreign or broken publisher may send, never an exception."""
+    from auv_bringup.launch_monitor import cdr_stamp
+
+    good = odometry_payload(1_234_567_890)
+    assert cdr_stamp(good) == 1_234_567_890
+    assert cdr_stamp(good[:12]) == 1_234_567_890  # the stamp is all it reads
+    assert cdr_stamp(b"\x00\x00\x00\x00" + struct.pack(">iI", 3, 5)) == 3_000_000_005  # big-endian CDR
+    malformed = {"empty": b"", "one byte": b"\x00", "the encapsulation header only": good[:4],
+                 "a stamp cut short": good[:11], "another encapsulation (XCDR2)": b"\x00\x07" + good[2:],
+                 "no encapsulation": b"\x01\x01" + good[2:],
+                 "a nanosec of a second": good[:4] + struct.pack("<iI", 1, 1_000_000_000) + good[12:]}
+    assert {case: cdr_stamp(data) for case, data in malformed.items()} == dict.fromkeys(malformed)
+
+
+def test_a_malformed_odometry_is_counted_and_ignored_by_the_launchers_monitor(domain_id, monkeypatch, ros_node):
+    """Called directly and through the executor, from a publisher on the graph: no exception in the callback
+    (it would end the launcher with a traceback), no progress, a count; a good odometry after it counts."""
+    from nav_msgs.msg import Odometry
+
+    from auv_bringup.launch_monitor import Monitor
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    monitor = Monitor()
+    try:
+        on_odometry = monitor._stamper(interface.ODOMETRY)
+        for data in (b"", b"\x00\x01\x00\x00", b"\x00\x07" + bytes(60)):
+            on_odometry(data)
+        p = monitor.progress
+        assert p.malformed == {interface.ODOMETRY: 3} and not p.stamps and p.first_odometry_wall is None
+        publisher = ros_node.node.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
+        assert ros_node.spin_until(lambda: publisher.get_subscription_count() >= 1, 30.0)
+        publisher.publish(b"\x00\x01\x00\x00\x01\x02\x03\x04")  # raw: CDR, but shorter than a stamp
+        deadline = time.monotonic() + 10.0
+        while p.malformed[interface.ODOMETRY] < 4 and time.monotonic() < deadline:
+            monitor.spin(0.05)
+        assert p.malformed == {interface.ODOMETRY: 4} and p.time_s == 0.0
+        publisher.publish(odometry_payload(20_000_000))
+        deadline = time.monotonic() + 10.0
+        while p.time_s == 0.0 and time.monotonic() < deadline:
+            monitor.spin(0.05)
+        assert p.time_s == 0.02 and p.malformed == {interface.ODOMETRY: 4}
     finally:
         monitor.close()

@@ -24,27 +24,42 @@ NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"
 NODE_NAMES = tuple(name for name, _, _ in NODES)
 
 
+def package_executable(node: str) -> tuple[str, str]:
+    """(package, executable) of ``node``, as ``ros2 run`` and auv_common.ament.executable_path name it."""
+    for name, package, executable in NODES:
+        if name == node:
+            return package, executable
+    raise KeyError(node)
+
+
+def node_module(node: str) -> str:
+    """The module of a node (PARAMETER_GROUPS, configure()): <package>.<executable>_node."""
+    package, executable = package_executable(node)
+    return f"{package}.{executable}_node"
+
+
 @dataclass(frozen=True)
 class Endpoints:
     publishes: frozenset[str] = frozenset()
     subscribes: frozenset[str] = frozenset()
 
 
-# the launcher's own monitor (auv_bringup.launch.Monitor): progress, completion, heartbeats
+# the launcher's own monitor (auv_bringup.launch_monitor.Monitor): progress, completion, heartbeats
 MONITOR = Endpoints(subscribes=frozenset({i.ODOMETRY, i.DIAGNOSTICS}))
 
 
 def _pid(params: Mapping[str, Mapping]) -> bool:
-    return params["controller"].get("method") == "pid"
+    return params["controller"]["method"] == "pid"
 
 
 def _use_sonar(params: Mapping[str, Mapping]) -> bool:
-    return bool(params["guidance"].get("use_sonar", True))
+    return bool(params["guidance"]["use_sonar"])
 
 
 def node_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
-    """What ``node`` creates with ``params`` ({node: its checked ros__parameters, nested as in a params file}),
-    with rclpy's /clock subscription when the node is on ``use_sim_time``."""
+    """What ``node`` creates with ``params`` ({node: its checked ros__parameters, nested as in a params file:
+    every declared parameter present}), with rclpy's /clock subscription when the node is on ``use_sim_time``
+    (rclpy's own parameter, which no node declares: absent, it is rclpy's false)."""
     own = _own_endpoints(node, params)
     if node != "recorder" and params[node].get("use_sim_time"):
         return Endpoints(own.publishes, own.subscribes | {i.CLOCK})
@@ -54,7 +69,7 @@ def node_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
 def _own_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
     if node == "recorder":  # /clock is its time base, subscribed whether or not it is recorded
         return Endpoints(frozenset({i.DIAGNOSTICS}),
-                         frozenset({i.CLOCK, *params["recorder"].get("topics", i.RECORDED_TOPICS)}))
+                         frozenset({i.CLOCK, *params["recorder"]["topics"]}))
     if node == "sonar":
         return Endpoints(frozenset({i.SONAR, i.OBSTACLES, i.DIAGNOSTICS}), frozenset({i.ODOMETRY}))
     if node == "guidance":

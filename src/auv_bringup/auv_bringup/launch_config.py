@@ -1,0 +1,343 @@
+"""auv-launch's configuration: from the params file, the vehicle file, the scenario and the command line to
+every node's checked parameters and the wired graph they make (:func:`plan_run`), before anything starts.
+
+Every refusal is one line (LaunchError or ScenarioError, exit 2) naming where the value came from
+(:class:`Sources`): the params file, the vehicle file, the scenario or a flag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import importlib
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from auv_bringup import graph
+from auv_bringup.graph import NODE_NAMES, NODES
+from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
+from auv_bringup.scenario import Scenario, load_scenario, load_yaml
+from auv_common import interface
+from auv_common.interface import HEARTBEAT_PERIOD
+from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
+
+METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
+
+DEFAULT_PARAMS = Path("config/params.yaml")             # --params
+DEFAULT_VEHICLE = Path("config/vehicle/remus100.yaml")  # --vehicle
+VEHICLE_SECTION = "/**"  # the vehicle file's one section: every node that loads the file reads it
+
+# The launcher's own timeouts, not node parameters (the nodes' values are read from their checked parameters)
+HEARTBEAT_LATE = 4 * HEARTBEAT_PERIOD  # s (wall): a heartbeat this old names the node when the loop stalls
+STARTUP_WAIT = 60.0        # s (wall): for the nodes the launcher starts to be discovered
+WIRING_TIMEOUT = 60.0      # s (wall): then for every endpoint of the graph (graph.expected_endpoints)
+EXTERNAL_WAIT = 120.0      # s (wall): default --external-timeout, for a node the user starts by hand
+STARTUP_TIMEOUT_MAX = 3600.0  # s: the simulator's largest startup_timeout (the maximum it declares)
+LOCKSTEP_TIMEOUT = 120.0   # s (wall): the nodes' wall-clock timeouts in lockstep (see node_parameters)
+
+
+def _set(tree: dict, dotted: str, value: Any) -> None:
+    """tree[a][b][c] = value for 'a.b.c', creating the levels; ValueError if a level is a value."""
+    *parents, leaf = dotted.split(".")
+    for depth, key in enumerate(parents):
+        tree = tree.setdefault(key, {})
+        if not isinstance(tree, dict):
+            raise ValueError(f"'{'.'.join(parents[:depth + 1])}' is a parameter, not a group of parameters")
+    tree[leaf] = value
+
+
+def _get(tree: dict, dotted: str) -> Any:
+    """tree[a][b] for 'a.b' (KeyError if absent)."""
+    for key in dotted.split("."):
+        tree = tree[key]
+    return tree
+
+
+def _floats(values) -> list[float]:
+    return [float(v) for v in values]
+
+
+def _merged(base: dict, top: dict) -> dict:
+    """``base`` with ``top`` laid over it, group by group (as rcl reads two params files: the later wins)."""
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            _merged(base[key], value)
+        else:
+            base[key] = value
+    return base
+
+
+def _unflatten(flat: dict[str, Any]) -> dict[str, Any]:
+    tree: dict[str, Any] = {}
+    for name, value in flat.items():
+        _set(tree, name, value)
+    return tree
+
+
+def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, bag: Path, realtime: float,
+                    max_time: float, overrides: list[tuple[str, str, Any]]) -> dict[str, dict]:
+    """{node: ros__parameters} from the params file, the vehicle file (``vehicle``: its /** parameters, for the
+    simulator and the controller), the scenario and the command line; not yet checked (check_node_parameters)."""
+    law, controller = METHODS[method]
+    params = {}
+    for node, _, _ in NODES:
+        section = base.get(node, {})
+        params[node] = copy.deepcopy(section.get("ros__parameters", {})) if isinstance(section, dict) else {}
+    for node in ("simulator", "controller"):  # the vehicle file first, a node's own vehicle.* on top of it
+        params[node] = _merged(copy.deepcopy(vehicle), params[node])
+    sim = params["simulator"]
+    sim.update({
+        "initial_position": _floats(scenario.start_position), "initial_pitch": scenario.start_pitch,
+        "initial_yaw": scenario.start_yaw,
+        "uncertainty_start": _floats(w.start for w in scenario.uncertainty),
+        "uncertainty_end": _floats(w.end for w in scenario.uncertainty),
+        "uncertainty_scale": _floats(w.scale for w in scenario.uncertainty),
+        "realtime_rate": float(realtime), "max_time": float(max_time), "wait_for_start": True,
+    })
+    obstacles = {"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
+                 "sphere_radii": _floats(o.radius for o in scenario.obstacles)}
+    params["sonar"].update(obstacles)
+    sim.update(obstacles)  # the ground truth of the simulator's contact check: the same obstacles
+    guidance = params["guidance"]
+    guidance.update({"method": law, "surge_speed": scenario.surge_speed,
+                     "acceptance_radius": scenario.acceptance_radius,
+                     "waypoints": _floats(v for p in scenario.waypoints for v in p)})
+    _set(guidance, "avoidance.safe_distance", scenario.safe_distance)
+    ctrl = params["controller"]
+    ctrl["method"] = controller
+    ctrl["reference_lag"] = law == "mpc"  # the MPC's modelled inner-loop lag (SPEC §6); off for LOS
+    if not realtime:
+        # In lockstep a slow step is not a fault: nobody may fall back to a substitute answer (that would
+        # break determinism); a dead or stuck node is the launcher's to detect.
+        sim["command_timeout"] = LOCKSTEP_TIMEOUT
+        ctrl["setpoint_timeout"] = LOCKSTEP_TIMEOUT
+        guidance["scan_timeout"] = LOCKSTEP_TIMEOUT
+    params["recorder"]["output"] = str(bag)
+    for node, name, value in overrides:
+        if node not in params:
+            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: no node '{node}' (nodes: {', '.join(NODE_NAMES)})")
+        try:
+            _set(params[node], name, value)
+        except ValueError as exc:
+            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: {exc}") from None
+    return params
+
+
+@dataclass(frozen=True)
+class Sources:
+    """Where each node parameter came from, to name it in an error: the params file, the scenario, a flag."""
+
+    params_file: Path
+    scenario_file: Path
+    base: dict             # the params file as read
+    overrides: list        # (node, name, value, the --set text)
+    max_time_flag: bool    # --max-time was given
+    method: str = ""       # --method, which sets both laws and the reference lag
+    vehicle_file: Path | None = None  # --vehicle, the simulator's and the controller's vehicle.*
+
+    def of(self, node: str, name: str, value: Any) -> str:
+        for n, key, _, text in reversed(self.overrides):
+            if (n, key) == (node, name):
+                return text if text.startswith("--on-contact") else f"--set {text}"
+        own = flatten_parameters(self.base.get(node, {}).get("ros__parameters", {}))
+        if name.startswith("vehicle.") and name not in own and self.vehicle_file is not None:
+            return self.vehicle_file.name
+        if node == "simulator" and name == "realtime_rate" and value:
+            return "--realtime"
+        if node == "simulator" and name == "max_time" and self.max_time_flag:
+            return "--max-time"
+        if (node, name) in (("guidance", "method"), ("controller", "method"), ("controller", "reference_lag")):
+            return f"--method {self.method}"
+        if name in own and own[name] == value:
+            return self.params_file.name
+        return self.params_file.name if name not in _SCENARIO_KEYS.get(node, ()) else self.scenario_file.name
+
+
+_RCLPY_OWN = ("use_sim_time",)  # rclpy's own parameters: never what a node's settings refuse
+# the parameters node_parameters() takes from the scenario
+_SCENARIO_KEYS = {"simulator": ("initial_position", "initial_pitch", "initial_yaw", "uncertainty_start",
+                                "uncertainty_end", "uncertainty_scale", "max_time", "sphere_centers",
+                                "sphere_radii"),
+                  "sonar": ("sphere_centers", "sphere_radii"),
+                  "guidance": ("surge_speed", "acceptance_radius", "waypoints", "avoidance.safe_distance")}
+
+
+def check_node_parameters(params: dict[str, dict], sources: Sources) -> dict[str, dict]:
+    """Every node's parameters checked as the node checks them -- its PARAMETER_GROUPS (types, ranges,
+    unknown names, the checks across fields), then its configure() -- before anything starts.
+
+    Returns the parameters as the nodes' params files must hold them (every float a float, lists as
+    lists), so that rcl reads what was checked: complete, every declared parameter present, so that the
+    launcher reads the nodes' values and repeats none of their defaults. LaunchError (one line: where the
+    value came from, the node, the parameter) for the first node that would refuse its parameters; the
+    plant is checked first, as the controller's nominal model is a copy of its.
+    """
+    checked = {}
+    for node in ("simulator", "sonar", "guidance", "controller", "recorder"):
+        module = importlib.import_module(graph.node_module(node))
+        values = flatten_parameters(params[node])
+        try:
+            settings = settings_from_values(node, values, *module.PARAMETER_GROUPS)
+            module.configure(*settings)
+        except ConfigurationError as exc:
+            names = exc.parameters or [name for name in values if not name.startswith(_RCLPY_OWN)]
+            found = list(dict.fromkeys(sources.of(node, name, values.get(name)) for name in names))
+            raise LaunchError(EXIT_USAGE, f"{' + '.join(found) or sources.params_file.name}: node '{node}': "
+                                          f"{exc}") from None
+        flat = parameter_values(*zip(settings, (prefix for _, prefix in module.PARAMETER_GROUPS), strict=True))
+        flat.update({name: value for name, value in values.items() if name not in flat})  # use_sim_time, qos_*
+        checked[node] = _unflatten(flat)
+    return checked
+
+
+def check_graph(params: dict[str, dict], sources: Sources, external: Iterable[str]) -> None:
+    """The checks across nodes, which no node can make on its own: one line (LaunchError) on the first."""
+    if params["simulator"].get("use_sim_time"):  # rclpy's own parameter: absent, it is rclpy's false
+        raise LaunchError(EXIT_USAGE, f"{sources.of('simulator', 'use_sim_time', True)}: simulator.use_sim_time must "
+                                      f"be false: the simulator is the source of {interface.CLOCK}")
+    # values two nodes must agree on: the launcher copies neither, it says which differ
+    guidance, controller_params = params["guidance"], params["controller"]
+    pairs = [("period", "guidance_period")]
+    if guidance["method"] == "mpc" and controller_params["reference_lag"]:
+        pairs += [("mpc.pitch_lag", "lag.pitch_time_constant"), ("mpc.yaw_lag", "lag.yaw_time_constant")]
+    for guidance_name, controller_name in pairs:
+        g, c = _get(guidance, guidance_name), _get(controller_params, controller_name)
+        if g != c:
+            found = " + ".join(dict.fromkeys((sources.of("guidance", guidance_name, g),
+                                              sources.of("controller", controller_name, c))))
+            raise LaunchError(EXIT_USAGE, f"{found}: guidance.{guidance_name} = {g!r} but controller.{controller_name}"
+                                          f" = {c!r}: the two must be equal (set both)")
+    law, controller = params["guidance"]["method"], params["controller"]["method"]
+    if controller == "pid" and law != "los" and "guidance" not in external:
+        found = " + ".join(dict.fromkeys(sources.of(node, "method", value)
+                                         for node, value in (("controller", controller), ("guidance", law))))
+        raise LaunchError(EXIT_USAGE, f"{found}: controller.method 'pid' needs guidance.method 'los': the PID "
+                                      f"follows the LOS law's {interface.ATTITUDE_REFERENCE}, which the "
+                                      f"'{law}' law does not publish")
+
+
+def wire_simulator(params: dict[str, dict], expected: dict[str, tuple[int, int]], user_set: Iterable[str],
+                   external_wait: float = 0.0) -> None:
+    """The simulator takes its first step once /auv/odom and /clock have as many subscribers as the wired
+    graph has (``expected``), unless the user set them (``user_set``: the simulator's --set names).
+
+    ``external_wait``: how long the launcher waits for an external node to join (0: none is external); the
+    rest of the graph is up long before a node the user starts by hand, so the simulator then waits as long
+    for its first step (its checked startup_timeout raised to that, unless the user set it).
+    """
+    sim = params["simulator"]
+    for name, topic in (("min_odometry_subscribers", interface.ODOMETRY), ("min_clock_subscribers", interface.CLOCK)):
+        if name not in user_set:
+            sim[name] = expected.get(topic, (0, 0))[1]
+    if external_wait and "startup_timeout" not in user_set:
+        sim["startup_timeout"] = min(STARTUP_TIMEOUT_MAX, max(sim["startup_timeout"], external_wait + WIRING_TIMEOUT))
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``--set NODE.PARAMETER=VALUE`` as (node, parameter, the value read as YAML)."""
+    key, sep, value = text.partition("=")
+    node, dot, name = key.partition(".")
+    if not sep or not dot or not name:
+        raise LaunchError(EXIT_USAGE, f"--set {text!r}: expected NODE.PARAMETER=VALUE")
+    try:
+        return node, name, load_yaml(value)
+    except yaml.YAMLError:
+        raise LaunchError(EXIT_USAGE, f"--set {text!r}: the value is not YAML") from None
+
+
+def _read_yaml(path: Path, label: str) -> Any:
+    """The YAML document in ``path``; LaunchError (exit 2): ``label`` cannot be read, or the line that is not YAML."""
+    try:
+        return load_yaml(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise LaunchError(EXIT_USAGE, f"{label}: cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise LaunchError(EXIT_USAGE, f"{path.name}{where}: not valid YAML") from None
+
+
+def load_params(path: Path) -> dict:
+    """The params file: one ``NODE: {ros__parameters: {...}}`` section per node of the graph, nothing else."""
+    data = _read_yaml(path, str(path))
+    if not isinstance(data, dict):
+        raise LaunchError(EXIT_USAGE, f"{path.name}: not a ROS 2 params file (a mapping of node sections)")
+    unknown = [key for key in data if key not in NODE_NAMES]
+    if unknown:
+        raise LaunchError(EXIT_USAGE, f"{path.name}: {unknown[0]}: unknown node section "
+                                      f"(nodes: {', '.join(NODE_NAMES)})")
+    for node, section in data.items():  # NODE: {ros__parameters: {...}}, nothing else (rcl would ignore it)
+        if not isinstance(section, dict) or set(section) != {"ros__parameters"}:
+            found = (", ".join(repr(k) for k in section) or "an empty section") if isinstance(section, dict) \
+                else repr(section)
+            raise LaunchError(EXIT_USAGE, f"{path.name}: {node}: expected exactly 'ros__parameters:' (a mapping of "
+                                          f"parameters), found {found}")
+        if section["ros__parameters"] is None:
+            section["ros__parameters"] = {}
+        if not isinstance(section["ros__parameters"], dict):
+            raise LaunchError(EXIT_USAGE, f"{path.name}: {node}.ros__parameters: expected a mapping of parameters, "
+                                          f"found {section['ros__parameters']!r}")
+    return data
+
+
+def load_vehicle(path: Path) -> dict:
+    """The /** parameters of the vehicle file (a ROS 2 params file with that one section)."""
+    data = _read_yaml(path, f"--vehicle {path}")
+    section = data.get(VEHICLE_SECTION) if isinstance(data, dict) else None
+    if not isinstance(data, dict) or set(data) != {VEHICLE_SECTION} or not isinstance(section, dict) \
+            or set(section) != {"ros__parameters"} or not isinstance(section["ros__parameters"], dict):
+        raise LaunchError(EXIT_USAGE, f"{path.name}: expected one section '{VEHICLE_SECTION}:' holding "
+                                      f"'ros__parameters:' (a mapping of the vehicle's parameters)")
+    return section["ros__parameters"]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A run as decided before anything is written or started."""
+
+    scenario: Scenario
+    method: str
+    params: dict[str, dict]                # node -> its checked ros__parameters, as its params file holds them
+    bag: Path
+    max_time: float
+    external: frozenset[str]               # nodes the user starts (--external)
+    expected: dict[str, tuple[int, int]]   # the wired graph: graph.expected_endpoints
+
+
+def plan_run(args: argparse.Namespace) -> Plan:
+    """Every check of the command line, the scenario and the parameters; LaunchError or ScenarioError (one
+    line, exit 2) on the first that fails."""
+    scenario = load_scenario(args.scenario)
+    base = load_params(args.params)
+    vehicle = load_vehicle(args.vehicle)
+    if args.realtime is not None and not (math.isfinite(args.realtime) and args.realtime > 0):
+        raise LaunchError(EXIT_USAGE, f"--realtime {args.realtime}: must be a positive rate")
+    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
+        raise LaunchError(EXIT_USAGE, f"--max-time {args.max_time}: must be a positive time")
+    if not (math.isfinite(args.stall_timeout) and args.stall_timeout > HEARTBEAT_LATE):
+        raise LaunchError(EXIT_USAGE, f"--stall-timeout {args.stall_timeout}: must be longer than "
+                                      f"{HEARTBEAT_LATE:g} s (a heartbeat comes every {HEARTBEAT_PERIOD:g} s)")
+    longest = STARTUP_TIMEOUT_MAX - WIRING_TIMEOUT
+    if not (math.isfinite(args.external_timeout) and 0 < args.external_timeout <= longest):
+        raise LaunchError(EXIT_USAGE, f"--external-timeout {args.external_timeout}: must be a time in "
+                                      f"(0, {longest:g}] s")
+    external = frozenset(args.external)
+    max_time = args.max_time or scenario.max_time
+    bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
+    overrides = [("simulator", "contact_action", args.on_contact)] + [parse_override(text) for text in args.set]
+    texts = [f"--on-contact {args.on_contact}"] + list(args.set)
+    params = node_parameters(scenario, base, vehicle, args.method, bag.resolve(), args.realtime or 0.0, max_time,
+                             overrides)
+    sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, texts, strict=True)],
+                      args.max_time is not None, args.method, args.vehicle)
+    params = check_node_parameters(params, sources)
+    check_graph(params, sources, external)
+    expected = graph.expected_endpoints(params, external)
+    wire_simulator(params, expected, {name for node, name, _ in overrides if node == "simulator"},
+                   external_wait=args.external_timeout if external else 0.0)
+    return Plan(scenario, args.method, params, bag, max_time, external, expected)

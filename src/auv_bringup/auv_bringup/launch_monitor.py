@@ -1,0 +1,302 @@
+"""auv-launch's supervision: its own view of the graph (:class:`Monitor`, an rclpy node), the waits for the
+graph to come up, and :func:`supervise`, which watches a run until it ends or a node stops answering.
+
+A node that exits, or whose heartbeat (interface.HEARTBEAT_PREFIX) has been silent for ``--stall-timeout``
+wall seconds, or a loop that has made no progress for as long, ends the run with one line naming the node
+(LaunchError, exit 1). An external node is judged by the loop's progress, its presence in the graph and,
+if it sends one, its heartbeat.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from auv_bringup import graph
+from auv_bringup.launch_config import HEARTBEAT_LATE, Plan
+from auv_bringup.launch_errors import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, EXIT_USAGE, LaunchError
+from auv_bringup.launch_processes import NodeProcess
+from auv_common import interface
+from auv_common.interface import NANOSECONDS
+
+PRESENCE_PERIOD = 0.5  # s (wall): how often the graph is looked at for an external node
+
+# the CDR encapsulation header's representation identifier -> byte order: plain CDR, big or little endian
+_CDR_BYTE_ORDER = {b"\x00\x00": ">", b"\x00\x01": "<"}
+_ENCAPSULATION = 4  # bytes of the encapsulation header (identifier, options) before the message
+_STAMP_BYTES = _ENCAPSULATION + 8  # then the stamp: int32 sec, uint32 nanosec
+
+
+def cdr_stamp(data: bytes) -> int | None:
+    """Header.stamp (or Clock.clock) in ns from a CDR payload: int32 sec, uint32 nanosec after 4 bytes.
+
+    None for a payload that is not a stamped message in plain CDR -- shorter than the stamp, another
+    encapsulation, or a nanosec of a second or more -- as a foreign or broken publisher may send.
+    """
+    order = _CDR_BYTE_ORDER.get(bytes(data[:2]))
+    if order is None or len(data) < _STAMP_BYTES:
+        return None
+    sec, nanosec = struct.unpack_from(f"{order}iI", data, _ENCAPSULATION)
+    return sec * NANOSECONDS + nanosec if nanosec < NANOSECONDS else None
+
+
+@dataclass
+class Progress:
+    stamps: dict = field(default_factory=dict)        # topic -> last stamp (ns)
+    progress_wall: float = field(default_factory=time.monotonic)
+    time_s: float = 0.0
+    leg: str = "?"
+    legs: str = "?"
+    to_go: float = math.nan
+    complete: bool = False
+    messages: int = 0
+    first_odometry_wall: float | None = None
+    heard: dict = field(default_factory=dict)         # node name -> wall time of its last heartbeat
+    contacts: list = field(default_factory=list)      # the simulator's contact lines, in order
+    malformed: dict = field(default_factory=dict)     # topic -> messages ignored as no stamped CDR (cdr_stamp)
+
+
+class Monitor:
+    """An rclpy node in the launcher: progress, completion and which node stopped answering."""
+
+    def __init__(self, answer_topics: Iterable[str] = ()) -> None:
+        """``answer_topics``: loop topics to follow the stamps of, for the nodes that publish none of our
+        diagnostics (external ones; graph.ANSWER_TOPICS)."""
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+
+        from auv_bringup.message_types import message_class
+        from auv_common import qos
+
+        self.interface = interface
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("auv_launch_monitor", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.progress = Progress()
+        self._start_pub = None
+        # one lockstep topic only (each subscription costs every node a delivery per step); which node
+        # answered which step comes from the diagnostics the sonar and the guidance publish per step
+        self.node.create_subscription(Odometry, interface.ODOMETRY, self._stamper(interface.ODOMETRY), qos.LOCKSTEP,
+                                      raw=True)
+        self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, qos.DIAGNOSTICS)
+        for topic in answer_topics:
+            self.node.create_subscription(message_class(interface.RECORDED_TOPICS[topic]), topic,
+                                          self._stamper(topic), qos.TOPIC_QOS[topic], raw=True)
+
+    def _stamper(self, topic: str):
+        def on_message(data: bytes) -> None:
+            t = cdr_stamp(data)
+            p = self.progress
+            if t is None:  # counted and ignored: a callback that raised would only print a traceback
+                p.malformed[topic] = p.malformed.get(topic, 0) + 1
+                return
+            # progress is time moving forward: a stamp seen before (or a foreign publisher's) is not progress
+            if topic == self.interface.ODOMETRY and t > p.stamps.get(topic, -1):
+                p.progress_wall = time.monotonic()
+                p.time_s = t / NANOSECONDS
+                if p.first_odometry_wall is None:
+                    p.first_odometry_wall = p.progress_wall
+                p.stamps[topic] = t
+            elif topic != self.interface.ODOMETRY:
+                p.stamps[topic] = max(t, p.stamps.get(topic, -1))
+            p.messages += 1
+        return on_message
+
+    def _on_diagnostics(self, msg) -> None:
+        stamp = msg.header.stamp.sec * NANOSECONDS + msg.header.stamp.nanosec
+        for status in msg.status:
+            if status.name.startswith(self.interface.HEARTBEAT_PREFIX):
+                self.progress.heard[status.name[len(self.interface.HEARTBEAT_PREFIX):]] = time.monotonic()
+                continue
+            self.progress.stamps[status.name] = max(stamp, self.progress.stamps.get(status.name, -1))
+            if status.name == interface.CONTACT_STATUS and status.message not in self.progress.contacts:
+                self.progress.contacts.append(status.message)
+            if status.name == interface.GUIDANCE_STATUS:
+                values = {kv.key: kv.value for kv in status.values}
+                self.progress.leg, self.progress.legs = values.get("leg", "?"), values.get("legs", "?")
+                try:
+                    self.progress.to_go = float(values.get("distance_to_go", "nan"))
+                except ValueError:
+                    pass
+                if status.message == interface.MISSION_COMPLETE:
+                    self.progress.complete = True
+
+    def start_time(self) -> None:
+        """Tell the simulator that the graph is wired (transient local: it gets it whenever it matches)."""
+        from std_msgs.msg import Empty
+
+        from auv_common import qos
+
+        if self._start_pub is None:
+            self._start_pub = self.node.create_publisher(Empty, self.interface.START, qos.LATCHED)
+        self._start_pub.publish(Empty())
+
+    def nodes_seen(self) -> set[str]:
+        return set(self.node.get_node_names())
+
+    def spin(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, deadline - time.monotonic())))
+
+    def silent_node(self, names: Iterable[str], since_wall: float, timeout: float) -> tuple[str, float] | None:
+        """The node whose heartbeat is the oldest, and for how long it has been silent, if longer than ``timeout``.
+
+        A node not heard at all counts from ``since_wall``.
+        """
+        now = time.monotonic()
+        silence = {name: now - self.progress.heard.get(name, since_wall) for name in names}
+        name = max(silence, key=silence.__getitem__)
+        return (name, silence[name]) if silence[name] > timeout else None
+
+    def stalled_node(self, guidance_period_ns: int, scan_period_ns: int, answers: dict[str, str]) -> str:
+        """The node whose answer for the current step is missing (its heartbeat says it is alive).
+
+        ``answers``: node -> the key of ``progress.stamps`` that says how far it has answered (its
+        diagnostics status, or the topic it answers on); no "sonar" when the guidance does not wait for
+        scans, "controller" only when its commands are followed (an external simulator or controller).
+        """
+        s = self.progress.stamps
+        t = s.get(self.interface.ODOMETRY, -1)
+        due = t - t % guidance_period_ns  # the latest guidance step
+        if "sonar" in answers and due % scan_period_ns == 0 and s.get(answers["sonar"], -1) < due:
+            return "sonar"
+        if s.get(answers["guidance"], -1) < due:
+            return "guidance"
+        if "controller" in answers and s.get(answers["controller"], -1) >= t:
+            return "simulator"  # the command for the latest odometry is out: the next odometry is missing
+        return "controller"  # the simulator waits for the controller's answer on every step
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def answer_keys(plan: Plan) -> dict[str, str]:
+    """node -> where the monitor reads how far it has answered the loop (see Monitor.stalled_node): its
+    diagnostics status, or for an external node, which need not publish ours, the topic it answers on."""
+    keys = {"guidance": interface.GUIDANCE_STATUS}
+    if plan.params["guidance"]["use_sonar"]:
+        keys["sonar"] = interface.SONAR_STATUS
+    for node in list(keys):
+        if node in plan.external:
+            keys[node] = graph.ANSWER_TOPICS[node]
+    if plan.external & {"controller", "simulator"}:
+        keys["controller"] = graph.ANSWER_TOPICS["controller"]
+    return keys
+
+
+def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], answers: dict[str, str],
+              stall_timeout: float, started_wall: float, tty: bool) -> tuple[str | None, str | None]:
+    """Watch the running graph until the mission completes, max-time is reached or the hull touches an
+    obstacle: (outcome, None) or (None, the collision line). LaunchError (exit 1) naming the node that died,
+    fell silent or stopped answering.
+
+    Liveness: a node the launcher started is judged by its process and its heartbeat. An external node has
+    no process here and need not beat: it is judged by its heartbeat once it has sent one, by its presence
+    in the graph, and -- like every node -- by the loop's progress (simulation time moving forward).
+    """
+    started_time_wall = time.monotonic()
+    guidance_period_ns = round(plan.params["guidance"]["period"] * NANOSECONDS)
+    scan_period_ns = round(plan.params["sonar"]["scan_period"] * NANOSECONDS)
+    simulator = processes.get("simulator")
+    last_draw = last_presence = 0.0
+    while True:
+        monitor.spin(0.05)
+        p = monitor.progress
+        if p.complete:
+            return interface.MISSION_COMPLETE, None
+        sim_code = simulator.exit_code() if simulator is not None else None
+        if sim_code == 0 or (simulator is None and p.time_s >= plan.max_time):
+            return f"max-time {plan.max_time:g} s reached", None
+        if sim_code == EXIT_COLLISION:
+            line = simulator.last_line()
+            return None, (line[line.find("collision with"):] if "collision with" in line else
+                          p.contacts[0] if p.contacts else "collision with an obstacle")
+        for name, proc in processes.items():
+            code = proc.exit_code()
+            if code is not None and not (name == "simulator" and code in (0, EXIT_COLLISION)):
+                reason = proc.last_line()
+                # the simulator gives up (exit 1) when its command does not come: name who is stuck
+                gave_up = name == "simulator" and code == 1 and "no actuator command" in reason
+                if gave_up:
+                    stuck = monitor.stalled_node(guidance_period_ns, scan_period_ns, answers)
+                    raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
+                                                    f"(the simulator gave up: {reason})")
+                raise LaunchError(EXIT_FAILURE, f"node '{name}' died (exit code {code}) at t = {p.time_s:.2f} s"
+                                                + (f": {reason}" if reason else ""))
+        if plan.external and time.monotonic() - last_presence > PRESENCE_PERIOD:
+            last_presence = time.monotonic()
+            gone = sorted(plan.external - monitor.nodes_seen())
+            if gone:
+                raise LaunchError(EXIT_FAILURE, f"external node '{gone[0]}' left the graph at t = {p.time_s:.2f} s")
+        watched = list(processes) + [name for name in sorted(plan.external) if name in p.heard]
+        silent = monitor.silent_node(watched, started_time_wall, stall_timeout)
+        if silent:  # stopped, hung or stuck in a callback: no heartbeat, whether or not the loop goes on
+            raise LaunchError(EXIT_FAILURE, f"node '{silent[0]}' stopped answering at t = {p.time_s:.2f} s "
+                                            f"(no heartbeat for {silent[1]:.1f} s)")
+        if (p.first_odometry_wall is not None or plan.external) and \
+                time.monotonic() - max(p.progress_wall, started_time_wall) > stall_timeout:
+            # alive but not answering: the oldest heartbeat, if it is late, else the missing answer
+            late = monitor.silent_node(watched, started_time_wall, HEARTBEAT_LATE)
+            stuck = late[0] if late else monitor.stalled_node(guidance_period_ns, scan_period_ns, answers)
+            raise LaunchError(EXIT_FAILURE, f"node '{stuck}' stopped answering at t = {p.time_s:.2f} s "
+                                            f"(no progress for {stall_timeout:g} s)")
+        if tty and time.monotonic() - last_draw > 0.25:
+            last_draw = time.monotonic()
+            wall = time.monotonic() - started_wall
+            sys.stderr.write(f"\r  t = {p.time_s:7.1f} s   leg {p.leg}/{p.legs}   to go {p.to_go:6.1f} m   "
+                             f"wall {wall:6.1f} s ")
+            sys.stderr.flush()
+
+
+def _ended_during_start(processes: dict[str, NodeProcess]) -> bool:
+    """LaunchError naming the first node that has exited during the start (exit 2 if it refused its
+    parameters); True if the simulator has already ended the run itself -- at max-time or a contact -- which
+    it can when it does not wait for /auv/start (simulator.wait_for_start false)."""
+    for name, proc in processes.items():
+        code = proc.exit_code()
+        if code is not None and not (name == "simulator" and code in (EXIT_OK, EXIT_COLLISION)):
+            reason = proc.last_line()
+            raise LaunchError(EXIT_FAILURE if code != 2 else EXIT_USAGE,
+                              f"node '{name}' exited at start-up (exit code {code})"
+                              + (f": {reason}" if reason else ""))
+    return "simulator" in processes and processes["simulator"].exit_code() is not None
+
+
+def wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, tuple[int, int]],
+                       timeout: float) -> None:
+    """Until every topic has the publishers and subscribers of ``expected``; LaunchError after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while True:
+        missing = [f"{topic} ({p}/{s_})" for topic, (p, s_) in expected.items()
+                   if monitor.node.count_publishers(topic) < p or monitor.node.count_subscribers(topic) < s_]
+        if not missing or _ended_during_start(processes):
+            return
+        if time.monotonic() > deadline:
+            raise LaunchError(EXIT_FAILURE, f"the graph is not wired after {timeout:g} s: {', '.join(missing)} "
+                                            f"(topic (publishers/subscribers) expected)")
+        monitor.spin(0.05)
+
+
+def wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout: float, failure: str) -> None:
+    """Until every node of ``names`` is in the graph; LaunchError "node(s) … ``failure``" after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while True:
+        missing = names - monitor.nodes_seen()
+        if not missing or _ended_during_start(processes):
+            return
+        if time.monotonic() > deadline:
+            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(sorted(missing))} {failure}")
+        monitor.spin(0.1)

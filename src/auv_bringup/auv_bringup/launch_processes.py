@@ -1,0 +1,139 @@
+"""auv-launch's node processes: the output directory, one params file per node, starting and stopping them.
+
+Each node the launcher starts is its installed executable (graph.NODES: package and executable, as
+``ros2 run`` finds it) on its own params file in ``<bag>.d/``, logging to ``<bag>.d/logs/<node>.log``, in a
+process group of its own so that a signal reaches all of it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from auv_bringup.graph import NODES
+from auv_bringup.launch_config import Plan
+from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
+from auv_common.ament import executable_path
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    command: list[str]
+    log_path: Path
+    process: subprocess.Popen | None = None
+    log: Any = None
+    interrupted: bool = False
+
+    def start(self, env: dict) -> None:
+        self.log = open(self.log_path, "w")
+        self.process = subprocess.Popen(self.command, env=env, stdout=self.log, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def exit_code(self) -> int | None:
+        return None if self.process is None else self.process.poll()
+
+    def last_line(self) -> str:
+        try:
+            lines = [line.strip() for line in self.log_path.read_text(errors="replace").splitlines() if line.strip()]
+        except OSError:
+            return ""
+        errors = [line for line in lines if "[ERROR]" in line or "error" in line.lower()]
+        return (errors or lines or [""])[-1]
+
+    def interrupt(self) -> None:
+        """SIGINT to the process group, continued first: a stopped process cannot take it."""
+        if self.process is not None and self.process.poll() is None:
+            self.interrupted = True
+            try:
+                os.killpg(self.process.pid, signal.SIGCONT)
+                os.killpg(self.process.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, timeout: float) -> None:
+        """Interrupt (once: a second SIGINT would land in the node's own shutdown), wait, then SIGKILL."""
+        if self.process is None:
+            return
+        if self.process.poll() is None:
+            if not self.interrupted:
+                self.interrupt()
+            try:
+                self.process.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
+        if self.log is not None:
+            self.log.close()
+            self.log = None
+
+
+def prepare_output(bag: Path) -> bool:
+    """The bag's directory and ``<bag>.d/logs/``, and a bag that can be written, before any node starts.
+
+    One line (LaunchError, exit 2) naming the path if not. Returns whether ``<bag>.d`` was created here:
+    a start that fails before any node runs removes it again, as there is nothing in it to look at.
+    """
+    work = bag.with_suffix(".d")
+    created = not work.exists()
+    what = "create the directory"
+    try:
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        what = "write"
+        _probe_writable(bag)
+        what = "create the directory"
+        (work / "logs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LaunchError(EXIT_USAGE, f"--bag {bag}: cannot {what} {exc.filename or bag}: "
+                                      f"{exc.strerror or exc}") from None
+    return created
+
+
+def _probe_writable(path: Path) -> None:
+    """OSError unless ``path`` can be created or replaced (by the recorder); leaves it as it was."""
+    existed = path.exists()
+    with open(path, "ab"):
+        pass
+    if not existed:
+        path.unlink()
+
+
+def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:
+    """One params file per node in ``work`` -- an external node's too, to start it with -- and the processes
+    of the nodes the launcher starts, in the order of graph.NODES."""
+    processes = {}
+    for name, package, executable in NODES:
+        params_file = work / f"{name}.yaml"
+        try:
+            params_file.write_text(yaml.safe_dump({name: {"ros__parameters": plan.params[name]}}, sort_keys=False))
+        except OSError as exc:
+            raise LaunchError(EXIT_USAGE, f"--bag {plan.bag}: cannot write {params_file}: {exc.strerror}") from None
+        if name in plan.external:
+            continue
+        try:
+            path = executable_path(package, executable)
+        except FileNotFoundError as exc:
+            raise LaunchError(EXIT_USAGE, str(exc)) from None
+        processes[name] = NodeProcess(name, [path, "--ros-args", "--params-file", str(params_file)],
+                                      work / "logs" / f"{name}.log")
+    return processes
+
+
+def stop_all(processes: dict[str, NodeProcess]) -> None:
+    """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes.
+    An external node is the user's: it is left running."""
+    order = [name for name in ("simulator", "sonar", "guidance", "controller") if name in processes]
+    for name in order:
+        processes[name].interrupt()
+    for name in order:
+        processes[name].stop(timeout=5.0)
+    if "recorder" in processes:
+        time.sleep(0.2)
+        processes["recorder"].stop(timeout=10.0)
