@@ -129,15 +129,16 @@ def test_the_cores_in_one_process_give_the_graphs_metrics(paper_runs, method):
     """auv_bringup.direct wires the cores as the graph does: the same paper mission (with the same --set, the
     MPC's seeded QP failures included) gives auv-report's metrics to rounding -- the nodes read θ, ψ back from
     the odometry's quaternion, the direct loop does not -- and the same counts and times exactly."""
-    from auv_bringup import report
     from auv_bringup.launch_config import parse_override
+    from auv_bringup.report_data import load_mission
+    from auv_bringup.report_metrics import metrics
 
     code, _, err, bag = paper_runs[method]
     assert code == 0, err[-3000:]
-    graph = report.metrics(report.load_mission(bag)[0])
+    graph = metrics(load_mission(bag)[0])
     sets = [parse_override(value) for flag, value in zip(PAPER_RUNS[method][::2], PAPER_RUNS[method][1::2])
             if flag == "--set"]
-    direct = report.metrics(direct_paper_mission(method, tuple(sets)).mission_data("d"))
+    direct = metrics(direct_paper_mission(method, tuple(sets)).mission_data("d"))
     assert set(direct) == set(graph)
     for name, value in graph.items():
         if isinstance(value, float) and not name.startswith("guidance_step_ms"):  # wall time differs

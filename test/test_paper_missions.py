@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import pytest
 
-from auv_bringup import report
+from auv_bringup.report_claims import OBSTACLE_PENALTIES, OBSTACLE_PENALTY_TOLERANCE, RUDDER_MSE_CUT, evaluate_claims
+from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.scenario import load_scenario
 from conftest import PAPER_SCENARIO, direct_paper_mission
 
@@ -32,7 +33,7 @@ def paper() -> dict[str, dict]:
     results = {}
     for method in METHODS:
         mission = direct_paper_mission(method).mission_data(f"paper-{method}")
-        results[f"paper-{method}"] = {**report.metrics(mission), **report.run_facts(mission, paper=scenario)}
+        results[f"paper-{method}"] = {**metrics(mission), **run_facts(mission, paper=scenario)}
     return results
 
 
@@ -54,13 +55,13 @@ def test_only_the_los_methods_saturate_the_rudder(paper):
 def test_mpc_smc_cuts_the_rudder_mse_by_at_least_the_papers_40_percent(paper):
     mpc = paper["paper-mpc_smc"]["rudder_mse_deg2"]
     for los in ("paper-los_pid", "paper-los_smc"):
-        assert mpc <= (1.0 - report.RUDDER_MSE_CUT) * paper[los]["rudder_mse_deg2"]
+        assert mpc <= (1.0 - RUDDER_MSE_CUT) * paper[los]["rudder_mse_deg2"]
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_the_obstacle_penalties_are_the_papers(paper, method):
     r = paper[f"paper-{method}"]
-    for k, (claimed, tolerance) in enumerate(zip(report.OBSTACLE_PENALTIES, report.OBSTACLE_PENALTY_TOLERANCE)):
+    for k, (claimed, tolerance) in enumerate(zip(OBSTACLE_PENALTIES, OBSTACLE_PENALTY_TOLERANCE, strict=True)):
         penalty = r[f"obstacle_{k + 1}_penalty_m"]
         assert penalty * claimed > 0.0 and abs(penalty - claimed) <= tolerance
 
@@ -73,7 +74,7 @@ def test_errors_converge_on_all_legs_but_at_most_one(paper, method):
 
 
 def test_the_reports_claims_on_these_runs(paper):
-    verdicts = {c.claim: c.verdict for c in report.evaluate_claims(paper)}
+    verdicts = {c.claim: c.verdict for c in evaluate_claims(paper)}
     assert verdicts["MPC+SMC never saturates the rudder; LOS+PID and LOS+SMC do (at leg switches)"] == "reproduced"
     assert verdicts["obstacle penalty y_ed: ≈ +5 m at obstacle 1, ≈ −1 m at obstacle 2"] == "reproduced"
     # the cut is larger than the paper's, so "about 40 %" holds only partly

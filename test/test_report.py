@@ -31,22 +31,29 @@ from visualization_msgs.msg import Marker
 
 from auv_bringup.bag_qos import qos_to_yaml
 from auv_bringup.bag_writer import BagWriter
-from auv_bringup.report import (FACTS, MissionData, evaluate_claims, figure_caption, load_mission, method_bags,
-                                metrics, report_markdown, run_facts, tracking_mask)
+from auv_bringup.report_claims import evaluate_claims, method_bags
+from auv_bringup.report_data import MissionData, load_mission, missing_steps
+from auv_bringup.report_markdown import figure_caption, figure_captions, report_markdown
+from auv_bringup.report_metrics import FACTS, metrics, run_facts, tracking_mask
+from auv_bringup.report_settings import DEFAULT_RATE_BOUNDS
 from auv_bringup.report_verdicts import SCENARIO_TOLERANCE, scenario_mismatch
 from auv_bringup.scenario import load_scenario, load_yaml
 from auv_common import interface, qos
 from auv_common.messages import (avoidance_message, diagnostics_message, joint_state_message, odometry_message,
                                  path_error_message, path_message, setpoint_message, stamp_from_ns)
-from auv_sonar.sonar_node import obstacle_markers
+from auv_model.hull import HullSettings
 from auv_model.world import ObstacleWorld, Sphere
+from auv_sonar.sonar_node import obstacle_markers
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 from test_bag import random_cuts
 
 STEP_NS = 20_000_000           # 0.02 s
 STEPS = 4000                   # 80 s
 GUIDANCE_EVERY = 5             # T = 0.1 s
-FIN_LIMIT = math.radians(25.0)
+DIAGNOSTICS_EVERY = 50         # 1 s, the controller's and the simulator's diagnostics_period
+FIN_LIMIT = math.radians(25.0)  # the default δ_max, the paper's
+RATE_BOUNDS = (0.15, 0.2)      # the MPC's default bounds on q_d, r_d (rad/s)
+HULL = HullSettings()          # the default hull capsule
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 OBSTACLE = Sphere((0.0, 6.0, 5.0), 2.0)       # the vehicle passes 4 m from its surface at t = 40 s
 FAR_OBSTACLE = Sphere((100.0, -50.0, 5.0), 3.0)
@@ -76,7 +83,9 @@ def contact_marker(t: float, obstacle: int, position, penetration: float) -> Mar
 def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
                         waypoints=WAYPOINTS, obstacles=(OBSTACLE, FAR_OBSTACLE), safe_distance: float | None = None,
                         contacts=None, contact_statuses=(), steps: int = STEPS, switch_time: float = 25.0,
-                        drop_commands=()) -> None:
+                        drop_commands=(), fin_limit: float | None = FIN_LIMIT,
+                        hull: HullSettings | None = HULL, rate_bounds: tuple | None = RATE_BOUNDS,
+                        digests=("c0ffee", "c0ffee")) -> None:
     """``corrupted``: every 97th step also carries non-finite odometry, commands, setpoints, path errors and
     avoidance offsets with the same stamps, as a foreign publisher on the graph would leave them in a bag.
 
@@ -84,7 +93,10 @@ def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = Fal
     ``contacts``: None (no /auv/contact topic, as before issue 12) or the (t, obstacle, position, penetration)
     of each contact marker; ``contact_statuses``: the simulator's auv_sim/contact statuses, the same tuples;
     ``steps``, ``switch_time``: the mission's length (0.02 s steps) and when leg 2 begins (s);
-    ``drop_commands``: steps whose commands the bag lacks (a recorder that fell behind)."""
+    ``drop_commands``: steps whose commands the bag lacks (a recorder that fell behind);
+    ``fin_limit``, ``hull``, ``rate_bounds``: what the controller, the simulator and the guidance report on
+    /diagnostics (None: not reported, as by the nodes before they did; the applied angles are saturated at
+    ``fin_limit`` or the default), with ``digests``, the controller's and the simulator's vehicle digest."""
     topics = {interface.ODOMETRY: qos.LOCKSTEP, interface.ACTUATORS: qos.LOCKSTEP,
               interface.ACTUATORS_COMMANDED: qos.LOCKSTEP, interface.PATH_ERROR: qos.LOCKSTEP,
               interface.AVOIDANCE: qos.LOCKSTEP, interface.SETPOINT: qos.LOCKSTEP, interface.PATH: qos.LATCHED,
@@ -102,8 +114,17 @@ def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = Fal
         put(interface.OBSTACLES, obstacle_markers(ObstacleWorld(tuple(obstacles))), 0)
         events = sorted([(round(c[0] * 1e9), "marker", c) for c in contacts or ()]
                         + [(round(c[0] * 1e9), "status", c) for c in contact_statuses])
+        limit = FIN_LIMIT if fin_limit is None else fin_limit
         for k in range(steps):
             t_ns, t = k * STEP_NS, k * 0.02
+            if k % DIAGNOSTICS_EVERY == 0 and fin_limit is not None:  # before the odometry: in any readable cut
+                put(interface.DIAGNOSTICS, diagnostics_message(t_ns, interface.CONTROLLER_STATUS, "controlling", [
+                    ("fin_limit", fin_limit), ("max_propeller_speed", 157.08), ("vehicle_digest", digests[0])]), t_ns)
+            if k % DIAGNOSTICS_EVERY == 0 and hull is not None:
+                put(interface.DIAGNOSTICS, diagnostics_message(t_ns, interface.SIMULATOR_STATUS, "running", [
+                    ("fin_limit", limit), ("vehicle_digest", digests[1]), ("hull_length", hull.length),
+                    ("hull_diameter", hull.diameter), ("hull_nose_ahead_of_origin", hull.nose_ahead_of_origin)]),
+                    t_ns)
             put(interface.ODOMETRY, odometry_message([t - 40.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0, 0, 0, 0], t_ns), t_ns)
             while events and events[0][0] <= t_ns:
                 _, kind, (when, obstacle, position, penetration) = events.pop(0)
@@ -126,13 +147,15 @@ def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = Fal
                     ("leg", leg), ("complete", False), ("step_ms", step_ms), ("stability_value", -1.0),
                     ("stability_inactive_steps", k // GUIDANCE_EVERY), ("stability_exact_steps", 2),
                     ("stability_capped_steps", 3), ("stability_constraint_max", 0.25), ("qp_failures", 0)]
-                    + ([("safe_distance", safe_distance)] if safe_distance is not None else [])), t_ns)
+                    + ([("safe_distance", safe_distance)] if safe_distance is not None else [])
+                    + ([("max_pitch_rate", rate_bounds[0]), ("max_yaw_rate", rate_bounds[1])] if rate_bounds else [])),
+                    t_ns)
             # 30° commanded for the first 10 % of the steps (saturated to 25°), 10° after; stern plane −20°
             rudder = math.radians(30.0 if k < STEPS // 10 else 10.0)
             stern = math.radians(-20.0)
             if k not in drop_commands:
                 put(interface.ACTUATORS_COMMANDED, joint_state_message(1000.0, stern, rudder, t_ns), t_ns)
-                put(interface.ACTUATORS, joint_state_message(150.0, stern, min(rudder, FIN_LIMIT), t_ns), t_ns)
+                put(interface.ACTUATORS, joint_state_message(150.0, max(stern, -limit), min(rudder, limit), t_ns), t_ns)
             if corrupted and k % 97 == 0:
                 nan = math.nan
                 put(interface.ODOMETRY, odometry_message([nan, 0.0, 5.0, 0.0, 0.0, 1.0, 0, 0, 0, 0], t_ns), t_ns)
@@ -612,9 +635,10 @@ def test_a_centre_of_buoyancy_inside_an_obstacle_is_a_collision_without_any_cont
 
 
 def test_every_obstacle_gets_a_close_up_with_the_path_every_track_and_the_safe_distance(tmp_path):
+    import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
-    from auv_bringup.report_figures import path_figure, plt
+    from auv_bringup.report_figures import path_figure
 
     obstacles = (OBSTACLE, FAR_OBSTACLE, THIRD_OBSTACLE)
     missions = []
@@ -682,7 +706,10 @@ def test_the_published_paper_report_is_what_the_report_makes_of_its_metrics():
             r.setdefault(key, {"scenario": "paper", "safe_distance_m": PAPER.safe_distance, "collision": False,
                                "contacts": 0}.get(key))
     published = (REPO / "docs" / "report" / "report.md").read_text()
-    made = report_markdown(results, evaluate_claims(results), ["fig3", "fig4", "fig5", "fig6"]) + "\n"
+    # the paper's runs: its two obstacles, the default fin limit
+    names = ("fig3", "fig4", "fig5", "fig6")
+    captions = {name: figure_caption(name, len(PAPER.obstacles), [FIN_LIMIT]) for name in names}
+    made = report_markdown(results, evaluate_claims(results), captions) + "\n"
 
     def without_safety(text: str) -> str:
         if "## Collision and clearance" not in text:
@@ -712,13 +739,11 @@ def test_the_hull_inside_an_obstacle_is_a_collision_while_the_centre_of_buoyancy
 
 
 def test_steps_missing_from_a_bag_are_counted_never_silently_averaged_over():
-    from auv_bringup.report import _missing_steps
-
     step = 20_000_000
     full = [k * step for k in range(100)]
-    assert _missing_steps(full) == 0
-    assert _missing_steps(full[:40] + full[43:70] + full[71:]) == 4
-    assert _missing_steps(full[:2]) == 0
+    assert missing_steps(full) == 0
+    assert missing_steps(full[:40] + full[43:70] + full[71:]) == 4
+    assert missing_steps(full[:2]) == 0
 
 
 def test_a_bag_with_holes_in_its_command_stream_gets_a_notice(tmp_path):
@@ -726,3 +751,150 @@ def test_a_bag_with_holes_in_its_command_stream_gets_a_notice(tmp_path):
     write_synthetic_bag(path, safe_distance=2.0, drop_commands=range(500, 510))
     _, notice = load_mission(path)
     assert notice is not None and "10 controller step(s) missing" in notice
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the report judges a run by the settings it used: its fin limit, its hull, its MPC bounds (from the nodes'
+# /diagnostics, else the launcher's params files beside the bag, else the default and one warning line); the
+# controller's vehicle against the simulator's
+
+NARROW_LIMIT = math.radians(15.0)  # the stern plane's −20° is beyond it on every step, the rudder's 30° too
+THIN_HULL = HullSettings(diameter=0.05)  # GRAZE's 0.05 m leaves it 0.025 m of clearance, the default's -0.0455 m
+
+
+def write_params(bag: Path, node: str, parameters: dict) -> None:
+    """``<bag>.d/<node>.yaml`` as auv-launch writes it (only ``parameters`` in it)."""
+    bag.with_suffix(".d").mkdir(exist_ok=True)
+    (bag.with_suffix(".d") / f"{node}.yaml").write_text(yaml.safe_dump({node: {"ros__parameters": parameters}}))
+
+
+def limit_lines(ax) -> list[float]:
+    """The y of the black horizontal lines (the limits) of a figure's axes, sorted."""
+    return sorted(line.get_ydata()[0] for line in ax.get_lines() if line.get_color() == "k")
+
+
+def test_saturation_and_fig5_take_the_fin_limit_the_run_recorded(tmp_path):
+    recorded, beside = tmp_path / "recorded-mpc_smc.mcap", tmp_path / "beside-los_pid.mcap"
+    write_synthetic_bag(recorded, fin_limit=NARROW_LIMIT)  # in the controller's /diagnostics
+    write_synthetic_bag(beside, fin_limit=None)            # not: in the controller's params file beside the bag
+    write_params(beside, "controller", {"vehicle": {"fin_limit": NARROW_LIMIT}})
+    out = tmp_path / "report"
+    done = run_report(str(recorded), str(beside), "--out", str(out))
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    results = json.loads((out / "metrics.json").read_text())
+    for r in results.values():  # against 25°: 0.1 and 0.0
+        assert r["rudder_saturation_rate"] == pytest.approx(0.1) and r["sternplane_saturation_rate"] == 1.0
+    assert "### Fig. 5: propeller speed, stern-plane and rudder angles (±15° limits dashed)" in \
+        (out / "report.md").read_text()
+
+
+def test_fig5_draws_the_limit_of_each_run_and_its_caption_names_them():
+    import matplotlib.pyplot as plt
+
+    from auv_bringup.report_figures import actuator_figure
+
+    t = np.arange(3) * 0.02
+    runs = [MissionData(f"run-{k}", t, np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((3, 5)), np.zeros((3, 3)),
+                        np.zeros((3, 3)), np.zeros((3, 5)), np.zeros(3), np.zeros((3, 3)), np.ones(3, dtype=int),
+                        fin_limit=limit) for k, limit in enumerate((NARROW_LIMIT, math.radians(13.6), NARROW_LIMIT))]
+    fig = actuator_figure(runs)
+    try:
+        assert limit_lines(fig.axes[1]) == limit_lines(fig.axes[2]) == pytest.approx([-15.0, -13.6, 13.6, 15.0])
+        assert {"±15° limit", "±13.6° limit"} <= set(fig.axes[2].get_legend_handles_labels()[1])
+    finally:
+        plt.close(fig)
+    assert "(±15°, ±13.6° limits dashed)" in figure_captions(runs)["fig5"]
+
+
+@pytest.mark.parametrize("source", ["diagnostics", "params file"])
+def test_the_hull_clearance_is_that_of_the_hull_the_run_recorded(tmp_path, source):
+    path = tmp_path / "thin-mpc_smc.mcap"
+    write_synthetic_bag(path, obstacles=(GRAZE,), safe_distance=2.0, contacts=[],
+                        hull=THIN_HULL if source == "diagnostics" else None)
+    if source == "params file":
+        write_params(path, "simulator", {"hull": {"length": 1.33, "diameter": 0.05, "nose_ahead_of_origin": 0.611}})
+    mission, _ = load_mission(path)
+    assert mission.hull == THIN_HULL and mission.warnings == ()
+    r = results_of(mission)["thin-mpc_smc"]
+    assert r["min_hull_clearance_m"] == pytest.approx(0.05 - 0.025, abs=1e-4) and r["collision"] is False
+
+
+@pytest.mark.parametrize("source, expected", [("diagnostics", (0.3, 0.4)), ("params file", (0.3, 0.4)),
+                                              ("the LOS law's zeros", None), ("a LOS params file", None)])
+def test_fig6_draws_the_mpc_bounds_the_run_recorded(tmp_path, source, expected):
+    import matplotlib.pyplot as plt
+
+    from auv_bringup.report_figures import velocity_figure
+
+    path = tmp_path / "bounds-mpc_smc.mcap"
+    write_synthetic_bag(path, rate_bounds={"diagnostics": (0.3, 0.4), "the LOS law's zeros": (0.0, 0.0)}.get(source))
+    if source == "params file":
+        write_params(path, "guidance", {"method": "mpc", "mpc": {"max_pitch_rate": 0.3, "max_yaw_rate": 0.4}})
+    if source == "a LOS params file":  # the MPC's section is there, unused
+        write_params(path, "guidance", {"method": "los", "mpc": {"max_pitch_rate": 0.3, "max_yaw_rate": 0.4}})
+    mission, _ = load_mission(path)
+    assert mission.rate_bounds == expected and mission.warnings == ()
+    fig = velocity_figure([mission])
+    try:
+        q, r = (next(ax for ax in fig.axes if ax.get_ylabel() == label) for label in ("q (rad/s)", "r (rad/s)"))
+        assert limit_lines(q) == ([-0.3, 0.3] if expected else [])
+        assert limit_lines(r) == ([-0.4, 0.4] if expected else [])
+    finally:
+        plt.close(fig)
+
+
+def test_a_run_that_records_none_of_them_gets_the_defaults_and_says_so_in_one_line(tmp_path):
+    path = tmp_path / "old-mpc_smc.mcap"
+    write_synthetic_bag(path, fin_limit=None, hull=None, rate_bounds=None)
+    mission, _ = load_mission(path)
+    assert (mission.fin_limit, mission.hull, mission.rate_bounds) == (FIN_LIMIT, HULL, DEFAULT_RATE_BOUNDS)
+    out = tmp_path / "report"
+    done = run_report(str(path), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"auv-report: warning: {path}: records no fin limit, hull or "
+                                                   "MPC rate bounds"), lines
+    assert "default fin limit ±25°, hull 1.33 m × 0.191 m" in lines[0] and "±0.15 rad/s on q_d" in lines[0]
+    assert_metrics(json.loads((out / "metrics.json").read_text())["old-mpc_smc"])
+    assert lines[0].removeprefix("auv-report: ") in (out / "report.md").read_text()
+
+
+def test_a_controller_vehicle_other_than_the_simulators_is_one_warning_line(tmp_path):
+    path, same = tmp_path / "other-mpc_smc.mcap", tmp_path / "same-mpc_smc.mcap"
+    write_synthetic_bag(path, digests=("0123456789ab", "ba9876543210"))
+    write_synthetic_bag(same)
+    assert load_mission(same)[0].vehicle_digests == {"controller": "c0ffee", "simulator": "c0ffee"}
+    out = tmp_path / "report"
+    done = run_report(str(path), str(same), "--out", str(out))
+    assert done.returncode == 0, done.stderr  # a warning: a nominal model other than the plant may be deliberate
+    lines = done.stderr.strip().splitlines()
+    assert lines == [f"auv-report: warning: {path}: the controller's vehicle (digest 0123456789ab) is not the "
+                     "simulator's (ba9876543210): the controllers' nominal model was not the plant"]
+    assert lines[0].removeprefix("auv-report: ") in (out / "report.md").read_text()
+
+
+def test_the_reports_default_mpc_bounds_are_the_mpcs():
+    from auv_guidance.mpc import MpcSettings
+
+    assert DEFAULT_RATE_BOUNDS == (MpcSettings().max_pitch_rate, MpcSettings().max_yaw_rate)
+
+
+def test_the_report_imports_neither_the_simulator_nor_the_guidance_nor_numba_and_only_its_figures_plot(bag,
+                                                                                                      tmp_path):
+    """In a fresh interpreter: the report's modules import no matplotlib (the figures' pyplot only when they
+    plot), and a whole report, figures included, loads neither auv_sim, auv_guidance nor numba."""
+    script = f"""
+import importlib, sys
+for name in ("report", "report_data", "report_settings", "report_metrics", "report_verdicts", "report_claims",
+             "report_markdown"):
+    importlib.import_module("auv_bringup." + name)
+assert "matplotlib" not in sys.modules, "matplotlib imported"
+importlib.import_module("auv_bringup.report_figures")
+assert "matplotlib.pyplot" not in sys.modules, "pyplot imported by report_figures"
+from auv_bringup.report import main
+assert main([{str(bag)!r}, "--out", {str(tmp_path / "out")!r}]) == 0
+loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("auv_sim", "auv_guidance", "numba"))
+assert not loaded, loaded
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert done.returncode == 0, done.stderr[-3000:]

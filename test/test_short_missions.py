@@ -25,8 +25,8 @@ import functools
 
 import pytest
 
-from auv_bringup import report
 from auv_bringup.direct import run_direct
+from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.scenario import parse_scenario
 from conftest import PARAMS_FILE
 
@@ -49,7 +49,7 @@ SCENARIO = parse_scenario({
 def mission(method: str) -> dict:
     """The report's metrics and facts of the short mission with ``method`` (run once per method)."""
     data = run_direct(SCENARIO, method, PARAMS_FILE).mission_data(f"short-{method}")
-    return {**report.metrics(data), **report.run_facts(data)}
+    return {**metrics(data), **run_facts(data)}
 
 
 @pytest.mark.parametrize("method", METHODS)

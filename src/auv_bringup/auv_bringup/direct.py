@@ -49,13 +49,13 @@ class DirectResult:
         return bool(self.contacts)
 
     def mission_data(self, name: str):
-        """The run as auv-report's :class:`~auv_bringup.report.MissionData`, as a bag of the same run would
-        give it (the controller's 0.02 s grid, guidance outputs held from their last update), so that the
-        report's own metrics and claims judge it."""
-        from auv_bringup import report
+        """The run as auv-report's :class:`~auv_bringup.report_data.MissionData`, as a bag of the same run would
+        give it (the controller's 0.02 s grid, guidance outputs held from their last update, the settings the
+        cores used), so that the report's own metrics and claims judge it."""
+        from auv_bringup.report_data import Contact, MissionData
 
         r = self.record
-        return report.MissionData(
+        return MissionData(
             name=name, t=r["t"], position=r["state"][:, 0:3], attitude=r["state"][:, 3:5],
             velocity=r["state"][:, 5:10], actuators=r["applied"], commanded=r["commanded"],
             path_error=r["path_error"], cross_offset=r["cross_offset"], setpoint=r["setpoint"], leg=r["leg"],
@@ -63,9 +63,10 @@ class DirectResult:
             completion_time=self.end_time if self.completed else None, step_ms=r["step_ms"],
             stability_time=r["stability_time"], stability_value=r["stability_value"],
             guidance_counters=r["counters"], truncated=False,
-            contacts=[report.Contact(c.time_ns / NANOSECONDS, c.obstacle, np.array(c.point), c.penetration)
+            contacts=[Contact(c.time_ns / NANOSECONDS, c.obstacle, np.array(c.point), c.penetration)
                       for c in self.contacts],
-            safe_distance=r["safe_distance"])
+            safe_distance=r["safe_distance"], fin_limit=r["fin_limit"], hull=r["hull"], rate_bounds=r["rate_bounds"],
+            vehicle_digests=r["vehicle_digests"])
 
 
 def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
@@ -171,7 +172,11 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
                       for o in scenario.obstacles],
         "step_ms": np.array(step_ms), "stability_time": stability_array[:, 0],
         "stability_value": stability_array[:, 1], "counters": counters,
-        "safe_distance": s["guidance"][4].safe_distance,
+        "safe_distance": s["guidance"][4].safe_distance, "fin_limit": controller.vehicle.fin_limit,
+        "hull": sim.contacts.capsule.hull,
+        "rate_bounds": (guidance.mpc.settings.max_pitch_rate, guidance.mpc.settings.max_yaw_rate)
+        if guidance.mpc is not None else None,
+        "vehicle_digests": {"controller": controller.vehicle.digest(), "simulator": sim.plant.vehicle.digest()},
     }
     return DirectResult(
         completed=complete, end_time=sim.time_ns / NANOSECONDS, contacts=list(sim.contacts.contacts),

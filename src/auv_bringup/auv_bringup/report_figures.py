@@ -1,23 +1,24 @@
-"""The report's figures, one PNG per figure of the paper (Yao et al. 2020, Figs. 3-6), every bag overlaid.
+"""The report's figures, one per figure of the paper (Yao et al. 2020, Figs. 3-6), every bag overlaid.
 
-NED throughout: horizontal views put η (east) on x and ξ (north) on y; depth ζ increases downwards.
+NED throughout: horizontal views put η (east) on x and ξ (north) on y; depth ζ increases downwards. The limit
+lines are the runs' own: the fin limit each run's controller used, the MPC's bounds each run's guidance had.
+
+The only report module that plots: pyplot is imported when a figure is made, not at import, so that the caller
+(the auv-report command) chooses the backend first.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
-import matplotlib
+import numpy as np
+from matplotlib.patches import Circle, FancyBboxPatch
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle, FancyBboxPatch  # noqa: E402
-
-from auv_bringup.report import MissionData, figure_caption  # noqa: E402
+from auv_bringup.report_data import MissionData, distinct_fin_limits, distinct_obstacles, in_mission, same_obstacle
+from auv_bringup.report_settings import fin_limit_text
 
 ZOOM_HALF_WIDTH = 20.0  # m, around an obstacle's centre in the close-ups (at least; more for a large obstacle)
 ZOOM_MARGIN = 5.0       # m, beyond an obstacle's safe-distance ring in its close-up
@@ -30,26 +31,16 @@ def _colour(index: int) -> str:
     return f"C{index % 10}"
 
 
-def _mission(data: MissionData) -> np.ndarray:
-    return data.t <= data.end_time + 1e-9
+def _pyplot():
+    import matplotlib.pyplot as plt
 
-
-def _same_obstacle(a, b) -> bool:
-    return a[0] == b[0] and np.allclose(a[1], b[1], atol=1e-6) and np.allclose(a[2], b[2], atol=1e-6)
-
-
-def _obstacles(missions: Sequence[MissionData]) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Every obstacle of every bag, each once, in the order of the first bag that has it (one scenario: its)."""
-    result = []
-    for m in missions:
-        result += [o for o in m.obstacles if not any(_same_obstacle(o, seen) for seen in result)]
-    return result
+    return plt
 
 
 def _safe_distances(missions: Sequence[MissionData], obstacle) -> list[float]:
     """The safe distances of the bags that have ``obstacle`` (one, unless the bags disagree)."""
     found = {m.safe_distance for m in missions if m.safe_distance is not None
-             and any(_same_obstacle(obstacle, o) for o in m.obstacles)}
+             and any(same_obstacle(obstacle, o) for o in m.obstacles)}
     return sorted(found)
 
 
@@ -58,7 +49,7 @@ def _waypoints(missions: Sequence[MissionData]) -> np.ndarray:
 
 
 def _draw_circles(ax, obstacles, horizontal: bool) -> None:
-    for shape, centre, size in obstacles:
+    for _, centre, size in obstacles:
         radius = 0.5 * size[0]
         xy = (centre[1], centre[0]) if horizontal else (centre[0], centre[2])
         ax.add_patch(Circle(xy, radius, color=OBSTACLE_COLOUR, alpha=0.35, lw=1))
@@ -85,9 +76,9 @@ def closeup_grid(count: int) -> tuple[int, int]:
 def path_figure(missions: Sequence[MissionData]):
     """Fig. 3: 3-D path, horizontal projection, one close-up per obstacle (the path, every bag's track, the
     safe-distance outline, the contacts), vertical projection. Returns the figure (the caller closes it)."""
-    obstacles = _obstacles(missions)
+    obstacles = distinct_obstacles(missions)
     rows, columns = closeup_grid(len(obstacles))
-    fig = plt.figure(figsize=(15 + 5 * (columns - 1), 5 * max(rows, 2)))  # each close-up about 5 in tall
+    fig = _pyplot().figure(figsize=(15 + 5 * (columns - 1), 5 * max(rows, 2)))  # each close-up about 5 in tall
     grid = fig.add_gridspec(2, 3, width_ratios=(1.3, 1.0, 1.0 * columns))
     ax3d = fig.add_subplot(grid[0, 0], projection="3d")
     ax_v = fig.add_subplot(grid[1, 0])
@@ -96,7 +87,7 @@ def path_figure(missions: Sequence[MissionData]):
     zooms = [fig.add_subplot(cells[i % rows, i // rows]) for i in range(max(len(obstacles), 1))]
     waypoints = _waypoints(missions)
     for index, m in enumerate(missions):
-        p = m.position[_mission(m)]
+        p = m.position[in_mission(m)]
         kw = dict(color=_colour(index), lw=1.2, label=m.name)
         ax3d.plot(p[:, 1], p[:, 0], p[:, 2], **kw)
         ax_h.plot(p[:, 1], p[:, 0], **kw)
@@ -111,7 +102,7 @@ def path_figure(missions: Sequence[MissionData]):
         for ax in zooms:
             ax.plot(w[:, 1], w[:, 0], "k--o", ms=4, lw=0.7, label="waypoints")
     u, v = np.mgrid[0:2 * math.pi:24j, 0:math.pi:12j]
-    for shape, centre, size in obstacles:
+    for _, centre, size in obstacles:
         r = 0.5 * size[0]
         ax3d.plot_surface(centre[1] + r * np.cos(u) * np.sin(v), centre[0] + r * np.sin(u) * np.sin(v),
                           centre[2] + r * np.cos(v), color=OBSTACLE_COLOUR, alpha=0.4, linewidth=0)
@@ -155,69 +146,68 @@ def path_figure(missions: Sequence[MissionData]):
     return fig
 
 
-def figure_path(missions: Sequence[MissionData], path: Path) -> None:
-    """Fig. 3 (:func:`path_figure`) as a PNG."""
-    fig = path_figure(missions)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-
-
 def _time_panels(rows: int, title: str):
-    fig, axes = plt.subplots(rows, 1, figsize=(11, 2.4 * rows), sharex=True)
+    fig, axes = _pyplot().subplots(rows, 1, figsize=(11, 2.4 * rows), sharex=True)
     fig.suptitle(title)
     return fig, np.atleast_1d(axes)
 
 
-def _finish(fig, axes, path: Path) -> None:
+def _finish(fig, axes):
     for ax in axes:
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=7)
     axes[-1].set_xlabel("t (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    return fig
 
 
-def figure_errors(missions: Sequence[MissionData], path: Path) -> None:
+def _limit_lines(ax, limits: Sequence[tuple[float, str]]) -> None:
+    """±value, dashed and labelled, for each (value, label) of ``limits`` (one, unless the runs differ)."""
+    for (value, label), style in zip(limits, itertools.cycle(("--", ":", "-."))):
+        for sign in (1, -1):
+            ax.axhline(sign * value, color="k", ls=style, lw=0.8, label=label if sign > 0 else None)
+
+
+def error_figure(missions: Sequence[MissionData]):
     """Fig. 4: y_e with the penalty y_ed, z_e, θ_e and ψ_e against time."""
     fig, axes = _time_panels(4, "path-following errors")
     for index, m in enumerate(missions):
-        keep = _mission(m)
+        keep = in_mission(m)
         t, e, colour = m.t[keep], m.path_error[keep], _colour(index)
         axes[0].plot(t, e[:, 1], color=colour, lw=1, label=f"{m.name} y_e")
         axes[0].plot(t, m.cross_offset[keep], color=colour, lw=1, ls="--", label=f"{m.name} y_ed")
         axes[1].plot(t, e[:, 2], color=colour, lw=1, label=m.name)
         axes[2].plot(t, np.degrees(e[:, 3]), color=colour, lw=1, label=m.name)
         axes[3].plot(t, np.degrees(e[:, 4]), color=colour, lw=1, label=m.name)
-    for ax, label in zip(axes, ("y_e, y_ed (m)", "z_e (m)", "θ_e (deg)", "ψ_e (deg)")):
+    for ax, label in zip(axes, ("y_e, y_ed (m)", "z_e (m)", "θ_e (deg)", "ψ_e (deg)"), strict=True):
         ax.set_ylabel(label)
-    _finish(fig, axes, path)
+    return _finish(fig, axes)
 
 
-def figure_actuators(missions: Sequence[MissionData], path: Path, fin_limit: float) -> None:
-    """Fig. 5: propeller speed, stern-plane and rudder angles, with the fin limits."""
+def actuator_figure(missions: Sequence[MissionData]):
+    """Fig. 5: propeller speed, stern-plane and rudder angles, with the fin limit of each run."""
     fig, axes = _time_panels(3, "actuators (applied)")
     for index, m in enumerate(missions):
-        keep = _mission(m)
+        keep = in_mission(m)
         t, a, colour = m.t[keep], m.actuators[keep], _colour(index)
         axes[0].plot(t, a[:, 0], color=colour, lw=1, label=m.name)
         axes[1].plot(t, np.degrees(a[:, 1]), color=colour, lw=1, label=m.name)
         axes[2].plot(t, np.degrees(a[:, 2]), color=colour, lw=1, label=m.name)
-    limit = math.degrees(fin_limit)
+    limits = distinct_fin_limits(missions)
     for ax in axes[1:]:
-        for sign in (1, -1):
-            ax.axhline(sign * limit, color="k", ls="--", lw=0.8, label=f"±{limit:.0f}° limit" if sign > 0 else None)
-    for ax, label in zip(axes, ("n_p (rad/s)", "δ_s (deg)", "δ_r (deg)")):
+        _limit_lines(ax, [(math.degrees(limit), f"{fin_limit_text(limit)} limit") for limit in limits])
+    for ax, label in zip(axes, ("n_p (rad/s)", "δ_s (deg)", "δ_r (deg)"), strict=True):
         ax.set_ylabel(label)
-    _finish(fig, axes, path)
+    return _finish(fig, axes)
 
 
-def figure_velocities(missions: Sequence[MissionData], path: Path, rate_bounds: tuple[float, float]) -> None:
-    """Fig. 6: u, v, w; q and r against q_d and r_d and the MPC bounds; the stability-constraint value."""
+def velocity_figure(missions: Sequence[MissionData]):
+    """Fig. 6: u, v, w; q and r against q_d and r_d and the MPC bounds of the runs that had them; the
+    stability-constraint value."""
     fig, axes = _time_panels(6, "velocities, rate setpoints and the stability constraint")
     for index, m in enumerate(missions):
-        keep = _mission(m)
+        keep = in_mission(m)
         t, nu, sp, colour = m.t[keep], m.velocity[keep], m.setpoint[keep], _colour(index)
         axes[0].plot(t, nu[:, 0], color=colour, lw=1, label=f"{m.name} u")
         axes[0].plot(t, sp[:, 0], color=colour, lw=0.8, ls=":", label=f"{m.name} u_d")
@@ -230,21 +220,23 @@ def figure_velocities(missions: Sequence[MissionData], path: Path, rate_bounds: 
         if m.stability_time.size:
             s_keep = m.stability_time <= m.end_time + 1e-9
             axes[5].plot(m.stability_time[s_keep], m.stability_value[s_keep], color=colour, lw=1, label=m.name)
-    for ax, bound, name in ((axes[3], rate_bounds[0], "q"), (axes[4], rate_bounds[1], "r")):
-        for sign in (1, -1):
-            ax.axhline(sign * bound, color="k", ls="--", lw=0.8,
-                       label=f"MPC bound ±{bound:g} rad/s" if sign > 0 else None)
-    for ax, label in zip(axes, ("u (m/s)", "v (m/s)", "w (m/s)", "q (rad/s)", "r (rad/s)", "stability value")):
+    bounds = [m.rate_bounds for m in missions if m.rate_bounds is not None]
+    for ax, column in ((axes[3], 0), (axes[4], 1)):
+        _limit_lines(ax, [(bound, f"MPC bound ±{bound:g} rad/s") for bound in dict.fromkeys(b[column] for b in bounds)])
+    labels = ("u (m/s)", "v (m/s)", "w (m/s)", "q (rad/s)", "r (rad/s)", "stability value")
+    for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
-    _finish(fig, axes, path)
+    return _finish(fig, axes)
 
 
-def write_figures(missions: Sequence[MissionData], out: Path, fin_limit: float,
-                  rate_bounds: tuple[float, float]) -> dict[str, str]:
-    """fig3.png ... fig6.png under ``out``; returns {name: caption}."""
-    figure_path(missions, out / "fig3.png")
-    figure_errors(missions, out / "fig4.png")
-    figure_actuators(missions, out / "fig5.png", fin_limit)
-    figure_velocities(missions, out / "fig6.png", rate_bounds)
-    obstacles = len(_obstacles(missions))
-    return {name: figure_caption(name, obstacles) for name in ("fig3", "fig4", "fig5", "fig6")}
+FIGURE_MAKERS = {"fig3": path_figure, "fig4": error_figure, "fig5": actuator_figure, "fig6": velocity_figure}
+
+
+def write_figures(missions: Sequence[MissionData], out: Path) -> list[str]:
+    """fig3.png ... fig6.png under ``out``; returns their names."""
+    plt = _pyplot()
+    for name, figure in FIGURE_MAKERS.items():
+        fig = figure(missions)
+        fig.savefig(out / f"{name}.png", dpi=DPI)
+        plt.close(fig)
+    return list(FIGURE_MAKERS)

@@ -11,7 +11,7 @@ judged by :func:`general_verdicts` instead.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -42,7 +42,7 @@ def scenario_mismatch(waypoints: np.ndarray, obstacles: Sequence[tuple[str, np.n
         reasons.append(f"{len(obstacles)} obstacle{'' if len(obstacles) == 1 else 's'}, the paper's "
                        f"{len(paper.obstacles)}")
     else:
-        for number, ((shape, centre, size), theirs) in enumerate(zip(obstacles, paper.obstacles), start=1):
+        for number, ((shape, centre, size), theirs) in enumerate(zip(obstacles, paper.obstacles, strict=True), start=1):
             same = shape == "sphere" and np.all(np.abs(np.asarray(centre) - theirs.center) <= SCENARIO_TOLERANCE) \
                 and abs(0.5 * float(size[0]) - theirs.radius) <= SCENARIO_TOLERANCE
             if not same:

@@ -1,0 +1,136 @@
+"""report.md and the README's report block: the collision banners, the collision and clearance lines, the metrics
+side by side, the paper's claims beside ours, the general verdicts, the figures and their captions.
+
+Text only, from the runs' metrics (metrics.json), the claims and the figures' captions; no bag, no plotting.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+from auv_bringup import report_verdicts as verdicts
+from auv_bringup.report_claims import Claim, fmt
+from auv_bringup.report_data import MissionData, distinct_fin_limits, distinct_obstacles
+from auv_bringup.report_metrics import FACTS, SETTLING_TIME
+from auv_bringup.report_settings import fin_limit_text
+
+FIGURES = {
+    "fig3": "Fig. 3: the path in 3-D, its horizontal projection, {closeups}, its vertical projection",
+    "fig4": "Fig. 4: lateral error y_e and penalty y_ed, vertical error z_e, pitch and yaw errors",
+    "fig5": "Fig. 5: propeller speed, stern-plane and rudder angles ({limits} limits dashed)",
+    "fig6": "Fig. 6: surge, sway, heave; pitch and yaw rates against their setpoints and the MPC bounds; "
+            "the stability-constraint value",
+}
+# the metrics measured on the tracking windows (tracking_mask), and the share of the mission those cover
+TRACKING_METRICS = ("cross_track_rms_m", "vertical_rms_m", "max_cross_track_m", "max_vertical_m")
+TRACKED_FRACTION = "tracked_fraction"
+README_START, README_END = "<!-- report:start -->", "<!-- report:end -->"
+PUBLISHED = ("report.md", "metrics.json", "fig3.png", "fig4.png", "fig5.png", "fig6.png")
+
+
+def figure_caption(name: str, obstacles: int = 2, fin_limits: Sequence[float] = ()) -> str:
+    """The caption of a figure; Fig. 3 names its close-ups, one per obstacle, Fig. 5 the runs' fin limits (rad)."""
+    closeups = {0: "no obstacle to close up on", 1: "the obstacle close up", 2: "both obstacles close up"}
+    closeup = closeups.get(obstacles, f"all {obstacles} obstacles close up")
+    limits = ", ".join(fin_limit_text(limit) for limit in fin_limits) or "the fin"
+    return FIGURES.get(name, name).replace("{closeups}", closeup).replace("{limits}", limits)
+
+
+def figure_captions(missions: Sequence[MissionData]) -> dict[str, str]:
+    """{name: caption} of the report's figures of ``missions``."""
+    obstacles, limits = len(distinct_obstacles(missions)), distinct_fin_limits(missions)
+    return {name: figure_caption(name, obstacles, limits) for name in FIGURES}
+
+
+def _metric_cell(r: dict, key: str) -> str:
+    if r.get("no_tracking_window"):
+        if key in TRACKING_METRICS:
+            return "no tracking window"
+        if key == TRACKED_FRACTION:
+            return f"{fmt(r.get(key), 4)}: {verdicts.tracking_note(SETTLING_TIME)}"
+    return fmt(r.get(key), 4)
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: Mapping[str, str] | Iterable[str],
+                    notices: Sequence[str] = ()) -> str:
+    """report.md: any collision first, the collision and clearance of each paper-scenario run, the metrics side by
+    side, the paper's claims beside ours (judged on the paper-scenario runs only), the general verdicts of the
+    runs of other scenarios, the figures (``figures``: name -> caption, or names)."""
+    names = list(results)
+    paper = [n for n in names if results[n].get("scenario") == "paper"]
+    other = [n for n in names if n not in paper]
+    keys = [key for key in dict.fromkeys(key for r in results.values() for key in r) if key not in FACTS]
+    lines = ["# auv-pathfollow report", ""]
+    banners = [b for b in (verdicts.collision_banner(n, results[n]) for n in names) if b]
+    for banner in banners:  # each its own quote: one after another, they would run into one paragraph
+        lines += [f"> {banner}", ""]
+    lines += ["Metrics of SPEC §11 over each recorded mission at the controller's 0.02 s rate; tracking errors "
+              f"exclude the first {SETTLING_TIME:g} s, the {SETTLING_TIME:g} s after each leg switch, avoidance "
+              f"(y_ed ≠ 0) and the {SETTLING_TIME:g} s after each release.", ""]
+    if notices:
+        lines += [f"> {notice}" for notice in notices] + [""]
+    if paper:
+        lines += ["## Collision and clearance", ""] + [verdicts.safety_line(n, results[n]) for n in paper] + [""]
+    lines += ["## Metrics", "", "| metric | " + " | ".join(names) + " |",
+              "|---|" + "---:|" * len(names)]
+    for key in keys:
+        lines.append(f"| `{key}` | " + " | ".join(_cell(_metric_cell(results[n], key)) for n in names) + " |")
+    if paper:
+        lines += ["", "## The paper's claims", "", "| claim | paper | ours | verdict |", "|---|---|---|---|"]
+        for c in claims:
+            cells = (_cell(cell) for cell in (c.claim, c.paper, c.ours))
+            lines.append("| " + " | ".join(cells) + f" | **{c.verdict}** |")
+        if other:
+            lines += ["", "Judged on " + ", ".join(f"`{n}`" for n in paper) + " only: the other runs are not of "
+                      "the paper's scenario (see the general verdicts)."]
+    if other:
+        lines += ["", "## General verdicts", "",
+                  "Not of the paper's scenario (its waypoints, obstacles and safe distance), so the paper's claims "
+                  "are not judged on these runs:", ""]
+        lines += [f"- `{n}`: {results[n].get('scenario_note') or 'not recognised'}" for n in other]
+        columns = verdicts.GENERAL_COLUMNS
+        lines += ["", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+        for n in other:
+            lines.append("| " + " | ".join(_cell(cell) for cell in verdicts.general_verdicts(n, results[n])) + " |")
+    lines += ["", "## Figures", ""]
+    captions = figures if isinstance(figures, Mapping) else {name: figure_caption(name) for name in figures}
+    for name, caption in captions.items():
+        lines += [f"### {caption}", "", f"![{name}]({name}.png)", ""]
+    return "\n".join(lines)
+
+
+def publish(out: Path, target: Path, readme: Path | None) -> None:
+    """Copy report.md, metrics.json and the figures to ``target``; refresh the README's report block."""
+    import shutil
+
+    target.mkdir(parents=True, exist_ok=True)
+    for name in PUBLISHED:
+        shutil.copyfile(out / name, target / name)
+    if readme is None:
+        return
+    text = readme.read_text(encoding="utf-8")
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{readme} has no {README_START} … {README_END} block")
+    report = (out / "report.md").read_text(encoding="utf-8")
+    head, *parts = re.split(r"^## ", report, flags=re.M)
+    sections = {part.split("\n", 1)[0]: "#### " + part.strip() for part in parts}
+    sections = {title: text.replace("#### The paper's claims", "#### The paper's claims, our runs", 1)
+                .replace("#### Metrics", "#### Metrics (SPEC §11)", 1) for title, text in sections.items()}
+    banners = "\n\n".join(line for line in head.splitlines() if line.startswith("> **COLLISION**"))
+    relative = os.path.relpath(target, readme.parent)
+    figures = "\n\n".join(f"![{name}]({relative}/{name}.png)" for name in FIGURES)
+    # the verdicts first, then the metrics, then the figures
+    chosen = [text for title, text in sections.items() if title not in ("Metrics", "Figures")]
+    chosen += [sections[title] for title in ("Metrics",) if title in sections]
+    body = "\n\n".join(([banners] if banners else []) + chosen + [figures])
+    block = (f"{README_START}\n_Written by `make run` (auv-report); the full report is "
+             f"[{relative}/report.md]({relative}/report.md)._\n\n{body}\n{README_END}")
+    head, rest = text.split(README_START, 1)
+    readme.write_text(head + block + rest.split(README_END, 1)[1], encoding="utf-8")
