@@ -14,9 +14,9 @@ import statistics
 import time
 
 from auv_model.state import Actuators, VehicleState
+from auv_model.world import ObstacleWorld, Sphere
 from auv_sim.plant import Plant
 from auv_sim.simulation import Simulation, SimulationSettings
-from auv_model.world import ObstacleWorld, Sphere
 
 STEP_NS = 20_000_000
 DURATION = 600.0

@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from auv_sonar.sonar import Sonar
 from auv_model.world import ObstacleWorld, Sphere
+from auv_sonar.sonar import Sonar
 
 REPEATS = 2000
 
@@ -23,7 +23,7 @@ def world_of(count: int, rng: np.random.Generator, half_width: float) -> Obstacl
     else:
         centres = rng.uniform([-half_width, -half_width, 20.0], [half_width, half_width, 36.0], size=(count, 3))
     radii = rng.uniform(1.0, 6.0, size=count)
-    return ObstacleWorld(spheres=tuple(Sphere(tuple(c), float(r)) for c, r in zip(centres, radii)))
+    return ObstacleWorld(spheres=tuple(Sphere(tuple(c), float(r)) for c, r in zip(centres, radii, strict=True)))
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-# ROS 2 params file of the auv-pathfollow graph: one section per node (SPEC §8, §9, §10).
+# ROS 2 params file of the auv-pathfollow graph: one section per node (docs/design.md §8, §9, §10).
 # The launcher adds the scenario's values (start, waypoints, obstacles, uncertainty) on top of this file;
 # every node also runs from it alone: ros2 run auv_sonar sonar --ros-args --params-file config/params.yaml
 # The simulator and the controller also load the vehicle's coefficients, config/vehicle/remus100.yaml, as a second
@@ -99,13 +99,13 @@ guidance:
 controller:
   ros__parameters:
     use_sim_time: false  # the node answers the stamps of what it receives; ROS time plays no part (docs/design.md §10)
-    method: smc  # dynamics controller: 'smc' (sliding mode, SPEC §6) or 'pid' (baseline, §7)
+    method: smc  # dynamics controller: 'smc' (sliding mode, docs/design.md §6) or 'pid' (baseline, §7)
     period: 0.02  # s, controller period: one command per odometry (the simulator's step_period)
-    reference_lag: true  # SMC only: q_d, r_d through the MPC's lag (15) first (SPEC §6 mpc_reference_lag); false for LOS+SMC
+    reference_lag: true  # SMC only: q_d, r_d through the MPC's lag (15) first (docs/design.md §6 mpc_reference_lag); false for LOS+SMC
     guidance_period: 0.1  # T, s, guidance period: odometry stamped on a multiple of it waits for the setpoint of that stamp
     setpoint_timeout: 2.0  # s (wall), longest wait for a due setpoint before the safe command
     diagnostics_period: 1.0  # s, simulation time between /diagnostics messages
-    # SPEC §8 (the paper's Table 2); (35) as written unless conditional_integration
+    # docs/design.md §8 (the paper's Table 2); (35) as written unless conditional_integration
     smc:
       lambda1_decay: [1.0, 1.0, 1.0]  # c1, 1/s, decay rate of λ1 in the auxiliary system (34)
       lambda2_decay: [1.0, 1.0, 1.0]  # c2, 1/s, decay rate of λ2 in the auxiliary system (34)
@@ -114,8 +114,8 @@ controller:
       reaching_gain: [1.0, 1.0, 1.0]  # c5, 1/s, feedback of z3 in the control law (36)
       attenuation: 0.2  # γ, disturbance attenuation level; (36) adds (1/(2γ²) + ½) z3
       conditional_integration: false  # anti-windup: hold a channel's ∫(v_d − v_a) while its actuator saturates that way (false: (35) as written)
-    # SPEC §8 (the paper's Table 2). The paper does not state the unit of n_p for these gains: with n_p in
-    # rad/s and the trim n_0 ≈ 101.6 rad/s (SPEC §7) they work as given; the speed loop is soft but harmless.
+    # docs/design.md §8 (the paper's Table 2). The paper does not state the unit of n_p for these gains: with n_p in
+    # rad/s and the trim n_0 ≈ 101.6 rad/s (docs/design.md §7) they work as given; the speed loop is soft but harmless.
     pid:
       propeller_proportional: 20.0  # k_pp, rad/s per m/s, surge speed error gain
       propeller_integral: 3.0  # k_ip, rad/s per m, integral of the surge speed error

@@ -13,19 +13,20 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Callable, Iterator
 
 import pytest
 from hypothesis import settings as hypothesis_settings
 
 REPO = Path(__file__).resolve().parents[1]
+TEST_DIR = REPO / "test"
 CONFIG = REPO / "config"
 PARAMS_FILE = CONFIG / "params.yaml"
 VEHICLE_FILE = CONFIG / "vehicle" / "remus100.yaml"  # the simulator's and the controller's second params file
 PAPER_SCENARIO = CONFIG / "scenarios" / "paper.yaml"
 
-# The ament index of the venv (SPEC §13) and localhost-only discovery, for this process and its children.
+# The ament index of the venv (docs/design.md §13) and localhost-only discovery, for this process and its children.
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["PATH"] = f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"
@@ -35,14 +36,18 @@ hypothesis_settings.register_profile("auv", derandomize=True, deadline=None)
 hypothesis_settings.load_profile("auv")
 
 @functools.cache
-def direct_paper_mission(method: str, overrides: tuple = ()):
+def direct_paper_mission(method: str, overrides: tuple = (), qp_failures: tuple[float, int] | None = None):
     """The paper mission with the cores in one process (auv_bringup.direct) on the launcher's parameters,
-    run once per (method, overrides) for the whole session: test_paper_missions judges it, test_graph
-    compares the graph's bag with it."""
+    run once per (method, overrides, qp_failures) for the whole session: test_paper_missions judges it,
+    test_graph compares the graph's bag with it. ``qp_failures`` = (rate, seed): the MPC's QP solver fails
+    that seeded fraction of its solves (faults.FailingSolver)."""
     from auv_bringup.direct import run_direct
     from auv_bringup.scenario import load_scenario
 
-    return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, list(overrides))
+    from faults import daqp_failing
+
+    solver = daqp_failing(*qp_failures) if qp_failures else None
+    return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, list(overrides), solver=solver)
 
 
 _domains = itertools.count()
@@ -125,7 +130,7 @@ def node_statuses(into: list) -> Callable:
     return on_diagnostics
 
 
-def params_file_error(processes: "NodeProcesses", tmp_path: Path, node: str, content: str) -> str:
+def params_file_error(processes: NodeProcesses, tmp_path: Path, node: str, content: str) -> str:
     """Start the node on a params file holding ``content``; it must exit 2 with exactly one line: that line."""
     bad = tmp_path / "bad.yaml"
     bad.write_text(content)

@@ -11,6 +11,7 @@ import sys
 
 from auv_common.node_main import main_for
 from auv_guidance.guidance_node import GuidanceNode
+
 from faults import daqp_failing
 
 if __name__ == "__main__":

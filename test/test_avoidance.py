@@ -15,10 +15,18 @@ import numpy as np
 import pytest
 import yaml
 
-from auv_guidance.avoidance import (LEFT, RIGHT, AvoidanceSettings, ObstacleAvoidance, _ABEAM_TOLERANCE,
-                                   choose_offset, split_runs)
-from auv_sonar.sonar import Sonar
+from auv_guidance.avoidance import (
+    _ABEAM_TOLERANCE,
+    LEFT,
+    RIGHT,
+    AvoidanceSettings,
+    ObstacleAvoidance,
+    choose_offset,
+    split_runs,
+)
 from auv_model.world import ObstacleWorld, Sphere
+from auv_sonar.sonar import Sonar
+
 from conftest import PAPER_SCENARIO
 
 SCENARIO = yaml.safe_load(PAPER_SCENARIO.read_text())

@@ -1,4 +1,4 @@
-"""The bag format (SPEC §13): rosbag2's message definitions and QoS YAML, a bag that three independent readers
+"""The bag format (docs/design.md §13): rosbag2's message definitions and QoS YAML, a bag that three independent readers
 agree on, and a bag whose writer was killed, read up to its last complete chunk."""
 
 from __future__ import annotations
@@ -28,8 +28,14 @@ from mcap.writer import Writer
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rclpy.duration import Duration, Infinite
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
 from rclpy.serialization import deserialize_message, serialize_message
 
 from auv_bringup.bag_definitions import message_definition, type_hash
@@ -39,6 +45,7 @@ from auv_bringup.bag_reader import BagReader, TruncatedBagWarning, channels, rea
 from auv_bringup.bag_writer import BagWriter
 from auv_common import interface, qos
 from auv_common.messages import clock_message, joint_state_message, laser_scan_message, odometry_message
+
 from conftest import REPO
 
 DELIMITER = "\n" + "=" * 80 + "\nMSG: "
@@ -255,7 +262,7 @@ def assert_same_fields(decoded, original, where: str = "msg") -> None:
             assert other == value, f"{where}.{name}: {other!r} != {value!r}"
         else:  # sequences and arrays: of messages or of numbers
             assert len(other) == len(value), f"{where}.{name}: length {len(other)} != {len(value)}"
-            for i, (a, b) in enumerate(zip(other, value)):
+            for i, (a, b) in enumerate(zip(other, value, strict=True)):
                 if hasattr(b, "get_fields_and_field_types"):
                     assert_same_fields(a, b, f"{where}.{name}[{i}]")
                 else:

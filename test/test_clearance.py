@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from auv_bringup.direct import run_direct
 from auv_bringup.scenario import load_scenario, parse_scenario
+
 from conftest import CONFIG, PARAMS_FILE
 
 SQUARE = CONFIG / "scenarios" / "square20.yaml"

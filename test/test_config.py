@@ -12,8 +12,9 @@ import yaml
 
 from auv_bringup.graph import node_module
 from auv_common.fields import field_specs
-from auv_model.remus100 import Remus100
 from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
+from auv_model.remus100 import Remus100
+
 from conftest import PAPER_SCENARIO, PARAMS_FILE, VEHICLE_FILE, next_domain_id
 
 # each node's parameter groups, from the node module itself: (dataclass, name prefix)
@@ -49,7 +50,7 @@ def test_the_checked_values_written_back_are_read_back_the_same(node):
     if node == "guidance":  # the one value the scenario must give
         values["waypoints"] = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0]
     settings = settings_from_values(node, values, *groups)
-    written = parameter_values(*zip(settings, (prefix for _, prefix in groups)))
+    written = parameter_values(*zip(settings, (prefix for _, prefix in groups), strict=True))
     assert yaml.safe_load(yaml.safe_dump(written)) == written  # plain YAML: no tuples, no objects
     assert settings_from_values(node, written, *groups) == settings
 

@@ -18,11 +18,12 @@ from auv_bringup.bag_reader import BagReader
 from auv_bringup.direct import run_direct
 from auv_bringup.scenario import parse_scenario
 from auv_common import interface
-from auv_model.hull import forward_axis, hull_clearance, HullSettings
-from auv_sim.contact import ContactMonitor
+from auv_model.hull import HullSettings, forward_axis, hull_clearance
 from auv_model.state import Actuators
-from auv_sim.simulation import Simulation, SimulationSettings
 from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder
+from auv_sim.contact import ContactMonitor
+from auv_sim.simulation import Simulation, SimulationSettings
+
 from conftest import PARAMS_FILE
 from test_graph import assert_bag_spans_its_mission, launch, node_counters
 

@@ -1,7 +1,7 @@
-"""The ROS-free dynamics controllers on the pure plant: SMC (SPEC §6), PID (SPEC §7), reference lag (SPEC §6).
+"""The ROS-free dynamics controllers on the pure plant: SMC (docs/design.md §6), PID (docs/design.md §7), reference lag (docs/design.md §6).
 
 The controllers always use the nominal REMUS 100; the plant is nominal or has every hydrodynamic
-coefficient × 1.2 or × 0.8 (the paper's uncertainty b, SPEC §8).
+coefficient × 1.2 or × 0.8 (the paper's uncertainty b, docs/design.md §8).
 """
 
 from __future__ import annotations
@@ -16,13 +16,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from auv_control.controller import ControllerSettings, DynamicsController, Setpoint, actuator_efforts
+from auv_control.output import ControlOutput
 from auv_control.pid import AttitudeReference, PidController, PidGains
 from auv_control.reference import ReferenceLag, ReferenceLagSettings
-from auv_control.output import ControlOutput
 from auv_control.smc import SlidingModeController, SmcGains
+from auv_model.remus100 import Remus100
 from auv_model.state import Actuators, VehicleState
 from auv_sim.plant import Plant
-from auv_model.remus100 import Remus100
 
 STEP_NS = 20_000_000  # the dynamics controller's 0.02 s
 PERIOD = ControllerSettings().period  # s, the dynamics controller's period (config/params.yaml)
@@ -47,7 +47,7 @@ class Loop:
         self.outputs: list[ControlOutput] = []
         self.lambdas: list[np.ndarray] = []
 
-    def run(self, seconds: float, *args) -> "Loop":
+    def run(self, seconds: float, *args) -> Loop:
         for _ in range(round(seconds / DT)):
             out = self.controller.step(self.x, *args)
             self.x = self.plant.advance(self.x, out.commanded, self.k * STEP_NS, STEP_NS)
@@ -66,7 +66,7 @@ class Loop:
 
     def saturation_fraction(self, start: float, end: float) -> np.ndarray:
         t = np.array(self.times)
-        chosen = [o.saturated() for o, ti in zip(self.outputs, t) if start + 1e-9 < ti <= end + 1e-9]
+        chosen = [o.saturated() for o, ti in zip(self.outputs, t, strict=True) if start + 1e-9 < ti <= end + 1e-9]
         return np.mean(np.array(chosen, dtype=float), axis=0)
 
 
@@ -81,7 +81,7 @@ def test_gain_defaults_are_the_paper_table():
     smc = SmcGains()
     assert (smc.lambda1_decay, smc.lambda2_decay, smc.reaching_gain) == ([1.0] * 3, [1.0] * 3, [1.0] * 3)
     assert (smc.z2_gain, smc.z3_gain, smc.attenuation) == ([0.1] * 3, [0.5] * 3, 0.2)
-    np.testing.assert_allclose(smc.reaching_rate(), 14.0)  # 1/(2γ²) + ½ + c5, SPEC §6
+    np.testing.assert_allclose(smc.reaching_rate(), 14.0)  # 1/(2γ²) + ½ + c5, docs/design.md §6
     pid = PidGains()
     assert [getattr(pid, f.name) for f in dataclasses.fields(pid)] == [20.0, 3.0, 8.0, 2.0, 0.1, 2.0, 2.0, 0.1, 2.0]
     with pytest.raises(ValueError, match="z3_gain"):
@@ -151,7 +151,7 @@ def test_smc_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
     out = smc.step(VehicleState(surge=float("nan")), (1.0, 0.0, 0.0), ZERO_RATE)
     assert out.rejected
     assert out.applied == out.commanded == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
-    for before, after in zip(states, (smc.integral, smc.lambda1, smc.lambda2)):
+    for before, after in zip(states, (smc.integral, smc.lambda1, smc.lambda2), strict=True):
         assert np.array_equal(before, after)  # the bad sample did not enter ∫ or λ
     assert smc.step(CRUISE, (1.0, math.inf, 0.0), ZERO_RATE).rejected
     assert smc.step(CRUISE, (1.0, 0.0, 0.0), (0.0, 0.0, -math.inf)).rejected
@@ -239,7 +239,7 @@ def test_smc_tracks_steps_in_surge_pitch_rate_and_yaw_rate(plant_scale):
     saturated = loop.saturation_fraction(50.0, 75.0)
     assert saturated[1] == 0.0 and saturated[2] * 25.0 <= 0.1
     states = np.array(loop.states)
-    assert np.max(np.abs(states[:, [V, W]])) < 0.1     # sway and heave stay small (SPEC §3.3 of the paper)
+    assert np.max(np.abs(states[:, [V, W]])) < 0.1     # sway and heave stay small (the paper's section 3.3, docs/design.md §3)
     assert all(within_limits(o.applied) for o in loop.outputs)
 
 
@@ -264,7 +264,7 @@ def test_smc_keeps_lambda_bounded_and_z1_small_while_the_rudder_saturates():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "SPEC §6 as written: λ1 hides the wound-up ∫(v_d − v_a) during saturation and releases it afterwards; "
+    "docs/design.md §6 as written: λ1 hides the wound-up ∫(v_d − v_a) during saturation and releases it afterwards; "
     "after 10 s of r_d = 0.5 the rudder stays saturated ~17 s longer and r settles ~23 s after the drop"))
 def test_smc_recovers_from_rudder_saturation_within_five_seconds():
     loop = Loop(SlidingModeController(period=PERIOD), x=CRUISE)
@@ -274,7 +274,7 @@ def test_smc_recovers_from_rudder_saturation_within_five_seconds():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "SPEC §6 as written: from rest the propeller saturates for ~10 s while the surge ∫ winds up; "
+    "docs/design.md §6 as written: from rest the propeller saturates for ~10 s while the surge ∫ winds up; "
     "u overshoots to ~1.45 m/s and needs ~34 s to settle within 2 %"))
 def test_smc_accelerates_from_rest_with_less_than_ten_percent_overshoot():
     loop = Loop(SlidingModeController(period=PERIOD)).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
@@ -330,7 +330,7 @@ def test_smc_conditional_integration_follows_its_rule_on_every_channel_and_case(
 
 
 def test_smc_start_up_gate_opens_at_eight_tenths_of_the_surge_setpoint():
-    """The start-up rule (SPEC §6): closed from rest, open for good once u ≥ 0.8 u_d (here u_d = 2 m/s)."""
+    """The start-up rule (docs/design.md §6): closed from rest, open for good once u ≥ 0.8 u_d (here u_d = 2 m/s)."""
     smc = SlidingModeController(period=PERIOD)
     assert smc.gate.open is False
     assert smc.step(VehicleState(surge=1.5).as_array(), (2.0, 0.1, 0.1), ZERO_RATE).starting_up is True
@@ -541,7 +541,7 @@ def test_pid_turns_onto_a_level_leg_and_holds_it(plant_scale):
     assert np.max(np.abs(late[:, THETA])) < 1e-3
     states = np.array(loop.states)
     assert np.max(states[:, PSI]) < 0.3 + 0.06  # overshoot below 20 % of the heading step
-    # the paper's propeller gains on n_p in rad/s are soft (SPEC §8): u overshoots, then creeps back
+    # the paper's propeller gains on n_p in rad/s are soft (docs/design.md §8): u overshoots, then creeps back
     assert np.max(states[:, U]) < 1.2 and loop.x[U] < np.max(states[:, U]) - 0.02
     assert all(within_limits(o.applied) for o in loop.outputs)
 

@@ -1,4 +1,4 @@
-"""The controller as a real process: one command per odometry, in lockstep with the guidance (SPEC §6, §7, §10)."""
+"""The controller as a real process: one command per odometry, in lockstep with the guidance (docs/design.md §6, §7, §10)."""
 
 from __future__ import annotations
 
@@ -12,14 +12,20 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from auv_common import interface, qos
-from auv_common.messages import (attitude_reference_message, ns_from_stamp, odometry_message, setpoint_message,
-                                 state_from_odometry)
+from auv_common.messages import (
+    attitude_reference_message,
+    ns_from_stamp,
+    odometry_message,
+    setpoint_message,
+    state_from_odometry,
+)
 from auv_control.controller import ControllerSettings, Setpoint
 from auv_control.pid import AttitudeReference, PidController
 from auv_control.reference import ReferenceLag
 from auv_control.smc import SlidingModeController
-from auv_model.state import Actuators
 from auv_model.remus100 import Remus100
+from auv_model.state import Actuators
+
 from conftest import node_command, node_statuses, params_file_error
 
 STEP_NS = 20_000_000       # the controller's period, one lockstep step
@@ -92,7 +98,7 @@ class Peer:
 
 
 def state_at(k: int) -> list[float]:
-    """Accelerating through 0.8 u_d (the SPEC §6 start-up rule ends at k = 10), pitching and turning a little."""
+    """Accelerating through 0.8 u_d (the docs/design.md §6 start-up rule ends at k = 10), pitching and turning a little."""
     return [0.02 * k, 0.5, 5.0, 0.02 * math.sin(0.3 * k), 0.1 + 0.01 * k, 0.7 + 0.01 * k,
             0.01 * math.cos(0.2 * k), -0.005, 0.003 * math.sin(0.5 * k), 0.01 * math.cos(0.4 * k)]
 
@@ -129,7 +135,7 @@ def within_limits(command: Actuators) -> bool:
 
 
 class SmcReference:
-    """SlidingModeController (behind ReferenceLag when lagged) wired as SPEC §6 describes, for comparison."""
+    """SlidingModeController (behind ReferenceLag when lagged) wired as docs/design.md §6 describes, for comparison."""
 
     def __init__(self, lagged: bool) -> None:
         self.smc = SlidingModeController(period=PERIOD)
@@ -171,7 +177,7 @@ def test_smc_answers_every_odometry_once_and_waits_for_the_setpoint_on_guidance_
     assert [ns_from_stamp(m.header.stamp) for m in peer.commanded] == [k * STEP_NS for k in range(steps)]
 
     reference = SmcReference(lagged)
-    for k, (applied, commanded) in enumerate(zip(peer.applied, peer.commanded)):
+    for k, (applied, commanded) in enumerate(zip(peer.applied, peer.commanded, strict=True)):
         x = received_state(k)
         out = reference.step(x, setpoint_at(k - k % GUIDANCE_STEPS))  # held between guidance steps
         assert values(commanded) == out.commanded, k  # bit for bit: the same core, CDR keeps float64
@@ -204,7 +210,7 @@ def test_pid_waits_for_the_attitude_reference_and_steers_on_it(processes, ros_no
     assert len(peer.applied) == steps
 
     pid = PidController(period=PERIOD)
-    for k, (applied, commanded) in enumerate(zip(peer.applied, peer.commanded)):
+    for k, (applied, commanded) in enumerate(zip(peer.applied, peer.commanded, strict=True)):
         held = k - k % GUIDANCE_STEPS
         out = pid.step(received_state(k), setpoint_at(held).surge_speed, reference_at(held))
         assert values(commanded) == out.commanded and values(applied) == out.applied, k

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -21,7 +22,8 @@ import yaml
 from auv_bringup.bag_reader import BagReader
 from auv_common import interface
 from auv_model.world import ObstacleWorld, Sphere
-from conftest import PAPER_SCENARIO, PARAMS_FILE, direct_paper_mission, next_domain_id, node_command
+
+from conftest import PAPER_SCENARIO, PARAMS_FILE, TEST_DIR, direct_paper_mission, next_domain_id, node_command
 from test_bag import STEP_NS, checked_time_range
 
 SHORT = {
@@ -58,9 +60,10 @@ def short_scenario(tmp_path: Path, **changes) -> Path:
 
 
 def odometry_track(bag: Path) -> np.ndarray:
-    from auv_common.messages import state_from_odometry
     from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message
+
+    from auv_common.messages import state_from_odometry
 
     with BagReader(bag) as reader:
         return np.array([state_from_odometry(deserialize_message(m.data, Odometry))[:3]
@@ -101,12 +104,41 @@ def assert_bag_spans_its_mission(bag: Path, end_s: float | None = None) -> None:
         assert checked_time_range(bag) == (start, end)
 
 
-# The paper mission once per method. MPC+SMC runs with 10 % of its QP solves forced to fail at random
-# (issue 8): the nominal MPC+SMC mission is the main job's (make run), and one paper mission fewer keeps
-# CI inside its budget.
-PAPER_RUNS = {"los_pid": (), "los_smc": (),
-              "mpc_smc": ("--set", "guidance.mpc.forced_failure_rate=0.1",
-                          "--set", "guidance.mpc.forced_failure_seed=7")}
+# The paper mission once per method. MPC+SMC runs with 10 % of its QP solves failing at random (issue 8):
+# its guidance is the project's own node started by the test (--external guidance, test/failing_guidance.py),
+# its MPC handed a solver that fails a seeded tenth of the solves. The nominal MPC+SMC mission is the main
+# job's (make run), and one paper mission fewer keeps CI inside its budget.
+PAPER_METHODS = ("los_pid", "los_smc", "mpc_smc")
+QP_FAILURES = {"mpc_smc": (0.1, 7)}  # method -> (rate, seed) of the failing QP solves
+
+
+def launch_with_failing_guidance(tmp_path: Path, scenario: Path, method: str, bag: Path,
+                                 qp_failures: tuple[float, int]) -> tuple[int, str, str]:
+    """auv-launch --external guidance, and the guidance started with the params file the launcher names."""
+    domain = next_domain_id()
+    proc = launch(tmp_path, scenario, method, bag, "--external", "guidance", wait=False, domain=domain)
+    guidance = None
+    try:
+        announcement = proc.stdout.readline()  # printed before the launcher waits for the node
+        found = re.search(r"--params-file (\S+)", announcement)
+        assert found, announcement
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        with open(tmp_path / f"{bag.stem}-guidance.log", "w") as log:
+            guidance = subprocess.Popen([sys.executable, str(TEST_DIR / "failing_guidance.py"),
+                                         *map(str, qp_failures), "--ros-args", "--params-file", found[1]],
+                                        env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        out, err = proc.communicate(timeout=900)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        if guidance is not None:  # an external node is its starter's to stop
+            os.killpg(guidance.pid, signal.SIGINT)
+            try:
+                guidance.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(guidance.pid, signal.SIGKILL)
+                guidance.wait()
+    return proc.returncode, announcement + out, err
 
 
 @pytest.fixture(scope="module")
@@ -117,28 +149,27 @@ def paper_runs(tmp_path_factory) -> dict[str, tuple[int, str, str, Path]]:
 
     def run(method: str) -> tuple[int, str, str, Path]:
         bag = tmp_path / f"paper-{method}.mcap"
-        return (*launch(tmp_path, PAPER_SCENARIO, method, bag, *PAPER_RUNS[method]), bag)
+        if method in QP_FAILURES:
+            return (*launch_with_failing_guidance(tmp_path, PAPER_SCENARIO, method, bag, QP_FAILURES[method]), bag)
+        return (*launch(tmp_path, PAPER_SCENARIO, method, bag), bag)
 
-    with ThreadPoolExecutor(max_workers=len(PAPER_RUNS)) as pool:
-        return dict(zip(PAPER_RUNS, pool.map(run, PAPER_RUNS)))
+    with ThreadPoolExecutor(max_workers=len(PAPER_METHODS)) as pool:
+        return dict(zip(PAPER_METHODS, pool.map(run, PAPER_METHODS), strict=True))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("method", ["los_pid", "los_smc", "mpc_smc"])
 def test_the_cores_in_one_process_give_the_graphs_metrics(paper_runs, method):
-    """auv_bringup.direct wires the cores as the graph does: the same paper mission (with the same --set, the
-    MPC's seeded QP failures included) gives auv-report's metrics to rounding -- the nodes read θ, ψ back from
-    the odometry's quaternion, the direct loop does not -- and the same counts and times exactly."""
-    from auv_bringup.launch_config import parse_override
+    """auv_bringup.direct wires the cores as the graph does: the same paper mission (the MPC's seeded QP
+    failures included) gives auv-report's metrics to rounding -- the nodes read θ, ψ back from the odometry's
+    quaternion, the direct loop does not -- and the same counts and times exactly."""
     from auv_bringup.report_data import load_mission
     from auv_bringup.report_metrics import metrics
 
     code, _, err, bag = paper_runs[method]
     assert code == 0, err[-3000:]
     graph = metrics(load_mission(bag)[0])
-    sets = [parse_override(value) for flag, value in zip(PAPER_RUNS[method][::2], PAPER_RUNS[method][1::2])
-            if flag == "--set"]
-    direct = metrics(direct_paper_mission(method, tuple(sets)).mission_data("d"))
+    direct = metrics(direct_paper_mission(method, qp_failures=QP_FAILURES.get(method)).mission_data("d"))
     assert set(direct) == set(graph)
     for name, value in graph.items():
         if isinstance(value, float) and not name.startswith("guidance_step_ms"):  # wall time differs
@@ -163,11 +194,11 @@ def assert_paper_mission_completed_without_collision(bag: Path) -> None:
 def test_paper_mission_completes_through_the_process_graph_without_collision(paper_runs, method):
     code, out, err, bag = paper_runs[method]
     assert code == 0, err[-3000:]
-    assert "mission complete" in out and method in out
+    assert "mission complete" in out and method in out and ("(external guidance)" in out) == (method in QP_FAILURES)
     assert_paper_mission_completed_without_collision(bag)
     assert_bag_spans_its_mission(bag)
     failures = int(guidance_status(bag)["qp_failures"])
-    if method == "mpc_smc":  # it completes with a tenth of the QP solves failing: ~10 % of ~4350 fell back
+    if method in QP_FAILURES:  # it completes with a tenth of the QP solves failing: ~10 % of ~4350 fell back
         assert failures > 300
     else:
         assert failures == 0
@@ -204,7 +235,7 @@ def test_shortened_mission_gives_a_complete_bag_with_every_step_spanning_the_mis
                 interface.DIAGNOSTICS, interface.ACTUATORS_COMMANDED}
     assert expected <= topics
     stamps = [t for t, _ in real_odometry(short_run)]  # the first odometry is at t = 0 and every step is there
-    assert len(stamps) > 1000 and stamps[0] == 0 and all(b - a == STEP_NS for a, b in zip(stamps, stamps[1:]))
+    assert len(stamps) > 1000 and stamps[0] == 0 and all(b - a == STEP_NS for a, b in zip(stamps, stamps[1:], strict=True))
     assert_bag_spans_its_mission(short_run)
 
 
@@ -256,7 +287,7 @@ def fault_runs(tmp_path_factory) -> dict[tuple[str, str], dict]:
         return kill_mid_run(tmp_path_factory.mktemp(f"{case[0]}-{case[1]}"), case[0], FAULTS[case[1]])
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(zip(cases, pool.map(run, cases)))
+        return dict(zip(cases, pool.map(run, cases), strict=True))
 
 
 @pytest.mark.parametrize("fault", FAULTS)
@@ -301,7 +332,7 @@ def test_replaying_odometry_and_sonar_into_a_fresh_guidance_reproduces_the_setpo
     ros_node.spin_until(lambda: len(received) >= len(recorded), 10.0)
     assert replay.wait(timeout=30) == 0, processes.output(replay)
     assert len(received) == len(recorded) > 500
-    for a, b in zip(received, recorded):
+    for a, b in zip(received, recorded, strict=True):
         assert a.header.stamp == b.header.stamp
         assert (a.twist.angular.y, a.twist.angular.z, a.twist.linear.y, a.twist.linear.z) == \
             (b.twist.angular.y, b.twist.angular.z, b.twist.linear.y, b.twist.linear.z)  # identical, not close
@@ -322,6 +353,7 @@ class FaultInjector:
         from rosgraph_msgs.msg import Clock
 
         from auv_common import qos
+
         from conftest import ClientNode
 
         self.client = ClientNode(domain, "fault_injector")
@@ -352,7 +384,7 @@ class FaultInjector:
                 msg.twist.twist.angular
             fields = [(p, "x"), (p, "y"), (p, "z"), (o, "x"), (o, "y"), (o, "z"), (o, "w"), (v, "x"), (v, "y"),
                       (v, "z"), (w, "y"), (w, "z")]
-            for (owner, name), value in zip(fields, self._spoil([getattr(f, n) for f, n in fields])):
+            for (owner, name), value in zip(fields, self._spoil([getattr(f, n) for f, n in fields]), strict=True):
                 setattr(owner, name, value)
         elif topic == interface.SONAR:
             ranges = [float(x) for x in r.uniform(1, 100, 61)]

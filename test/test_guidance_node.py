@@ -1,4 +1,4 @@
-"""The guidance as a real process: lockstep answers stamped with the odometry's time (SPEC §10)."""
+"""The guidance as a real process: lockstep answers stamped with the odometry's time (docs/design.md §10)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from sensor_msgs.msg import JointState, LaserScan
 from auv_common import interface, qos
 from auv_common.messages import laser_scan_message, ns_from_stamp, odometry_message
 from auv_guidance.guidance import Guidance, GuidanceSettings
+
 from conftest import node_command, node_statuses
 
 STEP_NS = 20_000_000
@@ -83,7 +84,7 @@ def test_guidance_answers_each_due_odometry_with_a_setpoint_stamped_the_same_tim
     assert stamps == [k * 5 * STEP_NS for k in range(11)]  # every fifth odometry, T = 0.1 s
 
     reference = Guidance(GuidanceSettings(method=method, waypoints=[0, 0, 5, 100, 0, 5, 100, 100, 5]))
-    for k, msg in zip(range(0, 51, 5), peer.setpoints):
+    for k, msg in zip(range(0, 51, 5), peer.setpoints, strict=True):
         out = reference.step(state_at(k), ([math.inf] * 61, [0.0] * 61) if k % 25 == 0 else None)
         assert msg.twist.linear.x == 1.0
         assert msg.twist.angular.y == pytest.approx(out.pitch_rate, abs=1e-12)

@@ -20,6 +20,7 @@ import yaml
 
 from auv_bringup.bag_reader import BagReader
 from auv_common import interface
+
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO, launch_in_process, next_domain_id, node_executable
 from test_graph import assert_bag_spans_its_mission
 

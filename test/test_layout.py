@@ -14,6 +14,7 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 
 from auv_bringup.graph import NODES
 from auv_common.ament import executable_path
+
 from conftest import REPO
 
 PACKAGES = ["auv_common", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup"]

@@ -17,7 +17,6 @@ library (``sys.stdlib_module_names``) and the package itself. It guards that
 from __future__ import annotations
 
 import ast
-import importlib.metadata
 import re
 import sys
 import xml.etree.ElementTree as ET

@@ -1,4 +1,4 @@
-"""The MPC kinematic controller (SPEC §4.2): condensed QP, box, stability constraint, fallback."""
+"""The MPC kinematic controller (docs/design.md §4.2): condensed QP, box, stability constraint, fallback."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from auv_guidance.guidance import Guidance, GuidanceSettings
 from auv_guidance.los import los_law
 from auv_guidance.mpc import DaqpSolver, ModelPredictiveGuidance, MpcSettings, QpSolversSolver, error_model
 from auv_guidance.path import path_errors
+
 from faults import FailingSolver
 from test_references_mpc_smc import EXACT_CASES, spec_model  # (18) by hand; steps that end "exact"
 
@@ -119,7 +120,7 @@ def test_exact_steps_meet_the_constraint_with_equality_and_match_an_independent_
 
         bound = np.tile(mpc.settings.input_bound, 3)
         independent = minimize(lambda u: u @ e @ u + 2 * f @ u, np.zeros(6), jac=lambda u: 2 * e @ u + 2 * f,
-                               method="SLSQP", bounds=list(zip(-bound, bound)),
+                               method="SLSQP", bounds=list(zip(-bound, bound, strict=True)),
                                constraints=[{"type": "ineq", "fun": lambda u: -g(u),
                                              "jac": lambda u: -np.concatenate([np.zeros(4),
                                                                                2 * m_matrix @ u[4:] + 2 * m_vector])}],
@@ -202,7 +203,7 @@ def test_settings_reject_non_positive_horizons_and_bounds_naming_the_field(setti
 
 @pytest.mark.parametrize("t, t1, t2", [(0.1, 2.0, 0.5), (0.5, 3.0, 4.0), (0.2, 0.25, 1.5)])
 def test_error_model_18_with_distinct_lags_and_sample_time(t, t1, t2):
-    """Source: SPEC §4.2 (15), (18): the lag entries are 1 − T/T1, 1 − T/T2 and T/T1, T/T2 — with T1 ≠ T2 ≠ 1 s
+    """Source: docs/design.md §4.2 (15), (18): the lag entries are 1 − T/T1, 1 − T/T2 and T/T1, T/T2 — with T1 ≠ T2 ≠ 1 s
     and T ≠ 0.1 s so that T/T1 and T·T1 (or the two channels) cannot coincide."""
     s = MpcSettings(pitch_lag=t1, yaw_lag=t2)
     x = np.array([0.4, -0.3, 0.5, 0.6, 0.02, -0.01])
@@ -213,7 +214,7 @@ def test_error_model_18_with_distinct_lags_and_sample_time(t, t1, t2):
 
 
 def test_error_model_uses_the_limits_on_the_edge_of_the_singular_band():
-    """Source: SPEC §4.2, the paper's rule "k_y = cos θ_e when |ψ_e| ≤ π/12, k_z = 1 when |θ_e| ≤ π/12": the
+    """Source: docs/design.md §4.2, the paper's rule "k_y = cos θ_e when |ψ_e| ≤ π/12, k_z = 1 when |θ_e| ≤ π/12": the
     band is closed, so at exactly ±π/12 the limits apply (the quotients there differ by ~1 %)."""
     edge = math.pi / 12
     for sign in (1.0, -1.0):
@@ -224,7 +225,7 @@ def test_error_model_uses_the_limits_on_the_edge_of_the_singular_band():
 
 
 def test_default_sample_time_is_the_guidance_period():
-    """Source: SPEC §8 and MpcSettings' docstring: the sample time T is the guidance period
+    """Source: docs/design.md §8 and MpcSettings' docstring: the sample time T is the guidance period
     (GuidanceSettings.period, 0.1 s), so a controller built without one predicts with that period."""
     mpc = ModelPredictiveGuidance()
     assert mpc.sample_time == GuidanceSettings(waypoints=[0.0, 0.0, 0.0, 100.0, 0.0, 0.0]).period
@@ -233,7 +234,7 @@ def test_default_sample_time_is_the_guidance_period():
 # --- settings ---------------------------------------------------------------------------------------------
 
 def test_settings_accept_a_control_horizon_equal_to_the_prediction():
-    """Source: SPEC §4.2 (21): Nc ≤ Np (Θ's last block column is A^(Np−Nc) B; Nc = Np makes it B), so Nc = Np
+    """Source: docs/design.md §4.2 (21): Nc ≤ Np (Θ's last block column is A^(Np−Nc) B; Nc = Np makes it B), so Nc = Np
     is a valid controller whose box solution is the unconstrained −E⁻¹F when the bounds are wide."""
     s = MpcSettings(prediction_horizon=3, control_horizon=3, max_pitch_rate=10.0, max_yaw_rate=10.0,
                     stability_constraint=False)
@@ -248,7 +249,7 @@ def test_settings_accept_a_control_horizon_equal_to_the_prediction():
 @pytest.mark.parametrize("weights", [{"state_weights": [2.0] * 5}, {"input_weights": [2.0, 2.0, 2.0]}],
                          ids=["5 state weights", "3 input weights"])
 def test_settings_reject_a_wrong_number_of_weights_in_either_list(weights):
-    """Source: SPEC §4.2: Q is 6×6 (x has six states) and R 2×2 (two inputs); either list wrong is an error."""
+    """Source: docs/design.md §4.2: Q is 6×6 (x has six states) and R 2×2 (two inputs); either list wrong is an error."""
     with pytest.raises(ValueError, match="'state_weights' needs 6 values and 'input_weights' 2"):
         MpcSettings(**weights)
 
@@ -282,7 +283,7 @@ def box_qp_by_enumeration(h, f, lower, upper):
 
 
 def test_daqp_sets_up_once_per_box_and_honours_a_new_box():
-    """Source: DaqpSolver's docstring (SPEC §14): the workspace is set up once and only updated while the box
+    """Source: DaqpSolver's docstring (docs/design.md §14): the workspace is set up once and only updated while the box
     (the same lower/upper arrays) stays; a new box — either bound — is a new set-up, and every answer is the
     box QP's minimiser (KKT by enumeration of the 2-D box's edges)."""
     solver = DaqpSolver()
@@ -396,7 +397,7 @@ def test_solves_count_the_box_qps_handed_to_the_solver_for_every_status():
 def test_stability_counts_tally_the_steps_by_status_and_keep_the_largest_g():
     """Source: StabilityCounts' docstring and fields ("how the stability constraint (28) went, step by step";
     maximum = largest g seen): over a run of steps on one controller the counts equal the tally of the
-    returned statuses and maximum the largest reported g (SPEC §4.2: "count inactive / exact / capped steps")."""
+    returned statuses and maximum the largest reported g (docs/design.md §4.2: "count inactive / exact / capped steps")."""
     rng = np.random.default_rng(12)
     mpc = ModelPredictiveGuidance(None, T)
     cases = [(rng.normal(0.0, STATE_SCALE, 6), rng.uniform(-0.15, 0.15, 6) * np.tile([1.0, 4 / 3], 3), 1.0, 0.0)
@@ -417,7 +418,7 @@ def test_stability_counts_tally_the_steps_by_status_and_keep_the_largest_g():
 
 
 def test_zero_error_with_no_previous_plan_is_inactive_with_g_zero():
-    """Source: SPEC §4.2 (28), g ≤ 0 is the constraint: at x_k = 0 with U_{k−1} = 0 the box solution is U = 0
+    """Source: docs/design.md §4.2 (28), g ≤ 0 is the constraint: at x_k = 0 with U_{k−1} = 0 the box solution is U = 0
     (F = 0) and g(0) = 0 − 0 + 0 − 0 = 0 exactly, which meets g ≤ 0: inactive, one box QP, λ = 0."""
     mpc = ModelPredictiveGuidance(None, T)
     result = mpc.solve(np.zeros(6), 1.0, 0.0, 0.0)
@@ -459,7 +460,7 @@ class FailOnCall:
 
 
 def test_a_failed_step_is_the_documented_fallback_and_every_failure_is_counted():
-    """Source: MpcResult's comments and SPEC §4.2 ("a QP that fails ... falls back ..., counted"): a failed step
+    """Source: MpcResult's comments and docs/design.md §4.2 ("a QP that fails ... falls back ..., counted"): a failed step
     is status "fallback", solved = False, zero moves (the caller applies the clipped LOS law), g = nan, λ = 0,
     solves = the box QPs tried (here the first, then the λ = ρ one); failures counts each failed step."""
     mpc = ModelPredictiveGuidance(None, T, FailingSolver(DaqpSolver(), 1.0, 0))
@@ -527,7 +528,7 @@ def illinois_search(phi, rho, g_zero, g_rho):
 
 
 def test_exact_multiplier_search_is_the_illinois_method_on_the_box_qp():
-    """Source: SPEC §4.2/§14 and the module docstring: the QP at multiplier λ is E + λ·blkdiag(0, …, M),
+    """Source: docs/design.md §4.2/§14 and the module docstring: the QP at multiplier λ is E + λ·blkdiag(0, …, M),
     F + λ·[0, …, m] (J + λ g, KKT of the ellipse), and λ is found by the Illinois search on g(U(λ)). Every QP the
     controller hands over must have that form, the λ's must be those of illinois_search() driven by an
     independent solve of the same QPs, and the result keeps the last feasible λ with g(λ) within 1e-10 of 0."""
@@ -633,7 +634,7 @@ def test_multiplier_search_follows_illinois_when_g_jumps(rho, move, first, r):
 
 
 def test_g_exactly_zero_at_rho_is_met_not_capped():
-    """Source: SPEC §4.2 and the module docstring: "capped" is kept only when even λ = ρ leaves g > 0; g = 0 at
+    """Source: docs/design.md §4.2 and the module docstring: "capped" is kept only when even λ = ρ leaves g > 0; g = 0 at
     λ = ρ meets g ≤ 0 (exact, λ = ρ, no further search). Here the λ = ρ answer repeats u_{k−1|k−1} as the last
     move, so g = uᵀRu − uᵀRu = 0 exactly."""
     result, multipliers, phi = scripted_step(jump(10.0, (0.15, 0.0), (0.1, 0.0)), 10.0)
@@ -643,7 +644,7 @@ def test_g_exactly_zero_at_rho_is_met_not_capped():
 
 
 def test_a_candidate_with_g_exactly_zero_becomes_the_feasible_end():
-    """Source: SPEC §4.2, the constraint is g ≤ 0: a λ in the search whose g is exactly 0 is feasible, so it is
+    """Source: docs/design.md §4.2, the constraint is g ≤ 0: a λ in the search whose g is exactly 0 is feasible, so it is
     kept (exact, that λ, g = 0) and the search stops there (g(high) > −1e-10)."""
     result, multipliers, phi = scripted_step(lambda lam: np.array((0.15, 0.0) if lam == 0.0 else
                                                                   (0.0, 0.0) if lam > 9.0 else (0.1, 0.0)), 10.0)

@@ -21,6 +21,7 @@ import pytest
 from auv_bringup.report_claims import OBSTACLE_PENALTIES, OBSTACLE_PENALTY_TOLERANCE, RUDDER_MSE_CUT, evaluate_claims
 from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.scenario import load_scenario
+
 from conftest import PAPER_SCENARIO, direct_paper_mission
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")

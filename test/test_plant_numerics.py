@@ -10,9 +10,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from auv_common.fields import field_specs
-from auv_model.state import Actuators, VehicleState
-from auv_sim.plant import derivatives, Plant, rk4_advance
 from auv_model.remus100 import Remus100
+from auv_model.state import Actuators, VehicleState
+from auv_sim.plant import Plant, derivatives, rk4_advance
 from auv_sim.uncertainty import UncertaintySchedule, UncertaintyWindow
 
 TRIM = 101.586
@@ -123,7 +123,7 @@ def test_scaling_touches_hydrodynamic_coefficients_only():
 
 
 def test_combined_coefficients_fold_the_munk_terms_as_spec_says():
-    """SPEC §2: Y_urf = 6.15, Z_uqf = −6.15 and the derived masses of §9."""
+    """docs/design.md §2: Y_urf = 6.15, Z_uqf = −6.15 and the derived masses of §9."""
     p = Remus100()
     assert p.sway_from_surge_yaw - p.added_mass_surge == pytest.approx(6.15)
     assert p.heave_from_surge_pitch + p.added_mass_surge == pytest.approx(-6.15)

@@ -1,4 +1,4 @@
-"""Prestero's own acceptance checks of the REMUS 100 plant (SPEC §2, §9) and the sign conventions."""
+"""Prestero's own acceptance checks of the REMUS 100 plant (docs/design.md §2, §9) and the sign conventions."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from auv_model.remus100 import Remus100
 from auv_model.state import Actuators, VehicleState
 from auv_sim.plant import Plant
-from auv_model.remus100 import Remus100
 
 STEP_NS = 20_000_000  # the dynamics controller's 0.02 s
 FULL_SPEED = 157.08   # 1500 rpm in rad/s
@@ -64,7 +64,7 @@ def test_full_opposite_rudder_stops_a_full_rudder_turn(plant):
     turning = run(plant, 40.0, level(trim, math.radians(25.0)), cruising)
     assert math.degrees(turning[R]) < -5.0  # a steady port turn
     radius = turning[U] / abs(turning[R])
-    assert 3.0 < radius < 8.0  # SPEC §9: about 5 m at full rudder and 1 m/s
+    assert 3.0 < radius < 8.0  # docs/design.md §9: about 5 m at full rudder and 1 m/s
     x, stopped_after = turning, None
     for k in range(round(15.0 / 0.02)):
         x = plant.advance(x, level(trim, math.radians(-25.0))(x), k * STEP_NS, STEP_NS)

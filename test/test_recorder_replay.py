@@ -1,4 +1,4 @@
-"""The recorder and auv-replay as real processes (SPEC §10, §12, §13): what a test node publishes is in the bag
+"""The recorder and auv-replay as real processes (docs/design.md §10, §12, §13): what a test node publishes is in the bag
 in simulation time and readable by two independent readers, a killed recorder leaves a readable bag, and a
 replayed bag arrives byte for byte, in order, on its (scaled) timing, with /clock following the bag time."""
 
@@ -31,8 +31,8 @@ from auv_bringup.bag_writer import BagWriter
 from auv_bringup.message_types import message_class, stamp_ns
 from auv_bringup.replay import ACK_TIMEOUT
 from auv_common import interface, qos
-from auv_common.messages import (clock_message, joint_state_message, laser_scan_message, ns_from_stamp,
-                                 odometry_message)
+from auv_common.messages import clock_message, joint_state_message, laser_scan_message, ns_from_stamp, odometry_message
+
 from conftest import next_domain_id, node_executable
 from test_bag import checked_time_range, complete_messages, random_cuts
 
@@ -495,7 +495,7 @@ def test_replay_of_a_bag_cut_at_random_offsets_plays_its_complete_chunks_and_say
 
     with ThreadPoolExecutor(max_workers=2) as pool:  # mostly interpreter start-up: two at a time
         results = list(pool.map(replay_cut, cuts))
-    for cut, result in zip(cuts, results):
+    for cut, result in zip(cuts, results, strict=True):
         assert_one_line_error(result, f"cut-{cut}.mcap", "truncated", "playing what is readable")
         # /clock is generated, not replayed: the rest of every chunk that lies wholly before the cut is played
         expected = [m for m in complete_messages(data, summary, cut) if m[0] != interface.CLOCK]

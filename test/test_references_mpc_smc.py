@@ -2,12 +2,12 @@
 
 The references here do not reuse the code under test:
 
-- MPC: the frozen LTV error model (18) is written out again from SPEC §4.2 and *simulated step by step*
+- MPC: the frozen LTV error model (18) is written out again from docs/design.md §4.2 and *simulated step by step*
   over the horizon, and the cost (24) J = Σ_{i=1..Np} x_iᵀ Q x_i + Σ_{i<Nc} u_iᵀ R u_i and the stability
   value (28) are evaluated directly on that trajectory. Nothing is taken from Θ, Ψ, E, F, M, m.
-- MPC turn direction: by geometry (SPEC §1, §3): y_e > 0 to the right of the path, ψ positive clockwise,
+- MPC turn direction: by geometry (docs/design.md §1, §3): y_e > 0 to the right of the path, ψ positive clockwise,
   so a vehicle right of a northbound leg must turn left (r_d < 0) toward it.
-- SMC: the control law (36) with the auxiliary system's terms, from SPEC §6 written out by hand, on
+- SMC: the control law (36) with the auxiliary system's terms, from docs/design.md §6 written out by hand, on
   controller states with λ1, λ2 ≠ 0.
 """
 
@@ -22,8 +22,8 @@ from auv_control.controller import ControllerSettings
 from auv_control.smc import SlidingModeController, SmcGains
 from auv_guidance.mpc import ModelPredictiveGuidance, MpcSettings
 from auv_guidance.path import Leg, path_errors
-from auv_model.state import VehicleState
 from auv_model.remus100 import Remus100
+from auv_model.state import VehicleState
 
 PERIOD = ControllerSettings().period  # s, the dynamics controller's period (config/params.yaml)
 
@@ -31,11 +31,11 @@ T = 0.1
 STATE_SCALE = np.array([3.0, 1.0, 0.1, 0.3, 0.05, 0.1])
 
 
-# --- the independent reference: SPEC §4.2 written out again ----------------------------------------------
+# --- the independent reference: docs/design.md §4.2 written out again ----------------------------------------------
 
 def spec_model(s: MpcSettings, x: np.ndarray, surge: float, pitch: float, path_pitch: float,
                t: float = T):
-    """A_k, B_k of (18) from SPEC §4.2 for the sample time t and the lags of ``s``, the singularity rule
+    """A_k, B_k of (18) from docs/design.md §4.2 for the sample time t and the lags of ``s``, the singularity rule
     with the limit inside ±π/12."""
     theta_e, psi_e = x[2], x[3]
     k_y = math.cos(theta_e) if abs(psi_e) <= math.pi / 12 else math.cos(theta_e) * math.sin(psi_e) / psi_e
@@ -104,7 +104,7 @@ def random_cases(seed: int, count: int, scale: float = 1.0):
 # --- (a) the QP objective is the directly evaluated cost ---------------------------------------------------
 
 def test_qp_handed_to_the_solver_is_the_cost_24_simulated_step_by_step():
-    """Source: SPEC §4.2 (24)/(29), J = Uᵀ E U + 2 Uᵀ F + const; the solver minimises ½ Uᵀ H U + fᵀ U, so
+    """Source: docs/design.md §4.2 (24)/(29), J = Uᵀ E U + 2 Uᵀ F + const; the solver minimises ½ Uᵀ H U + fᵀ U, so
     2(½ Uᵀ H U + fᵀ U) must equal J(U) − J(0) for every U, J from the simulated error model (18)."""
     s = MpcSettings(stability_constraint=False)
     rng = np.random.default_rng(5)
@@ -122,7 +122,7 @@ def test_qp_handed_to_the_solver_is_the_cost_24_simulated_step_by_step():
 
 
 def test_public_cost_e_f_match_the_simulated_cost_24():
-    """Source: SPEC §4.2, E = Θᵀ Q̄ Θ + R̄, F = Θᵀ Q̄ Ψ x_k: Uᵀ E U + 2 Uᵀ F = J(U) − J(0) (cost() is the
+    """Source: docs/design.md §4.2, E = Θᵀ Q̄ Θ + R̄, F = Θᵀ Q̄ Ψ x_k: Uᵀ E U + 2 Uᵀ F = J(U) − J(0) (cost() is the
     documented way to build them; the model comes from spec_model, not error_model)."""
     s = MpcSettings()
     mpc = ModelPredictiveGuidance(s, T)
@@ -138,7 +138,7 @@ def test_public_cost_e_f_match_the_simulated_cost_24():
 # --- (b) the solver's optimum is optimal under the direct cost --------------------------------------------
 
 def test_box_optimum_is_no_worse_than_any_perturbation_inside_the_box():
-    """Source: SPEC §4.2 (29) with (22)–(23): the returned plan minimises the simulated cost (24) over the
+    """Source: docs/design.md §4.2 (29) with (22)–(23): the returned plan minimises the simulated cost (24) over the
     box, so no perturbation clipped to the box does better. States up to twice the usual scale saturate
     some moves, so the bounds matter."""
     s = MpcSettings(stability_constraint=False)
@@ -167,7 +167,7 @@ def test_box_optimum_is_no_worse_than_any_perturbation_inside_the_box():
 
 @pytest.mark.parametrize("stability_constraint", [False, True])
 def test_geometry_vehicle_right_of_a_northbound_path_turns_left(stability_constraint):
-    """Source: geometry, SPEC §1 and §3: 3 m east of a northbound leg heading north is y_e = +3 (right of
+    """Source: geometry, docs/design.md §1 and §3: 3 m east of a northbound leg heading north is y_e = +3 (right of
     the path); ψ is positive clockwise, so turning toward the path is turning left: r_d < 0. Mirrored on the
     left: r_d > 0. Pitch: 3 m below a level leg (z_e = +3), θ positive nose up, z_e' = −u sin θ_e: the
     vehicle must pitch up, q_d > 0."""
@@ -214,7 +214,7 @@ def stability_steps():
 
 
 def test_reported_stability_value_is_28_evaluated_on_the_returned_plan():
-    """Source: SPEC §4.2 (28) and the paper's section 3.1.2 (Ū_k, Ȳ_{k+1,k}): g reported by solve() equals
+    """Source: docs/design.md §4.2 (28) and the paper's section 3.1.2 (Ū_k, Ȳ_{k+1,k}): g reported by solve() equals
     (28) on the simulated trajectory of the shifted previous plan plus the returned last move, for every
     status (inactive, exact, capped)."""
     s = MpcSettings()
@@ -242,7 +242,7 @@ def test_reported_stability_value_is_28_evaluated_on_the_returned_plan():
 # --- SMC: the λ terms of (36) -----------------------------------------------------------------------------
 
 def law_36_by_hand(gains: SmcGains, vehicle: Remus100, state: VehicleState, v_d, v_d_rate, integral, lam1, lam2):
-    """τ_a of (36), SPEC §6, written term by term: (32) with the combined M_uw, N_uv, D_a with u², z1 of (35),
+    """τ_a of (36), docs/design.md §6, written term by term: (32) with the combined M_uw, N_uv, D_a with u², z1 of (35),
     λ1' of (34)."""
     p = vehicle
     theta, u, v, w, q, r = state.pitch, state.surge, state.sway, state.heave, state.pitch_rate, state.yaw_rate
@@ -274,7 +274,7 @@ DISTINCT_GAINS = SmcGains(lambda1_decay=[0.7, 1.3, 2.1], lambda2_decay=[1.9, 0.4
 
 @pytest.mark.parametrize("gains", [SmcGains(), DISTINCT_GAINS], ids=["paper gains", "distinct gains"])
 def test_law_36_with_lambda_set_by_hand(gains):
-    """Source: SPEC §6 (34)–(36) by hand: with ∫, λ1, λ2 ≠ 0 and of mixed signs, the commanded τ_a is (36)
+    """Source: docs/design.md §6 (34)–(36) by hand: with ∫, λ1, λ2 ≠ 0 and of mixed signs, the commanded τ_a is (36)
     term by term, including −c1(−c1 λ1 + λ2) − c2 λ2 and λ1 inside z1 and z1'. Distinct per-channel gains
     so that a c1/c2 swap shows."""
     p = Remus100()
@@ -294,7 +294,7 @@ def test_law_36_with_lambda_set_by_hand(gains):
 
 
 def test_law_36_after_the_rudder_has_saturated_for_a_while():
-    """Source: SPEC §6 (33)–(36): a yaw-rate demand the rudder cannot meet at 1 m/s saturates it, the deficit
+    """Source: docs/design.md §6 (33)–(36): a yaw-rate demand the rudder cannot meet at 1 m/s saturates it, the deficit
     Δτ_a drives λ1, λ2 away from zero by (34); the next step's command is then (36) by hand with the
     controller's own ∫, λ1, λ2. The vehicle state is held (no plant), so only the controller moves."""
     p = Remus100()
@@ -313,7 +313,7 @@ def test_law_36_after_the_rudder_has_saturated_for_a_while():
 
 
 def test_auxiliary_system_34_integrates_the_saturation_deficit():
-    """Source: SPEC §6 (34) λ2' = −c2 λ2 + D_a Δτ_a, λ1' = −c1 λ1 + λ2, Δτ_a = τ̄_a − τ_a (33): with the
+    """Source: docs/design.md §6 (34) λ2' = −c2 λ2 + D_a Δτ_a, λ1' = −c1 λ1 + λ2, Δτ_a = τ̄_a − τ_a (33): with the
     rudder saturated and the state held, λ over one period is the exact solution of (34) with the deficit
     held, computed here with the matrix exponential of the 3×3 augmented system (c1 ≠ c2)."""
     from scipy.linalg import expm

@@ -13,11 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from auv_model.state import Actuators, VehicleState
-from auv_sim.plant import derivatives, pack_coefficients, Plant
 from auv_model.remus100 import Remus100
-from auv_sonar.sonar import Sonar, SonarSettings
+from auv_model.state import Actuators, VehicleState
 from auv_model.world import ObstacleWorld, Sphere
+from auv_sim.plant import Plant, derivatives, pack_coefficients
+from auv_sonar.sonar import Sonar, SonarSettings
 
 NORTH, EAST, DOWN, THETA, PSI, U, V, W, Q, R = range(10)
 STEP_NS = 20_000_000  # the dynamics controller's 0.02 s
@@ -29,7 +29,7 @@ FULL_SPEED = 157.08   # 1500 rpm in rad/s
 
 
 def test_kinematics_match_fossen_5dof_worked_by_hand():
-    """Fossen 2011 (Handbook of Marine Craft Hydrodynamics), §2.2: η' = J_Θ(η) ν with φ = p = 0 -- SPEC §1,
+    """Fossen 2011 (Handbook of Marine Craft Hydrodynamics), §2.2: η' = J_Θ(η) ν with φ = p = 0 -- docs/design.md §1,
     kinematics (1) -- worked by hand.
 
     θ = 30° (nose up), ψ = 60°, u = 2, v = 0.5, w = 0.2 m/s, q = 0.1, r = 0.2 rad/s:

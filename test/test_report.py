@@ -1,4 +1,4 @@
-"""auv-report (issue 7): the metrics of SPEC §11 on a synthetic bag worked out by hand, the figures, the claims,
+"""auv-report (issue 7): the metrics of docs/design.md §11 on a synthetic bag worked out by hand, the figures, the claims,
 and bad input (truncated, foreign, non-MCAP and missing files) through the command line.
 
 The synthetic mission runs 80 s at the controller's 0.02 s (k = 0 … 3999, t = 0.02 k), the guidance every fifth
@@ -39,11 +39,20 @@ from auv_bringup.report_settings import DEFAULT_RATE_BOUNDS
 from auv_bringup.report_verdicts import SCENARIO_TOLERANCE, scenario_mismatch
 from auv_bringup.scenario import load_scenario, load_yaml
 from auv_common import interface, qos
-from auv_common.messages import (avoidance_message, diagnostics_message, joint_state_message, odometry_message,
-                                 path_error_message, path_message, setpoint_message, stamp_from_ns)
+from auv_common.messages import (
+    avoidance_message,
+    diagnostics_message,
+    joint_state_message,
+    odometry_message,
+    path_error_message,
+    path_message,
+    setpoint_message,
+    stamp_from_ns,
+)
 from auv_model.hull import HullSettings
 from auv_model.world import ObstacleWorld, Sphere
 from auv_sonar.sonar_node import obstacle_markers
+
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 from test_bag import random_cuts
 
@@ -402,7 +411,7 @@ def test_publish_copies_the_report_and_refreshes_the_readme_block(bag, tmp_path)
     text = readme.read_text()
     assert text.startswith("# title\n\nbefore\n<!-- report:start -->") and text.endswith("<!-- report:end -->\nafter\n")
     assert "old" not in text and "#### General verdicts" in text and "![fig5](docs/report/fig5.png)" in text
-    assert text.index("#### General verdicts") < text.index("#### Metrics (SPEC §11)") < text.index("![fig3]")
+    assert text.index("#### General verdicts") < text.index("#### Metrics (docs/design.md §11)") < text.index("![fig3]")
     plain = tmp_path / "plain.md"
     plain.write_text("no markers\n")
     done = run_report(str(bag), "--out", str(tmp_path / "out2"), "--publish", str(tmp_path / "p2"),
@@ -436,7 +445,7 @@ def test_bags_cut_at_random_offsets_are_reported_from_what_is_readable_in_one_li
     assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == len(readable), lines
-    for cut, line in zip(readable, lines):
+    for cut, line in zip(readable, lines, strict=True):
         assert str(paths[cut]) in line and "truncated" in line and "using what is readable" in line, line
     results = json.loads((out / "metrics.json").read_text())
     assert list(results) == [paths[cut].stem for cut in readable]
@@ -453,7 +462,7 @@ def test_bags_cut_at_random_offsets_are_reported_from_what_is_readable_in_one_li
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == len(unreadable), lines
-    for cut, line in zip(unreadable, lines):
+    for cut, line in zip(unreadable, lines, strict=True):
         assert str(paths[cut]) in line and "in what is readable" in line, line
     assert not (tmp_path / "none" / "metrics.json").exists()
 
@@ -649,7 +658,7 @@ def test_every_obstacle_gets_a_close_up_with_the_path_every_track_and_the_safe_d
     try:
         closeups = [ax for ax in fig.axes if ax.get_title().startswith("obstacle")]
         assert [ax.get_title() for ax in closeups] == ["obstacle 1", "obstacle 2", "obstacle 3"]
-        for ax, obstacle in zip(closeups, obstacles):
+        for ax, obstacle in zip(closeups, obstacles, strict=True):
             north, east, _ = obstacle.center
             assert np.mean(ax.get_xlim()) == pytest.approx(east) and np.mean(ax.get_ylim()) == pytest.approx(north)
             labels = [line.get_label() for line in ax.get_lines()]

@@ -1,4 +1,4 @@
-"""Scenario validation (SPEC §12, issue 8 item 1): every bad file is named with its key, exit 2."""
+"""Scenario validation (docs/design.md §12, issue 8 item 1): every bad file is named with its key, exit 2."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from auv_bringup.scenario import ScenarioError, load_scenario, parse_scenario
+
 from conftest import PAPER_SCENARIO, PARAMS_FILE, launch_in_process
 
 

@@ -28,6 +28,7 @@ import pytest
 from auv_bringup.direct import run_direct
 from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.scenario import parse_scenario
+
 from conftest import PARAMS_FILE
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")

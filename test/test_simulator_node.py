@@ -1,4 +1,4 @@
-"""The simulator as a real process on an isolated domain (SPEC §10 lockstep)."""
+"""The simulator as a real process on an isolated domain (docs/design.md §10 lockstep)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from auv_common import interface, qos
 from auv_common.messages import joint_state_message, ns_from_stamp, state_from_odometry
 from auv_model.state import Actuators
 from auv_sim.simulation import Simulation, SimulationSettings
+
 from conftest import node_command, node_statuses, params_file_error
 
 STEP_NS = 20_000_000
@@ -86,7 +87,7 @@ def test_simulator_steps_once_per_command_and_matches_the_pure_model(processes, 
     expected = [model.state]
     for command in sequence:
         expected.append(model.step(command))
-    for msg, x in zip(peer.odometry, expected):
+    for msg, x in zip(peer.odometry, expected, strict=True):
         p = msg.pose.pose.position
         assert (p.x, p.y, p.z) == (x[0], x[1], x[2])  # bit for bit: the same kernel, CDR keeps float64
         assert np.allclose(state_from_odometry(msg), x, rtol=0.0, atol=1e-12)

@@ -1,4 +1,4 @@
-"""Sonar ray casting against hand-computed geometry and the paper's obstacle 1 (SPEC §5)."""
+"""Sonar ray casting against hand-computed geometry and the paper's obstacle 1 (docs/design.md §5)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from auv_sonar.sonar import _GRAZING, ScanSchedule, Sonar, SonarSettings
 from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder, WorldParameters
+from auv_sonar.sonar import _GRAZING, ScanSchedule, Sonar, SonarSettings
 
 CENTRE = 30  # index of the beam straight ahead (beam c = 31 of 61)
 SPACING = math.radians(3.0)
@@ -93,7 +93,7 @@ def test_vehicle_inside_an_obstacle_reads_too_close_on_every_beam():
 
 
 def test_paper_obstacle_1_from_leg_6_to_7_spans_its_silhouette_in_the_path_frame():
-    """SPEC §5 / issue 3: about 40 m before obstacle 1 on leg 6 → 7 its silhouette spans −6.4 … +3.6 m.
+    """docs/design.md §5 / issue 3: about 40 m before obstacle 1 on leg 6 → 7 its silhouette spans −6.4 … +3.6 m.
 
     Hand-worked: the vehicle is on the leg (ψ_F = 45°), the centre 40 m ahead and b = −√2 m across, so the
     silhouette is b ± 5 = −6.414 … +3.586 m (the paper's −6.4 … +3.6, and y_ed = 3.586 + y_es ≈ 5.6 m). It
@@ -134,7 +134,7 @@ def test_noise_and_dropouts_are_reproducible_with_a_seed_and_off_by_default():
     b = fan(range_noise=0.5, dropout_probability=0.2, seed=7)
     scans_a = [a.scan(world, 0.0, 0.0, 0.0, 0.0) for _ in range(3)]
     scans_b = [b.scan(world, 0.0, 0.0, 0.0, 0.0) for _ in range(3)]
-    for x, y in zip(scans_a, scans_b):
+    for x, y in zip(scans_a, scans_b, strict=True):
         assert np.array_equal(x, y)
     assert not np.array_equal(scans_a[0], scans_a[1])  # a new draw every scan
     other = fan(range_noise=0.5, dropout_probability=0.2, seed=8).scan(world, 0.0, 0.0, 0.0, 0.0)

@@ -1,4 +1,4 @@
-"""The sonar as a real process: scans on the 0.5 s grid of the odometry stamps (SPEC §5, §10)."""
+"""The sonar as a real process: scans on the 0.5 s grid of the odometry stamps (docs/design.md §5, §10)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from visualization_msgs.msg import MarkerArray
 
 from auv_common import interface, qos
 from auv_common.messages import ns_from_stamp, odometry_message
-from auv_sonar.sonar import Sonar
 from auv_model.world import ObstacleWorld, Sphere
+from auv_sonar.sonar import Sonar
+
 from conftest import node_command, node_statuses
 
 STEP_NS = 20_000_000
@@ -49,7 +50,7 @@ def test_sonar_answers_odometry_with_scans_on_the_grid_and_ignores_bad_odometry(
     assert stamps == [0, 25 * STEP_NS, 51 * STEP_NS, 75 * STEP_NS, 100 * STEP_NS]
     expected_sonar = Sonar()
     world = ObstacleWorld(spheres=(Sphere((72.0, 0.0, 28.0), 5.0), Sphere((136.0, 0.0, 28.0), 5.0)))
-    for scan, t_ns in zip(scans, stamps):
+    for scan, t_ns in zip(scans, stamps, strict=True):
         assert scan.header.frame_id == interface.SONAR_FRAME
         assert len(scan.ranges) == 61
         # LaserScan carries float32

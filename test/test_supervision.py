@@ -14,6 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from auv_bringup.graph import NODE_NAMES
 from auv_common import interface, qos
+
 from conftest import node_command
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import yaml
 
 from auv_model.remus100 import Remus100
+
 from conftest import PARAMS_FILE, REPO, VEHICLE_FILE, next_domain_id, node_command
 from test_launcher import AHEAD, last_status
 

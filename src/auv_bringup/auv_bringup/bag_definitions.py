@@ -1,4 +1,4 @@
-"""Message definitions and type hashes, as rosbag2 writes them into a bag (SPEC §13).
+"""Message definitions and type hashes, as rosbag2 writes them into a bag (docs/design.md §13).
 
 A bag's Schema for a message type is named ``pkg/msg/Type`` (:func:`full_type_name`) and holds, encoded
 ``ros2msg``, :func:`message_definition`: the text rosbag2_cpp's ``LocalMessageDefinitionSource`` builds from
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import re
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
@@ -44,7 +44,7 @@ def full_type_name(type_name: str) -> str:
     return f"{package}/msg/{name}"
 
 
-@lru_cache(maxsize=None)
+@cache
 def _msg_text(package: str, name: str) -> str:
     try:
         path = Path(get_package_share_directory(package)) / "msg" / f"{name}.msg"
@@ -71,7 +71,7 @@ def _dependencies(text: str, package: str) -> list[str]:
     return sorted(found)
 
 
-@lru_cache(maxsize=None)
+@cache
 def message_definition(type_name: str) -> str:
     """The ``ros2msg`` schema text of a type ("nav_msgs/msg/Odometry"), byte for byte as rosbag2 writes it.
 
@@ -96,7 +96,7 @@ def message_definition(type_name: str) -> str:
     return append(package, name, _MAX_DEPTH)
 
 
-@lru_cache(maxsize=None)
+@cache
 def type_hash(type_name: str) -> str:
     """The RIHS01 hash of a type, which Jazzy's rosbag2 stores as ``topic_type_hash``; "" if none is installed.
 

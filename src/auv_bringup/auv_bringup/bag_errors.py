@@ -1,4 +1,4 @@
-"""The error of the bag modules (SPEC §13), in one place for all of them.
+"""The error of the bag modules (docs/design.md §13), in one place for all of them.
 
 :class:`BagError` is raised by :mod:`auv_bringup.bag_definitions` (a type with no definition),
 :mod:`auv_bringup.bag_qos` (malformed ``offered_qos_profiles``), :mod:`auv_bringup.bag_writer` and

@@ -1,4 +1,4 @@
-"""``offered_qos_profiles``, a bag Channel's QoS as rosbag2 writes it, in both directions (SPEC §13).
+"""``offered_qos_profiles``, a bag Channel's QoS as rosbag2 writes it, in both directions (docs/design.md §13).
 
 :func:`qos_to_yaml` writes the YAML that rosbag2_storage writes for bag metadata version 8 (Jazzy): integer
 enums and ``{sec, nsec}`` durations; :func:`qos_from_yaml` reads it back (and the named enums of later versions).

@@ -1,4 +1,4 @@
-"""A reader of MCAP bags that is tolerant of truncated files (SPEC §13).
+"""A reader of MCAP bags that is tolerant of truncated files (docs/design.md §13).
 
 A bag whose writer was killed, crashed or ran out of disk has no summary and no footer, and may end inside a
 record; :class:`BagReader` reads such a file up to its last complete chunk and says that it is truncated
@@ -16,9 +16,10 @@ import os
 import struct
 import warnings
 import zlib
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Iterable, Iterator, NamedTuple
+from typing import IO, NamedTuple
 
 import zstandard
 from mcap.data_stream import ReadDataStream

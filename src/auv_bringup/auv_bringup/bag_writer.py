@@ -1,4 +1,4 @@
-"""A crash-safe writer of rosbag2-compatible MCAP bags (SPEC §13).
+"""A crash-safe writer of rosbag2-compatible MCAP bags (docs/design.md §13).
 
 What Jazzy's ``ros2 bag play`` needs from a single ``.mcap`` file, and what :class:`BagWriter` writes:
 
@@ -12,7 +12,7 @@ What Jazzy's ``ros2 bag play`` needs from a single ``.mcap`` file, and what :cla
   :func:`~auv_bringup.bag_definitions.type_hash`);
 - chunks with message indexes, chunk indexes and a Statistics record (the ``mcap`` Writer's defaults).
 
-Times are whatever the caller gives; in this project, simulation time in nanoseconds (SPEC §10).
+Times are whatever the caller gives; in this project, simulation time in nanoseconds (docs/design.md §10).
 
 Crash safety: a chunk goes to the operating system as soon as it is complete, so a recorder that is killed
 loses at most the chunk in progress (:data:`CHUNK_SIZE` bounds that to under a second of simulation).

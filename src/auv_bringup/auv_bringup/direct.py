@@ -22,15 +22,15 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from auv_bringup.scenario import Scenario
 from auv_common.interface import NANOSECONDS
-
 
 
 @dataclass
@@ -96,11 +96,12 @@ def node_settings(scenario: Scenario, method: str, params: dict | Path | None = 
 
 def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path | None = None,
                overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None,
-               stop_on_contact: bool | None = None) -> DirectResult:
+               stop_on_contact: bool | None = None, solver: Any = None) -> DirectResult:
     """One mission of ``scenario`` with ``method`` (los_pid, los_smc, mpc_smc).
 
     ``overrides`` are (node, parameter, value) as ``--set node.parameter=value`` gives them.
     ``stop_on_contact`` (default: the simulator's ``contact_action``) ends the run at the first contact.
+    ``solver``: the MPC's QP solver (an auv_guidance.mpc.BoxQpSolver; default DAQP), as the guidance node takes.
     """
     from auv_control.controller import Setpoint
     from auv_control.controller_node import configure as configure_controller
@@ -116,7 +117,7 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
     sonar, world = configure_sonar(*s["sonar"])
     schedule = ScanSchedule(round(s["sonar"][0].scan_period * NANOSECONDS))
     sonar_input = s["guidance"][0]
-    guidance = configure_guidance(*s["guidance"])
+    guidance = configure_guidance(*s["guidance"], solver=solver)
     controller = configure_controller(*s["controller"])
     guidance_period_ns = round(s["guidance"][1].period * NANOSECONDS)
     stop = loop.contact_action == "stop" if stop_on_contact is None else stop_on_contact

@@ -12,8 +12,8 @@ publish our diagnostics, path errors or avoidance.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Iterable, Mapping
 
 from auv_common import interface as i
 

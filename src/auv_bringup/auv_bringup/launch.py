@@ -1,4 +1,4 @@
-"""``auv-launch``: the whole graph as separate processes, in lockstep, recorded to MCAP (SPEC §10, §12).
+"""``auv-launch``: the whole graph as separate processes, in lockstep, recorded to MCAP (docs/design.md §10, §12).
 
     auv-launch --scenario FILE [--params FILE] [--vehicle FILE] [--method los_pid|los_smc|mpc_smc] [--bag OUT.mcap]
                [--realtime RATE] [--max-time S] [--on-contact stop|continue] [--set NODE.PARAMETER=VALUE ...]

@@ -110,7 +110,7 @@ def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, 
     _set(guidance, "avoidance.safe_distance", scenario.safe_distance)
     ctrl = params["controller"]
     ctrl["method"] = controller
-    ctrl["reference_lag"] = law == "mpc"  # the MPC's modelled inner-loop lag (SPEC §6); off for LOS
+    ctrl["reference_lag"] = law == "mpc"  # the MPC's modelled inner-loop lag (docs/design.md §6); off for LOS
     if not realtime:
         # In lockstep a slow step is not a fault: nobody may fall back to a substitute answer (that would
         # break determinism); a dead or stuck node is the launcher's to detect.

@@ -2,7 +2,7 @@
 
 A bag names its types "pkg/msg/Type" (the schema name); :func:`message_class` imports the generated Python
 class from that name, which is all that a ``raw=True`` subscription or a publisher of serialized bytes needs.
-:func:`stamp_ns` reads a message's time without deserializing it: every message of SPEC §10 but Clock begins
+:func:`stamp_ns` reads a message's time without deserializing it: every message of docs/design.md §10 but Clock begins
 with a std_msgs/Header, whose stamp -- like Clock's ``clock`` -- is the int32 sec and uint32 nanosec right after
 the 4-byte CDR encapsulation header (OMG DDS-XTypes §7.4.3: 2 bytes of representation id, 0x0001 for
 little-endian CDR, then 2 bytes of options).

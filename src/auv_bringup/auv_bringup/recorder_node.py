@@ -1,4 +1,4 @@
-"""The ``recorder`` node: every topic of the graph into one rosbag2-compatible MCAP file (SPEC §10, §13).
+"""The ``recorder`` node: every topic of the graph into one rosbag2-compatible MCAP file (docs/design.md §10, §13).
 
 It runs in a process of its own, as rosbag2's recorder does, and subscribes to each recorded topic with
 ``raw=True``, so what it writes is exactly the CDR that went over the wire.

@@ -1,4 +1,4 @@
-"""``auv-replay``: publishes a recorded bag with its original timing, scaled, and /clock (SPEC §12).
+"""``auv-replay``: publishes a recorded bag with its original timing, scaled, and /clock (docs/design.md §12).
 
     auv-replay BAG [--rate R] [--topics T ...] [--loop] [--no-clock] [--wait S]
 
@@ -44,9 +44,10 @@ import math
 import signal
 import sys
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Iterable, NoReturn
+from typing import NoReturn
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 

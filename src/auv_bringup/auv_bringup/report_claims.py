@@ -1,4 +1,4 @@
-"""The paper's claims (Yao et al. 2020, section 4; SPEC §11) beside what our runs show, with a verdict each.
+"""The paper's claims (Yao et al. 2020, section 4; docs/design.md §11) beside what our runs show, with a verdict each.
 
 Pure functions of the runs' metrics (the ``{metric: value}`` of metrics.json), judged on the bags of the paper's
 scenario only (:mod:`auv_bringup.report_verdicts` says which those are); the method of a bag comes from its

@@ -71,7 +71,7 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
     banners = [b for b in (verdicts.collision_banner(n, results[n]) for n in names) if b]
     for banner in banners:  # each its own quote: one after another, they would run into one paragraph
         lines += [f"> {banner}", ""]
-    lines += ["Metrics of SPEC §11 over each recorded mission at the controller's 0.02 s rate; tracking errors "
+    lines += ["Metrics of docs/design.md §11 over each recorded mission at the controller's 0.02 s rate; tracking errors "
               f"exclude the first {SETTLING_TIME:g} s, the {SETTLING_TIME:g} s after each leg switch, avoidance "
               f"(y_ed ≠ 0) and the {SETTLING_TIME:g} s after each release.", ""]
     if notices:
@@ -122,7 +122,7 @@ def publish(out: Path, target: Path, readme: Path | None) -> None:
     head, *parts = re.split(r"^## ", report, flags=re.M)
     sections = {part.split("\n", 1)[0]: "#### " + part.strip() for part in parts}
     sections = {title: text.replace("#### The paper's claims", "#### The paper's claims, our runs", 1)
-                .replace("#### Metrics", "#### Metrics (SPEC §11)", 1) for title, text in sections.items()}
+                .replace("#### Metrics", "#### Metrics (docs/design.md §11)", 1) for title, text in sections.items()}
     banners = "\n\n".join(line for line in head.splitlines() if line.startswith("> **COLLISION**"))
     relative = os.path.relpath(target, readme.parent)
     figures = "\n\n".join(f"![{name}]({relative}/{name}.png)" for name in FIGURES)

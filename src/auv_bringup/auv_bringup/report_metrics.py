@@ -1,4 +1,4 @@
-"""The metrics of SPEC §11 and the facts every run is judged by: pure functions of a :class:`MissionData`'s
+"""The metrics of docs/design.md §11 and the facts every run is judged by: pure functions of a :class:`MissionData`'s
 arrays (testable without bags).
 
 Tracking is measured outside the exclusion windows (the first :data:`SETTLING_TIME`, the same after each leg
@@ -18,7 +18,7 @@ from auv_bringup.report_data import MissionData, Obstacle, in_mission
 from auv_bringup.report_verdicts import scenario_mismatch
 from auv_model.hull import HullSettings
 
-SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch and after each release (SPEC §11)
+SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch and after each release (docs/design.md §11)
 CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WINDOW of a leg for "converged"
 CONVERGENCE_WINDOW = 2.0      # s
 
@@ -92,7 +92,7 @@ def release_times(data: MissionData) -> np.ndarray:
 
 
 def tracking_windows(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
-    """The samples the exclusion windows of SPEC §11 leave: in the mission, after the first ``settling_time``,
+    """The samples the exclusion windows of docs/design.md §11 leave: in the mission, after the first ``settling_time``,
     not within ``settling_time`` after a leg switch or a release, not avoiding."""
     t = data.t
     mask = in_mission(data) & (t >= settling_time)
@@ -103,7 +103,7 @@ def tracking_windows(data: MissionData, settling_time: float = SETTLING_TIME) ->
 
 
 def tracking_mask(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
-    """The samples on which tracking is measured (SPEC §11): those of :func:`tracking_windows` with finite errors."""
+    """The samples on which tracking is measured (docs/design.md §11): those of :func:`tracking_windows` with finite errors."""
     return tracking_windows(data, settling_time) & np.all(np.isfinite(data.path_error[:, 1:3]), axis=1)
 
 
@@ -172,7 +172,7 @@ def _saturation_rate(values: np.ndarray, limit: float) -> float | None:
 
 
 def metrics(data: MissionData, fin_limit: float | None = None, settling_time: float = SETTLING_TIME) -> dict:
-    """SPEC §11's metrics of one mission (and a few more), None where the bag holds nothing to compute one from.
+    """docs/design.md §11's metrics of one mission (and a few more), None where the bag holds nothing to compute one from.
 
     Saturation is counted against ``fin_limit`` (rad; None: the run's own, ``data.fin_limit``)."""
     limit = data.fin_limit if fin_limit is None else fin_limit
@@ -210,7 +210,7 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
         "stability_capped_steps": counter("stability_capped_steps"),
         "stability_constraint_max": counter("stability_constraint_max", float),
         "qp_failures": counter("qp_failures"),
-        # beyond SPEC §11
+        # beyond docs/design.md §11
         "max_vertical_m": _max_abs(vertical),
         "tracked_fraction": float(tracked.sum() / inside.sum()) if inside.any() else None,
         "max_cross_offset_m": float(offsets.max()) if offsets.size else None,

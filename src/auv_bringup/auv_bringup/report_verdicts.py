@@ -4,7 +4,7 @@ safe distance, did it finish, does it saturate the rudder.
 Pure functions of numbers and of a run's metrics (the ``{metric: value}`` of metrics.json); no bag, no ROS.
 
 The paper's claims (Yao et al. 2020, section 4) hold for the paper's scenario only: its waypoints, its two
-obstacles and its safe distance y_es (config/scenarios/paper.yaml, SPEC §12). A run of any other scenario is
+obstacles and its safe distance y_es (config/scenarios/paper.yaml, docs/design.md §12). A run of any other scenario is
 judged by :func:`general_verdicts` instead.
 """
 

@@ -1,10 +1,11 @@
-"""The scenario file (SPEC §12): loading, validation, and its translation into node parameters.
+"""The scenario file (docs/design.md §12): loading, validation, and its translation into node parameters.
 
 Every problem is reported as one line naming the file and the key, before any node starts.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from dataclasses import dataclass
@@ -131,7 +132,7 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
     if len(raw_waypoints) < 2:
         raise c.fail("waypoints", f"needs at least two waypoints, got {len(raw_waypoints)}")
     waypoints = tuple(c.point(f"waypoints[{i}]", p) for i, p in enumerate(raw_waypoints))
-    for i, (a, b) in enumerate(zip(waypoints, waypoints[1:])):
+    for i, (a, b) in enumerate(itertools.pairwise(waypoints)):
         length = math.dist(a, b)
         if length == 0.0:
             raise c.fail(f"waypoints[{i + 1}]", f"repeats waypoints[{i}]: a leg of zero length")

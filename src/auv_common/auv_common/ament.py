@@ -1,4 +1,4 @@
-"""Finding node executables the way ``ros2 run PKG EXE`` does (SPEC §13), and the tools' own install prefix.
+"""Finding node executables the way ``ros2 run PKG EXE`` does (docs/design.md §13), and the tools' own install prefix.
 
 A sourced ROS 2 install sets AMENT_PREFIX_PATH; ``make setup`` installs into a venv and sets nothing. Every
 entry point (the node executables' ``main``, auv-launch, auv-replay, auv-report) calls

@@ -1,4 +1,4 @@
-"""Small geometric helpers shared by the cores (roll is neglected throughout, SPEC §1)."""
+"""Small geometric helpers shared by the cores (roll is neglected throughout, docs/design.md §1)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The ROS interface contract of SPEC §10, in one place: topic names, frame ids, joint names, rates.
+"""The ROS interface contract of docs/design.md §10, in one place: topic names, frame ids, joint names, rates.
 
 Pure Python (no rclpy) so that cores, tools and tests can import it.
 """
@@ -35,7 +35,7 @@ RECORDER_STATUS = "auv_bringup/recorder"
 MISSION_COMPLETE = "mission complete"  # the guidance's status message once the last waypoint is accepted
 HEARTBEAT_PERIOD = 0.5  # s (wall)
 
-# What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): SPEC §10's
+# What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): docs/design.md §10's
 # topics plus the LOS references and the unsaturated command, which the report needs.
 RECORDED_TOPICS = {
     CLOCK: "rosgraph_msgs/msg/Clock",

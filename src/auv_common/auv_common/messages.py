@@ -1,4 +1,4 @@
-"""Conversions between the standard messages of SPEC §10 and plain numbers, defined once.
+"""Conversions between the standard messages of docs/design.md §10 and plain numbers, defined once.
 
 Odometry <-> (position, pitch, yaw, body velocities), JointState <-> actuator values, stamps <-> integer
 nanoseconds, and the DiagnosticArray that every node publishes.
@@ -7,7 +7,7 @@ nanoseconds, and the DiagnosticArray that every node publishes.
 from __future__ import annotations
 
 import math
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -18,8 +18,18 @@ from sensor_msgs.msg import JointState, LaserScan
 from visualization_msgs.msg import Marker
 
 from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
-from auv_common.interface import (ACTUATOR_JOINTS, ATTITUDE_REFERENCE_JOINTS, BODY_FRAME, HEARTBEAT_PREFIX,
-                                  NANOSECONDS, PROPELLER, RUDDER, SONAR_FRAME, STERN_PLANE, WORLD_FRAME)
+from auv_common.interface import (
+    ACTUATOR_JOINTS,
+    ATTITUDE_REFERENCE_JOINTS,
+    BODY_FRAME,
+    HEARTBEAT_PREFIX,
+    NANOSECONDS,
+    PROPELLER,
+    RUDDER,
+    SONAR_FRAME,
+    STERN_PLANE,
+    WORLD_FRAME,
+)
 
 
 class MessageError(ValueError):
@@ -74,7 +84,7 @@ def joint_state_message(
     """/auv/actuators: velocity[0] = n_p (rad/s), position[1] = δ_s, position[2] = δ_r (rad).
 
     ``effort`` is filled (thrust N, fin moments N·m) rather than left empty: an empty trailing float64
-    sequence carries Fast-CDR padding that some bag readers reject (SPEC §13).
+    sequence carries Fast-CDR padding that some bag readers reject (docs/design.md §13).
     """
     msg = JointState()
     msg.header.stamp = stamp_from_ns(t_ns)
@@ -153,7 +163,7 @@ def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float, f
 
 def setpoint_message(surge: float, pitch_rate: float, yaw_rate: float, pitch_rate_rate: float,
                      yaw_rate_rate: float, t_ns: int) -> TwistStamped:
-    """/auv/setpoint: linear.x = u_d, angular.y = q_d, angular.z = r_d (SPEC §10).
+    """/auv/setpoint: linear.x = u_d, angular.y = q_d, angular.z = r_d (docs/design.md §10).
 
     linear.y and linear.z carry the setpoint's rate of change q_d', r_d' (rad/s²), the v_d' of the SMC:
     from the MPC plan, (u_{k+1|k} − u_{k|k}) / T, or the analytic derivative of the LOS law (14).

@@ -1,4 +1,4 @@
-"""The executable tier: start one node, spin it, exit with a meaningful code (STYLE §3).
+"""The executable tier: start one node, spin it, exit with a meaningful code (as the ros2/examples nodes do).
 
 Every node gets a heartbeat here (interface.HEARTBEAT_PREFIX): a /diagnostics status on a steady wall-clock
 timer, so that a supervisor can tell a node that is stopped or hung from one that is waiting for its input.
@@ -10,8 +10,9 @@ vehicle hit an obstacle (a failed mission, not a fault of the software). Errors 
 
 from __future__ import annotations
 
+import itertools
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 import rclpy
 import yaml
@@ -38,7 +39,7 @@ class NodeExit(Exception):
 
 def _unreadable_params_file(args: list[str]) -> str | None:
     """A one-line reason if a ``--params-file`` argument is missing or not YAML (rcl's own error is noisy)."""
-    for flag, path in zip(args, args[1:]):
+    for flag, path in itertools.pairwise(args):
         if flag != "--params-file":
             continue
         try:

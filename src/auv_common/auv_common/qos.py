@@ -1,4 +1,4 @@
-"""Named QoS profiles, chosen on purpose (SPEC §10)."""
+"""Named QoS profiles, chosen on purpose (docs/design.md §10)."""
 
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
-"""One dynamics-controller period: the SMC (SPEC §6) or the PID baseline (SPEC §7), wired as the node runs them.
+"""One dynamics-controller period: the SMC (docs/design.md §6) or the PID baseline (docs/design.md §7), wired as the node runs them.
 
 This is the ROS-free half of the controller node. It chooses the law, feeds it the held guidance
 setpoint, and — for the SMC with ``reference_lag`` — passes (q_d, r_d) through the MPC's inner-loop lag
-(15) first (SPEC §6 ``mpc_reference_lag``): v_d = the lagged (q_d, r_d), v_d' = the lag's derivative, in
+(15) first (docs/design.md §6 ``mpc_reference_lag``): v_d = the lagged (q_d, r_d), v_d' = the lag's derivative, in
 place of the guidance's own q_d', r_d'. The surge channel is never lagged, and u_d' = 0 (the setpoint
 message carries no surge rate).
 
@@ -20,9 +20,9 @@ import math
 from dataclasses import dataclass
 
 from auv_common.fields import spec, validate
+from auv_control.output import ControlOutput, safe_command
 from auv_control.pid import AttitudeReference, PidController, PidGains
 from auv_control.reference import ReferenceLag, ReferenceLagSettings
-from auv_control.output import ControlOutput, safe_command
 from auv_control.smc import SlidingModeController, SmcGains
 from auv_model.remus100 import Remus100
 from auv_model.state import Actuators, StateLike, state_vector
@@ -34,10 +34,10 @@ METHODS = ("smc", "pid")
 class ControllerSettings:
     """Which law runs, and how often."""
 
-    method: str = spec("smc", "", "", "dynamics controller: 'smc' (sliding mode, SPEC §6) or 'pid' (baseline, §7)")
+    method: str = spec("smc", "", "", "dynamics controller: 'smc' (sliding mode, docs/design.md §6) or 'pid' (baseline, §7)")
     period: float = spec(0.02, "", "s", "controller period: one command per odometry (the simulator's "
                          "step_period)", minimum=1e-3, maximum=1.0)
-    reference_lag: bool = spec(True, "", "", "SMC only: q_d, r_d through the MPC's lag (15) first (SPEC §6 "
+    reference_lag: bool = spec(True, "", "", "SMC only: q_d, r_d through the MPC's lag (15) first (docs/design.md §6 "
                                "mpc_reference_lag); false for LOS+SMC")
 
     def __post_init__(self) -> None:
@@ -89,7 +89,7 @@ class DynamicsController:
 
     @property
     def starting_up(self) -> bool:
-        """The start-up rule of SPEC §6 still holds (u has not yet reached 0.8 u_d)."""
+        """The start-up rule of docs/design.md §6 still holds (u has not yet reached 0.8 u_d)."""
         law = self.smc if self.smc is not None else self.pid
         return not law.gate.open
 

@@ -1,10 +1,10 @@
-"""The ``controller`` node: the dynamics controller, SMC (SPEC §6) or the PID baseline (SPEC §7).
+"""The ``controller`` node: the dynamics controller, SMC (docs/design.md §6) or the PID baseline (docs/design.md §7).
 
 Event-driven on /auv/odom, in lockstep with the simulator: every odometry gets exactly one command on
 /auv/actuators (JointState: velocity[0] = n_p, position[1] = δ_s, position[2] = δ_r; effort = thrust
 k_p n_p|n_p| in N and the fin moments M_uuδs u²δ_s, N_uuδr u²δ_r in N·m), stamped with the odometry's
 time, in the order the odometry came. The same command before saturation goes out on
-/auv/actuators_commanded (same layout), so that saturation rates (SPEC §11) can be computed from a bag.
+/auv/actuators_commanded (same layout), so that saturation rates (docs/design.md §11) can be computed from a bag.
 
 Waiting rule. Odometry stamped on a multiple of ``guidance_period`` (0.1 s) is a guidance step: the
 guidance answers it, and the command waits for the /auv/setpoint stamped with that same time (and, for
@@ -28,13 +28,13 @@ setpoint and a law result that is not finite get the safe command too; the laws'
 rejected value.
 
 Reference lag (``reference_lag``, SMC only, default true): (q_d, r_d) pass through the MPC's inner-loop
-lag (15) before the SMC — SPEC §6's ``mpc_reference_lag``. The node cannot tell which law the guidance
+lag (15) before the SMC — docs/design.md §6's ``mpc_reference_lag``. The node cannot tell which law the guidance
 runs, so the launcher sets it false for LOS+SMC; its time constants ``lag.*`` must be the MPC's T1, T2.
 The SMC's gains are ``smc.*`` (``smc.conditional_integration`` adds anti-windup to (35)), the PID's
 ``pid.*``, the nominal vehicle ``vehicle.*`` (the simulator's defaults; never the uncertain plant).
 
 /diagnostics, every ``diagnostics_period`` of simulation time and on events (a rejected input, a safe
-command, a timeout): method, starting_up (SPEC §6 start-up rule), the counters of rejected inputs, safe
+command, a timeout): method, starting_up (docs/design.md §6 start-up rule), the counters of rejected inputs, safe
 commands and timeouts, and how often each actuator saturated.
 """
 
@@ -54,15 +54,22 @@ from sensor_msgs.msg import JointState
 
 from auv_common import interface, qos
 from auv_common.fields import spec
-from auv_common.messages import (MessageError, attitude_reference_from_message, diagnostics_message,
-                                 joint_state_message, ns_from_stamp, setpoint_from_message, state_from_odometry)
 from auv_common.interface import NANOSECONDS
+from auv_common.messages import (
+    MessageError,
+    attitude_reference_from_message,
+    diagnostics_message,
+    joint_state_message,
+    ns_from_stamp,
+    setpoint_from_message,
+    state_from_odometry,
+)
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_control.controller import ControllerSettings, DynamicsController, Setpoint, actuator_efforts
+from auv_control.output import ControlOutput
 from auv_control.pid import AttitudeReference, PidGains
 from auv_control.reference import ReferenceLagSettings
-from auv_control.output import ControlOutput
 from auv_control.smc import SmcGains
 from auv_model.remus100 import Remus100
 
@@ -285,7 +292,7 @@ class ControllerNode(Node):
             publisher.publish(joint_state_message(command.propeller_speed, command.stern_plane, command.rudder,
                                                   t_ns, actuator_efforts(vehicle, command, surge)))
         self.counters["commands"] += 1
-        for name, saturated in zip(("propeller", "stern_plane", "rudder"), out.saturated()):
+        for name, saturated in zip(("propeller", "stern_plane", "rudder"), out.saturated(), strict=True):
             self.counters[f"saturated_{name}"] += int(saturated)
         if self.event or t_ns >= self.next_diagnostics_ns:
             self.event = False

@@ -20,7 +20,7 @@ class ControlOutput:
     ``commanded`` is the law's output before saturation (τ_a of (33) for the SMC, (37) for the PID);
     ``applied`` is what the actuators may receive, always finite and inside the limits. ``rejected``:
     an input or the result was not finite, and ``applied`` is the safe command (fins centred,
-    propeller at trim). ``starting_up``: the start-up rule of SPEC §6 held this step.
+    propeller at trim). ``starting_up``: the start-up rule of docs/design.md §6 held this step.
     """
 
     commanded: Actuators
@@ -29,14 +29,14 @@ class ControlOutput:
     starting_up: bool = False
 
     def saturated(self) -> tuple[bool, bool, bool]:
-        """(propeller, stern plane, rudder): did saturation change the command (SPEC §11 saturation rate)."""
+        """(propeller, stern plane, rudder): did saturation change the command (docs/design.md §11 saturation rate)."""
         return (self.commanded.propeller_speed != self.applied.propeller_speed,
                 self.commanded.stern_plane != self.applied.stern_plane,
                 self.commanded.rudder != self.applied.rudder)
 
 
 class StartupGate:
-    """SPEC §6 start-up rule: closed from rest until u ≥ 0.8 u_d is first reached, then open for good.
+    """docs/design.md §6 start-up rule: closed from rest until u ≥ 0.8 u_d is first reached, then open for good.
 
     Latched, because a turn that slows the vehicle below 0.8 u_d mid-mission must not zero q_d, r_d.
     """

@@ -1,4 +1,4 @@
-"""The PID baseline of LOS+PID (SPEC §7, eq. (37)).
+"""The PID baseline of LOS+PID (docs/design.md §7, eq. (37)).
 
     n_p = n_0 − k_pp (u − u_d) − k_ip ∫(u − u_d) dt − k_dp u'
     δ_s = σ_s [ k_ps (θ_e − θ_ed) + k_is ∫(θ_e − θ_ed) dt + k_ds (θ_e' − θ_ed') ]
@@ -33,7 +33,7 @@ _GAIN = {"minimum": 0.0, "maximum": 1e4}
 
 @dataclass(frozen=True)
 class PidGains:
-    """Gains of (37), SPEC §8 (the paper's Table 2); propeller gains act on n_p in rad/s."""
+    """Gains of (37), docs/design.md §8 (the paper's Table 2); propeller gains act on n_p in rad/s."""
 
     propeller_proportional: float = spec(20.0, "k_pp", "rad/s per m/s", "surge speed error gain", **_GAIN)
     propeller_integral: float = spec(3.0, "k_ip", "rad/s per m", "integral of the surge speed error", **_GAIN)
@@ -143,7 +143,7 @@ class PidController:
         speed_integral = self._integrate(self.speed_integral, speed_error, -g.propeller_integral,
                                          propeller, 0.0, self.vehicle.max_propeller_speed)
         pitch_integral, yaw_integral = self.pitch_integral, self.yaw_integral
-        if cruising:  # the start-up rule (SPEC §6): fin integrators held until u ≥ 0.8 u_d
+        if cruising:  # the start-up rule (docs/design.md §6): fin integrators held until u ≥ 0.8 u_d
             pitch_integral = self._integrate(pitch_integral, pitch_error, self.stern_plane_sign
                                              * g.stern_plane_integral, stern_plane, -fin, fin)
             yaw_integral = self._integrate(yaw_integral, yaw_error, self.rudder_sign * g.rudder_integral,

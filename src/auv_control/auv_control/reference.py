@@ -1,4 +1,4 @@
-"""The ``mpc_reference_lag`` filter (SPEC §6): (q_d, r_d) through the MPC's own inner-loop model (15).
+"""The ``mpc_reference_lag`` filter (docs/design.md §6): (q_d, r_d) through the MPC's own inner-loop model (15).
 
 The MPC plans as if the inner loops were the first-order lags q' = (q_d − q)/T1, r' = (r_d − r)/T2.
 Handing the SMC that lagged response — v_d = the lag's output, v_d' = its derivative — instead of the
@@ -22,7 +22,7 @@ from auv_common.fields import spec, validate
 
 @dataclass(frozen=True)
 class ReferenceLagSettings:
-    """Time constants of the lags; the defaults are the MPC's T1 = T2 = 1 s (SPEC §8)."""
+    """Time constants of the lags; the defaults are the MPC's T1 = T2 = 1 s (docs/design.md §8)."""
 
     pitch_time_constant: float = spec(1.0, "T1", "s", "pitch-rate inner-loop time constant of the MPC model (15)",
                                       minimum=1e-3, maximum=100.0)

@@ -1,4 +1,4 @@
-"""Sliding-mode control of v_a = [u, q, r] with input-saturation compensation (SPEC §6, eq. (31)–(36)).
+"""Sliding-mode control of v_a = [u, q, r] with input-saturation compensation (docs/design.md §6, eq. (31)–(36)).
 
 The nominal model (32), v_a' = C_a v_a + G_a + D_a τ̄_a + b_a (:func:`auv_model.terms.surge_pitch_yaw_model`);
 the auxiliary system (34) driven by the saturation deficit Δτ_a = τ̄_a − τ_a (33),
@@ -25,8 +25,8 @@ References: X. Yao et al., Sensors 20(3), 795, 2020, section 3.2; T. Prestero, M
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import astuple, dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -41,7 +41,7 @@ PITCH, YAW = 1, 2  # channels of v_a = [u, q, r] that the start-up rule holds
 
 @dataclass(frozen=True)
 class SmcGains:
-    """Gains of (34)–(36), SPEC §8: one entry per channel of v_a = [u, q, r] (the paper's diagonal matrices)."""
+    """Gains of (34)–(36), docs/design.md §8: one entry per channel of v_a = [u, q, r] (the paper's diagonal matrices)."""
 
     lambda1_decay: list[float] = spec([1.0, 1.0, 1.0], "c1", "1/s", "decay rate of λ1 in the auxiliary system (34)",
                                       minimum=1e-6, maximum=1e3)
@@ -96,7 +96,7 @@ class SlidingModeController:
         h = period
         self._a1, self._a2 = np.exp(-c1 * h), np.exp(-c2 * h)
         self._b2 = -np.expm1(-c2 * h) / c2
-        self._phi = self._a1 * h * np.array([_relative_expm1((a - b) * h) for a, b in zip(c1, c2)])
+        self._phi = self._a1 * h * np.array([_relative_expm1((a - b) * h) for a, b in zip(c1, c2, strict=True)])
         self._psi = (-np.expm1(-c1 * h) / c1 - self._phi) / c2
         self._last_surge_setpoint = 0.0  # for the safe command's trim when u_d itself is not finite
         self.reset()
@@ -117,7 +117,7 @@ class SlidingModeController:
     def step(self, state: StateLike, setpoint: Sequence[float], setpoint_rate: Sequence[float]) -> ControlOutput:
         """τ_a by (36) for the measured ``state``, v_d = ``setpoint`` = [u_d, q_d, r_d] and
         v_d' = ``setpoint_rate`` — supplied by the guidance, never a difference of successive setpoints
-        (q_d depends on the measured q, so that difference would act as derivative feedback, SPEC §6).
+        (q_d depends on the measured q, so that difference would act as derivative feedback, docs/design.md §6).
         """
         x = state_vector(state)
         v_d = np.asarray(setpoint, dtype=np.float64).reshape(3)
@@ -135,7 +135,7 @@ class SlidingModeController:
     def _law(self, x: np.ndarray, v_d: np.ndarray, v_d_rate: np.ndarray) -> ControlOutput:
         cruising = self.gate.update(float(x[SURGE]), float(v_d[0]))
         if not cruising:
-            # hold q_d = r_d = 0 and v_d' = 0 until the fins have authority (SPEC §6 start-up)
+            # hold q_d = r_d = 0 and v_d' = 0 until the fins have authority (docs/design.md §6 start-up)
             v_d = np.array([v_d[0], 0.0, 0.0])
             v_d_rate = np.zeros(3)
         v_a = np.array([x[SURGE], x[PITCH_RATE], x[YAW_RATE]])

@@ -37,8 +37,8 @@ the left.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -136,11 +136,11 @@ class _Track:
         self.margins = np.zeros(0)
 
     def add(self, points: np.ndarray, margins: np.ndarray) -> None:
-        for (north, east), margin in zip(points, margins):
+        for (north, east), margin in zip(points, margins, strict=True):
             self._cells[(math.floor(north / MEMORY_CELL), math.floor(east / MEMORY_CELL))] = (north, east, margin)
         self._refresh()
 
-    def absorb(self, other: "_Track") -> None:
+    def absorb(self, other: _Track) -> None:
         self._cells.update(other._cells)
         self._refresh()
 

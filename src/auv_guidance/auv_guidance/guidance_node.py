@@ -1,4 +1,4 @@
-"""The ``guidance`` node: waypoints, LOS or MPC kinematic law, real-time obstacle penalty (SPEC §3–§5).
+"""The ``guidance`` node: waypoints, LOS or MPC kinematic law, real-time obstacle penalty (docs/design.md §3–§5).
 
 Event-driven on /auv/odom: every odometry whose stamp falls on the guidance period T (0.1 s, every
 fifth 0.02 s step) is a guidance step. When a sonar scan is due at that step (the sonar scans at 0, 0.5,
@@ -24,17 +24,25 @@ from sensor_msgs.msg import JointState, LaserScan
 
 from auv_common import interface, qos
 from auv_common.fields import spec
-from auv_common.messages import (MessageError, attitude_reference_message, avoidance_message, diagnostics_message,
-                                 ns_from_stamp, path_error_message, path_message, ranges_from_laser_scan,
-                                 setpoint_message, state_from_odometry)
 from auv_common.interface import NANOSECONDS
+from auv_common.messages import (
+    MessageError,
+    attitude_reference_message,
+    avoidance_message,
+    diagnostics_message,
+    ns_from_stamp,
+    path_error_message,
+    path_message,
+    ranges_from_laser_scan,
+    setpoint_message,
+    state_from_odometry,
+)
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_guidance.avoidance import AvoidanceSettings
 from auv_guidance.guidance import Guidance, GuidanceOutput, GuidanceSettings
 from auv_guidance.los import LosGains
 from auv_guidance.mpc import BoxQpSolver, MpcSettings
-
 
 
 @dataclass(frozen=True)

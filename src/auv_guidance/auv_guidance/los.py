@@ -1,10 +1,10 @@
-"""LOS guidance with backstepping (SPEC §4.1, paper eqs. (11), (14)).
+"""LOS guidance with backstepping (docs/design.md §4.1, paper eqs. (11), (14)).
 
 θ_ed = atan(z̄_e / Δθ), ψ_ed = −atan(ȳ_e / Δψ); q_d = θ_ed' + k_q θ̃_e,
 r_d = (cos θ / cos θ_F)(ψ_ed' + k_r ψ̃_e), with θ̃_e = θ_ed − θ_e, ψ̃_e = ψ_ed − ψ_e. The rates θ_ed', ψ_ed'
 are analytic along the error model (9) with the measured u, v, w; so are the rates of q_d and r_d that
 the dynamics controller takes as v_d' (a finite difference of successive setpoints would act as
-derivative feedback on the measured q, r and make the fins oscillate, SPEC §6).
+derivative feedback on the measured q, r and make the fins oscillate, docs/design.md §6).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from auv_guidance.path import PathErrors
 
 @dataclass(frozen=True)
 class LosGains:
-    """Look-ahead distances and backstepping gains (SPEC §8)."""
+    """Look-ahead distances and backstepping gains (docs/design.md §8)."""
 
     pitch_lookahead: float = spec(10.0, "Δθ", "m", "vertical look-ahead distance", minimum=1e-3, maximum=1e4)
     yaw_lookahead: float = spec(10.0, "Δψ", "m", "lateral look-ahead distance", minimum=1e-3, maximum=1e4)

@@ -1,4 +1,4 @@
-"""MPC guidance (SPEC §4.2, paper eqs. (15)–(30)): LTV error model, condensed QP, stability constraint.
+"""MPC guidance (docs/design.md §4.2, paper eqs. (15)–(30)): LTV error model, condensed QP, stability constraint.
 
 State x = [ȳ_e, z̄_e, θ_e, ψ_e, q, r], input u = [q_d, r_d]. The inner loops are modelled as first-order
 lags (15); the model is linearised at the current state and frozen over the horizon, Euler-discretised
@@ -30,7 +30,7 @@ SINGULAR_BAND = math.pi / 12  # the paper's rule: use the limit of k_y, k_z insi
 
 @dataclass(frozen=True)
 class MpcSettings:
-    """SPEC §8: T1 = T2 = 1 s, Np = 8, Nc = 3, Q = diag(2,2,2,2,1,1), R = diag(2,2), u_max.
+    """docs/design.md §8: T1 = T2 = 1 s, Np = 8, Nc = 3, Q = diag(2,2,2,2,1,1), R = diag(2,2), u_max.
 
     The sample time T is the guidance period (GuidanceSettings.period), given to the controller.
     """
@@ -73,7 +73,7 @@ class BoxQpSolver(Protocol):
 
 
 class DaqpSolver:
-    """DAQP's dual active-set solver, its workspace set up once and updated every solve (SPEC §14)."""
+    """DAQP's dual active-set solver, its workspace set up once and updated every solve (docs/design.md §14)."""
 
     def __init__(self) -> None:
         import daqp  # imported here so that the core loads without the solver for analysis

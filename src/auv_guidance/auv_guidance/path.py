@@ -1,4 +1,4 @@
-"""Waypoint path, leg switching and the path-frame error model (SPEC §3, paper eqs. (5)–(9)).
+"""Waypoint path, leg switching and the path-frame error model (docs/design.md §3, paper eqs. (5)–(9)).
 
 The path is the polyline through waypoints p_1 … p_N (world_ned). The active leg L_k runs from p_k to
 p_{k+1}; the vehicle always starts on L_1. The leg switches when the vehicle enters the sphere of
@@ -10,8 +10,8 @@ waypoint is accepted.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -46,7 +46,7 @@ class Leg:
         object.__setattr__(self, "end_point", tuple(float(v) for v in self.end))
 
     @classmethod
-    def between(cls, index: int, start: Sequence[float], end: Sequence[float]) -> "Leg":
+    def between(cls, index: int, start: Sequence[float], end: Sequence[float]) -> Leg:
         p, q = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
         d_north, d_east, d_down = q - p
         length = float(np.linalg.norm(q - p))

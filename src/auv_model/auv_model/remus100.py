@@ -1,4 +1,4 @@
-"""REMUS 100 coefficients (SPEC §2, §9).
+"""REMUS 100 coefficients (docs/design.md §2, §9).
 
 References:
 - T. Prestero, *Verification of a six-degree of freedom simulation model for the REMUS autonomous
@@ -8,7 +8,7 @@ References:
   Autonomous Underwater Vehicle*, Sensors 20(3), 795, 2020 (fin limit ±25°, W = B).
 
 SI units, angles in rad, propeller speed in rad/s. ``Y_ur``, ``Z_uq``, ``M_uw`` and ``N_uv`` are
-Prestero's *combined* coefficients (Munk moment, body and fin lift together), see SPEC §2.
+Prestero's *combined* coefficients (Munk moment, body and fin lift together), see docs/design.md §2.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ class Remus100:
                             "stern-plane and rudder limit (paper ±25°; Prestero's hardware ±13.6° = 0.2374)",
                             minimum=0.0, maximum=math.pi / 2)
 
-    # derived quantities, eq. (4) and SPEC §2
+    # derived quantities, eq. (4) and docs/design.md §2
     @property
     def m11(self) -> float:
         """m − X_u̇."""
@@ -116,8 +116,8 @@ class Remus100:
         text = ",".join(f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self))
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
-    def scaled(self, factor: float) -> "Remus100":
-        """The same vehicle with every hydrodynamic coefficient multiplied by ``factor`` (SPEC §2, b).
+    def scaled(self, factor: float) -> Remus100:
+        """The same vehicle with every hydrodynamic coefficient multiplied by ``factor`` (docs/design.md §2, b).
 
         Added masses, damping, lift, fin and propeller coefficients scale; m, I, z_g and W do not.
         """

@@ -8,8 +8,8 @@ Index the array with the names below, never with numbers.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import astuple, dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -39,7 +39,7 @@ class VehicleState:
         return np.array(astuple(self), dtype=np.float64)
 
     @classmethod
-    def from_sequence(cls, x: Sequence[float]) -> "VehicleState":
+    def from_sequence(cls, x: Sequence[float]) -> VehicleState:
         return cls(*(float(value) for value in x))
 
     def is_finite(self) -> bool:
@@ -68,7 +68,7 @@ class Actuators:
     def is_finite(self) -> bool:
         return all(math.isfinite(value) for value in astuple(self))
 
-    def saturated(self, vehicle: Remus100) -> "Actuators":
+    def saturated(self, vehicle: Remus100) -> Actuators:
         """Clip to the actuator limits: 0 ≤ n_p ≤ n_max, |δ_s|, |δ_r| ≤ δ_max."""
         fin = vehicle.fin_limit
         return Actuators(

@@ -8,8 +8,8 @@ cylinder as its circle while ζ lies within its depth range, a box as its rectan
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -58,7 +58,7 @@ class Box:
 
     def __post_init__(self) -> None:
         _finite("box corner", list(self.lower) + list(self.upper))
-        if len(self.lower) != 3 or len(self.upper) != 3 or not all(a < b for a, b in zip(self.lower, self.upper)):
+        if len(self.lower) != 3 or len(self.upper) != 3 or not all(a < b for a, b in zip(self.lower, self.upper, strict=True)):
             raise ValueError(f"a box needs lower < upper in every axis, got {self}")
 
 
@@ -157,19 +157,19 @@ class WorldParameters:
             return [tuple(values[i:i + width]) for i in range(0, len(values), width)]
 
         spheres = tuple(Sphere(c, r) for c, r in zip(groups("sphere_centers", 3, len(self.sphere_radii)),
-                                                     self.sphere_radii))
+                                                     self.sphere_radii, strict=True))
         n = len(self.cylinder_radii)
         for name in ("cylinder_tops", "cylinder_bottoms"):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"'{name}' needs one value per cylinder ({n}), got {len(getattr(self, name))}")
         cylinders = tuple(VerticalCylinder(c, r, top, bottom) for c, r, top, bottom in zip(
-            groups("cylinder_centers", 2, n), self.cylinder_radii, self.cylinder_tops, self.cylinder_bottoms))
+            groups("cylinder_centers", 2, n), self.cylinder_radii, self.cylinder_tops, self.cylinder_bottoms, strict=True))
         lowers = groups("box_lower_corners", 3, len(self.box_lower_corners) // 3)
-        boxes = tuple(Box(lo, up) for lo, up in zip(lowers, groups("box_upper_corners", 3, len(lowers))))
+        boxes = tuple(Box(lo, up) for lo, up in zip(lowers, groups("box_upper_corners", 3, len(lowers)), strict=True))
         return ObstacleWorld(spheres, cylinders, boxes)
 
     @classmethod
-    def from_world(cls, world: ObstacleWorld) -> "WorldParameters":
+    def from_world(cls, world: ObstacleWorld) -> WorldParameters:
         return cls(
             sphere_centers=[float(v) for s in world.spheres for v in s.center],
             sphere_radii=[float(s.radius) for s in world.spheres],

@@ -1,4 +1,4 @@
-"""The 5-DOF REMUS 100 plant: Prestero's model with roll neglected (SPEC §1, §2).
+"""The 5-DOF REMUS 100 plant: Prestero's model with roll neglected (docs/design.md §1, §2).
 
 State x = [ξ, η, ζ, θ, ψ, u, v, w, q, r] of :mod:`auv_model.state` (NED position, pitch, yaw; FRD body
 velocities), the actuator inputs held constant over a command period (zero-order hold), fixed-step RK4 at 0.01 s.
@@ -16,8 +16,20 @@ import numpy as np
 from auv_common.interface import NANOSECONDS
 from auv_common.jit import njit
 from auv_model.remus100 import Remus100
-from auv_model.state import (DOWN, EAST, HEAVE, NORTH, PITCH, PITCH_RATE, STATE_SIZE, SURGE, SWAY, YAW, YAW_RATE,
-                             Actuators)
+from auv_model.state import (
+    DOWN,
+    EAST,
+    HEAVE,
+    NORTH,
+    PITCH,
+    PITCH_RATE,
+    STATE_SIZE,
+    SURGE,
+    SWAY,
+    YAW,
+    YAW_RATE,
+    Actuators,
+)
 from auv_model.terms import mass_matrix
 from auv_sim.uncertainty import UncertaintySchedule
 
@@ -33,7 +45,7 @@ PACKED_SIZE = _MINV + 25
 def pack_coefficients(p: Remus100) -> np.ndarray:
     """The plant's coefficients as one float vector, M⁻¹ appended row by row.
 
-    The combined coefficients fold the Munk terms in (SPEC §2): the sway u·r term −m11 + Y_urf is
+    The combined coefficients fold the Munk terms in (docs/design.md §2): the sway u·r term −m11 + Y_urf is
     Y_ur − m, the heave u·q term m11 + Z_uqf is Z_uq + m, the pitch u·w term (m33 − m11) + M_uwl is
     M_uw and the yaw u·v term (m11 − m22) + N_uvl is N_uv.
     """
@@ -55,7 +67,7 @@ def pack_coefficients(p: Remus100) -> np.ndarray:
 
 @njit(cache=True)
 def derivatives_into(x, n_p, delta_s, delta_r, c, out):  # pragma: no cover - compiled
-    """x' = f(x, n_p, δ_s, δ_r): kinematics (1) and M ν' = F (SPEC §2), written into ``out``.
+    """x' = f(x, n_p, δ_s, δ_r): kinematics (1) and M ν' = F (docs/design.md §2), written into ``out``.
 
     The inputs are the *applied* (saturated) actuator values.
     """

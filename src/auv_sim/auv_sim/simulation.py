@@ -1,6 +1,6 @@
 """One simulated vehicle advanced command by command (the ROS-free half of the simulator node).
 
-SPEC §10 lockstep: the state at t_k is published, the actuator command for t_k arrives, the plant
+docs/design.md §10 lockstep: the state at t_k is published, the actuator command for t_k arrives, the plant
 integrates to t_{k+1} = t_k + step_period holding that command. Every state, the initial one included,
 is checked for contact between the hull and the obstacles (:mod:`auv_sim.contact`, ground truth): the
 contacts that began at the latest step are in ``new_contacts``, all of them in ``contacts.contacts``.
@@ -14,19 +14,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_common.fields import spec, validate
-from auv_model.hull import HullSettings
-from auv_sim.contact import Contact, ContactMonitor
 from auv_common.interface import NANOSECONDS
-from auv_model.state import Actuators, VehicleState
-from auv_sim.plant import Plant
+from auv_model.hull import HullSettings
 from auv_model.remus100 import Remus100
-from auv_sim.uncertainty import UncertaintySchedule
+from auv_model.state import Actuators, VehicleState
 from auv_model.world import ObstacleWorld
+from auv_sim.contact import Contact, ContactMonitor
+from auv_sim.plant import Plant
+from auv_sim.uncertainty import UncertaintySchedule
 
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """Time steps, initial state and uncertainty windows of one run (SPEC §2, §8, §10)."""
+    """Time steps, initial state and uncertainty windows of one run (docs/design.md §2, §8, §10)."""
 
     step_period: float = spec(0.02, "", "s", "command period: the dynamics controller's rate, one lockstep step",
                               minimum=1e-4, maximum=10.0)

@@ -1,4 +1,4 @@
-"""The ``simulator`` node: owns simulation time and steps the REMUS 100 plant (SPEC §10).
+"""The ``simulator`` node: owns simulation time and steps the REMUS 100 plant (docs/design.md §10).
 
 Lockstep (default): publish /clock and /auv/odom at t_k, wait for the /auv/actuators command stamped
 t_k, integrate to t_{k+1}, repeat. Real-time mode (``realtime_rate`` > 0): the same loop paced by a wall
@@ -31,17 +31,24 @@ from visualization_msgs.msg import Marker
 
 from auv_common import interface, qos
 from auv_common.fields import spec
-from auv_common.messages import (MessageError, actuators_from_joint_state, clock_message, contact_marker,
-                                 diagnostics_message, ns_from_stamp, odometry_message)
+from auv_common.interface import NANOSECONDS
+from auv_common.messages import (
+    MessageError,
+    actuators_from_joint_state,
+    clock_message,
+    contact_marker,
+    diagnostics_message,
+    ns_from_stamp,
+    odometry_message,
+)
 from auv_common.node_main import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, NodeExit, main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 from auv_model.hull import HullSettings
-from auv_sim.contact import Contact
-from auv_common.interface import NANOSECONDS
-from auv_model.state import Actuators
 from auv_model.remus100 import Remus100
-from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
+from auv_model.state import Actuators
 from auv_model.world import WorldParameters
+from auv_sim.contact import Contact
+from auv_sim.simulation import DivergedError, Simulation, SimulationSettings
 
 CONTACT_ACTIONS = ("stop", "continue")
 

@@ -1,12 +1,12 @@
-"""Model uncertainty b (SPEC §2, §8): plant hydrodynamic coefficients scaled in time windows."""
+"""Model uncertainty b (docs/design.md §2, §8): plant hydrodynamic coefficients scaled in time windows."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
 from auv_common.interface import NANOSECONDS
-
 
 
 @dataclass(frozen=True)
@@ -43,17 +43,17 @@ class UncertaintySchedule:
 
     def __post_init__(self) -> None:
         ordered = sorted(self.windows, key=lambda w: w.start)
-        for before, after in zip(ordered, ordered[1:]):
+        for before, after in itertools.pairwise(ordered):
             if after.start < before.end:
                 raise ValueError(
                     f"uncertainty windows [{before.start}, {before.end}) and [{after.start}, {after.end}) overlap")
         object.__setattr__(self, "windows", tuple(ordered))
 
     @classmethod
-    def from_lists(cls, starts: list[float], ends: list[float], scales: list[float]) -> "UncertaintySchedule":
+    def from_lists(cls, starts: list[float], ends: list[float], scales: list[float]) -> UncertaintySchedule:
         if not len(starts) == len(ends) == len(scales):
             raise ValueError("uncertainty start, end and scale lists must have the same length")
-        return cls(tuple(UncertaintyWindow(s, e, k) for s, e, k in zip(starts, ends, scales)))
+        return cls(tuple(UncertaintyWindow(s, e, k) for s, e, k in zip(starts, ends, scales, strict=True)))
 
     def scale_at_ns(self, t_ns: int) -> float:
         for window in self.windows:

@@ -1,4 +1,4 @@
-"""Ray casting of the forward-looking sonar's horizontal beam fan (SPEC §5).
+"""Ray casting of the forward-looking sonar's horizontal beam fan (docs/design.md §5).
 
 Beam c = 1 … s points at ψ_c = ψ + (c − (s + 1)/2) Δψ_b with Δψ_b = field_of_view / (s − 1), in the
 horizontal plane at the vehicle's depth. Each beam returns the range to its first hit, +inf for no

@@ -1,4 +1,4 @@
-"""The ``sonar`` node: the paper's forward-looking sonar, event-driven on /auv/odom (SPEC §5, §10).
+"""The ``sonar`` node: the paper's forward-looking sonar, event-driven on /auv/odom (docs/design.md §5, §10).
 
 When a scan is due at an odometry's stamp it casts the beam fan from that pose and publishes
 /auv/sonar with the same stamp, so the lockstep loop stays deterministic. The ground-truth obstacles
@@ -16,17 +16,22 @@ from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_common import interface, qos
-from auv_common.messages import (MessageError, diagnostics_message, laser_scan_message, ns_from_stamp,
-                                 state_from_odometry)
 from auv_common.interface import NANOSECONDS
+from auv_common.messages import (
+    MessageError,
+    diagnostics_message,
+    laser_scan_message,
+    ns_from_stamp,
+    state_from_odometry,
+)
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
-from auv_sonar.sonar import ScanSchedule, Sonar, SonarSettings
 from auv_model.world import ObstacleWorld, WorldParameters
+from auv_sonar.sonar import ScanSchedule, Sonar, SonarSettings
 
 
 def obstacle_markers(world: ObstacleWorld) -> MarkerArray:
-    """Spheres, cylinders and boxes as markers in world_ned (a viewer in ENU needs SPEC §10's rotation)."""
+    """Spheres, cylinders and boxes as markers in world_ned (a viewer in ENU needs docs/design.md §10's rotation)."""
     markers = []
 
     def marker(shape: int, position, scale) -> Marker:
@@ -45,8 +50,8 @@ def obstacle_markers(world: ObstacleWorld) -> MarkerArray:
         top, bottom = max(c.top, -1e3), min(c.bottom, 1e3)  # draw unbounded cylinders 2 km tall
         marker(Marker.CYLINDER, (*c.center, 0.5 * (top + bottom)), (2 * c.radius, 2 * c.radius, bottom - top))
     for b in world.boxes:
-        marker(Marker.CUBE, [(lo + up) / 2 for lo, up in zip(b.lower, b.upper)],
-               [up - lo for lo, up in zip(b.lower, b.upper)])
+        marker(Marker.CUBE, [(lo + up) / 2 for lo, up in zip(b.lower, b.upper, strict=True)],
+               [up - lo for lo, up in zip(b.lower, b.upper, strict=True)])
     return MarkerArray(markers=markers)
 
 
