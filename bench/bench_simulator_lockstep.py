@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
+from auv_bringup.graph import package_executable
 from auv_common import interface, qos
 from auv_common.ament import executable_path
 from auv_common.messages import joint_state_message, ns_from_stamp
@@ -31,8 +32,8 @@ def main() -> None:
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     launched = time.perf_counter()
-    sim = subprocess.Popen([executable_path("auv_sim", "simulator"), "--ros-args", "--params-file", str(PARAMS)],
-                           env=env, stderr=subprocess.DEVNULL, start_new_session=True)
+    sim = subprocess.Popen([executable_path(*package_executable("simulator")), "--ros-args",
+                            "--params-file", str(PARAMS)], env=env, stderr=subprocess.DEVNULL, start_new_session=True)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN)
     node = rclpy.create_node("bench_commander", context=context)
