@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     methods = sys.argv[1:] or ["los_pid", "los_smc", "mpc_smc"]
-    env = dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "93"), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "93"),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     with tempfile.TemporaryDirectory() as tmp:
         for method in methods:
             result = subprocess.run([sys.executable, "-m", "auv_bringup.launch", "--scenario",

@@ -78,7 +78,8 @@ def test_params_file_mirrors_the_declared_defaults(node):
     declared = {}
     for prefix, cls in NODE_SECTIONS[node]:
         declared.update(defaults(prefix, cls))
-    assert set(in_file) == set(declared), f"missing: {set(declared) - set(in_file)}, extra: {set(in_file) - set(declared)}"
+    assert set(in_file) == set(declared), (f"missing: {set(declared) - set(in_file)}, "
+                                           f"extra: {set(in_file) - set(declared)}")
     for name, value in declared.items():
         # equal, not close: both are the same decimal literals, parsed to the same doubles (a value rounded
         # in the file, e.g. an angle to 6 digits, is a second source of truth and must fail here)

@@ -1,4 +1,5 @@
-"""The ROS-free dynamics controllers on the pure plant: SMC (docs/design.md §6), PID (docs/design.md §7), reference lag (docs/design.md §6).
+"""The ROS-free dynamics controllers on the pure plant: SMC (docs/design.md §6), PID (docs/design.md §7),
+reference lag (docs/design.md §6).
 
 The controllers always use the nominal REMUS 100; the plant is nominal or has every hydrodynamic
 coefficient × 1.2 or × 0.8 (the paper's uncertainty b, docs/design.md §8).
@@ -198,7 +199,8 @@ def test_smc_rejects_an_overflowing_state_quietly():
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        out = SlidingModeController(period=PERIOD).step(VehicleState(surge=1e200).as_array(), [1.0, 0.0, 0.0], ZERO_RATE)
+        out = SlidingModeController(period=PERIOD).step(VehicleState(surge=1e200).as_array(), [1.0, 0.0, 0.0],
+                                                        ZERO_RATE)
     assert out.rejected
 
 
@@ -239,7 +241,8 @@ def test_smc_tracks_steps_in_surge_pitch_rate_and_yaw_rate(plant_scale):
     saturated = loop.saturation_fraction(50.0, 75.0)
     assert saturated[1] == 0.0 and saturated[2] * 25.0 <= 0.1
     states = np.array(loop.states)
-    assert np.max(np.abs(states[:, [V, W]])) < 0.1     # sway and heave stay small (the paper's section 3.3, docs/design.md §3)
+    assert np.max(np.abs(states[:, [V, W]])) < 0.1     # sway and heave stay small
+                                                       # (the paper's section 3.3, docs/design.md §3)
     assert all(within_limits(o.applied) for o in loop.outputs)
 
 
@@ -283,7 +286,8 @@ def test_smc_accelerates_from_rest_with_less_than_ten_percent_overshoot():
 
 def test_conditional_integration_holds_a_channel_only_while_it_saturates_that_way():
     at_rest = VehicleState()
-    paper, held = SlidingModeController(period=PERIOD), SlidingModeController(SmcGains(conditional_integration=True), period=PERIOD)
+    paper, held = SlidingModeController(period=PERIOD), SlidingModeController(SmcGains(conditional_integration=True),
+                                                                              period=PERIOD)
     for _ in range(50):  # from rest the propeller is at n_max and u_d − u > 0 would wind the surge ∫ up
         out = held.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
         paper.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
@@ -515,7 +519,8 @@ def test_pid_refuses_a_bad_period_or_fin_coefficient_by_name():
             with pytest.raises(ValueError, match=f"'{name}' = "):
                 PidController(vehicle=dataclasses.replace(NOMINAL, **{name: value}), period=PERIOD)
     unit = dataclasses.replace(NOMINAL, sternplane_pitch=1.0, rudder_yaw=-1.0)   # any non-zero value will do
-    assert (PidController(vehicle=unit, period=PERIOD).stern_plane_sign, PidController(vehicle=unit, period=PERIOD).rudder_sign) == (-1.0, 1.0)
+    assert (PidController(vehicle=unit, period=PERIOD).stern_plane_sign,
+            PidController(vehicle=unit, period=PERIOD).rudder_sign) == (-1.0, 1.0)
 
 
 def test_pid_rejects_non_finite_input_with_the_safe_command_and_says_whether_it_is_starting_up():

@@ -1,4 +1,5 @@
-"""The controller as a real process: one command per odometry, in lockstep with the guidance (docs/design.md §6, §7, §10)."""
+"""The controller as a real process: one command per odometry, in lockstep with the guidance
+(docs/design.md §6, §7, §10)."""
 
 from __future__ import annotations
 
@@ -98,7 +99,8 @@ class Peer:
 
 
 def state_at(k: int) -> list[float]:
-    """Accelerating through 0.8 u_d (the docs/design.md §6 start-up rule ends at k = 10), pitching and turning a little."""
+    """Accelerating through 0.8 u_d (the docs/design.md §6 start-up rule ends at k = 10),
+    pitching and turning a little."""
     return [0.02 * k, 0.5, 5.0, 0.02 * math.sin(0.3 * k), 0.1 + 0.01 * k, 0.7 + 0.01 * k,
             0.01 * math.cos(0.2 * k), -0.005, 0.003 * math.sin(0.5 * k), 0.01 * math.cos(0.4 * k)]
 

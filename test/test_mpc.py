@@ -203,7 +203,8 @@ def test_settings_reject_non_positive_horizons_and_bounds_naming_the_field(setti
 
 @pytest.mark.parametrize("t, t1, t2", [(0.1, 2.0, 0.5), (0.5, 3.0, 4.0), (0.2, 0.25, 1.5)])
 def test_error_model_18_with_distinct_lags_and_sample_time(t, t1, t2):
-    """Source: docs/design.md §4.2 (15), (18): the lag entries are 1 − T/T1, 1 − T/T2 and T/T1, T/T2 — with T1 ≠ T2 ≠ 1 s
+    """Source: docs/design.md §4.2 (15), (18):
+    the lag entries are 1 − T/T1, 1 − T/T2 and T/T1, T/T2 — with T1 ≠ T2 ≠ 1 s
     and T ≠ 0.1 s so that T/T1 and T·T1 (or the two channels) cannot coincide."""
     s = MpcSettings(pitch_lag=t1, yaw_lag=t2)
     x = np.array([0.4, -0.3, 0.5, 0.6, 0.02, -0.01])
@@ -249,7 +250,8 @@ def test_settings_accept_a_control_horizon_equal_to_the_prediction():
 @pytest.mark.parametrize("weights", [{"state_weights": [2.0] * 5}, {"input_weights": [2.0, 2.0, 2.0]}],
                          ids=["5 state weights", "3 input weights"])
 def test_settings_reject_a_wrong_number_of_weights_in_either_list(weights):
-    """Source: docs/design.md §4.2: Q is 6×6 (x has six states) and R 2×2 (two inputs); either list wrong is an error."""
+    """Source: docs/design.md §4.2: Q is 6×6 (x has six states) and R 2×2 (two inputs);
+    either list wrong is an error."""
     with pytest.raises(ValueError, match="'state_weights' needs 6 values and 'input_weights' 2"):
         MpcSettings(**weights)
 
@@ -397,7 +399,8 @@ def test_solves_count_the_box_qps_handed_to_the_solver_for_every_status():
 def test_stability_counts_tally_the_steps_by_status_and_keep_the_largest_g():
     """Source: StabilityCounts' docstring and fields ("how the stability constraint (28) went, step by step";
     maximum = largest g seen): over a run of steps on one controller the counts equal the tally of the
-    returned statuses and maximum the largest reported g (docs/design.md §4.2: "count inactive / exact / capped steps")."""
+    returned statuses and maximum the largest reported g
+    (docs/design.md §4.2: "count inactive / exact / capped steps")."""
     rng = np.random.default_rng(12)
     mpc = ModelPredictiveGuidance(None, T)
     cases = [(rng.normal(0.0, STATE_SCALE, 6), rng.uniform(-0.15, 0.15, 6) * np.tile([1.0, 4 / 3], 3), 1.0, 0.0)
@@ -460,7 +463,8 @@ class FailOnCall:
 
 
 def test_a_failed_step_is_the_documented_fallback_and_every_failure_is_counted():
-    """Source: MpcResult's comments and docs/design.md §4.2 ("a QP that fails ... falls back ..., counted"): a failed step
+    """Source: MpcResult's comments and docs/design.md §4.2
+    ("a QP that fails ... falls back ..., counted"): a failed step
     is status "fallback", solved = False, zero moves (the caller applies the clipped LOS law), g = nan, λ = 0,
     solves = the box QPs tried (here the first, then the λ = ρ one); failures counts each failed step."""
     mpc = ModelPredictiveGuidance(None, T, FailingSolver(DaqpSolver(), 1.0, 0))
@@ -634,7 +638,8 @@ def test_multiplier_search_follows_illinois_when_g_jumps(rho, move, first, r):
 
 
 def test_g_exactly_zero_at_rho_is_met_not_capped():
-    """Source: docs/design.md §4.2 and the module docstring: "capped" is kept only when even λ = ρ leaves g > 0; g = 0 at
+    """Source: docs/design.md §4.2 and the module docstring:
+    "capped" is kept only when even λ = ρ leaves g > 0; g = 0 at
     λ = ρ meets g ≤ 0 (exact, λ = ρ, no further search). Here the λ = ρ answer repeats u_{k−1|k−1} as the last
     move, so g = uᵀRu − uᵀRu = 0 exactly."""
     result, multipliers, phi = scripted_step(jump(10.0, (0.15, 0.0), (0.1, 0.0)), 10.0)
@@ -644,7 +649,8 @@ def test_g_exactly_zero_at_rho_is_met_not_capped():
 
 
 def test_a_candidate_with_g_exactly_zero_becomes_the_feasible_end():
-    """Source: docs/design.md §4.2, the constraint is g ≤ 0: a λ in the search whose g is exactly 0 is feasible, so it is
+    """Source: docs/design.md §4.2, the constraint is g ≤ 0:
+    a λ in the search whose g is exactly 0 is feasible, so it is
     kept (exact, that λ, g = 0) and the search stops there (g(high) > −1e-10)."""
     result, multipliers, phi = scripted_step(lambda lam: np.array((0.15, 0.0) if lam == 0.0 else
                                                                   (0.0, 0.0) if lam > 9.0 else (0.1, 0.0)), 10.0)

@@ -1,4 +1,5 @@
-"""The recorder and auv-replay as real processes (docs/design.md §10, §12, §13): what a test node publishes is in the bag
+"""The recorder and auv-replay as real processes (docs/design.md §10, §12, §13):
+what a test node publishes is in the bag
 in simulation time and readable by two independent readers, a killed recorder leaves a readable bag, and a
 replayed bag arrives byte for byte, in order, on its (scaled) timing, with /clock following the bag time."""
 
@@ -177,7 +178,8 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
               for topic in TYPES if topic not in streamed and topic != interface.DIAGNOSTICS]
     assert others
     assert ros_node.spin_until(lambda: any(s["ready"] == "True" and s[interface.ODOMETRY] == str(steps + 1)
-                                           for s in recorder_status(diagnostics)), 10.0), recorder_status(diagnostics)[-1]
+                                           for s in recorder_status(diagnostics)),
+                               10.0), recorder_status(diagnostics)[-1]
 
     os.killpg(recorder.pid, signal.SIGINT)
     assert recorder.wait(timeout=15.0) == 0, processes.output(recorder)

@@ -1,4 +1,5 @@
-"""auv-report (issue 7): the metrics of docs/design.md §11 on a synthetic bag worked out by hand, the figures, the claims,
+"""auv-report (issue 7):
+the metrics of docs/design.md §11 on a synthetic bag worked out by hand, the figures, the claims,
 and bad input (truncated, foreign, non-MCAP and missing files) through the command line.
 
 The synthetic mission runs 80 s at the controller's 0.02 s (k = 0 … 3999, t = 0.02 k), the guidance every fifth

@@ -14,7 +14,8 @@ setup(
     zip_safe=False,
     maintainer="auv-pathfollow maintainers",
     maintainer_email="auv-pathfollow@example.org",
-    description="Shared interface contract of the auv-pathfollow graph: topic and frame names, QoS profiles, message conversions, parameter handling.",
+    description="Shared interface contract of the auv-pathfollow graph: topic and frame names, QoS profiles, "
+                "message conversions, parameter handling.",
     license="Apache-2.0",
     entry_points={"console_scripts": []},
 )

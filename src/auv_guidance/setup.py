@@ -16,7 +16,8 @@ setup(
     zip_safe=False,
     maintainer="auv-pathfollow maintainers",
     maintainer_email="auv-pathfollow@example.org",
-    description="Waypoint path following guidance: path-frame errors, LOS and MPC kinematic laws, real-time obstacle penalty.",
+    description="Waypoint path following guidance: path-frame errors, LOS and MPC kinematic laws, "
+                "real-time obstacle penalty.",
     license="Apache-2.0",
     entry_points={"console_scripts": ["guidance = auv_guidance.guidance_node:main"]},
 )

@@ -16,7 +16,8 @@ setup(
     zip_safe=False,
     maintainer="auv-pathfollow maintainers",
     maintainer_email="auv-pathfollow@example.org",
-    description="REMUS 100 5-DOF plant (Prestero's model, roll neglected) and the lockstep simulator node that owns /clock.",
+    description="REMUS 100 5-DOF plant (Prestero's model, roll neglected) "
+                "and the lockstep simulator node that owns /clock.",
     license="Apache-2.0",
     entry_points={"console_scripts": ["simulator = auv_sim.simulator_node:main"]},
 )

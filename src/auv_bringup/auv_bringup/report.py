@@ -1,4 +1,5 @@
-"""``auv-report BAG [BAG ...] --out DIR``: the metrics of docs/design.md §11, the figures of the paper's Figs. 3-6, a report.
+"""``auv-report BAG [BAG ...] --out DIR``: the metrics of docs/design.md §11,
+the figures of the paper's Figs. 3-6, a report.
 
 The command only; each layer of the report is a module of its own:
 
@@ -74,7 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     matplotlib.use("Agg")  # files only, never a window: chosen before the figures import pyplot
     ensure_own_prefix()
-    parser = argparse.ArgumentParser(prog="auv-report", description="Metrics (docs/design.md §11), figures (the paper's "
+    parser = argparse.ArgumentParser(prog="auv-report",
+                                     description="Metrics (docs/design.md §11), figures (the paper's "
                                      "Figs. 3-6) and a report comparing recorded missions.")
     parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="MCAP bags recorded by auv-launch")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="where to write the report")

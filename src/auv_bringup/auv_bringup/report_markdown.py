@@ -71,7 +71,8 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
     banners = [b for b in (verdicts.collision_banner(n, results[n]) for n in names) if b]
     for banner in banners:  # each its own quote: one after another, they would run into one paragraph
         lines += [f"> {banner}", ""]
-    lines += ["Metrics of docs/design.md §11 over each recorded mission at the controller's 0.02 s rate; tracking errors "
+    lines += ["Metrics of docs/design.md §11 over each recorded mission "
+              "at the controller's 0.02 s rate; tracking errors "
               f"exclude the first {SETTLING_TIME:g} s, the {SETTLING_TIME:g} s after each leg switch, avoidance "
               f"(y_ed ≠ 0) and the {SETTLING_TIME:g} s after each release.", ""]
     if notices:

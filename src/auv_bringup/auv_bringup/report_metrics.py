@@ -18,7 +18,8 @@ from auv_bringup.report_data import MissionData, Obstacle, in_mission
 from auv_bringup.report_verdicts import scenario_mismatch
 from auv_model.hull import HullSettings
 
-SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch and after each release (docs/design.md §11)
+SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch and after each release
+                              # (docs/design.md §11)
 CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WINDOW of a leg for "converged"
 CONVERGENCE_WINDOW = 2.0      # s
 
@@ -103,7 +104,8 @@ def tracking_windows(data: MissionData, settling_time: float = SETTLING_TIME) ->
 
 
 def tracking_mask(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
-    """The samples on which tracking is measured (docs/design.md §11): those of :func:`tracking_windows` with finite errors."""
+    """The samples on which tracking is measured (docs/design.md §11): those of :func:`tracking_windows`
+    with finite errors."""
     return tracking_windows(data, settling_time) & np.all(np.isfinite(data.path_error[:, 1:3]), axis=1)
 
 
@@ -172,7 +174,8 @@ def _saturation_rate(values: np.ndarray, limit: float) -> float | None:
 
 
 def metrics(data: MissionData, fin_limit: float | None = None, settling_time: float = SETTLING_TIME) -> dict:
-    """docs/design.md §11's metrics of one mission (and a few more), None where the bag holds nothing to compute one from.
+    """docs/design.md §11's metrics of one mission (and a few more),
+    None where the bag holds nothing to compute one from.
 
     Saturation is counted against ``fin_limit`` (rad; None: the run's own, ``data.fin_limit``)."""
     limit = data.fin_limit if fin_limit is None else fin_limit

@@ -50,7 +50,8 @@ def declare_dataclasses(node: Node, *groups: tuple[type, str]) -> list[Any]:
     file overrides them. The order of the checks is the one that gives the clearest message: a wrong
     type, a non-finite number or a value out of range names its parameter at once; then any parameter
     in the file that no group declares (a typo) is reported before the values are checked against each
-    other. Raises ConfigurationError. :func:`auv_common.settings.settings_from_values` makes the same checks without a node.
+    other. Raises ConfigurationError. :func:`auv_common.settings.settings_from_values` makes the same checks
+    without a node.
     """
     overrides = {name: p.value for name, p in params_file_values(node).items()}
     declared = []

@@ -60,7 +60,8 @@ def _coerce(name: str, value: Any, kind: type, element: type | None) -> Any:
 
 
 def settings_from_values(node_name: str, values: Mapping[str, Any], *groups: tuple[type, str]) -> list[Any]:
-    """:func:`auv_common.parameters.declare_dataclasses` without a node: the same checks in the same order on plain values.
+    """:func:`auv_common.parameters.declare_dataclasses` without a node:
+    the same checks in the same order on plain values.
 
     ``values`` maps parameter names (``mpc.prediction_horizon``, as :func:`flatten_parameters` gives them)
     to what a params file holds; a supervisor checks a node's parameters with it before starting the node.

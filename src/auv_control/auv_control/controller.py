@@ -1,4 +1,5 @@
-"""One dynamics-controller period: the SMC (docs/design.md §6) or the PID baseline (docs/design.md §7), wired as the node runs them.
+"""One dynamics-controller period: the SMC (docs/design.md §6) or the PID baseline (docs/design.md §7),
+wired as the node runs them.
 
 This is the ROS-free half of the controller node. It chooses the law, feeds it the held guidance
 setpoint, and — for the SMC with ``reference_lag`` — passes (q_d, r_d) through the MPC's inner-loop lag
@@ -34,7 +35,8 @@ METHODS = ("smc", "pid")
 class ControllerSettings:
     """Which law runs, and how often."""
 
-    method: str = spec("smc", "", "", "dynamics controller: 'smc' (sliding mode, docs/design.md §6) or 'pid' (baseline, §7)")
+    method: str = spec("smc", "", "", "dynamics controller: 'smc' (sliding mode, docs/design.md §6) or 'pid' "
+                       "(baseline, §7)")
     period: float = spec(0.02, "", "s", "controller period: one command per odometry (the simulator's "
                          "step_period)", minimum=1e-3, maximum=1.0)
     reference_lag: bool = spec(True, "", "", "SMC only: q_d, r_d through the MPC's lag (15) first (docs/design.md §6 "

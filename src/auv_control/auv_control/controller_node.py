@@ -182,7 +182,8 @@ class ControllerNode(Node):
         if controller.needs_attitude_reference:
             self.create_subscription(JointState, interface.ATTITUDE_REFERENCE, self.on_reference, qos.LOCKSTEP)
         self.create_timer(0.05, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        lag_text = f", reference lag {'on' if controller.lag is not None else 'off'}" if controller.smc is not None else ""
+        lag_text = (f", reference lag {'on' if controller.lag is not None else 'off'}"
+                    if controller.smc is not None else "")
         self.get_logger().info(f"controller ready: {settings.method.upper()}{lag_text}, period {settings.period:g} s, "
                                f"waits for the setpoint every {self.inputs.guidance_period:g} s")
 
@@ -302,7 +303,8 @@ class ControllerNode(Node):
     def publish_diagnostics(self, t_ns: int) -> None:
         c = self.controller
         degraded = self.stale or any(v for k, v in self.counters.items()
-                                     if k.startswith(("rejected", "unexpected", "setpoint_timeouts", "safe", "out_of_order")))
+                                     if k.startswith(("rejected", "unexpected", "setpoint_timeouts", "safe",
+                                                      "out_of_order")))
         level = DiagnosticStatus.WARN if degraded else DiagnosticStatus.OK
         message = "safe command: no setpoint" if self.stale else "controlling"
         values = [

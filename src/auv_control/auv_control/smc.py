@@ -41,7 +41,8 @@ PITCH, YAW = 1, 2  # channels of v_a = [u, q, r] that the start-up rule holds
 
 @dataclass(frozen=True)
 class SmcGains:
-    """Gains of (34)–(36), docs/design.md §8: one entry per channel of v_a = [u, q, r] (the paper's diagonal matrices)."""
+    """Gains of (34)–(36), docs/design.md §8: one entry per channel of v_a = [u, q, r]
+    (the paper's diagonal matrices)."""
 
     lambda1_decay: list[float] = spec([1.0, 1.0, 1.0], "c1", "1/s", "decay rate of λ1 in the auxiliary system (34)",
                                       minimum=1e-6, maximum=1e3)

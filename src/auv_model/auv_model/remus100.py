@@ -41,7 +41,8 @@ class Remus100:
     added_mass_sway_yaw: float = spec(1.93, "Y_ṙ", "kg m", "sway force from yaw acceleration", hydrodynamic=True)
     added_mass_yaw_sway: float = spec(1.93, "N_v̇", "kg m", "yaw moment from sway acceleration", hydrodynamic=True)
     added_mass_heave_pitch: float = spec(-1.93, "Z_q̇", "kg m", "heave force from pitch acceleration", hydrodynamic=True)
-    added_mass_pitch_heave: float = spec(-1.93, "M_ẇ", "kg m", "pitch moment from heave acceleration", hydrodynamic=True)
+    added_mass_pitch_heave: float = spec(-1.93, "M_ẇ", "kg m", "pitch moment from heave acceleration",
+                                         hydrodynamic=True)
     added_inertia_pitch: float = spec(-4.88, "M_q̇", "kg m^2", "pitch added inertia", **NEG, hydrodynamic=True)
     added_inertia_yaw: float = spec(-4.88, "N_ṙ", "kg m^2", "yaw added inertia", **NEG, hydrodynamic=True)
     # quadratic (cross-flow) damping

@@ -58,7 +58,8 @@ class Box:
 
     def __post_init__(self) -> None:
         _finite("box corner", list(self.lower) + list(self.upper))
-        if len(self.lower) != 3 or len(self.upper) != 3 or not all(a < b for a, b in zip(self.lower, self.upper, strict=True)):
+        if (len(self.lower) != 3 or len(self.upper) != 3
+                or not all(a < b for a, b in zip(self.lower, self.upper, strict=True))):
             raise ValueError(f"a box needs lower < upper in every axis, got {self}")
 
 
@@ -163,7 +164,8 @@ class WorldParameters:
             if len(getattr(self, name)) != n:
                 raise ValueError(f"'{name}' needs one value per cylinder ({n}), got {len(getattr(self, name))}")
         cylinders = tuple(VerticalCylinder(c, r, top, bottom) for c, r, top, bottom in zip(
-            groups("cylinder_centers", 2, n), self.cylinder_radii, self.cylinder_tops, self.cylinder_bottoms, strict=True))
+            groups("cylinder_centers", 2, n), self.cylinder_radii, self.cylinder_tops, self.cylinder_bottoms,
+            strict=True))
         lowers = groups("box_lower_corners", 3, len(self.box_lower_corners) // 3)
         boxes = tuple(Box(lo, up) for lo, up in zip(lowers, groups("box_upper_corners", 3, len(lowers)), strict=True))
         return ObstacleWorld(spheres, cylinders, boxes)
