@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import itertools
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -48,6 +49,38 @@ def direct_paper_mission(method: str, overrides: tuple = (), qp_failures: tuple[
 
     solver = daqp_failing(*qp_failures) if qp_failures else None
     return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, list(overrides), solver=solver)
+
+
+def launch_with_external(launcher: list[str], env: dict[str, str], external: list[str] | None, log: Path,
+                         timeout: float, cwd: Path = REPO) -> dict:
+    """Run auv-launch (``launcher``, with --external NODE) and, once it names the params file of the node it
+    waits for, start that node: ``external`` + ``--ros-args --params-file <that file>`` (None: nobody comes).
+    The external node is stopped (SIGINT, as a user's Ctrl-C) once the launcher has ended."""
+    proc = subprocess.Popen(launcher, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    node = None
+    try:
+        announcement = proc.stdout.readline()  # printed before the launcher waits for the node
+        found = re.search(r"--params-file (\S+)", announcement)
+        if found and external is not None:
+            with open(log, "w") as out:
+                node = subprocess.Popen([*external, "--ros-args", "--params-file", found[1]], env=env, stdout=out,
+                                        stderr=subprocess.STDOUT, start_new_session=True)
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        if node is not None:  # an external node is its starter's to stop
+            os.killpg(node.pid, signal.SIGINT)
+            try:
+                node.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(node.pid, signal.SIGKILL)
+                node.wait()
+    return {"code": proc.returncode, "announcement": announcement, "out": out, "err": err,
+            "external_code": None if node is None else node.returncode,
+            "external_log": log.read_text() if node is not None else ""}
 
 
 _domains = itertools.count()

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -23,7 +22,15 @@ from auv_bringup.bag_reader import BagReader
 from auv_common import interface
 from auv_model.world import ObstacleWorld, Sphere
 
-from conftest import PAPER_SCENARIO, PARAMS_FILE, TEST_DIR, direct_paper_mission, next_domain_id, node_command
+from conftest import (
+    PAPER_SCENARIO,
+    PARAMS_FILE,
+    TEST_DIR,
+    direct_paper_mission,
+    launch_with_external,
+    next_domain_id,
+    node_command,
+)
 from test_bag import STEP_NS, checked_time_range
 
 SHORT = {
@@ -35,14 +42,17 @@ SHORT = {
 }
 
 
+def launch_command(scenario: Path, method: str, bag: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "auv_bringup.launch", "--scenario", str(scenario), "--params", str(PARAMS_FILE),
+            "--method", method, "--bag", str(bag), *extra]
+
+
 def launch(tmp_path: Path, scenario: Path, method: str, bag: Path, *extra: str, wait: bool = True,
            domain: int | None = None):
     domain = next_domain_id() if domain is None else domain
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    command = [sys.executable, "-m", "auv_bringup.launch", "--scenario", str(scenario), "--params",
-               str(PARAMS_FILE), "--method", method, "--bag", str(bag), *extra]
-    proc = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = subprocess.Popen(launch_command(scenario, method, bag, *extra), env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     if not wait:
         return proc
     try:
@@ -116,29 +126,11 @@ def launch_with_failing_guidance(tmp_path: Path, scenario: Path, method: str, ba
                                  qp_failures: tuple[float, int]) -> tuple[int, str, str]:
     """auv-launch --external guidance, and the guidance started with the params file the launcher names."""
     domain = next_domain_id()
-    proc = launch(tmp_path, scenario, method, bag, "--external", "guidance", wait=False, domain=domain)
-    guidance = None
-    try:
-        announcement = proc.stdout.readline()  # printed before the launcher waits for the node
-        found = re.search(r"--params-file (\S+)", announcement)
-        assert found, announcement
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        with open(tmp_path / f"{bag.stem}-guidance.log", "w") as log:
-            guidance = subprocess.Popen([sys.executable, str(TEST_DIR / "failing_guidance.py"),
-                                         *map(str, qp_failures), "--ros-args", "--params-file", found[1]],
-                                        env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-        out, err = proc.communicate(timeout=900)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-        if guidance is not None:  # an external node is its starter's to stop
-            os.killpg(guidance.pid, signal.SIGINT)
-            try:
-                guidance.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(guidance.pid, signal.SIGKILL)
-                guidance.wait()
-    return proc.returncode, announcement + out, err
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    run = launch_with_external(launch_command(scenario, method, bag, "--external", "guidance"), env,
+                               [sys.executable, str(TEST_DIR / "failing_guidance.py"), *map(str, qp_failures)],
+                               tmp_path / f"{bag.stem}-guidance.log", 900)
+    return run["code"], run["announcement"] + run["out"], run["err"]
 
 
 @pytest.fixture(scope="module")

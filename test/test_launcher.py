@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -21,7 +20,15 @@ import yaml
 from auv_bringup.bag_reader import BagReader
 from auv_common import interface
 
-from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO, launch_in_process, next_domain_id, node_executable
+from conftest import (
+    PAPER_SCENARIO,
+    PARAMS_FILE,
+    REPO,
+    launch_in_process,
+    launch_with_external,
+    next_domain_id,
+    node_executable,
+)
 from test_graph import assert_bag_spans_its_mission
 
 # An obstacle dead ahead of the start, 22 m off: the first scan (t = 0) latches the avoidance, so that
@@ -145,33 +152,12 @@ def external_run(tmp_path: Path, node: str = "guidance", timeout: float = 120.0)
     script.write_text(FOREIGN_GUIDANCE)
     bag = tmp_path / "external.mcap"
     env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()))
-    launcher = subprocess.Popen([sys.executable, "-m", "auv_bringup.launch", "--scenario", str(scenario),
-                                 "--bag", str(bag), "--max-time", f"{MAX_TIME:g}", "--external", node,
-                                 "--external-timeout", f"{timeout:g}"],
-                                cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)
-    foreign = None
-    try:
-        announcement = launcher.stdout.readline()  # printed before the launcher waits for the node
-        found = re.search(r"--params-file (\S+)", announcement)
-        if found and node == "guidance":
-            with open(tmp_path / "foreign.log", "w") as log:
-                foreign = subprocess.Popen([sys.executable, str(script), "--ros-args", "--params-file", found[1]],
-                                           env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-        out, err = _communicate(launcher, 300)
-    finally:
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, signal.SIGKILL)
-        if foreign is not None:  # the user's node is the user's to stop
-            os.killpg(foreign.pid, signal.SIGINT)
-            try:
-                foreign.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(foreign.pid, signal.SIGKILL)
-                foreign.wait()
-    return {"code": launcher.returncode, "announcement": announcement, "out": out, "err": err, "bag": bag,
-            "foreign_code": None if foreign is None else foreign.returncode,
-            "foreign_log": (tmp_path / "foreign.log").read_text() if foreign is not None else ""}
+    run = launch_with_external([sys.executable, "-m", "auv_bringup.launch", "--scenario", str(scenario),
+                                "--bag", str(bag), "--max-time", f"{MAX_TIME:g}", "--external", node,
+                                "--external-timeout", f"{timeout:g}"], env,
+                               [sys.executable, str(script)] if node == "guidance" else None,
+                               tmp_path / "foreign.log", 300)
+    return {**run, "bag": bag, "foreign_code": run["external_code"], "foreign_log": run["external_log"]}
 
 
 @pytest.fixture(scope="module")
