@@ -5,6 +5,7 @@ The paper mission runs once per method end to end; the other checks use a shorte
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import signal
@@ -227,8 +228,7 @@ def test_shortened_mission_gives_a_complete_bag_with_every_step_spanning_the_mis
                 interface.DIAGNOSTICS, interface.ACTUATORS_COMMANDED}
     assert expected <= topics
     stamps = [t for t, _ in real_odometry(short_run)]  # the first odometry is at t = 0 and every step is there
-    assert len(stamps) > 1000 and stamps[0] == 0 and all(b - a == STEP_NS
-                                                         for a, b in zip(stamps, stamps[1:], strict=True))
+    assert len(stamps) > 1000 and stamps[0] == 0 and all(b - a == STEP_NS for a, b in itertools.pairwise(stamps))
     assert_bag_spans_its_mission(short_run)
 
 
