@@ -162,19 +162,26 @@ def test_non_finite_odometry_and_scans_are_rejected_and_the_step_waits_for_valid
     assert proc.poll() is None
 
 
-def test_a_step_still_waiting_for_its_scan_when_the_next_odometry_comes_is_counted_as_skipped(processes, ros_node):
-    """Never in lockstep; in a run that outpaces the sonar the older step is dropped, and /diagnostics says so."""
+def test_steps_that_come_while_one_waits_for_its_scan_queue_in_order_and_a_full_queue_skips_the_oldest(
+        processes, ros_node):
+    """Never in lockstep; a replay faster than real time sends odometry ahead of its scans: every step is
+    answered in order once the scan comes, and beyond MAX_PENDING_STEPS the oldest is dropped and counted."""
+    from auv_guidance.guidance_node import MAX_PENDING_STEPS
+
     processes.start(guidance_command("method:=los"))
     peer = Peer(ros_node)
     peer.wait_matched()
-    peer.odom.publish(odometry_message(state_at(0), 0))  # the step of t = 0 waits for the scan of t = 0
-    ros_node.spin_for(0.3)
-    peer.odom.publish(odometry_message(state_at(5), 5 * STEP_NS))  # the next step comes first
-    ros_node.spin_for(0.3)
-    peer.send_scan(0, [math.inf] * 61)
-    assert ros_node.spin_until(lambda: len(peer.setpoints) == 1, 10.0)
-    assert ns_from_stamp(peer.setpoints[0].header.stamp) == 5 * STEP_NS  # the newer step, with the scan of t = 0
-    assert ros_node.spin_until(lambda: any(ns_from_stamp(d.header.stamp) == 5 * STEP_NS for d in peer.diagnostics),
-                               5.0)
-    status = [d for d in peer.diagnostics if ns_from_stamp(d.header.stamp) == 5 * STEP_NS][-1].status[0]
+    steps = [5 * k for k in range(MAX_PENDING_STEPS + 1)]  # t = 0, 0.1, … 0.5 s: the first waits for scan 0
+    for k in steps:
+        peer.odom.publish(odometry_message(state_at(k), k * STEP_NS))
+    ros_node.spin_for(0.5)
+    assert peer.setpoints == []
+    peer.send_scan(0, [math.inf] * 61)  # answers every queued step up to t = 0.5 s, which waits for scan 0.5
+    assert ros_node.spin_until(lambda: len(peer.setpoints) == MAX_PENDING_STEPS - 1, 10.0)
+    peer.send_scan(steps[-1] * STEP_NS, [math.inf] * 61)  # the scan of t = 0.5 s
+    assert ros_node.spin_until(lambda: len(peer.setpoints) == MAX_PENDING_STEPS, 10.0)
+    assert [ns_from_stamp(m.header.stamp) for m in peer.setpoints] == [k * STEP_NS for k in steps[1:]]
+    assert ros_node.spin_until(lambda: any(ns_from_stamp(d.header.stamp) == steps[-1] * STEP_NS
+                                           for d in peer.diagnostics), 5.0)
+    status = [d for d in peer.diagnostics if ns_from_stamp(d.header.stamp) == steps[-1] * STEP_NS][-1].status[0]
     assert {kv.key: kv.value for kv in status.values}["skipped_steps"] == "1"

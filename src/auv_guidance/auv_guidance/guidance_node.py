@@ -3,16 +3,18 @@
 Event-driven on /auv/odom: every odometry whose stamp falls on the guidance period T (0.1 s, every
 fifth 0.02 s step) is a guidance step. When a sonar scan is due at that step (the sonar scans at 0, 0.5,
 1.0 s …; the period is read from the scans' ``scan_time``), the step waits for the scan, so lockstep
-runs are deterministic. Each step publishes /auv/setpoint stamped with the odometry's time, plus
-/auv/path_error, /auv/avoidance, /diagnostics and, for the LOS law, /auv/attitude_reference (the PID
-baseline's input). When the last waypoint is accepted it announces "mission complete" on /diagnostics
-and stops commanding.
+runs are deterministic; steps that come while one waits queue behind it and are answered in order (up to
+MAX_PENDING_STEPS of them: a replay faster than real time sends odometry ahead of its scans). Each step
+publishes /auv/setpoint stamped with the odometry's time, plus /auv/path_error, /auv/avoidance,
+/diagnostics and, for the LOS law, /auv/attitude_reference (the PID baseline's input). When the last
+waypoint is accepted it announces "mission complete" on /diagnostics and stops commanding.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -54,6 +56,8 @@ class SonarInput:
                                minimum=0.01, maximum=3600.0)
 
 
+MAX_PENDING_STEPS = 5  # guidance steps that may wait for their scans at once; beyond, the oldest is skipped
+
 # the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
 # core from them -- auv-launch runs both before it starts the node
 PARAMETER_GROUPS = ((SonarInput, ""), (GuidanceSettings, ""), (LosGains, "los."), (MpcSettings, "mpc."),
@@ -80,11 +84,12 @@ class GuidanceNode(Node):
         self.guidance = guidance = configure(*parameters, solver=solver)
         self.period_ns = round(settings.period * NANOSECONDS)
         self.next_scan_ns = 0 if self.inputs.use_sonar else None
-        self.pending: tuple[int, tuple[float, ...]] | None = None
-        self.pending_since = 0.0
-        self.latest_scan: tuple[int, list[float], list[float]] | None = None
-        # skipped_steps: a guidance step still waiting for its scan when the next step's odometry came (never
-        # in lockstep, where the simulator waits for the command; a real-time run that outpaces the sonar)
+        # guidance steps waiting for their scan, in stamp order (one at most in lockstep), and the newest scans
+        self.pending: deque[tuple[int, tuple[float, ...]]] = deque()
+        self.pending_since = 0.0  # wall time the head of the queue began to wait
+        self.scans: deque[tuple[int, list[float], list[float]]] = deque(maxlen=MAX_PENDING_STEPS)
+        # skipped_steps: guidance steps dropped from a full queue (never in lockstep, where the simulator waits for
+        # the command; a replay or a real-time run whose scans fall MAX_PENDING_STEPS steps behind)
         self.counters = {"rejected_odometry": 0, "rejected_scans": 0, "scan_timeouts": 0, "skipped_steps": 0}
         self.step_ms = 0.0
 
@@ -114,12 +119,15 @@ class GuidanceNode(Node):
             self.get_logger().warn(f"ignored odometry at t = {t_ns / NANOSECONDS:.2f} s: {exc}",
                                    throttle_duration_sec=1.0)
             return
-        if self.pending is not None:
+        if len(self.pending) >= MAX_PENDING_STEPS:
+            skipped, _ = self.pending.popleft()
+            self.pending_since = time.monotonic()
             self.counters["skipped_steps"] += 1
-            self.get_logger().warn(f"skipped the guidance step of t = {self.pending[0] / NANOSECONDS:.2f} s: its "
-                                   f"scan had not come when the odometry of t = {t_ns / NANOSECONDS:.2f} s did",
-                                   throttle_duration_sec=1.0)
-        self.pending, self.pending_since = (t_ns, state), time.monotonic()
+            self.get_logger().warn(f"skipped the guidance step of t = {skipped / NANOSECONDS:.2f} s: "
+                                   f"{MAX_PENDING_STEPS} steps waited for their scan", throttle_duration_sec=1.0)
+        if not self.pending:
+            self.pending_since = time.monotonic()
+        self.pending.append((t_ns, state))
         self.try_step()
 
     def on_scan(self, msg: LaserScan) -> None:
@@ -132,12 +140,12 @@ class GuidanceNode(Node):
                                    throttle_duration_sec=1.0)
             return
         angles = [angle_min + i * increment for i in range(len(ranges))]
-        self.latest_scan = (t_ns, ranges, angles)
+        self.scans.append((t_ns, ranges, angles))
         self.scan_period_ns = max(1, round(scan_time * 1e6)) * 1000  # scan_time is float32
         self.try_step()
 
     def on_watchdog(self) -> None:
-        if self.pending is not None and time.monotonic() - self.pending_since > self.inputs.scan_timeout:
+        if self.pending and time.monotonic() - self.pending_since > self.inputs.scan_timeout:
             self.counters["scan_timeouts"] += 1
             self.get_logger().error(f"no sonar scan for t = {self.pending[0] / NANOSECONDS:.2f} s within "
                                     f"scan_timeout = {self.inputs.scan_timeout:g} s; stepping without it")
@@ -145,24 +153,29 @@ class GuidanceNode(Node):
 
     # -- the step ---------------------------------------------------------------------------------------
     def try_step(self, force: bool = False) -> None:
-        """Step when the pending odometry has the scan it is due (or none is due)."""
-        if self.pending is None:
-            return
-        t_ns, state = self.pending
-        scan = None
-        if self.next_scan_ns is not None and t_ns >= self.next_scan_ns:
-            fresh = self.latest_scan is not None and self.next_scan_ns <= self.latest_scan[0] <= t_ns
-            if not fresh and not force:
-                return  # wait for the scan that is due at this step
-            if fresh:
-                scan_t, ranges, angles = self.latest_scan
-                scan = (ranges, angles)
-                self.next_scan_ns = (scan_t // self.scan_period_ns + 1) * self.scan_period_ns
-        self.pending = None
-        started = time.perf_counter()
-        out = self.guidance.step(state, scan)
-        self.step_ms = (time.perf_counter() - started) * 1e3
-        self.publish(out, t_ns)
+        """Step the pending odometry in stamp order, each once it has the scan it is due (or none is due).
+
+        A step is due a scan when its stamp reaches ``next_scan_ns``; it takes the newest scan stamped in
+        [next_scan_ns, its stamp]. ``force`` (the scan timeout) steps the head of the queue without one."""
+        while self.pending:
+            t_ns, state = self.pending[0]
+            scan = None
+            if self.next_scan_ns is not None and t_ns >= self.next_scan_ns:
+                fresh = [entry for entry in self.scans if self.next_scan_ns <= entry[0] <= t_ns]
+                if not fresh and not force:
+                    return  # wait for the scan that is due at this step
+                if fresh:
+                    scan_t, ranges, angles = fresh[-1]
+                    scan = (ranges, angles)
+                    self.next_scan_ns = (scan_t // self.scan_period_ns + 1) * self.scan_period_ns
+            self.pending.popleft()
+            self.pending_since, force = time.monotonic(), False
+            started = time.perf_counter()
+            out = self.guidance.step(state, scan)
+            self.step_ms = (time.perf_counter() - started) * 1e3
+            self.publish(out, t_ns)
+            if out.complete:
+                self.pending.clear()
 
     def publish(self, out: GuidanceOutput, t_ns: int) -> None:
         if out.complete:
