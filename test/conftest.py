@@ -88,8 +88,10 @@ _spawned: list[subprocess.Popen] = []
 
 
 def next_domain_id() -> int:
-    """A domain id for one test: spread by process id so that concurrent suites do not collide (1-100)."""
-    return 1 + (os.getpid() * 13 + next(_domains)) % 100
+    """A domain id for one test (1-100): each pytest-xdist worker has its own 50 (gw0: 1-50, gw1: 51-100), which
+    it goes through in turn; the start is spread by process id so that concurrent suites rarely collide."""
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0) % 2
+    return 1 + 50 * worker + (os.getpid() * 13 + next(_domains)) % 50
 
 
 def node_executable(node: str) -> str:
