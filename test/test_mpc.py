@@ -481,6 +481,21 @@ def test_a_failed_step_is_the_documented_fallback_and_every_failure_is_counted()
     mpc.previous = previous.copy()
     result = mpc.solve(x, surge, x[2] + path_pitch, path_pitch)
     assert result.stability_status == "fallback" and result.solves == 2 == solver.calls and mpc.failures == 1
+    assert result.solved is False  # MpcResult.solved is a bool, as its annotation says
+
+
+def test_a_solve_failing_inside_the_multiplier_search_keeps_the_feasible_end_of_the_bracket():
+    """Source: solve()'s comment at the search ("keep the feasible end of the bracket"): when a QP of the
+    λ search fails, the step ends with the last feasible solution, U(ρ) if none was found yet -- accepted as
+    "exact" at λ = ρ, g ≤ 0, not a fallback and not counted as a failure."""
+    x, previous, surge, path_pitch = (np.array(v) if isinstance(v, list) else v for v in EXACT_CASES[0])
+    solver = FailOnCall(3)  # the box QP, U(ρ), then the first point of the search fails
+    mpc = ModelPredictiveGuidance(None, T, solver)
+    mpc.previous = previous.copy()
+    result = mpc.solve(x, surge, x[2] + path_pitch, path_pitch)
+    assert result.stability_status == "exact" and result.solved is True and result.solves == 3 == solver.calls
+    assert result.multiplier == mpc.settings.stability_penalty and result.stability_value <= 0.0
+    assert mpc.failures == 0 and mpc.counts.exact == 1
 
 
 def test_an_overflowed_prediction_is_never_handed_to_the_solver():

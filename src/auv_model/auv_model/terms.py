@@ -33,8 +33,7 @@ def mass_matrix(p: Remus100) -> np.ndarray:
     ])
 
 
-def surge_pitch_yaw_model(p: Remus100, x: np.ndarray, min_surge: float = 0.0
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def surge_pitch_yaw_model(p: Remus100, x: np.ndarray, min_surge: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C_a v_a, G_a, diagonal of D_a) of (32) at the state x.
 
     ``min_surge``: D_a's fin entries use max(u², min_surge²), so that they stay invertible at rest, where the
