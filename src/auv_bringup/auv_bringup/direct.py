@@ -31,6 +31,7 @@ import numpy as np
 
 from auv_bringup.scenario import Scenario
 from auv_common.interface import NANOSECONDS
+from auv_model.state import DOWN, EAST, NORTH, PITCH, POSITION, SURGE, YAW
 
 
 @dataclass
@@ -56,8 +57,8 @@ class DirectResult:
 
         r = self.record
         return MissionData(
-            name=name, t=r["t"], position=r["state"][:, 0:3], attitude=r["state"][:, 3:5],
-            velocity=r["state"][:, 5:10], actuators=r["applied"], commanded=r["commanded"],
+            name=name, t=r["t"], position=r["state"][:, POSITION], attitude=r["state"][:, PITCH:YAW + 1],
+            velocity=r["state"][:, SURGE:], actuators=r["applied"], commanded=r["commanded"],
             path_error=r["path_error"], cross_offset=r["cross_offset"], setpoint=r["setpoint"], leg=r["leg"],
             waypoints=r["waypoints"], obstacles=r["obstacles"],
             completion_time=self.end_time if self.completed else None, step_ms=r["step_ms"],
@@ -133,7 +134,7 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
         t_ns, x = sim.time_ns, sim.state
         scan = None
         if sonar_input.use_sonar and schedule.due(t_ns):
-            scan = (sonar.scan(world, x[0], x[1], x[2], x[4]), sonar.relative_angles)
+            scan = (sonar.scan(world, x[NORTH], x[EAST], x[DOWN], x[YAW]), sonar.relative_angles)
         if t_ns % guidance_period_ns == 0:
             started = time.perf_counter()
             out = guidance.step(x, scan)

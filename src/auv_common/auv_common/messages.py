@@ -54,13 +54,14 @@ def odometry_message(x: Sequence[float], t_ns: int) -> Odometry:
     msg.header.stamp = stamp_from_ns(t_ns)
     msg.header.frame_id = WORLD_FRAME
     msg.child_frame_id = BODY_FRAME
+    north, east, down, pitch, yaw, surge, sway, heave, pitch_rate, yaw_rate = (float(v) for v in x)
     position = msg.pose.pose.position
-    position.x, position.y, position.z = float(x[0]), float(x[1]), float(x[2])
+    position.x, position.y, position.z = north, east, down
     o = msg.pose.pose.orientation
-    o.x, o.y, o.z, o.w = quaternion_from_pitch_yaw(float(x[3]), float(x[4]))
+    o.x, o.y, o.z, o.w = quaternion_from_pitch_yaw(pitch, yaw)
     linear, angular = msg.twist.twist.linear, msg.twist.twist.angular
-    linear.x, linear.y, linear.z = float(x[5]), float(x[6]), float(x[7])
-    angular.x, angular.y, angular.z = 0.0, float(x[8]), float(x[9])
+    linear.x, linear.y, linear.z = surge, sway, heave
+    angular.x, angular.y, angular.z = 0.0, pitch_rate, yaw_rate
     return msg
 
 
