@@ -10,8 +10,7 @@ PACKAGE_FILES := $(shell find $(addprefix src/,$(PACKAGES)) -type f \
 # The nodes find their packages through the ament index of the venv (docs/design.md §13).
 RUN_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH
 PYTEST_ARGS ?=
-# two workers, each test file on one of them, in collection order: the longest first (test/conftest.py); module
-# fixtures run once; every test picks its own ROS domain
+# two workers, each test file on one of them (module fixtures run once; every test picks its own ROS domain)
 PYTEST_WORKERS ?= 2
 
 .PHONY: setup run test bench mutation clean
@@ -57,7 +56,7 @@ run: setup
 	exit $$status
 
 test: setup
-	$(RUN_ENV) $(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile --no-loadscope-reorder $(PYTEST_ARGS)
+	$(RUN_ENV) $(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 bench: setup
 	$(RUN_ENV) $(PY) bench/bench_plant.py

@@ -36,16 +36,6 @@ os.environ["PATH"] = f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PA
 hypothesis_settings.register_profile("auv", derandomize=True, deadline=None)
 hypothesis_settings.load_profile("auv")
 
-# The longest files first: make test's two workers take a file at a time in collection order
-# (--no-loadscope-reorder), so a long file collected last would run on alone at the end.
-LONGEST_FILES = ("test_graph_paper.py", "test_graph.py", "test_launcher.py")
-
-
-def pytest_collection_modifyitems(items: list) -> None:
-    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
-
-
 @functools.cache
 def direct_paper_mission(method: str, overrides: tuple = (), qp_failures: tuple[float, int] | None = None):
     """The paper mission with the cores in one process (auv_bringup.direct) on the launcher's parameters,
