@@ -246,6 +246,37 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     assert_ends_when_the_bag_ends(proc, listener, (end - start) / SECOND, 2.0)
 
 
+def test_a_signal_while_the_recorder_starts_is_kept_and_ends_in_a_finished_bag(tmp_path, domain_id, monkeypatch):
+    """The recorder logs "recording" before its start-up returns; a SIGINT then (as a supervisor sends it the
+    moment it reads that line) is the graceful stop, not rclpy's KeyboardInterrupt and a bag never finished."""
+    import rclpy
+
+    from auv_bringup import recorder_node
+
+    class SignalledWhileStarting(recorder_node.RecorderNode):
+        def __init__(self) -> None:
+            super().__init__()
+            os.kill(os.getpid(), signal.SIGINT)  # Python runs the handler before the next line here
+
+    monkeypatch.setattr(recorder_node, "RecorderNode", SignalledWhileStarting)
+    handlers = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    bag = tmp_path / "r.mcap"
+    rclpy.init(args=["--ros-args", "-p", f"output:={bag}"], domain_id=domain_id)
+    try:
+        try:
+            node = recorder_node._recorder_stopping_on_signals()
+        except KeyboardInterrupt:
+            pytest.fail("the SIGINT met rclpy's handler: the recorder was never built and its bag never finished")
+        assert node.stop_requested_wall is not None  # asked to stop: its timer ends it once drained
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+    with BagReader(bag) as reader:
+        assert not reader.truncated and reader.channels()[interface.ODOMETRY][0] == "nav_msgs/msg/Odometry"
+
+
 def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_complete_chunk_sigterm_finishes_it(
         processes, ros_node, tmp_path):
     node = ros_node.node

@@ -291,13 +291,27 @@ def _recorder_stopping_on_signals() -> RecorderNode:
 
     rclpy's own handlers shut the context down and raise KeyboardInterrupt wherever the main thread is -- maybe
     in the middle of writing a message; these only set a flag that the node's timer acts on.
+    Installed before the node is built: a signal that comes while it starts (it logs "recording" before
+    the factory returns) is kept and acted on, rather than meeting rclpy's handler and an unfinished bag.
     """
     import rclpy.signals
 
-    node = RecorderNode()
     rclpy.signals.uninstall_signal_handlers()
+    built: list[RecorderNode] = []
+    early_signals: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        if built:
+            built[0].request_stop()
+        else:
+            early_signals.append(signum)
+
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: node.request_stop())
+        signal.signal(signum, on_signal)
+    node = RecorderNode()
+    built.append(node)
+    for _ in early_signals:
+        node.request_stop()
     return node
 
 
