@@ -44,6 +44,7 @@ from auv_common.messages import (
     avoidance_message,
     diagnostics_message,
     joint_state_message,
+    obstacle_markers,
     odometry_message,
     path_error_message,
     path_message,
@@ -52,7 +53,6 @@ from auv_common.messages import (
 )
 from auv_model.hull import HullSettings
 from auv_model.world import ObstacleWorld, Sphere
-from auv_sonar.sonar_node import obstacle_markers
 
 from conftest import PAPER_SCENARIO, PARAMS_FILE, REPO
 from test_bag import random_cuts

@@ -73,24 +73,30 @@ class DirectResult:
 def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
                   overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None) -> dict[str, list]:
     """{node: its settings, in its PARAMETER_GROUPS order}, checked as auv-launch checks them."""
-    import importlib
-
-    from auv_bringup.graph import NODES, node_module
     from auv_bringup.launch_config import DEFAULT_PARAMS, DEFAULT_VEHICLE, load_params, load_vehicle, node_parameters
-    from auv_common.settings import flatten_parameters, settings_from_values
 
     if params is None or isinstance(params, (str, Path)):
         params = load_params(Path(params or DEFAULT_PARAMS))
     vehicle = load_vehicle(DEFAULT_VEHICLE)  # as auv-launch's --vehicle default
     tree = node_parameters(scenario, params, vehicle, method, Path("direct.mcap"), 0.0, max_time or scenario.max_time,
                            list(overrides))
+    return settings_of(tree)
+
+
+def settings_of(tree: dict[str, dict]) -> dict[str, tuple]:
+    """{node: its settings, in its PARAMETER_GROUPS order} from {node: its ros__parameters} (auv-launch's plan),
+    checked by each node's configure(); the recorder has no port and is left out."""
+    import importlib
+
+    from auv_bringup.graph import NODES, node_module
+    from auv_common.settings import flatten_parameters, settings_from_values
+
     settings = {}
     for node, _, _ in NODES:
         if node == "recorder":
             continue
         module = importlib.import_module(node_module(node))
-        values = flatten_parameters(tree[node])
-        settings[node] = settings_from_values(node, values, *module.PARAMETER_GROUPS)
+        settings[node] = settings_from_values(node, flatten_parameters(tree[node]), *module.PARAMETER_GROUPS)
         module.configure(*settings[node])  # the same cross-checks as the node's
     return settings
 

@@ -50,7 +50,11 @@ from auv_bringup.launch_errors import EXIT_COLLISION, EXIT_INTERRUPTED, EXIT_OK,
 from auv_bringup.launch_monitor import Monitor, answer_keys, supervise, wait_for_endpoints, wait_for_nodes
 from auv_bringup.launch_processes import node_processes, prepare_output, stop_all
 from auv_bringup.scenario import ScenarioError
+from auv_common import interface
 from auv_common.ament import ensure_own_prefix
+from auv_common.interface import NANOSECONDS
+
+RUNTIMES = ("processes", "direct")
 
 
 def _arguments(argv: list[str] | None) -> argparse.Namespace:
@@ -76,6 +80,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                              "the launcher writes to <bag>.d/NODE.yaml (repeatable)")
     parser.add_argument("--external-timeout", type=float, default=EXTERNAL_WAIT, metavar="S",
                         help=f"wall seconds to wait for an external node to join (default {EXTERNAL_WAIT:g})")
+    parser.add_argument("--runtime", choices=RUNTIMES, default="processes",
+                        help="processes: one process per node over DDS (the default); direct: the nodes' ports in "
+                             "one Python loop without DDS, the same bag (docs/design.md §10)")
     return parser.parse_args(argv)
 
 
@@ -83,6 +90,8 @@ def run(argv: list[str] | None = None) -> int:
     args = _arguments(argv)
     ensure_own_prefix()  # the nodes are found in, and inherit, the ament index of this tool's own prefix
     plan = plan_run(args)  # nothing is written or started before this
+    if args.runtime == "direct":
+        return run_direct(plan, args)
     bag, work = plan.bag, plan.bag.with_suffix(".d")
     created = prepare_output(bag)
     try:
@@ -129,8 +138,7 @@ def run(argv: list[str] | None = None) -> int:
     if interrupted:
         raise LaunchError(EXIT_INTERRUPTED, f"interrupted at t = {monitor.progress.time_s:.2f} s; bag kept: {bag}")
     p = monitor.progress
-    label = f"{plan.scenario.name} {plan.method}" + (f" (external {', '.join(sorted(plan.external))})"
-                                                     if plan.external else "")
+    label = _label(plan)
     if collision is not None:  # a failed mission: one line, the bag kept
         raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
     startup = (p.first_odometry_wall or time.monotonic()) - started_wall
@@ -142,6 +150,40 @@ def run(argv: list[str] | None = None) -> int:
     print(f"auv-launch: {label}: {outcome} at t = {p.time_s:.2f} s{contacts}; {wall:.1f} s wall "
           f"(graph start-up {startup:.1f} s, loop {p.time_s / loop_wall:.1f}× real time){malformed}; bag {bag}")
     return EXIT_COLLISION if p.contacts else EXIT_OK
+
+
+def _label(plan) -> str:
+    return f"{plan.scenario.name} {plan.method}" + (f" (external {', '.join(sorted(plan.external))})"
+                                                    if plan.external else "")
+
+
+def run_direct(plan, args: argparse.Namespace) -> int:
+    """--runtime direct: the ports in one loop (auv_bringup.runtime_direct), the same bag and summary line."""
+    from auv_bringup.direct import settings_of
+    from auv_bringup.runtime_direct import DirectRun
+
+    for flag, given in (("--realtime", args.realtime is not None), ("--external", bool(plan.external))):
+        if given:
+            raise LaunchError(EXIT_USAGE, f"{flag} needs a transport: use --runtime processes")
+    started_wall = time.monotonic()
+    prepare_output(plan.bag)
+    run = DirectRun(settings_of(plan.params), plan.bag, tuple(plan.params["recorder"]["topics"]),
+                    log=lambda line: print(line, file=sys.stderr, flush=True))
+    startup = time.monotonic() - started_wall
+    outcome = run.run()
+    wall = time.monotonic() - started_wall
+    t_s = outcome.time_ns / NANOSECONDS
+    label = _label(plan)
+    if outcome.code == EXIT_COLLISION and outcome.text:  # stopped at the first contact
+        raise LaunchError(EXIT_COLLISION, f"{label}: {outcome.text}; bag kept: {plan.bag}")
+    if outcome.code not in (EXIT_OK, EXIT_COLLISION):
+        raise LaunchError(outcome.code, f"{label}: simulator: {outcome.text}; bag kept: {plan.bag}")
+    what = interface.MISSION_COMPLETE if outcome.complete else f"max-time {plan.max_time:g} s reached"
+    contacts = (f"; {len(outcome.contacts)} contact{'s' if len(outcome.contacts) > 1 else ''}, the first: "
+                f"{outcome.contacts[0]}" if outcome.contacts else "")
+    print(f"auv-launch: {label}: {what} at t = {t_s:.2f} s{contacts}; {wall:.1f} s wall "
+          f"(graph start-up {startup:.1f} s, loop {t_s / max(outcome.wall, 1e-9):.1f}× real time); bag {plan.bag}")
+    return EXIT_COLLISION if outcome.contacts else EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -15,7 +15,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
-from visualization_msgs.msg import Marker
+from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
 from auv_common.interface import (
@@ -265,3 +265,29 @@ def contact_marker(obstacle: int, point: Sequence[float], hull_diameter: float, 
     m.scale.x = m.scale.y = m.scale.z = float(hull_diameter)
     m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.0, 0.0, 1.0
     return m
+
+
+def obstacle_markers(world) -> MarkerArray:
+    """/auv/obstacles: an auv_model.world.ObstacleWorld's spheres, cylinders and boxes as markers in world_ned
+    (a viewer in ENU needs docs/design.md §10's rotation)."""
+    markers = []
+
+    def marker(shape: int, position, scale) -> Marker:
+        m = Marker(type=shape, action=Marker.ADD, id=len(markers), ns="obstacles")
+        m.header.frame_id = WORLD_FRAME
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in position)
+        m.pose.orientation.w = 1.0
+        m.scale.x, m.scale.y, m.scale.z = (float(v) for v in scale)
+        m.color.r, m.color.g, m.color.b, m.color.a = 0.9, 0.3, 0.1, 0.8
+        markers.append(m)
+        return m
+
+    for s in world.spheres:
+        marker(Marker.SPHERE, s.center, [2 * s.radius] * 3)
+    for c in world.cylinders:
+        top, bottom = max(c.top, -1e3), min(c.bottom, 1e3)  # draw unbounded cylinders 2 km tall
+        marker(Marker.CYLINDER, (*c.center, 0.5 * (top + bottom)), (2 * c.radius, 2 * c.radius, bottom - top))
+    for b in world.boxes:
+        marker(Marker.CUBE, [(lo + up) / 2 for lo, up in zip(b.lower, b.upper, strict=True)],
+               [up - lo for lo, up in zip(b.lower, b.upper, strict=True)])
+    return MarkerArray(markers=markers)

@@ -11,8 +11,10 @@ vehicle hit an obstacle (a failed mission, not a fault of the software). Errors 
 from __future__ import annotations
 
 import itertools
+import math
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterable
 
 import rclpy
 import yaml
@@ -21,20 +23,59 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from auv_common import interface, qos
+from auv_common import interface, qos, wire
 from auv_common.ament import ensure_own_prefix
 from auv_common.messages import heartbeat_message
 from auv_common.parameters import ConfigurationError
+from auv_common.port import (
+    EXIT_COLLISION,
+    EXIT_CONFIGURATION,
+    EXIT_FAILURE,
+    EXIT_OK,
+    THROTTLE_PERIOD,
+    Action,
+    Emit,
+    Log,
+    NodeExit,
+    Stop,
+)
 
-EXIT_OK, EXIT_FAILURE, EXIT_CONFIGURATION, EXIT_COLLISION = 0, 1, 2, 3
+__all__ = ["EXIT_COLLISION", "EXIT_CONFIGURATION", "EXIT_FAILURE", "EXIT_OK", "NodeExit", "PortNode", "main_for",
+           "run_node", "start_heartbeat"]
 
+class PortNode(Node):
+    """An rclpy node that drives a port (auv_common.port): it carries out the port's actions in order.
 
-class NodeExit(Exception):
-    """Raised from a callback to end the node with ``code``; ``message`` is logged as one line."""
+    Publishers are made with :meth:`port_publisher`, one per topic; an Emit becomes its topic's message
+    (auv_common.wire), a Log a line of the node's logger, a Stop the end of the node (:meth:`stop`)."""
 
-    def __init__(self, code: int, message: str) -> None:
-        super().__init__(message)
-        self.code = code
+    def port_publisher(self, topic: str, profile):
+        publisher = self.create_publisher(wire.MESSAGE_TYPES[topic], topic, profile)
+        self.__dict__.setdefault("_port_publishers", {})[topic] = publisher
+        return publisher
+
+    def carry_out(self, actions: Iterable[Action]) -> None:
+        publishers = self._port_publishers
+        for action in actions:
+            if isinstance(action, Emit):
+                publishers[action.topic].publish(wire.message(action))
+            elif isinstance(action, Log):
+                self._log(action)
+            else:
+                self.stop(action)
+
+    def stop(self, action: Stop) -> None:
+        raise NodeExit(action.code, action.text)
+
+    def _log(self, action: Log) -> None:
+        if action.throttle:
+            shown = self.__dict__.setdefault("_throttled", {})
+            now = time.monotonic()
+            if now - shown.get(action.throttle, -math.inf) < THROTTLE_PERIOD:
+                return
+            shown[action.throttle] = now
+        logger = self.get_logger()
+        {"info": logger.info, "warn": logger.warn, "error": logger.error}[action.level](action.text)
 
 
 def _unreadable_params_file(args: list[str]) -> str | None:

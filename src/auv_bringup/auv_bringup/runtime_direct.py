@@ -1,0 +1,171 @@
+"""The ``direct`` runtime: the nodes' ports wired in one Python loop, with no DDS (docs/design.md §10).
+
+Every rule of the graph is in the ports (``<package>.<node>_port``); what the transport adds is carried
+here: each Emit becomes its topic's message (auv_common.wire), is serialized (CDR, as the middleware sends
+it), written to the bag the recorder would write (same schemas, QoS metadata and log times: the latest
+/clock), and deserialized once for the ports that subscribe to the topic, which get it in the order it was
+emitted. A port's answer goes to the back of the queue, so the loop is the graph's with every message
+delivered at once; since each port waits for exactly the input a step needs, the order in which a topic's
+subscribers are served cannot change a result. The run ends when the simulator stops (max-time, a
+collision with ``contact_action: stop``), or when nothing is left to deliver: after the guidance's
+"mission complete" the controller waits for a setpoint that never comes, as in the graph.
+
+What it does not carry: wall-clock rules (no timeouts can fire: every input comes at once), heartbeats, the
+recorder's own status, real-time pacing (refused: --realtime needs a transport).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rclpy.serialization import deserialize_message, serialize_message
+
+from auv_common import interface, qos, wire
+from auv_common.port import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, THROTTLE_PERIOD, Action, Emit, Log, Status, Stop
+
+Handler = Callable[[int, Any, float], list[Action]]
+
+
+@dataclass
+class DirectOutcome:
+    """How a direct run ended."""
+
+    code: int                 # EXIT_OK, EXIT_FAILURE, EXIT_COLLISION
+    text: str                 # the simulator's Stop line, or the outcome
+    time_ns: int              # the last /clock emitted
+    complete: bool            # the guidance announced the mission complete
+    contacts: list[str] = field(default_factory=list)  # the contact lines, in order
+    messages: int = 0         # messages emitted
+    wall: float = 0.0         # s, the loop's wall time
+
+
+def build_ports(settings: dict[str, tuple], solver: Any = None, now: float | None = None) -> dict[str, Any]:
+    """{node: its port} from each node's settings (its PARAMETER_GROUPS order), as each node builds it."""
+    from auv_control.controller_port import ControllerPort
+    from auv_guidance.guidance_port import GuidancePort
+    from auv_sim.simulator_port import SimulatorPort
+    from auv_sim.simulator_port import configure as configure_simulator
+    from auv_sonar.sonar_port import SonarPort
+
+    now = time.monotonic() if now is None else now
+    loop, _, _, hull, _ = settings["simulator"]
+    return {
+        "sonar": SonarPort(*settings["sonar"]),
+        "guidance": GuidancePort(*settings["guidance"], now=now, solver=solver),
+        "controller": ControllerPort(*settings["controller"], now=now),
+        "simulator": SimulatorPort(loop, configure_simulator(*settings["simulator"]), hull, now),
+    }
+
+
+def subscriptions(ports: dict[str, Any]) -> dict[str, list[tuple[str, Handler]]]:
+    """topic -> [(node, handler)]: what each node's __init__ subscribes to, with these parameters."""
+    guidance, controller = ports["guidance"], ports["controller"]
+    subs: dict[str, list[tuple[str, Handler]]] = {
+        interface.ODOMETRY: [("sonar", ports["sonar"].on_odometry), ("guidance", guidance.on_odometry),
+                             ("controller", controller.on_odometry)],
+        interface.SETPOINT: [("controller", controller.on_setpoint)],
+        interface.ACTUATORS: [("simulator", ports["simulator"].on_command)],
+    }
+    if guidance.uses_sonar:
+        subs[interface.SONAR] = [("guidance", guidance.on_scan)]
+    if controller.needs_attitude_reference:
+        subs[interface.ATTITUDE_REFERENCE] = [("controller", controller.on_reference)]
+    return subs
+
+
+class DirectRun:
+    """One run of the ports in one loop, recorded to ``bag`` (or not, with ``bag=None``)."""
+
+    def __init__(self, settings: dict[str, tuple], bag: Path | None = None, topics: tuple[str, ...] | None = None,
+                 solver: Any = None, log: Callable[[str], None] | None = None,
+                 observer: Callable[[Emit, bytes], None] | None = None) -> None:
+        """``settings``: {node: its settings} (auv_bringup.direct.node_settings); ``topics``: what to record
+        (the recorder's ``topics``); ``observer(emit, cdr)`` sees every message (tests, the report)."""
+        self.ports = build_ports(settings, solver)
+        self.subs = subscriptions(self.ports)
+        self.topics = tuple(topics or interface.RECORDED_TOPICS)
+        self.log = log or (lambda line: print(line, file=sys.stderr))
+        self.observer = observer
+        self.writer = None
+        if bag is not None:
+            from auv_bringup.bag_writer import BagWriter
+
+            self.writer = BagWriter(bag)
+            for topic in self.topics:
+                self.writer.add_topic(topic, interface.RECORDED_TOPICS[topic], qos.TOPIC_QOS[topic])
+        self._throttled: dict[tuple[str, str], float] = {}
+
+    def run(self) -> DirectOutcome:
+        started = time.monotonic()
+        ports = self.ports
+        queue: deque[tuple[str, Action]] = deque()
+        for node in ("sonar", "guidance"):
+            queue.extend((node, a) for a in ports[node].initial())
+        from auv_sim.simulator_port import GraphCounts
+
+        # the graph is complete by construction: the simulator starts at once
+        queue.extend(("simulator", a) for a in ports["simulator"].on_watchdog(started, GraphCounts(3, 1, 1)))
+        recorded = set(self.topics) if self.writer is not None else set()
+        outcome = DirectOutcome(EXIT_OK, "", 0, False)
+        clock_ns = 0
+        try:
+            while queue:
+                node, action = queue.popleft()
+                if isinstance(action, Emit):
+                    outcome.messages += 1
+                    topic = action.topic
+                    if topic == interface.CLOCK:
+                        clock_ns = action.t_ns
+                    msg = wire.message(action)
+                    cdr = serialize_message(msg)
+                    if topic in recorded:
+                        self.writer.write(topic, cdr, clock_ns, clock_ns)
+                    if self.observer is not None:
+                        self.observer(action, cdr)
+                    if topic == interface.DIAGNOSTICS:
+                        self._note_status(action.payload, outcome)
+                    handlers = self.subs.get(topic)
+                    if handlers:
+                        t_ns, value = wire.port_input(topic, deserialize_message(cdr, type(msg)))
+                        now = time.monotonic()
+                        for subscriber, handler in handlers:
+                            queue.extend((subscriber, a) for a in handler(t_ns, value, now))
+                elif isinstance(action, Log):
+                    self._log(node, action)
+                elif isinstance(action, Stop):
+                    outcome.code, outcome.text = action.code, action.text
+                    break
+            else:
+                if not outcome.complete:
+                    outcome.code = EXIT_FAILURE
+                    outcome.text = f"the loop stalled at t = {clock_ns / interface.NANOSECONDS:.2f} s: no port answered"
+        finally:
+            if self.writer is not None:
+                self.writer.close()
+        if outcome.contacts and outcome.code == EXIT_OK:
+            outcome.code = EXIT_COLLISION
+        outcome.time_ns = clock_ns
+        outcome.wall = time.monotonic() - started
+        return outcome
+
+    def _note_status(self, status: Status, outcome: DirectOutcome) -> None:
+        if status.name == interface.GUIDANCE_STATUS and status.message == interface.MISSION_COMPLETE:
+            outcome.complete = True
+        elif status.name == interface.CONTACT_STATUS:
+            outcome.contacts.append(status.message)
+
+    def _log(self, node: str, action: Log) -> None:
+        if action.throttle:
+            now = time.monotonic()
+            key = (node, action.throttle)
+            if now - self._throttled.get(key, -math.inf) < THROTTLE_PERIOD:
+                return
+            self._throttled[key] = now
+        self.log(f"[{node}] {action.level}: {action.text}")

@@ -1,0 +1,69 @@
+"""The sonar's rules, ROS-free (docs/design.md §5, §10): the port the ``sonar`` node drives.
+
+Event-driven on odometry: when a scan is due at an odometry's stamp (:class:`~auv_sonar.sonar.ScanSchedule`),
+the beam fan is cast from that pose and emitted on /auv/sonar with the same stamp, so the lockstep loop stays
+deterministic. A rejected odometry is counted and does not scan. The ground-truth obstacles go out once, at
+the start, on /auv/obstacles (transient local) for viewers.
+"""
+
+from __future__ import annotations
+
+import time
+
+from auv_common import interface
+from auv_common.interface import NANOSECONDS
+from auv_common.port import OK, WARN, Action, Emit, Log, Status
+from auv_common.settings import ConfigurationError
+from auv_model.world import ObstacleWorld, WorldParameters
+from auv_sonar.sonar import ScanSchedule, Sonar, SonarSettings
+
+# the node's parameters: (dataclass, name prefix), declared in this order; configure() builds the node's
+# core from them -- auv-launch runs both before it starts the node
+PARAMETER_GROUPS = ((SonarSettings, ""), (WorldParameters, ""))
+
+
+def configure(settings: SonarSettings, world: WorldParameters) -> tuple[Sonar, ObstacleWorld]:
+    """The sonar and its world from the node's parameters (no rclpy); ConfigurationError when they do not fit."""
+    try:
+        return Sonar(settings), world.world()
+    except ValueError as exc:
+        raise ConfigurationError(str(exc)) from None
+
+
+class SonarPort:
+    """The sonar node's rules over :class:`~auv_sonar.sonar.Sonar`."""
+
+    def __init__(self, settings: SonarSettings, world: WorldParameters) -> None:
+        self.sonar, self.world = configure(settings, world)
+        self.schedule = ScanSchedule(round(settings.scan_period * NANOSECONDS))
+        self.scans = 0
+        self.rejected_odometry = 0
+        self.scan_time_ms = 0.0
+
+    def initial(self) -> list[Action]:
+        """The obstacles, once, for viewers (the payload is the world; auv_common.wire draws it)."""
+        return [Emit(interface.OBSTACLES, 0, self.world)]
+
+    def on_odometry(self, t_ns: int, state: tuple[float, ...] | Exception, now: float) -> list[Action]:
+        if isinstance(state, Exception):
+            self.rejected_odometry += 1
+            return [Log("warn", f"ignored odometry at t = {t_ns / NANOSECONDS:.2f} s: {state}", "rejected"),
+                    self.diagnostics(t_ns)]
+        if not self.schedule.due(t_ns):
+            return []
+        north, east, depth, _, yaw, *_ = state
+        started = time.perf_counter()
+        ranges = self.sonar.scan(self.world, north, east, depth, yaw)
+        s = self.sonar.settings
+        scan = Emit(interface.SONAR, t_ns, (ranges, s.beam_spacing, s.range_min, s.range_max, s.scan_period))
+        self.scan_time_ms = (time.perf_counter() - started) * 1e3
+        self.scans += 1
+        return [scan, self.diagnostics(t_ns)]
+
+    def diagnostics(self, t_ns: int) -> Emit:
+        return Emit(interface.DIAGNOSTICS, t_ns, Status(interface.SONAR_STATUS, "scanning", (
+            ("scans", self.scans),
+            ("rejected_odometry", self.rejected_odometry),
+            ("obstacles", len(self.world)),
+            ("scan_time_ms", self.scan_time_ms),
+        ), WARN if self.rejected_odometry else OK))
