@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
-        (f"lib/{PACKAGE}", ["lib/recorder"]),
+        (f"lib/{PACKAGE}", ["lib/recorder", "lib/composed"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -20,6 +20,7 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": ["auv-launch = auv_bringup.launch:main",
                                       "recorder = auv_bringup.recorder_node:main",
+                                      "composed = auv_bringup.composed:main",
                                       "auv-replay = auv_bringup.replay:main",
                                       "auv-report = auv_bringup.report:main"]},
 )

@@ -48,13 +48,13 @@ from auv_bringup.launch_config import (
 )
 from auv_bringup.launch_errors import EXIT_COLLISION, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, LaunchError
 from auv_bringup.launch_monitor import Monitor, answer_keys, supervise, wait_for_endpoints, wait_for_nodes
-from auv_bringup.launch_processes import node_processes, prepare_output, stop_all
+from auv_bringup.launch_processes import composed_processes, node_processes, prepare_output, stop_all
 from auv_bringup.scenario import ScenarioError
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
 from auv_common.interface import NANOSECONDS
 
-RUNTIMES = ("processes", "direct")
+RUNTIMES = ("processes", "composed", "direct")
 
 
 def _arguments(argv: list[str] | None) -> argparse.Namespace:
@@ -81,8 +81,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--external-timeout", type=float, default=EXTERNAL_WAIT, metavar="S",
                         help=f"wall seconds to wait for an external node to join (default {EXTERNAL_WAIT:g})")
     parser.add_argument("--runtime", choices=RUNTIMES, default="processes",
-                        help="processes: one process per node over DDS (the default); direct: the nodes' ports in "
-                             "one Python loop without DDS, the same bag (docs/design.md §10)")
+                        help="processes: one process per node over DDS (the default); composed: every node in one "
+                             "process on one executor, over DDS; direct: the nodes' ports in one Python loop without "
+                             "DDS, the same bag (docs/design.md §10)")
     return parser.parse_args(argv)
 
 
@@ -93,9 +94,11 @@ def run(argv: list[str] | None = None) -> int:
     if args.runtime == "direct":
         return run_direct(plan, args)
     bag, work = plan.bag, plan.bag.with_suffix(".d")
+    if args.runtime == "composed" and plan.external:
+        raise LaunchError(EXIT_USAGE, "--external needs a node of its own: use --runtime processes")
     created = prepare_output(bag)
     try:
-        processes = node_processes(plan, work)
+        processes = (composed_processes if args.runtime == "composed" else node_processes)(plan, work)
     except LaunchError:
         if created:
             shutil.rmtree(work, ignore_errors=True)

@@ -126,6 +126,59 @@ def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:
     return processes
 
 
+class NodeInProcess:
+    """One node of the ``composed`` process, as the supervision sees a node: the process is started and
+    signalled once whichever node asks, and its end is the end of the node that ended it -- named in its
+    log ("composed: node 'NAME' ended"), else the simulator's (max-time, a collision, a timeout, a crash)."""
+
+    def __init__(self, name: str, shared: NodeProcess) -> None:
+        self.name, self.shared = name, shared
+
+    @property
+    def log_path(self) -> Path:
+        return self.shared.log_path
+
+    def start(self, env: dict) -> None:
+        if self.shared.process is None:
+            self.shared.start(env)
+
+    def ender(self) -> str:
+        marker = "composed: node '"
+        line = next((line for line in reversed(self.shared.log_path.read_text(errors="replace").splitlines())
+                     if marker in line), "")
+        return line.split(marker, 1)[1].split("'", 1)[0] if line else "simulator"
+
+    def exit_code(self) -> int | None:
+        code = self.shared.exit_code()
+        return code if code is not None and self.ender() == self.name else None
+
+    def last_line(self) -> str:
+        return self.shared.last_line()
+
+    def interrupt(self) -> None:
+        if not self.shared.interrupted:  # once: a second SIGINT would cut the recorder's drain short
+            self.shared.interrupt()
+
+    def stop(self, timeout: float) -> None:
+        self.shared.stop(timeout)
+
+
+def composed_processes(plan: Plan, work: Path) -> dict[str, NodeInProcess]:
+    """--runtime composed: the params files as node_processes writes them, and one ``composed`` process for
+    every node, seen as one entry per node (the simulator first: a crash is reported as its end)."""
+    node_processes(plan, work)  # the params files (and the executables' presence)
+    try:
+        path = executable_path("auv_bringup", "composed")
+    except FileNotFoundError as exc:
+        raise LaunchError(EXIT_USAGE, str(exc)) from None
+    command = [path, "--ros-args"]
+    for name, _, _ in NODES:
+        command += ["--params-file", str(work / f"{name}.yaml")]
+    shared = NodeProcess("composed", command, work / "logs" / "composed.log")
+    order = ["simulator"] + [name for name, _, _ in NODES if name != "simulator"]
+    return {name: NodeInProcess(name, shared) for name in order}
+
+
 def stop_all(processes: dict[str, NodeProcess]) -> None:
     """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes.
     An external node is the user's: it is left running."""

@@ -49,7 +49,7 @@ from auv_bringup.message_types import message_class, stamp_ns
 from auv_common import interface, qos
 from auv_common.fields import spec
 from auv_common.messages import diagnostics_message
-from auv_common.node_main import EXIT_OK, NodeExit, main_for
+from auv_common.node_main import EXIT_OK, end_node, main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 
 FLUSH_PERIOD = 1.0         # s (wall): the chunk in progress is closed at least this often
@@ -274,7 +274,7 @@ class RecorderNode(Node):
             return
         now = time.monotonic()
         if now - self.last_message_wall >= DRAIN_QUIET or now - self.stop_requested_wall >= DRAIN_LIMIT:
-            raise NodeExit(EXIT_OK, f"recorder stopped: {self.writer.message_count} messages in {self.path}")
+            end_node(self, EXIT_OK, f"recorder stopped: {self.writer.message_count} messages in {self.path}")
 
     def destroy_node(self) -> None:
         """Finishes the bag (summary and footer) on every way out of the node, then destroys it."""

@@ -6,6 +6,13 @@ timer, so that a supervisor can tell a node that is stopped or hung from one tha
 Exit codes: 0 on a clean stop (finished, SIGINT/SIGTERM), 1 on a run-time failure the node detected
 (for example a lockstep peer that stopped answering), 2 on a configuration error, 3 when the simulator's
 vehicle hit an obstacle (a failed mission, not a fault of the software). Errors are one line.
+
+The executor is rclpy's EventsExecutor (rclpy.experimental; docs/design.md §10): measured here it costs
+less than half the CPU per message of the SingleThreadedExecutor. Two rules of the EventsExecutor of these
+wheels shape :func:`spin_until_exit`: every spin has a finite timeout (an unbounded one can hang in a busy
+loop once its queue is empty and the next event comes from another thread), and a node ends by completing
+the exit future (:func:`end_node`) rather than by raising from a callback, which the EventsExecutor reports
+as a fatal callback error with a traceback.
 """
 
 from __future__ import annotations
@@ -20,8 +27,9 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
+from rclpy.task import Future
 
 from auv_common import interface, qos, wire
 from auv_common.ament import ensure_own_prefix
@@ -40,8 +48,40 @@ from auv_common.port import (
     Stop,
 )
 
-__all__ = ["EXIT_COLLISION", "EXIT_CONFIGURATION", "EXIT_FAILURE", "EXIT_OK", "NodeExit", "PortNode", "main_for",
-           "run_node", "start_heartbeat"]
+__all__ = ["EXIT_COLLISION", "EXIT_CONFIGURATION", "EXIT_FAILURE", "EXIT_OK", "NodeExit", "PortNode", "end_node",
+           "main_for", "make_executor", "run_node", "spin_until_exit", "start_heartbeat", "unreadable_params_file"]
+
+SPIN_TIMEOUT = 0.1  # s (wall): the longest single spin; the EventsExecutor must never spin without a timeout
+
+
+def make_executor(context=None) -> Executor:
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor(context=context)
+
+
+def end_node(node: Node, code: int, text: str) -> None:
+    """From a callback: end the node's spin with ``code`` and the one line ``text``. A node spun by
+    :func:`run_node` completes its exit future (the first end wins); one spun elsewhere (a test's own
+    executor) gets the NodeExit raised."""
+    future: Future | None = getattr(node, "exit_future", None)
+    if future is None:
+        raise NodeExit(code, text)
+    if not future.done():
+        node.ended = NodeExit(code, text)  # who ended a spin of several nodes (the composed runtime)
+        future.set_result(node.ended)
+
+
+def spin_until_exit(executor: Executor, nodes: Iterable[Node]) -> NodeExit | None:
+    """Spin until a node ends (:func:`end_node`): its NodeExit; None when the context is shut down."""
+    done = Future()
+    for node in nodes:
+        node.exit_future = done
+    while not done.done():
+        if not executor.context.ok():
+            return None
+        executor.spin_until_future_complete(done, timeout_sec=SPIN_TIMEOUT)
+    return done.result()
 
 class PortNode(Node):
     """An rclpy node that drives a port (auv_common.port): it carries out the port's actions in order.
@@ -65,7 +105,7 @@ class PortNode(Node):
                 self.stop(action)
 
     def stop(self, action: Stop) -> None:
-        raise NodeExit(action.code, action.text)
+        end_node(self, action.code, action.text)
 
     def _log(self, action: Log) -> None:
         if action.throttle:
@@ -78,7 +118,7 @@ class PortNode(Node):
         {"info": logger.info, "warn": logger.warn, "error": logger.error}[action.level](action.text)
 
 
-def _unreadable_params_file(args: list[str]) -> str | None:
+def unreadable_params_file(args: list[str]) -> str | None:
     """A one-line reason if a ``--params-file`` argument is missing or not YAML (rcl's own error is noisy)."""
     for flag, path in itertools.pairwise(args):
         if flag != "--params-file":
@@ -112,7 +152,7 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     """rclpy.init, build the node, spin until it exits or the process is told to stop, shut down."""
     args = sys.argv if args is None else args
     ensure_own_prefix()  # run from a venv without AMENT_PREFIX_PATH (the recorder reads .msg files from the index)
-    problem = _unreadable_params_file(args)
+    problem = unreadable_params_file(args)
     if problem:
         print(f"{name}: {problem}", file=sys.stderr)
         return EXIT_CONFIGURATION
@@ -126,10 +166,12 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     try:
         node = factory()
         start_heartbeat(node)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
-        executor.spin()
-        return EXIT_OK
+        ended = spin_until_exit(executor, [node])
+        if ended is None:
+            return EXIT_OK
+        raise ended
     except ConfigurationError as exc:
         print(f"{name}: configuration error: {exc}", file=sys.stderr)
         return EXIT_CONFIGURATION

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 
 from auv_common import interface, qos, wire
-from auv_common.node_main import NodeExit, PortNode, main_for
+from auv_common.node_main import PortNode, end_node, main_for
 from auv_common.parameters import declare_dataclasses
 from auv_common.port import Stop
 from auv_sim.simulator_port import (  # noqa: F401 (PARAMETER_GROUPS, configure: the node's interface)
@@ -78,7 +78,7 @@ class SimulatorNode(PortNode):
         """End the node once the last messages are acknowledged: they must not be lost with the process."""
         for publisher in (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub):
             publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
-        raise NodeExit(action.code, action.text)
+        end_node(self, action.code, action.text)
 
 
 def main() -> None:

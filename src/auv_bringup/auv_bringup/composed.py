@@ -1,0 +1,114 @@
+"""``composed``: every node of the graph, the recorder too, as its own rclpy Node in one process on one
+executor, still over DDS (docs/design.md §10, the ``composed`` runtime of ``auv-launch --runtime``).
+
+    composed --ros-args --params-file <bag>.d/recorder.yaml --params-file <bag>.d/sonar.yaml ...
+
+Each params file's section names its node, so each node reads its own parameters as it would in its own
+process; the nodes are the classes their own executables start, so a foreign node on the same domain
+(``ros2 node list``, ``ros2 topic echo``) sees the same five nodes and topics. Only the transport is
+shared: DDS between nodes in one process, on one EventsExecutor.
+
+The process ends with the first node that ends -- the simulator at max-time (0) or on a collision (3), a
+node that fails (1) -- after the recorder has drained and finished its bag; that node's line is its last
+log line, and a failure is also printed as ``composed: node 'NAME' ended: …``. SIGINT and SIGTERM ask the
+recorder for its graceful stop, which then ends the process with 0; a second signal ends it at once.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from auv_bringup.graph import NODE_NAMES, node_module
+from auv_common.ament import ensure_own_prefix
+from auv_common.node_main import (
+    EXIT_CONFIGURATION,
+    EXIT_OK,
+    NodeExit,
+    make_executor,
+    spin_until_exit,
+    start_heartbeat,
+    unreadable_params_file,
+)
+from auv_common.parameters import ConfigurationError
+
+
+def node_class(name: str) -> type:
+    """The rclpy Node class that node ``name``'s own executable starts (``<Name>Node`` in its module)."""
+    return getattr(importlib.import_module(node_module(name)), f"{name.capitalize()}Node")
+
+
+def run(args: list[str]) -> int:
+    problem = unreadable_params_file(args)
+    if problem:
+        print(f"composed: {problem}", file=sys.stderr)
+        return EXIT_CONFIGURATION
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # an unreadable params file or bad --ros-args
+        print(f"composed: cannot start: {str(exc).split(', at /')[0]}", file=sys.stderr)
+        return EXIT_CONFIGURATION
+    nodes: dict[str, object] = {}
+    signals: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        signals.append(signum)
+        if "recorder" in nodes:
+            nodes["recorder"].request_stop()  # a second request stops it at once
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_signal)
+    try:
+        for name in NODE_NAMES:
+            try:
+                nodes[name] = node_class(name)()
+            except ConfigurationError as exc:
+                print(f"composed: {name}: configuration error: {exc}", file=sys.stderr)
+                return EXIT_CONFIGURATION
+            start_heartbeat(nodes[name])
+        if signals:
+            nodes["recorder"].request_stop()
+        executor = make_executor()
+        for node in nodes.values():
+            executor.add_node(node)
+        first = spin_until_exit(executor, nodes.values())
+        ender = next((name for name, node in nodes.items() if getattr(node, "ended", None) is first), None)
+        if first is not None:
+            _log_end(nodes[ender], first)
+        if ender != "recorder" and rclpy.ok():
+            # as auv-launch stops the processes: the loop's nodes first, the recorder last, once it has drained
+            for name in ("simulator", "sonar", "guidance", "controller"):
+                executor.remove_node(nodes[name])
+                nodes.pop(name).destroy_node()
+            nodes["recorder"].request_stop()
+            last = spin_until_exit(executor, [nodes["recorder"]])
+            if last is not None:
+                _log_end(nodes["recorder"], last)
+        code = EXIT_OK if first is None else first.code
+        if code != EXIT_OK and ender != "simulator":
+            print(f"composed: node '{ender}' ended: {first}", file=sys.stderr)
+        return code
+    finally:
+        for node in reversed(list(nodes.values())):
+            try:
+                node.destroy_node()
+            except Exception as exc:  # one node's failing teardown must not keep the others' (the bag's) from theirs
+                print(f"composed: destroying a node failed: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+
+
+def _log_end(node, ended: NodeExit) -> None:
+    (node.get_logger().info if ended.code == EXIT_OK else node.get_logger().error)(str(ended))
+
+
+def main() -> None:
+    ensure_own_prefix()
+    sys.exit(run(sys.argv))
+
+
+if __name__ == "__main__":
+    main()
