@@ -6,7 +6,8 @@ executor, still over DDS (docs/design.md §10, the ``composed`` runtime of ``auv
 Each params file's section names its node, so each node reads its own parameters as it would in its own
 process; the nodes are the classes their own executables start, so a foreign node on the same domain
 (``ros2 node list``, ``ros2 topic echo``) sees the same five nodes and topics. Only the transport is
-shared: DDS between nodes in one process, on one EventsExecutor.
+shared: DDS between nodes in one process, on one SingleThreadedExecutor (the recorder's callbacks take
+the MessageInfo, which the EventsExecutor of these wheels cannot pass: auv_common.node_main).
 
 The process ends with the first node that ends -- the simulator at max-time (0) or on a collision (3), a
 node that fails (1) -- after the recorder has drained and finished its bag; that node's line is its last
@@ -21,6 +22,7 @@ import signal
 import sys
 
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from auv_bringup.graph import NODE_NAMES, node_module
@@ -29,7 +31,6 @@ from auv_common.node_main import (
     EXIT_CONFIGURATION,
     EXIT_OK,
     NodeExit,
-    make_executor,
     spin_until_exit,
     start_heartbeat,
     unreadable_params_file,
@@ -72,7 +73,7 @@ def run(args: list[str]) -> int:
             start_heartbeat(nodes[name])
         if signals:
             nodes["recorder"].request_stop()
-        executor = make_executor()
+        executor = SingleThreadedExecutor()  # the recorder's callbacks take the MessageInfo (node_main)
         for node in nodes.values():
             executor.add_node(node)
         first = spin_until_exit(executor, nodes.values())

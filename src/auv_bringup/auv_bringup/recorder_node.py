@@ -40,6 +40,7 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 
@@ -316,7 +317,9 @@ def _recorder_stopping_on_signals() -> RecorderNode:
 
 
 def main() -> None:
-    main_for("recorder", _recorder_stopping_on_signals)
+    # the SingleThreadedExecutor: the callbacks take the MessageInfo (reception timestamps), which the
+    # EventsExecutor of these wheels cannot pass (auv_common.node_main)
+    main_for("recorder", _recorder_stopping_on_signals, executor_factory=SingleThreadedExecutor)
 
 
 if __name__ == "__main__":

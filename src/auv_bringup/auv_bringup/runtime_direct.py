@@ -1,14 +1,15 @@
 """The ``direct`` runtime: the nodes' ports wired in one Python loop, with no DDS (docs/design.md §10).
 
-Every rule of the graph is in the ports (``<package>.<node>_port``); what the transport adds is carried
-here: each Emit becomes its topic's message (auv_common.wire), is serialized (CDR, as the middleware sends
-it), written to the bag the recorder would write (same schemas, QoS metadata and log times: the latest
-/clock), and deserialized once for the ports that subscribe to the topic, which get it in the order it was
-emitted. A port's answer goes to the back of the queue, so the loop is the graph's with every message
-delivered at once; since each port waits for exactly the input a step needs, the order in which a topic's
-subscribers are served cannot change a result. The run ends when the simulator stops (max-time, a
-collision with ``contact_action: stop``), or when nothing is left to deliver: after the guidance's
-"mission complete" the controller waits for a setpoint that never comes, as in the graph.
+Every rule of the graph is in the ports (``<package>.<node>_port``); what the transport adds is carried here:
+each Emit becomes its topic's message (auv_common.wire), is serialized (CDR, as the middleware sends it, its
+padding zeroed: auv_bringup.bag_padding),
+written to the bag the recorder would write (same schemas, QoS metadata and log times: the latest /clock), and
+handed -- deserialized where the wire rounds it (ROUNDED_ON_THE_WIRE) -- to the ports that subscribe to the
+topic, which get it in the order it was emitted. A port's answer goes to the back of the queue, so the loop is
+the graph's with every message delivered at once; since each port waits for exactly the input a step needs,
+the order in which a topic's subscribers are served cannot change a result. The run ends when the simulator
+stops (max-time, a collision with ``contact_action: stop``), or when nothing is left to deliver: after the
+guidance's "mission complete" the controller waits for a setpoint that never comes, as in the graph.
 
 What it does not carry: wall-clock rules (no timeouts can fire: every input comes at once), heartbeats, the
 recorder's own status, real-time pacing (refused: --realtime needs a transport).
@@ -27,8 +28,15 @@ from typing import Any
 
 from rclpy.serialization import deserialize_message, serialize_message
 
+from auv_bringup.bag_padding import zero_padding
 from auv_common import interface, qos, wire
 from auv_common.port import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, THROTTLE_PERIOD, Action, Emit, Log, Status, Stop
+
+# The topics a port reads whose message has float32 fields (LaserScan: its angles, ranges, scan_time): the
+# wire rounds them, so the port must read the deserialized message. Every other field a port reads is a
+# float64, an integer or a string, which the CDR round trip leaves as they are: those ports read the message
+# itself (test_runtimes holds the three runtimes to the same bytes).
+ROUNDED_ON_THE_WIRE = frozenset({interface.SONAR})
 
 Handler = Callable[[int, Any, float], list[Action]]
 
@@ -49,6 +57,7 @@ class DirectOutcome:
 def build_ports(settings: dict[str, tuple], solver: Any = None, now: float | None = None) -> dict[str, Any]:
     """{node: its port} from each node's settings (its PARAMETER_GROUPS order), as each node builds it."""
     from auv_control.controller_port import ControllerPort
+    from auv_control.controller_port import configure as configure_controller
     from auv_guidance.guidance_port import GuidancePort
     from auv_sim.simulator_port import SimulatorPort
     from auv_sim.simulator_port import configure as configure_simulator
@@ -59,7 +68,7 @@ def build_ports(settings: dict[str, tuple], solver: Any = None, now: float | Non
     return {
         "sonar": SonarPort(*settings["sonar"]),
         "guidance": GuidancePort(*settings["guidance"], now=now, solver=solver),
-        "controller": ControllerPort(*settings["controller"], now=now),
+        "controller": ControllerPort(settings["controller"][0], configure_controller(*settings["controller"])),
         "simulator": SimulatorPort(loop, configure_simulator(*settings["simulator"]), hull, now),
     }
 
@@ -111,7 +120,10 @@ class DirectRun:
         from auv_sim.simulator_port import GraphCounts
 
         # the graph is complete by construction: the simulator starts at once
-        queue.extend(("simulator", a) for a in ports["simulator"].on_watchdog(started, GraphCounts(3, 1, 1)))
+        simulator = ports["simulator"]
+        simulator.on_start()
+        wired = GraphCounts(simulator.loop.min_odometry_subscribers, simulator.loop.min_clock_subscribers, 1)
+        queue.extend(("simulator", a) for a in simulator.on_watchdog(started, wired))
         recorded = set(self.topics) if self.writer is not None else set()
         outcome = DirectOutcome(EXIT_OK, "", 0, False)
         clock_ns = 0
@@ -124,7 +136,7 @@ class DirectRun:
                     if topic == interface.CLOCK:
                         clock_ns = action.t_ns
                     msg = wire.message(action)
-                    cdr = serialize_message(msg)
+                    cdr = zero_padding(serialize_message(msg), msg)
                     if topic in recorded:
                         self.writer.write(topic, cdr, clock_ns, clock_ns)
                     if self.observer is not None:
@@ -133,7 +145,8 @@ class DirectRun:
                         self._note_status(action.payload, outcome)
                     handlers = self.subs.get(topic)
                     if handlers:
-                        t_ns, value = wire.port_input(topic, deserialize_message(cdr, type(msg)))
+                        received = deserialize_message(cdr, type(msg)) if topic in ROUNDED_ON_THE_WIRE else msg
+                        t_ns, value = wire.port_input(topic, received)
                         now = time.monotonic()
                         for subscriber, handler in handlers:
                             queue.extend((subscriber, a) for a in handler(t_ns, value, now))

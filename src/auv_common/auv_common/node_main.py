@@ -7,12 +7,15 @@ Exit codes: 0 on a clean stop (finished, SIGINT/SIGTERM), 1 on a run-time failur
 (for example a lockstep peer that stopped answering), 2 on a configuration error, 3 when the simulator's
 vehicle hit an obstacle (a failed mission, not a fault of the software). Errors are one line.
 
-The executor is rclpy's EventsExecutor (rclpy.experimental; docs/design.md §10): measured here it costs
-less than half the CPU per message of the SingleThreadedExecutor. Two rules of the EventsExecutor of these
-wheels shape :func:`spin_until_exit`: every spin has a finite timeout (an unbounded one can hang in a busy
-loop once its queue is empty and the next event comes from another thread), and a node ends by completing
-the exit future (:func:`end_node`) rather than by raising from a callback, which the EventsExecutor reports
-as a fatal callback error with a traceback.
+The executor is rclpy's EventsExecutor (rclpy.experimental; docs/design.md §10) unless the node's main
+asks for another: measured here it costs less than half the CPU per message of the SingleThreadedExecutor.
+Three facts about the EventsExecutor of these wheels (rclpy 7.1.6) shape this module: every spin has a
+finite timeout (an unbounded one can hang in a busy loop once its queue is empty and the next event comes
+from another thread); a callback that takes the MessageInfo (``def cb(msg, info)``) makes its spin fail
+with "SystemError: null argument to internal routine" -- so the recorder, which needs the reception
+timestamps, keeps the SingleThreadedExecutor; and a node ends by completing the exit future
+(:func:`end_node`) rather than by raising from a callback, which the EventsExecutor reports as a fatal
+callback error with a traceback.
 """
 
 from __future__ import annotations
@@ -114,8 +117,14 @@ class PortNode(Node):
             if now - shown.get(action.throttle, -math.inf) < THROTTLE_PERIOD:
                 return
             shown[action.throttle] = now
+        # one call site per severity: rclpy refuses a call site whose severity changes between calls
         logger = self.get_logger()
-        {"info": logger.info, "warn": logger.warn, "error": logger.error}[action.level](action.text)
+        if action.level == "info":
+            logger.info(action.text)
+        elif action.level == "warn":
+            logger.warn(action.text)
+        else:
+            logger.error(action.text)
 
 
 def unreadable_params_file(args: list[str]) -> str | None:
@@ -148,7 +157,8 @@ def start_heartbeat(node: Node) -> None:
     node.create_timer(interface.HEARTBEAT_PERIOD, beat, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None,
+             executor_factory: Callable[[], Executor] = make_executor) -> int:
     """rclpy.init, build the node, spin until it exits or the process is told to stop, shut down."""
     args = sys.argv if args is None else args
     ensure_own_prefix()  # run from a venv without AMENT_PREFIX_PATH (the recorder reads .msg files from the index)
@@ -166,7 +176,7 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     try:
         node = factory()
         start_heartbeat(node)
-        executor = make_executor()
+        executor = executor_factory()
         executor.add_node(node)
         ended = spin_until_exit(executor, [node])
         if ended is None:
@@ -205,6 +215,6 @@ def _shut_down(node: Node | None) -> None:
             pass
 
 
-def main_for(name: str, factory: Callable[[], Node]) -> None:
+def main_for(name: str, factory: Callable[[], Node], executor_factory: Callable[[], Executor] = make_executor) -> None:
     """``sys.exit(run_node(...))`` for a node module's ``main()``."""
-    sys.exit(run_node(name, factory))
+    sys.exit(run_node(name, factory, executor_factory=executor_factory))
