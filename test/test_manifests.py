@@ -38,8 +38,9 @@ class Provider(NamedTuple):
 
 
 # The pip side of ROS: requirements.txt pins two meta wheels. ros-jazzy-rclpy brings rclpy and what rclpy itself
-# needs (ros-ament-index-python, ros-builtin-interfaces, ros-rcl-interfaces, ros-rosgraph-msgs);
-# ros-jazzy-common-interfaces brings the standard message packages (ros-<name> wheels).
+# needs (ros-ament-index-python, ros-builtin-interfaces, ros-rcl-interfaces, ros-rosgraph-msgs, and
+# ros-rosidl-parser with its generators); ros-jazzy-common-interfaces brings the standard message packages
+# (ros-<name> wheels).
 RCLPY = "ros-jazzy-rclpy"
 INTERFACES = "ros-jazzy-common-interfaces"
 # Keys checked against ros/rosdistro at 8468e88ccd52 (2026-08-22): ROS packages in jazzy/distribution.yaml,
@@ -51,6 +52,7 @@ MODULES: dict[str, Provider] = {
     "builtin_interfaces": Provider("builtin_interfaces", RCLPY),
     "rcl_interfaces": Provider("rcl_interfaces", RCLPY),
     "rosgraph_msgs": Provider("rosgraph_msgs", RCLPY),
+    "rosidl_parser": Provider("rosidl_parser", RCLPY),  # the message classes' type descriptions (SLOT_TYPES)
     "diagnostic_msgs": Provider("diagnostic_msgs", INTERFACES),
     "geometry_msgs": Provider("geometry_msgs", INTERFACES),
     "nav_msgs": Provider("nav_msgs", INTERFACES),
@@ -79,6 +81,7 @@ NOT_IMPORTED = {
         key: "the recorder and the replayer import the graph's message types by name (message_types.message_class) "
              "and read their definitions from the ament index (bag_definitions)"
         for key in ("geometry_msgs", "sensor_msgs", "visualization_msgs")},
+    "auv_sonar": {"rclpy": "its node is an rclpy Node through auv_common.node_main.PortNode, which it subclasses"},
 }
 
 RUN_DEPENDS = ("depend", "exec_depend")

@@ -17,6 +17,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rosidl_parser</exec_depend>
   <exec_depend>auv_sim</exec_depend>
   <exec_depend>auv_sonar</exec_depend>
   <exec_depend>auv_guidance</exec_depend>

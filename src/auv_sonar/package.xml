@@ -7,6 +7,7 @@
   <maintainer email="auv-pathfollow@example.org">auv-pathfollow maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>auv_common</exec_depend>
   <exec_depend>auv_model</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
