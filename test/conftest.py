@@ -6,7 +6,6 @@ host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), and the suite fails if any proce
 
 from __future__ import annotations
 
-import functools
 import itertools
 import os
 import re
@@ -35,21 +34,6 @@ os.environ["PATH"] = f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PA
 # Property tests explore the same examples on every run, so that CI is reproducible.
 hypothesis_settings.register_profile("auv", derandomize=True, deadline=None)
 hypothesis_settings.load_profile("auv")
-
-@functools.cache
-def direct_paper_mission(method: str, overrides: tuple = (), qp_failures: tuple[float, int] | None = None):
-    """The paper mission with the cores in one process (auv_bringup.direct) on the launcher's parameters,
-    run once per (method, overrides, qp_failures) for the whole session: test_paper_missions judges it,
-    test_graph compares the graph's bag with it. ``qp_failures`` = (rate, seed): the MPC's QP solver fails
-    that seeded fraction of its solves (faults.FailingSolver)."""
-    from auv_bringup.direct import run_direct
-    from auv_bringup.scenario import load_scenario
-
-    from faults import daqp_failing
-
-    solver = daqp_failing(*qp_failures) if qp_failures else None
-    return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, list(overrides), solver=solver)
-
 
 def launch_with_external(launcher: list[str], env: dict[str, str], external: list[str] | None, log: Path,
                          timeout: float, cwd: Path = REPO) -> dict:

@@ -1,7 +1,7 @@
 """The whole graph through the launcher: separate processes, lockstep, MCAP bags (issue 6).
 
 The checks here use a shortened scenario; the paper mission, once per method end to end, is in
-test_graph_paper.py (its own file, so that the suite's two workers can run it beside these).
+test_paper_missions.py (the direct runtime, which test_runtimes holds to the graph's odometry bytes).
 """
 
 from __future__ import annotations

@@ -340,7 +340,7 @@ def test_diagnostics_report_the_step_the_counters_and_the_distance_to_go():
 
 
 def test_the_solver_handed_to_the_port_is_the_mpcs_and_its_failures_degrade_the_status():
-    """A QP solver that fails every solve (faults.daqp_failing, as test/failing_guidance.py hands it in): the
+    """A QP solver that fails every solve (faults.daqp_failing): the
     step falls back to the clipped LOS law, counted as qp_failures, and the status is WARN."""
     sonar_input, *core_settings = settings("mpc")["guidance"]
     port = GuidancePort(dataclasses.replace(sonar_input, use_sonar=False), *core_settings, now=0.0,

@@ -1,27 +1,16 @@
-"""A mission with the four cores in one process, no DDS: the same parameters and the same lockstep order
-as the node graph, for property tests and quick studies.
+"""A mission in one process, no DDS, for property tests and quick studies: the direct runtime
+(auv_bringup.runtime_direct) on the parameters ``auv-launch`` would give the graph.
 
 The parameters come exactly as ``auv-launch`` builds them (config/params.yaml + the scenario + ``--set``
-overrides, checked by each node's own PARAMETER_GROUPS and ``configure()``), so a run here uses the
-values a graph run would. One step t_k, as the graph's lockstep orders it:
-
-1. the sonar scans when a scan is due at t_k (the first step at or after each multiple of scan_period);
-2. on a guidance step (t_k a multiple of the guidance period) the guidance steps with that scan, unless
-   the mission is complete;
-3. the controller answers with the setpoint held since the latest guidance step (and, for the PID, the
-   LOS attitude reference);
-4. the simulator integrates to t_{k+1} with the applied (saturated) command and checks the hull for
-   contact.
-
-What this loop does not reproduce of the graph: the odometry's round trip through a quaternion (the
-nodes read θ, ψ back from the message; here the cores see the state itself), so the two agree to
-rounding, not to the bit.
+overrides, checked by each node's own PARAMETER_GROUPS and ``configure()``), and the run goes through the
+nodes' own ports, message for message as the graph runs them (test_runtimes holds the runtimes to the same
+odometry bytes), so there is one wiring of the cores. :func:`run_direct` also keeps, from the messages, what
+auv-report reads from a bag (:meth:`DirectResult.mission_data`), without writing one unless asked.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +20,7 @@ import numpy as np
 
 from auv_bringup.scenario import Scenario
 from auv_common.interface import NANOSECONDS
-from auv_model.state import DOWN, EAST, NORTH, PITCH, POSITION, SURGE, YAW
+from auv_model.state import PITCH, POSITION, SURGE, YAW
 
 
 @dataclass
@@ -103,93 +92,105 @@ def settings_of(tree: dict[str, dict]) -> dict[str, tuple]:
 
 def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path | None = None,
                overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None,
-               stop_on_contact: bool | None = None, solver: Any = None) -> DirectResult:
-    """One mission of ``scenario`` with ``method`` (los_pid, los_smc, mpc_smc).
+               stop_on_contact: bool | None = None, solver: Any = None, bag: Path | None = None) -> DirectResult:
+    """One mission of ``scenario`` with ``method`` (los_pid, los_smc, mpc_smc), through the nodes' ports in the
+    direct runtime (auv_bringup.runtime_direct: the graph's rules and messages, no DDS).
 
     ``overrides`` are (node, parameter, value) as ``--set node.parameter=value`` gives them.
     ``stop_on_contact`` (default: the simulator's ``contact_action``) ends the run at the first contact.
     ``solver``: the MPC's QP solver (an auv_guidance.mpc.BoxQpSolver; default DAQP), as the guidance node takes.
+    ``bag``: also write the run's bag there, as ``auv-launch --runtime direct`` does.
     """
-    from auv_control.controller import Setpoint
-    from auv_control.controller_node import configure as configure_controller
-    from auv_control.pid import AttitudeReference
-    from auv_guidance.guidance_node import configure as configure_guidance
-    from auv_sim.simulator_node import configure as configure_simulator
-    from auv_sonar.sonar import ScanSchedule
-    from auv_sonar.sonar_node import configure as configure_sonar
+    from auv_bringup.runtime_direct import DirectRun
 
-    s = node_settings(scenario, method, params, overrides, max_time)
-    loop = s["simulator"][0]
-    sim = configure_simulator(*s["simulator"])
-    sonar, world = configure_sonar(*s["sonar"])
-    schedule = ScanSchedule(round(s["sonar"][0].scan_period * NANOSECONDS))
-    sonar_input = s["guidance"][0]
-    guidance = configure_guidance(*s["guidance"], solver=solver)
-    controller = configure_controller(*s["controller"])
-    guidance_period_ns = round(s["guidance"][1].period * NANOSECONDS)
-    stop = loop.contact_action == "stop" if stop_on_contact is None else stop_on_contact
-    end_ns = round((max_time or loop.max_time or scenario.max_time) * NANOSECONDS)
-
-    setpoint: Setpoint | None = None
-    reference: AttitudeReference | None = None
-    grid, states, applied, commanded, held = [], [], [], [], []
-    step_ms, stability = [], []
-    guidance_held = (np.full(5, np.nan), math.nan, np.full(3, np.nan), -1)  # path errors, y_ed, setpoint, leg
-    complete = False
-    while sim.time_ns < end_ns and not (stop and sim.contacts.contacts):
-        t_ns, x = sim.time_ns, sim.state
-        scan = None
-        if sonar_input.use_sonar and schedule.due(t_ns):
-            scan = (sonar.scan(world, x[NORTH], x[EAST], x[DOWN], x[YAW]), sonar.relative_angles)
-        if t_ns % guidance_period_ns == 0:
-            started = time.perf_counter()
-            out = guidance.step(x, scan)
-            step_ms.append((time.perf_counter() - started) * 1e3)
-            if out.complete:
-                complete = True
-                break
-            setpoint = Setpoint(out.surge_speed, out.pitch_rate, out.yaw_rate, out.pitch_rate_rate, out.yaw_rate_rate)
-            los = out.los
-            reference = AttitudeReference(los.pitch_reference, los.yaw_reference, los.pitch_reference_rate,
-                                          los.yaw_reference_rate, out.path_pitch, out.path_yaw)
-            e = out.errors
-            guidance_held = (np.array([e.along_track, e.cross_track, e.vertical, e.pitch, e.yaw]), out.cross_offset,
-                             np.array([out.surge_speed, out.pitch_rate, out.yaw_rate]), out.leg)
-            stability.append((t_ns / NANOSECONDS, out.stability_value))
-        command = controller.step(x, setpoint, reference if controller.needs_attitude_reference else None)
-        grid.append(t_ns / NANOSECONDS)
-        states.append(x.copy())
-        applied.append(_actuator_values(command.applied))
-        commanded.append(_actuator_values(command.commanded))
-        held.append(guidance_held)
-        sim.step(command.applied)
+    overrides = list(overrides)
+    if stop_on_contact is not None:
+        overrides.append(("simulator", "contact_action", "stop" if stop_on_contact else "continue"))
+    settings = node_settings(scenario, method, params, overrides, max_time)
+    collector = _Collector()
+    run = DirectRun(settings, bag, solver=solver, observer=collector)
+    outcome = run.run()
+    sim = run.ports["simulator"].simulation
+    guidance = run.ports["guidance"].guidance
+    controller = run.ports["controller"].controller
     counts = guidance.mpc.counts if guidance.mpc is not None else None
     counters = {"qp_failures": float(guidance.fallbacks),
                 "stability_inactive_steps": float(counts.inactive if counts else 0),
                 "stability_exact_steps": float(counts.exact if counts else 0),
                 "stability_capped_steps": float(counts.capped if counts else 0),
                 "stability_constraint_max": float(counts.maximum) if counts and math.isfinite(counts.maximum) else 0.0}
-    stability_array = np.array(stability, dtype=float).reshape(-1, 2)
-    record = {
-        "t": np.array(grid), "state": np.array(states).reshape(-1, 10), "applied": np.array(applied).reshape(-1, 3),
-        "commanded": np.array(commanded).reshape(-1, 3),
-        "path_error": np.array([h[0] for h in held]).reshape(-1, 5), "cross_offset": np.array([h[1] for h in held]),
-        "setpoint": np.array([h[2] for h in held]).reshape(-1, 3), "leg": np.array([h[3] for h in held], dtype=int),
+    record = collector.record()
+    record.update({
         "waypoints": np.array(scenario.waypoints, dtype=float).reshape(-1, 3),
         "obstacles": [("sphere", np.array(o.center, dtype=float), np.full(3, 2.0 * o.radius))
                       for o in scenario.obstacles],
-        "step_ms": np.array(step_ms), "stability_time": stability_array[:, 0],
-        "stability_value": stability_array[:, 1], "counters": counters,
-        "safe_distance": s["guidance"][4].safe_distance, "fin_limit": controller.vehicle.fin_limit,
-        "hull": sim.contacts.capsule.hull,
+        "counters": counters, "safe_distance": settings["guidance"][4].safe_distance,
+        "fin_limit": controller.vehicle.fin_limit, "hull": sim.contacts.capsule.hull,
         "rate_bounds": (guidance.mpc.settings.max_pitch_rate, guidance.mpc.settings.max_yaw_rate)
         if guidance.mpc is not None else None,
         "vehicle_digests": {"controller": controller.vehicle.digest(), "simulator": sim.plant.vehicle.digest()},
-    }
+    })
     return DirectResult(
-        completed=complete, end_time=sim.time_ns / NANOSECONDS, contacts=list(sim.contacts.contacts),
+        completed=outcome.complete, end_time=sim.time_ns / NANOSECONDS, contacts=list(sim.contacts.contacts),
         min_hull_clearance=sim.contacts.clearance, latches=guidance.avoidance.latches, record=record)
 
 
-def _actuator_values(command) -> tuple[float, float, float]:
-    return command.propeller_speed, command.stern_plane, command.rudder
+class _Collector:
+    """What mission_data() needs, from the ports' messages as a bag would hold them: one row per command (the
+    controller's grid), with the state the controller read and the guidance's outputs held from its last step."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.states: list[np.ndarray] = []
+        self.applied: list[tuple] = []
+        self.commanded: list[tuple] = []
+        self.held: list[tuple] = []
+        self.step_ms: list[float] = []
+        self.stability: list[tuple[float, float]] = []
+        self.state: tuple[int, np.ndarray] | None = None
+        self.errors = np.full(5, np.nan)
+        self.cross_offset = math.nan
+        self.setpoint = np.full(3, np.nan)
+        self.leg = -1
+        self.last_commanded: tuple = (math.nan,) * 3
+
+    def __call__(self, emit, received) -> None:
+        from auv_common import interface as i
+
+        topic, payload = emit.topic, emit.payload
+        if topic == i.ODOMETRY:
+            self.state = (emit.t_ns, np.array(received[1], dtype=float))
+        elif topic == i.PATH_ERROR:
+            self.errors = np.array(payload[:5], dtype=float)
+            self.leg = int(payload[5].removeprefix("leg_"))
+        elif topic == i.AVOIDANCE:
+            self.cross_offset = float(payload[0])
+        elif topic == i.SETPOINT:
+            self.setpoint = np.array(payload[:3], dtype=float)
+        elif topic == i.ACTUATORS_COMMANDED:
+            self.last_commanded = tuple(payload[:3])
+        elif topic == i.ACTUATORS and self.state is not None and self.state[0] == emit.t_ns:
+            self.t.append(emit.t_ns / NANOSECONDS)
+            self.states.append(self.state[1])
+            self.applied.append(tuple(payload[:3]))
+            self.commanded.append(self.last_commanded)
+            self.held.append((self.errors, self.cross_offset, self.setpoint, self.leg))
+        elif topic == i.DIAGNOSTICS and payload.name == i.GUIDANCE_STATUS:
+            values = dict(payload.values)
+            if payload.message != i.MISSION_COMPLETE:
+                self.step_ms.append(float(values["step_ms"]))
+                self.stability.append((emit.t_ns / NANOSECONDS, float(values["stability_value"])))
+
+    def record(self) -> dict:
+        stability = np.array(self.stability, dtype=float).reshape(-1, 2)
+        return {
+            "t": np.array(self.t), "state": np.array(self.states).reshape(-1, 10),
+            "applied": np.array(self.applied, dtype=float).reshape(-1, 3),
+            "commanded": np.array(self.commanded, dtype=float).reshape(-1, 3),
+            "path_error": np.array([h[0] for h in self.held]).reshape(-1, 5),
+            "cross_offset": np.array([h[1] for h in self.held]),
+            "setpoint": np.array([h[2] for h in self.held]).reshape(-1, 3),
+            "leg": np.array([h[3] for h in self.held], dtype=int),
+            "step_ms": np.array(self.step_ms), "stability_time": stability[:, 0],
+            "stability_value": stability[:, 1],
+        }

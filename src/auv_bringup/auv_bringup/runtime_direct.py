@@ -94,9 +94,10 @@ class DirectRun:
 
     def __init__(self, settings: dict[str, tuple], bag: Path | None = None, topics: tuple[str, ...] | None = None,
                  solver: Any = None, log: Callable[[str], None] | None = None,
-                 observer: Callable[[Emit, bytes], None] | None = None) -> None:
+                 observer: Callable[[Emit, tuple | None], None] | None = None) -> None:
         """``settings``: {node: its settings} (auv_bringup.direct.node_settings); ``topics``: what to record
-        (the recorder's ``topics``); ``observer(emit, cdr)`` sees every message (tests, the report)."""
+        (the recorder's ``topics``); ``observer(emit, received)`` sees every message, with (stamp, value) as the
+        subscribing ports read it (None for a topic no port reads): auv_bringup.direct's record."""
         self.ports = build_ports(settings, solver)
         self.subs = subscriptions(self.ports)
         self.topics = tuple(topics or interface.RECORDED_TOPICS)
@@ -139,14 +140,17 @@ class DirectRun:
                     cdr = zero_padding(serialize_message(msg), msg)
                     if topic in recorded:
                         self.writer.write(topic, cdr, clock_ns, clock_ns)
-                    if self.observer is not None:
-                        self.observer(action, cdr)
                     if topic == interface.DIAGNOSTICS:
                         self._note_status(action.payload, outcome)
                     handlers = self.subs.get(topic)
+                    received = None
                     if handlers:
-                        received = deserialize_message(cdr, type(msg)) if topic in ROUNDED_ON_THE_WIRE else msg
-                        t_ns, value = wire.port_input(topic, received)
+                        delivered = deserialize_message(cdr, type(msg)) if topic in ROUNDED_ON_THE_WIRE else msg
+                        received = wire.port_input(topic, delivered)
+                    if self.observer is not None:
+                        self.observer(action, received)
+                    if handlers:
+                        t_ns, value = received
                         now = time.monotonic()
                         for subscriber, handler in handlers:
                             queue.extend((subscriber, a) for a in handler(t_ns, value, now))
