@@ -64,6 +64,8 @@ bench: setup
 	$(RUN_ENV) $(PY) bench/bench_sonar.py
 	$(RUN_ENV) $(PY) bench/bench_guidance.py
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_graph.py
+	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_transport.py
+	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_runtimes.py
 
 # mutmut over the cores with the in-process tests (tools/mutation.py); ends with one line per module
 mutation: setup

@@ -136,17 +136,22 @@ class DirectRun:
                     topic = action.topic
                     if topic == interface.CLOCK:
                         clock_ns = action.t_ns
-                    msg = wire.message(action)
-                    cdr = zero_padding(serialize_message(msg), msg)
-                    if topic in recorded:
-                        self.writer.write(topic, cdr, clock_ns, clock_ns)
                     if topic == interface.DIAGNOSTICS:
                         self._note_status(action.payload, outcome)
                     handlers = self.subs.get(topic)
                     received = None
-                    if handlers:
-                        delivered = deserialize_message(cdr, type(msg)) if topic in ROUNDED_ON_THE_WIRE else msg
-                        received = wire.port_input(topic, delivered)
+                    # a message is built only for the bag or a port, and serialized only for the bag or the
+                    # rounding of the wire (a run without a bag serializes little more than the scans)
+                    if topic in recorded or handlers:
+                        msg = wire.message(action)
+                        cdr = None
+                        if topic in recorded:
+                            cdr = zero_padding(serialize_message(msg), msg)
+                            self.writer.write(topic, cdr, clock_ns, clock_ns)
+                        if handlers:
+                            if topic in ROUNDED_ON_THE_WIRE:
+                                msg = deserialize_message(cdr or serialize_message(msg), type(msg))
+                            received = wire.port_input(topic, msg)
                     if self.observer is not None:
                         self.observer(action, received)
                     if handlers:
