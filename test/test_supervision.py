@@ -20,7 +20,8 @@ from conftest import node_command
 
 def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_again_when_continued(
         processes, ros_node, tmp_path: Path):
-    """All five nodes at once, each on its own (nothing to answer: each only waits for its inputs)."""
+    """All five nodes at once, each on its own (nothing to answer: each only waits for its inputs), then
+    stopped by SIGINT or SIGTERM."""
     heard: dict[str, list[float]] = {node: [] for node in NODE_NAMES}
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
@@ -54,6 +55,13 @@ def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_
         os.killpg(proc.pid, signal.SIGCONT)
     assert ros_node.spin_until(lambda: all(len(heard[name]) > before[name] for name in heard), 10.0)
     assert all(proc.poll() is None for proc in procs.values())
+
+    # idle on its executor (the EventsExecutor but for the recorder: auv_common.node_main), each node still
+    # stops at once on SIGINT or SIGTERM, with exit 0
+    for k, proc in enumerate(procs.values()):
+        os.killpg(proc.pid, signal.SIGINT if k % 2 else signal.SIGTERM)
+    codes = {name: proc.wait(timeout=15) for name, proc in procs.items()}
+    assert codes == dict.fromkeys(procs, 0), {name: processes.output(procs[name]) for name in procs if codes[name]}
 
 
 def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_id, monkeypatch):

@@ -3,6 +3,7 @@
     auv-launch --scenario FILE [--params FILE] [--vehicle FILE] [--method los_pid|los_smc|mpc_smc] [--bag OUT.mcap]
                [--realtime RATE] [--max-time S] [--on-contact stop|continue] [--set NODE.PARAMETER=VALUE ...]
                [--external NODE ... [--external-timeout S]] [--stall-timeout S]
+               [--runtime processes|composed|direct]
 
 It validates the scenario and the params file first (one line naming the key, exit 2), writes one
 params file per node (config/params.yaml plus the scenario), starts the five nodes through their installed
@@ -22,6 +23,10 @@ stop the rest, keep the bag, name the node and exit 1; Ctrl-C does the same with
 process is continued before it is told to stop, so that the recorder can still finish its file. An
 external node is judged by the loop's progress, its presence in the graph and, if it sends one, its
 heartbeat.
+
+``--runtime`` (docs/design.md §10): ``processes`` (the default) as above; ``composed`` starts one
+``composed`` process holding every node, supervised as the five; ``direct`` runs the nodes' ports in this
+process without DDS (auv_bringup.runtime_direct) and writes the same bag.
 
 This module is the command line only: the parameters and their checks are auv_bringup.launch_config, the
 node processes auv_bringup.launch_processes, the supervision auv_bringup.launch_monitor.
