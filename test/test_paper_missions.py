@@ -1,8 +1,9 @@
-"""The paper mission once per method end to end -- ``auv-launch --runtime direct``, its bag, auv-report's own
-metrics and claims read from that bag -- and MPC+SMC once more with a tenth of its QP solves failing (issues
-6, 8, 13, 15). The direct runtime runs the nodes' own ports, message for message as the graph does
-(test_runtimes holds the three runtimes to the same odometry bytes on the shortened mission; make run and
-bench/bench_runtimes.py run the paper mission through the process graph).
+"""The paper mission once per method end to end in the direct runtime -- the nodes' own ports, the bag the
+launcher's ``--runtime direct`` writes, auv-report's own metrics and claims -- and MPC+SMC once more with a
+tenth of its QP solves failing (issues 6, 8, 13, 15). test_runtimes holds the three runtimes to the same
+odometry bytes and runs the launcher in each; make run and bench/bench_runtimes.py run the paper mission
+through the process graph. The metrics come from what auv_bringup.direct keeps of the messages, which
+test_runtimes holds to what auv-report reads from the bag.
 
 Each band is the paper's claim or follows from the design, not from today's output:
 - completion: the mission must end by accepting the last waypoint within the scenario's max_time;
@@ -20,62 +21,54 @@ The guidance's step time is a speed figure and lives in bench/, not here.
 from __future__ import annotations
 
 import math
-import os
-import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
 
 from auv_bringup.report_claims import OBSTACLE_PENALTIES, OBSTACLE_PENALTY_TOLERANCE, RUDDER_MSE_CUT, evaluate_claims
-from auv_bringup.report_data import load_mission
 from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.scenario import load_scenario
 from auv_model.world import ObstacleWorld, Sphere
 
-from conftest import PAPER_SCENARIO, PARAMS_FILE, next_domain_id
-from test_graph import assert_bag_spans_its_mission, guidance_status, launch_command, odometry_track
+from conftest import PAPER_SCENARIO, PARAMS_FILE
+from test_graph import assert_bag_spans_its_mission, guidance_status, odometry_track
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 QP_FAILURES = (0.1, 7)  # (rate, seed) of the failing QP solves of the extra MPC+SMC run (issue 8)
 
 
-@pytest.fixture(scope="module")
-def launched(tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, Path]]:
-    """{method: (auv-launch's result, its bag)}: the paper mission through the launcher, direct runtime."""
-    tmp_path = tmp_path_factory.mktemp("paper")
-    env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    runs = {}
-    for method in METHODS:
-        bag = tmp_path / f"paper-{method}.mcap"
-        runs[method] = subprocess.run(launch_command(PAPER_SCENARIO, method, bag, "--runtime", "direct"), env=env,
-                                      capture_output=True, text=True, timeout=900), bag
-    return runs
-
-
-@pytest.fixture(scope="module")
-def qp_failures_run(tmp_path_factory):
-    """MPC+SMC with a seeded tenth of its QP solves failing (faults.FailingSolver): (auv_bringup.direct's
-    result, the bag the same run wrote)."""
+def paper_mission(tmp_path: Path, method: str, qp_failures: tuple[float, int] | None = None):
+    """(auv_bringup.direct's result, the bag the same run wrote) of the paper mission with ``method``."""
     from auv_bringup.direct import run_direct
 
     from faults import daqp_failing
 
-    bag = tmp_path_factory.mktemp("paper-qp") / "paper-mpc_smc-qp_failures.mcap"
-    result = run_direct(load_scenario(PAPER_SCENARIO), "mpc_smc", PARAMS_FILE, solver=daqp_failing(*QP_FAILURES),
-                        bag=bag)
-    return result, bag
+    bag = tmp_path / f"paper-{method}{'-qp_failures' if qp_failures else ''}.mcap"
+    solver = daqp_failing(*qp_failures) if qp_failures else None
+    return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, solver=solver, bag=bag), bag
 
 
 @pytest.fixture(scope="module")
-def paper(launched) -> dict[str, dict]:
-    """{bag name: the report's metrics and facts}, read from the bags as auv-report reads them."""
+def runs(tmp_path_factory) -> dict[str, tuple]:
+    """{method: (result, bag)} of the paper mission."""
+    tmp_path = tmp_path_factory.mktemp("paper")
+    return {method: paper_mission(tmp_path, method) for method in METHODS}
+
+
+@pytest.fixture(scope="module")
+def qp_failures_run(tmp_path_factory):
+    """MPC+SMC with a seeded tenth of its QP solves failing (faults.FailingSolver)."""
+    return paper_mission(tmp_path_factory.mktemp("paper-qp"), "mpc_smc", QP_FAILURES)
+
+
+@pytest.fixture(scope="module")
+def paper(runs) -> dict[str, dict]:
+    """{bag name: the report's metrics and facts} of the paper mission per method."""
     scenario = load_scenario(PAPER_SCENARIO)
     results = {}
     for method in METHODS:
-        result, bag = launched[method]
-        assert result.returncode == 0, result.stderr[-3000:]
-        mission = load_mission(bag)[0]
+        mission = runs[method][0].mission_data(f"paper-{method}")
         results[f"paper-{method}"] = {**metrics(mission), **run_facts(mission, paper=scenario)}
     return results
 
@@ -92,10 +85,9 @@ def assert_paper_mission_completed_without_collision(bag: Path) -> None:
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_the_launcher_runs_the_paper_mission_end_to_end_into_a_complete_bag(launched, method):
-    result, bag = launched[method]
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert f"paper {method}: mission complete at t = " in result.stdout
+def test_the_paper_mission_runs_end_to_end_into_a_complete_bag(runs, method):
+    result, bag = runs[method]
+    assert result.completed and not result.collided
     assert_paper_mission_completed_without_collision(bag)
     assert_bag_spans_its_mission(bag)
     assert int(guidance_status(bag)["qp_failures"]) == 0
@@ -107,22 +99,6 @@ def test_with_a_tenth_of_the_qp_solves_failing_mpc_smc_still_completes_the_paper
     assert_paper_mission_completed_without_collision(bag)
     assert_bag_spans_its_mission(bag)
     assert int(guidance_status(bag)["qp_failures"]) > 300  # ~10 % of ~4350 solves fell back
-
-
-def test_run_directs_record_gives_the_metrics_its_bag_gives(qp_failures_run):
-    """auv_bringup.direct keeps from the messages what auv-report reads from the bag: the same metrics, to the
-    rounding of the path errors' angles (the bag carries them as a quaternion)."""
-    result, bag = qp_failures_run
-    recorded = metrics(load_mission(bag)[0])
-    kept = metrics(result.mission_data("kept"))
-    assert set(kept) == set(recorded)
-    for name, value in recorded.items():
-        if name.startswith("guidance_step_ms"):  # wall time
-            continue
-        if isinstance(value, float):
-            assert kept[name] == pytest.approx(value, rel=1e-6, abs=1e-6), name
-        else:
-            assert kept[name] == value, name
 
 
 @pytest.mark.parametrize("method", METHODS)

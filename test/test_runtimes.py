@@ -1,26 +1,44 @@
-"""One node graph, three runtimes, identical results (issue 15): ``auv-launch --runtime processes|composed|direct``
-run the same ports, so on the shortened mission they give the same /auv/odom bytes, message for message, and
-the same metrics apart from wall-clock figures. A runtime that reordered a step, dropped a message or changed
-a conversion would change the vehicle's states from that step on.
-"""
+"""One node graph, three runtimes, identical results (issue 15): ``auv-launch --runtime
+processes|composed|direct`` run the same ports, so on a short mission (two legs, an avoidance, completion)
+they give the same /auv/odom bytes, message for message, and the same metrics apart from wall-clock figures. A
+runtime that reordered a step, dropped a message or changed a conversion would change the vehicle's states
+from that step on."""
 
 from __future__ import annotations
 
 import os
 import subprocess
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+import yaml
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message
 
 from auv_bringup.bag_reader import BagReader
 from auv_common import interface
+from auv_common.messages import ns_from_stamp
 
-from conftest import next_domain_id
-from test_graph import launch_command, short_scenario
+from conftest import PARAMS_FILE, next_domain_id
+from test_bag import STEP_NS
+from test_graph import launch_command
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 RUNTIMES = ("processes", "composed", "direct")
+# about 40 s: two legs, a turn, a scan-driven avoidance of the sphere beside the second leg, and completion
+MISSION = {
+    "name": "runtimes", "surge_speed": 1.0, "acceptance_radius": 3.0, "safe_distance": 2.0, "max_time": 90.0,
+    "start": {"position": [0.0, 0.0, 0.0], "pitch": 0.0, "yaw": 0.0},
+    "waypoints": [[6, 0, 0], [12, 4, 1], [40, 4, 1]],
+    "obstacles": [{"center": [24, 5.5, 1], "radius": 2}],
+    "uncertainty": [{"start": 0, "end": 15, "scale": 1.2}],
+}
+
+
+def mission_file(tmp_path: Path) -> Path:
+    path = tmp_path / "runtimes.yaml"
+    path.write_text(yaml.safe_dump(MISSION))
+    return path
 
 
 def launch_runtime(scenario: Path, method: str, runtime: str, bag: Path) -> subprocess.CompletedProcess:
@@ -31,23 +49,24 @@ def launch_runtime(scenario: Path, method: str, runtime: str, bag: Path) -> subp
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[tuple[str, str], tuple[subprocess.CompletedProcess, Path]]:
-    """The shortened mission once per (method, runtime); two at a time (the machine has two cores)."""
+    """The mission once per (method, runtime), one at a time (the other test worker has the other core)."""
     tmp_path = tmp_path_factory.mktemp("runtimes")
-    scenario = short_scenario(tmp_path)
+    scenario = mission_file(tmp_path)
     cases = [(method, runtime) for method in METHODS for runtime in RUNTIMES]
 
     def run(case: tuple[str, str]):
         bag = tmp_path / f"{case[0]}-{case[1]}.mcap"
         return launch_runtime(scenario, *case, bag), bag
 
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(zip(cases, pool.map(run, cases), strict=True))
+    return {case: run(case) for case in cases}
 
 
-def odometry(bag: Path) -> list[tuple[int, bytes]]:
+def odometry(bag: Path) -> list[bytes]:
+    """The CDR of every /auv/odom in the bag, in order. (Not their log times: the recorder logs a message at the
+    latest /clock it had received, and under load an odometry can overtake its own /clock on the way.)"""
     with BagReader(bag) as reader:
         assert not reader.truncated
-        return [(m.log_time_ns, bytes(m.data)) for m in reader.messages([interface.ODOMETRY])]
+        return [bytes(m.data) for m in reader.messages([interface.ODOMETRY])]
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -56,7 +75,7 @@ def test_every_runtime_completes_the_mission_and_says_so_in_the_same_summary_lin
         result, bag = runs[method, runtime]
         assert result.returncode == 0, (runtime, result.stderr[-3000:])
         summary = result.stdout.strip().splitlines()[-1]
-        assert summary.startswith(f"auv-launch: short {method}: mission complete at t = "), (runtime, summary)
+        assert summary.startswith(f"auv-launch: runtimes {method}: mission complete at t = "), (runtime, summary)
         assert "graph start-up" in summary and "× real time" in summary and str(bag) in summary, summary
 
 
@@ -66,13 +85,14 @@ def test_the_three_runtimes_give_the_same_odometry_bytes_message_for_message(run
     launcher stops them when it reads "mission complete"): each graph run's odometry is the direct run's, from
     t = 0 through the step that completed the mission, byte for byte."""
     direct = odometry(runs[method, "direct"][1])
-    assert len(direct) > 1000 and direct[0][0] == 0
+    stamps = [ns_from_stamp(deserialize_message(data, Odometry).header.stamp) for data in direct]
+    assert len(direct) > 1000 and stamps == [k * STEP_NS for k in range(len(direct))]
     for runtime in ("processes", "composed"):
         graph = odometry(runs[method, runtime][1])
-        assert len(graph) >= len(direct) - 5, (runtime, len(graph), len(direct))
+        assert len(direct) - 5 <= len(graph) <= len(direct), (runtime, len(graph), len(direct))
         first_difference = next((k for k, (a, b) in enumerate(zip(graph, direct, strict=False)) if a != b), None)
-        assert first_difference is None, (runtime, first_difference, graph[first_difference][0])
-        assert len(graph) <= len(direct), (runtime, "the graph went on past the direct run's end")
+        assert first_difference is None, (runtime, "first different odometry at t =",
+                                          first_difference * STEP_NS / 1e9 if first_difference is not None else 0)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -89,9 +109,32 @@ def test_the_three_runtimes_give_the_same_metrics_apart_from_wall_clock_figures(
 
 
 def test_the_direct_runtime_refuses_what_needs_a_transport_in_one_line(tmp_path):
-    scenario = short_scenario(tmp_path)
+    scenario = mission_file(tmp_path)
     for extra, flag in ((("--realtime", "2"), "--realtime"), (("--external", "guidance"), "--external")):
         result = subprocess.run([*launch_command(scenario, "los_pid", tmp_path / "x.mcap", "--runtime", "direct"),
                                  *extra], capture_output=True, text=True, timeout=120)
         assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
         assert flag in result.stderr and "--runtime processes" in result.stderr
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_run_directs_record_gives_the_metrics_the_bag_gives(runs, method):
+    """auv_bringup.direct keeps from the messages what auv-report reads from the bag (test_paper_missions judges
+    the paper's claims by it): the same metrics, to the rounding of the path errors' angles (the bag carries
+    them as a quaternion)."""
+    from auv_bringup.direct import run_direct
+    from auv_bringup.report_data import load_mission
+    from auv_bringup.report_metrics import metrics
+    from auv_bringup.scenario import load_scenario
+
+    recorded = metrics(load_mission(runs[method, "direct"][1])[0])
+    scenario = load_scenario(runs[method, "direct"][1].parent / "runtimes.yaml")
+    kept = metrics(run_direct(scenario, method, PARAMS_FILE).mission_data("kept"))
+    assert set(kept) == set(recorded)
+    for name, value in recorded.items():
+        if name.startswith("guidance_step_ms"):  # wall time
+            continue
+        if isinstance(value, float):
+            assert kept[name] == pytest.approx(value, rel=1e-6, abs=1e-6), name
+        else:
+            assert kept[name] == value, name

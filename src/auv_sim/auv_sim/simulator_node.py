@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty
 
 from auv_common import interface, qos, wire
-from auv_common.node_main import PortNode, end_node, main_for
+from auv_common.node_main import EXIT_COLLISION, EXIT_OK, PortNode, end_node, main_for
 from auv_common.parameters import declare_dataclasses
 from auv_common.port import Stop
 from auv_sim.simulator_port import (  # noqa: F401 (PARAMETER_GROUPS, configure: the node's interface)
@@ -75,9 +75,11 @@ class SimulatorNode(PortNode):
             self.pace_timer.reset()
 
     def stop(self, action: Stop) -> None:
-        """End the node once the last messages are acknowledged: they must not be lost with the process."""
-        for publisher in (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub):
-            publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
+        """End the node; at max-time or on a collision once the last messages are acknowledged (the run's last
+        state and its contact must not be lost with the process). A failure ends it at once."""
+        if action.code in (EXIT_OK, EXIT_COLLISION):
+            for publisher in (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub):
+                publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
         end_node(self, action.code, action.text)
 
 
