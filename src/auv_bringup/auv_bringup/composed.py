@@ -6,8 +6,9 @@ executor, still over DDS (docs/design.md §10, the ``composed`` runtime of ``auv
 Each params file's section names its node, so each node reads its own parameters as it would in its own
 process; the nodes are the classes their own executables start, so a foreign node on the same domain
 (``ros2 node list``, ``ros2 topic echo``) sees the same five nodes and topics. Only the transport is
-shared: DDS between nodes in one process, on one SingleThreadedExecutor (the recorder's callbacks take
-the MessageInfo, which the EventsExecutor of these wheels cannot pass: auv_common.node_main).
+shared: DDS between nodes in one process, on one EventsExecutor. Its callbacks cannot take the MessageInfo
+(auv_common.node_main), so the recorder logs each message at the latest /clock taken before it: exact here,
+where every publisher is in this process and the executor takes the messages in the order they were published.
 
 The process ends with the first node that ends -- the simulator at max-time (0) or on a collision (3), a
 node that fails (1) -- after the recorder has drained and finished its bag; that node's line is its last
@@ -22,7 +23,6 @@ import signal
 import sys
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from auv_bringup.graph import NODE_NAMES, node_module
@@ -31,6 +31,7 @@ from auv_common.node_main import (
     EXIT_CONFIGURATION,
     EXIT_OK,
     NodeExit,
+    make_executor,
     spin_until_exit,
     start_heartbeat,
     unreadable_params_file,
@@ -66,14 +67,14 @@ def run(args: list[str]) -> int:
     try:
         for name in NODE_NAMES:
             try:
-                nodes[name] = node_class(name)()
+                nodes[name] = node_class(name)(in_order=True) if name == "recorder" else node_class(name)()
             except ConfigurationError as exc:
                 print(f"composed: {name}: configuration error: {exc}", file=sys.stderr)
                 return EXIT_CONFIGURATION
             start_heartbeat(nodes[name])
         if signals:
             nodes["recorder"].request_stop()
-        executor = SingleThreadedExecutor()  # the recorder's callbacks take the MessageInfo (node_main)
+        executor = make_executor()
         for node in nodes.values():
             executor.add_node(node)
         first = spin_until_exit(executor, nodes.values())

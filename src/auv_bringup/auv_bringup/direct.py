@@ -61,7 +61,7 @@ class DirectResult:
 
 def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
                   overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None) -> dict[str, list]:
-    """{node: its settings, in its PARAMETER_GROUPS order}, checked as auv-launch checks them."""
+    """{node: its settings, in its PARAMETER_GROUPS order}, as auv-launch builds them."""
     from auv_bringup.launch_config import DEFAULT_PARAMS, DEFAULT_VEHICLE, load_params, load_vehicle, node_parameters
 
     if params is None or isinstance(params, (str, Path)):
@@ -73,8 +73,9 @@ def node_settings(scenario: Scenario, method: str, params: dict | Path | None = 
 
 
 def settings_of(tree: dict[str, dict]) -> dict[str, tuple]:
-    """{node: its settings, in its PARAMETER_GROUPS order} from {node: its ros__parameters} (auv-launch's plan),
-    checked by each node's configure(); the recorder has no port and is left out."""
+    """{node: its settings, in its PARAMETER_GROUPS order} from {node: its ros__parameters} (auv-launch's plan);
+    the recorder has no port and is left out. Each node's configure() checks them when its port is built
+    (runtime_direct.build_ports), as the node's own start does."""
     import importlib
 
     from auv_bringup.graph import NODES, node_module
@@ -86,7 +87,6 @@ def settings_of(tree: dict[str, dict]) -> dict[str, tuple]:
             continue
         module = importlib.import_module(node_module(node))
         settings[node] = settings_from_values(node, flatten_parameters(tree[node]), *module.PARAMETER_GROUPS)
-        module.configure(*settings[node])  # the same cross-checks as the node's
     return settings
 
 

@@ -149,8 +149,12 @@ def configure(settings: RecorderSettings) -> dict[str, type]:
 class RecorderNode(Node):
     """Subscribes (raw) to the recorded topics and writes every message with :class:`BagWriter`."""
 
-    def __init__(self) -> None:
+    def __init__(self, in_order: bool = False) -> None:
+        """``in_order``: for the composed runtime's one EventsExecutor, whose callbacks cannot take the
+        MessageInfo: each message is logged at the latest /clock taken before it, which is exact where every
+        publisher is in this process (the executor takes the messages in the order they were published)."""
         super().__init__("recorder")
+        self.in_order = in_order
         (self.settings,) = declare_dataclasses(self, *PARAMETER_GROUPS)
         classes = configure(self.settings)
         topics = list(dict.fromkeys(self.settings.topics))  # in the given order, each once
@@ -179,7 +183,8 @@ class RecorderNode(Node):
         self.stop_requested_wall: float | None = None
         self.record_clock = interface.CLOCK in topics
         # /clock is the time base, subscribed to whether or not it is recorded
-        self.clock_sub = self.create_subscription(clock_class, interface.CLOCK, self.on_clock,
+        on_clock = (lambda cdr: self.on_clock(cdr, {})) if in_order else self.on_clock
+        self.clock_sub = self.create_subscription(clock_class, interface.CLOCK, on_clock,
                                                   subscription_qos(qos.TOPIC_QOS[interface.CLOCK]), raw=True)
         self.subscriptions_by_topic = {interface.CLOCK: self.clock_sub} if self.record_clock else {}
         for topic in topics:
@@ -219,13 +224,17 @@ class RecorderNode(Node):
         counts = self.counts
 
         def record(cdr: bytes, info: dict) -> None:
-            self._drain_clock()
+            if not self.in_order:
+                self._drain_clock()
             t_ns = self.sim_clock.at(info.get("received_timestamp", 0))
             if t_ns is None:  # before the first /clock: held back until it comes
                 self.held.append((topic, cdr))
             else:
                 write(topic, cdr, t_ns, t_ns)
             counts[topic] += 1
+
+        if self.in_order:  # the executor takes each message itself; the latest /clock is this one's
+            return lambda cdr: record(cdr, {})
 
         def on_message(cdr: bytes, info: dict) -> None:
             record(cdr, info)
