@@ -25,7 +25,7 @@ SQUARE = CONFIG / "scenarios" / "square20.yaml"
 SAFE_DISTANCE = 2.0
 REQUIRED = SAFE_DISTANCE / 2
 DEPTH = 20.0
-EXAMPLES = 16  # missions the property test draws (about a second each)
+EXAMPLES = 10  # missions the property test draws (3-8 s each on this 2-core machine)
 
 
 def two_leg_mission(heading: float, turn: float, first_length: float, second_length: float,

@@ -38,13 +38,13 @@ METHODS = ("los_pid", "los_smc", "mpc_smc")
 QP_FAILURES = (0.1, 7)  # (rate, seed) of the failing QP solves of the extra MPC+SMC run (issue 8)
 
 
-def paper_mission(tmp_path: Path, method: str, qp_failures: tuple[float, int] | None = None):
-    """(auv_bringup.direct's result, the bag the same run wrote) of the paper mission with ``method``."""
+def paper_mission(tmp_path: Path | None, method: str, qp_failures: tuple[float, int] | None = None):
+    """(auv_bringup.direct's result, the bag the same run wrote there, or None) of the paper mission."""
     from auv_bringup.direct import run_direct
 
     from faults import daqp_failing
 
-    bag = tmp_path / f"paper-{method}{'-qp_failures' if qp_failures else ''}.mcap"
+    bag = None if tmp_path is None else tmp_path / f"paper-{method}.mcap"
     solver = daqp_failing(*qp_failures) if qp_failures else None
     return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, solver=solver, bag=bag), bag
 
@@ -57,9 +57,10 @@ def runs(tmp_path_factory) -> dict[str, tuple]:
 
 
 @pytest.fixture(scope="module")
-def qp_failures_run(tmp_path_factory):
-    """MPC+SMC with a seeded tenth of its QP solves failing (faults.FailingSolver)."""
-    return paper_mission(tmp_path_factory.mktemp("paper-qp"), "mpc_smc", QP_FAILURES)
+def qp_failures_run():
+    """MPC+SMC with a seeded tenth of its QP solves failing (faults.FailingSolver); no bag (the nominal runs
+    check theirs), its record holds the guidance's counters."""
+    return paper_mission(None, "mpc_smc", QP_FAILURES)[0]
 
 
 @pytest.fixture(scope="module")
@@ -94,11 +95,9 @@ def test_the_paper_mission_runs_end_to_end_into_a_complete_bag(runs, method):
 
 
 def test_with_a_tenth_of_the_qp_solves_failing_mpc_smc_still_completes_the_paper_mission(qp_failures_run):
-    result, bag = qp_failures_run
-    assert result.completed and not result.collided
-    assert_paper_mission_completed_without_collision(bag)
-    assert_bag_spans_its_mission(bag)
-    assert int(guidance_status(bag)["qp_failures"]) > 300  # ~10 % of ~4350 solves fell back
+    result = qp_failures_run
+    assert result.completed and not result.collided and result.min_hull_clearance > 0.0
+    assert result.record["counters"]["qp_failures"] > 300  # ~10 % of ~4350 solves fell back
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -234,8 +234,21 @@ def _warn(text: str) -> None:
     print(f"{PROG}: warning: {text}", file=sys.stderr, flush=True)
 
 
-def _on_sigterm(*_: object) -> NoReturn:
-    raise _Terminated
+_SIGNALLED: list[int] = []  # the signals that came, acted on at the next safe point (_check_signals)
+
+
+def _on_signal(signum: int, _frame: object) -> None:
+    """SIGINT and SIGTERM are noted, not raised where they land: an exception raised inside rclpy's publish
+    can leave the publisher's handle held, and the node's teardown then waits for it for ever."""
+    _SIGNALLED.append(signum)
+
+
+def _check_signals() -> None:
+    """Between two messages: KeyboardInterrupt for SIGINT, _Terminated for SIGTERM."""
+    if _SIGNALLED:
+        if _SIGNALLED[0] == signal.SIGTERM:
+            raise _Terminated
+        raise KeyboardInterrupt
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -273,7 +286,7 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
     from auv_common.messages import clock_message
 
     try:
-        rclpy.init(args=[], signal_handler_options=rclpy.SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
+        rclpy.init(args=[], signal_handler_options=rclpy.SignalHandlerOptions.NO)  # our handlers: _on_signal
     except Exception as exc:  # RCLError, e.g. for a ROS_DOMAIN_ID out of range
         reason = str(exc).split(", at /")[0].splitlines()[0]
         raise ReplayError(f"cannot start ROS 2: {reason}") from None
@@ -288,19 +301,25 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
         everyone = list(publishers.values()) + ([clock_pub] if clock_pub is not None else [])
         deadline = time.monotonic() + args.wait
         while time.monotonic() < deadline and any(pub.get_subscription_count() < 1 for pub in everyone):
+            _check_signals()
             time.sleep(0.02)
 
         def publish(message: BagMessage) -> None:
+            _check_signals()
             if message.topic in publishers:
                 publishers[message.topic].publish(message.data)
 
-        publish_clock = None if clock_pub is None else (lambda t_ns: clock_pub.publish(clock_message(t_ns)))
+        def publish_clock(t_ns: int) -> None:
+            _check_signals()
+            clock_pub.publish(clock_message(t_ns))
+
         topics = [track.topic for track in tracks]
         print(f"{PROG}: playing {args.bag}: {len(topics)} topic(s) at {args.rate:g}x"
               + (", looping" if args.loop else "") + ("" if clock_pub is None else ", with /clock"), flush=True)
         played = 0
         while True:
-            played += play_pass(reader.messages(topics), args.rate, publish, publish_clock)
+            played += play_pass(reader.messages(topics), args.rate, publish,
+                                None if clock_pub is None else publish_clock)
             if not args.loop:
                 break
         deadline = time.monotonic() + ACK_TIMEOUT
@@ -314,9 +333,11 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
 
 def main(argv: list[str] | None = None) -> None:
     ensure_own_prefix()
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _on_signal)
     try:
         code = run(argv)
+        _check_signals()  # one that came after the last message
     except ReplayError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         code = EXIT_BAD_INPUT

@@ -13,7 +13,8 @@ Three facts about the EventsExecutor of these wheels (rclpy 7.1.6) shape this mo
 finite timeout (an unbounded one can hang in a busy loop once its queue is empty and the next event comes
 from another thread); a callback that takes the MessageInfo (``def cb(msg, info)``) makes its spin fail
 with "SystemError: null argument to internal routine" -- so the recorder, which needs the reception
-timestamps, keeps the SingleThreadedExecutor in its own process (in the composed one it needs none); and a node ends by completing the exit future
+timestamps, keeps the SingleThreadedExecutor in its own process (in the composed one it needs none);
+and a node ends by completing the exit future
 (:func:`end_node`) rather than by raising from a callback, which the EventsExecutor reports as a fatal
 callback error with a traceback.
 """
