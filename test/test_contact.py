@@ -148,11 +148,12 @@ def contact_messages(bag):
 
 
 @pytest.mark.slow
-def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_a_bag(tmp_path):
+@pytest.mark.parametrize("runtime", ["processes", "direct"])
+def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_a_bag(tmp_path, runtime):
     scenario = tmp_path / "wall.yaml"
     scenario.write_text(yaml.safe_dump(WALL))
     bag = tmp_path / "wall.mcap"
-    code, out, err = launch(tmp_path, scenario, "los_pid", bag)
+    code, out, err = launch(tmp_path, scenario, "los_pid", bag, "--runtime", runtime)
     assert code == 3, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "collision with obstacle 1 at t = " in lines[0] and "penetration" in lines[0], err
@@ -169,7 +170,8 @@ def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_
 
     # a study goes on through the contact and counts it; the run still ends with exit 3
     bag = tmp_path / "wall-continue.mcap"
-    code, out, err = launch(tmp_path, scenario, "los_pid", bag, "--on-contact", "continue", "--max-time", "30")
+    code, out, err = launch(tmp_path, scenario, "los_pid", bag, "--on-contact", "continue", "--max-time", "30",
+                            "--runtime", runtime)
     assert code == 3, err
     assert "max-time 30 s reached" in out and "contact" in out and "collision with obstacle 1" in out
     assert len(contact_messages(bag)) >= 1

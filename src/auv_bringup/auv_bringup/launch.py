@@ -182,7 +182,7 @@ def run_direct(plan, args: argparse.Namespace) -> int:
     wall = time.monotonic() - started_wall
     t_s = outcome.time_ns / NANOSECONDS
     label = _label(plan)
-    if outcome.code == EXIT_COLLISION and outcome.text:  # stopped at the first contact
+    if outcome.code == EXIT_COLLISION:  # stopped at the first contact
         raise LaunchError(EXIT_COLLISION, f"{label}: {outcome.text}; bag kept: {plan.bag}")
     if outcome.code not in (EXIT_OK, EXIT_COLLISION):
         raise LaunchError(outcome.code, f"{label}: simulator: {outcome.text}; bag kept: {plan.bag}")

@@ -30,7 +30,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from auv_bringup.bag_padding import zero_padding
 from auv_common import interface, qos, wire
-from auv_common.port import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, THROTTLE_PERIOD, Action, Emit, Log, Status, Stop
+from auv_common.port import EXIT_FAILURE, EXIT_OK, THROTTLE_PERIOD, Action, Emit, Log, Status, Stop
 
 # The topics a port reads whose message has float32 fields (LaserScan: its angles, ranges, scan_time): the
 # wire rounds them, so the port must read the deserialized message. Every other field a port reads is a
@@ -45,8 +45,9 @@ Handler = Callable[[int, Any, float], list[Action]]
 class DirectOutcome:
     """How a direct run ended."""
 
-    code: int                 # EXIT_OK, EXIT_FAILURE, EXIT_COLLISION
-    text: str                 # the simulator's Stop line, or the outcome
+    code: int                 # the simulator's Stop: EXIT_OK (max-time), EXIT_COLLISION (contact_action stop),
+                              # EXIT_FAILURE; EXIT_OK when the run ran out of messages after completion
+    text: str                 # the Stop's line
     time_ns: int              # the last /clock emitted
     complete: bool            # the guidance announced the mission complete
     contacts: list[str] = field(default_factory=list)  # the contact lines, in order
@@ -171,8 +172,6 @@ class DirectRun:
         finally:
             if self.writer is not None:
                 self.writer.close()
-        if outcome.contacts and outcome.code == EXIT_OK:
-            outcome.code = EXIT_COLLISION
         outcome.time_ns = clock_ns
         outcome.wall = time.monotonic() - started
         return outcome
