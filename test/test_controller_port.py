@@ -14,6 +14,7 @@ import math
 
 import pytest
 import yaml
+from test_controller_node import reference_at, setpoint_at  # a different value at every guidance step
 
 from auv_common import interface
 from auv_common.interface import NANOSECONDS
@@ -54,16 +55,6 @@ def state_at(k: int) -> tuple[float, ...]:
     return (0.02 * k, 0.5, 5.0, 0.02 * math.sin(0.3 * k), 0.1 + 0.01 * k, 0.7 + 0.01 * k,
             0.01 * math.cos(0.2 * k), -0.005, 0.003 * math.sin(0.5 * k), 0.01 * math.cos(0.4 * k))
 
-
-def setpoint_at(k: int) -> Setpoint:
-    """A different setpoint at every guidance step, so that holding the wrong one shows."""
-    j = k // GUIDANCE_STEPS
-    return Setpoint(1.0, 0.01 * (-1) ** j, 0.05 + 0.01 * j, 0.001 * j, -0.002)
-
-
-def reference_at(k: int) -> AttitudeReference:
-    j = k // GUIDANCE_STEPS
-    return AttitudeReference(0.02 * j, -0.05, 0.001, -0.002 * j, 0.1, 0.3)
 
 
 class Lockstep:
