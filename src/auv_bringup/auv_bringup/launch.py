@@ -151,13 +151,19 @@ def run(argv: list[str] | None = None) -> int:
         raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
     startup = (p.first_odometry_wall or time.monotonic()) - started_wall
     loop_wall = max(1e-9, p.progress_wall - (p.first_odometry_wall or p.progress_wall))
-    contacts = (f"; {len(p.contacts)} contact{'s' if len(p.contacts) > 1 else ''}, the first: {p.contacts[0]}"
-                if p.contacts else "")
     malformed = "".join(f"; {count} malformed message{'s' if count > 1 else ''} on {topic} ignored"
                         for topic, count in sorted(p.malformed.items()))
-    print(f"auv-launch: {label}: {outcome} at t = {p.time_s:.2f} s{contacts}; {wall:.1f} s wall "
-          f"(graph start-up {startup:.1f} s, loop {p.time_s / loop_wall:.1f}× real time){malformed}; bag {bag}")
+    _print_summary(label, outcome, p.time_s, p.contacts, wall, startup, loop_wall, bag, malformed)
     return EXIT_COLLISION if p.contacts else EXIT_OK
+
+
+def _print_summary(label: str, outcome: str, t_s: float, contacts: list[str], wall: float, startup: float,
+                   loop_wall: float, bag: Path, extra: str = "") -> None:
+    """The run's one summary line, the same in every runtime."""
+    counted = (f"; {len(contacts)} contact{'s' if len(contacts) > 1 else ''}, the first: {contacts[0]}"
+               if contacts else "")
+    print(f"auv-launch: {label}: {outcome} at t = {t_s:.2f} s{counted}; {wall:.1f} s wall "
+          f"(graph start-up {startup:.1f} s, loop {t_s / max(loop_wall, 1e-9):.1f}× real time){extra}; bag {bag}")
 
 
 def _label(plan) -> str:
@@ -184,13 +190,10 @@ def run_direct(plan, args: argparse.Namespace) -> int:
     label = _label(plan)
     if outcome.code == EXIT_COLLISION:  # stopped at the first contact
         raise LaunchError(EXIT_COLLISION, f"{label}: {outcome.text}; bag kept: {plan.bag}")
-    if outcome.code not in (EXIT_OK, EXIT_COLLISION):
+    if outcome.code != EXIT_OK:
         raise LaunchError(outcome.code, f"{label}: simulator: {outcome.text}; bag kept: {plan.bag}")
     what = interface.MISSION_COMPLETE if outcome.complete else f"max-time {plan.max_time:g} s reached"
-    contacts = (f"; {len(outcome.contacts)} contact{'s' if len(outcome.contacts) > 1 else ''}, the first: "
-                f"{outcome.contacts[0]}" if outcome.contacts else "")
-    print(f"auv-launch: {label}: {what} at t = {t_s:.2f} s{contacts}; {wall:.1f} s wall "
-          f"(graph start-up {startup:.1f} s, loop {t_s / max(outcome.wall, 1e-9):.1f}× real time); bag {plan.bag}")
+    _print_summary(label, what, t_s, outcome.contacts, wall, startup, outcome.wall, plan.bag)
     return EXIT_COLLISION if outcome.contacts else EXIT_OK
 
 

@@ -17,7 +17,6 @@ recorder's own status, real-time pacing (refused: --realtime needs a transport).
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections import deque
@@ -30,7 +29,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from auv_bringup.bag_padding import zero_padding
 from auv_common import interface, qos, wire
-from auv_common.port import EXIT_FAILURE, EXIT_OK, THROTTLE_PERIOD, Action, Emit, Log, Status, Stop
+from auv_common.port import EXIT_FAILURE, EXIT_OK, Action, Emit, Log, LogThrottle, Status, Stop
 
 # The topics a port reads whose message has float32 fields (LaserScan: its angles, ranges, scan_time): the
 # wire rounds them, so the port must read the deserialized message. Every other field a port reads is a
@@ -111,7 +110,7 @@ class DirectRun:
             self.writer = BagWriter(bag)
             for topic in self.topics:
                 self.writer.add_topic(topic, interface.RECORDED_TOPICS[topic], qos.TOPIC_QOS[topic])
-        self._throttled: dict[tuple[str, str], float] = {}
+        self._throttle = LogThrottle()
 
     def run(self) -> DirectOutcome:
         started = time.monotonic()
@@ -183,10 +182,6 @@ class DirectRun:
             outcome.contacts.append(status.message)
 
     def _log(self, node: str, action: Log) -> None:
-        if action.throttle:
-            now = time.monotonic()
-            key = (node, action.throttle)
-            if now - self._throttled.get(key, -math.inf) < THROTTLE_PERIOD:
-                return
-            self._throttled[key] = now
+        if action.throttle and not self._throttle.allows((node, action.throttle), time.monotonic()):
+            return
         self.log(f"[{node}] {action.level}: {action.text}")

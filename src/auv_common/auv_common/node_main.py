@@ -22,7 +22,6 @@ callback error with a traceback.
 from __future__ import annotations
 
 import itertools
-import math
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -44,10 +43,10 @@ from auv_common.port import (
     EXIT_CONFIGURATION,
     EXIT_FAILURE,
     EXIT_OK,
-    THROTTLE_PERIOD,
     Action,
     Emit,
     Log,
+    LogThrottle,
     NodeExit,
     Stop,
 )
@@ -112,12 +111,9 @@ class PortNode(Node):
         end_node(self, action.code, action.text)
 
     def _log(self, action: Log) -> None:
-        if action.throttle:
-            shown = self.__dict__.setdefault("_throttled", {})
-            now = time.monotonic()
-            if now - shown.get(action.throttle, -math.inf) < THROTTLE_PERIOD:
-                return
-            shown[action.throttle] = now
+        if action.throttle and not self.__dict__.setdefault("_throttle", LogThrottle()).allows(action.throttle,
+                                                                                                 time.monotonic()):
+            return
         # one call site per severity: rclpy refuses a call site whose severity changes between calls
         logger = self.get_logger()
         if action.level == "info":

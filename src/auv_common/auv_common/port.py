@@ -17,6 +17,7 @@ differ in how the messages travel.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -73,6 +74,20 @@ class Stop:
 
 
 Action = Emit | Log | Stop
+
+
+class LogThrottle:
+    """Which Logs to show: a Log with a ``throttle`` kind at most once per THROTTLE_PERIOD per key (the kind,
+    or (node, kind) where several nodes share one throttle)."""
+
+    def __init__(self) -> None:
+        self._shown: dict[object, float] = {}
+
+    def allows(self, key: object, now: float) -> bool:
+        if now - self._shown.get(key, -math.inf) < THROTTLE_PERIOD:
+            return False
+        self._shown[key] = now
+        return True
 
 
 def emitted(actions: list[Action], topic: str | None = None) -> list[Emit]:
