@@ -395,3 +395,46 @@ def test_the_pid_after_the_mpc_is_refused_before_the_start(tmp_path):
     line = one_line(launch_before_start(tmp_path, "--bag", str(tmp_path / "x.mcap"), "--set", "controller.method=pid"))
     assert line.startswith("auv-launch: --set controller.method=pid + --method mpc_smc: ") and "'los'" in line, line
     assert not (tmp_path / "x.d").exists()
+
+
+def test_a_bag_that_lacks_part_of_the_run_is_named_in_one_line(tmp_path):
+    """auv-launch checks the bag after the run: finished, one /clock and one odometry per step from 0 to the end."""
+    from types import SimpleNamespace
+
+    from auv_bringup.bag_writer import BagWriter
+    from auv_bringup.launch import bag_lacks_part
+    from auv_common import qos
+
+    step = 20_000_000
+    plan = SimpleNamespace(params={"simulator": {"step_period": 0.02},
+                                   "recorder": {"topics": list(interface.RECORDED_TOPICS)}})
+
+    def bag(name, clock_steps, odometry_steps, close=True):
+        path = tmp_path / name
+        writer = BagWriter(path)
+        for topic in (interface.CLOCK, interface.ODOMETRY):
+            writer.add_topic(topic, interface.RECORDED_TOPICS[topic], qos.TOPIC_QOS[topic])
+        for k in range(max(clock_steps, odometry_steps)):
+            for topic, steps in ((interface.CLOCK, clock_steps), (interface.ODOMETRY, odometry_steps)):
+                if k < steps:
+                    writer.write(topic, b"\x00\x01\x00\x00" + bytes(8), k * step)
+        if close:
+            writer.close()
+        else:
+            writer.flush_chunk()
+        return path
+
+    assert bag_lacks_part(bag("whole.mcap", 992, 992), 991 * step, plan) is None
+    line = bag_lacks_part(bag("tail.mcap", 992, 751), 991 * step, plan)
+    assert line == ("the bag lacks part of the run: /auv/odom has 751 of its 992 messages (t = 0 to 19.82 s, one "
+                    "per 0.02 s step), the last at t = 15.00 s")
+    # the end known from the bag's own /clock when the launcher's was earlier; a bag that stops short of the
+    # launcher's end lacks it whatever it holds
+    assert "/auv/odom has 751 of its 992" in bag_lacks_part(tmp_path / "tail.mcap", 0, plan)
+    assert "/clock has 992 of its 1001" in bag_lacks_part(tmp_path / "whole.mcap", 1000 * step, plan)
+    # a topic the recorder was told not to record is not looked for
+    plan.params["recorder"]["topics"] = [interface.CLOCK]
+    assert bag_lacks_part(tmp_path / "tail.mcap", 991 * step, plan) is None
+    assert "truncated" in bag_lacks_part(bag("cut.mcap", 10, 10, close=False), 9 * step, plan)
+    (tmp_path / "junk.mcap").write_bytes(b"junk")
+    assert "not an MCAP file" in bag_lacks_part(tmp_path / "junk.mcap", 0, plan)

@@ -114,6 +114,39 @@ def test_reception_clock_gives_the_last_tick_received_at_or_before_a_reception_a
     assert clock.at(0) == clock.latest == first + 2 * STEP_NS  # no reception stamp: as of now
 
 
+def test_a_late_clock_does_not_pull_back_the_log_times_of_the_messages_stamped_after_it():
+    """The CI failure of 2026-12-19: the ticks after t = 15.00 s came late (lost and sent again) while the
+    odometry came on time; logged by the reception clock alone, the odometry of 15.02 s ... was at 15.00 s."""
+    from auv_bringup.recorder_node import SIMULATION_STAMPED, LogTimes
+
+    assert interface.ODOMETRY in SIMULATION_STAMPED and interface.DIAGNOSTICS not in SIMULATION_STAMPED
+    times = LogTimes()
+    assert times.on_message(interface.PATH, b"path", received_ns=50) == []  # before time starts: held
+    start = 15 * SECOND
+    assert times.on_clock(100, start, b"c0") == [(interface.PATH, b"path", start), (interface.CLOCK, b"c0", start)]
+    assert times.on_message(interface.ODOMETRY, b"o0", 110, start) == [(interface.ODOMETRY, b"o0", start)]
+    # the ticks of the next two steps are late; their odometry, stamped with them, is held, not logged at 15.00
+    assert times.on_message(interface.ODOMETRY, b"o1", 210, start + STEP_NS) == []
+    assert times.on_message(interface.ODOMETRY, b"o2", 310, start + 2 * STEP_NS) == []
+    assert times.on_message(interface.DIAGNOSTICS, b"hb", 320, 10**18) == [(interface.DIAGNOSTICS, b"hb", start)]
+    assert times.held == 2
+    # the repaired ticks release them at their stamps, each after its tick
+    assert times.on_clock(400, start + STEP_NS, b"c1") == [(interface.CLOCK, b"c1", start + STEP_NS),
+                                                             (interface.ODOMETRY, b"o1", start + STEP_NS)]
+    assert times.on_clock(401, start + 2 * STEP_NS, b"c2") == [(interface.CLOCK, b"c2", start + 2 * STEP_NS),
+                                                                 (interface.ODOMETRY, b"o2", start + 2 * STEP_NS)]
+    # a message received just before its tick (another writer) but handled after it: at its stamp, not a step early
+    assert times.on_message(interface.ACTUATORS, b"a2", 399, start + 2 * STEP_NS) == \
+        [(interface.ACTUATORS, b"a2", start + 2 * STEP_NS)]
+    # one whose tick never comes is written when the file is finished, at the last simulation time
+    assert times.on_message(interface.ODOMETRY, b"o9", 500, start + 9 * STEP_NS) == []
+    assert times.finish() == [(interface.ODOMETRY, b"o9", start + 2 * STEP_NS)] and times.held == 0
+    assert LogTimes().finish() == []
+    never = LogTimes()
+    never.on_message(interface.PATH, b"path", 1)
+    assert never.finish() == [(interface.PATH, b"path", 0)]  # time never started: at 0
+
+
 def test_unknown_message_types_are_one_line_lookup_errors_naming_the_type():
     assert message_class("nav_msgs/msg/Odometry") is Odometry
     for name in ("no_such_msgs/msg/Thing", "nav_msgs/msg/NoSuch", "Odometry", "os/msg/path"):

@@ -126,6 +126,7 @@ class BagReader:
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._blocks: list[_Block] = []
+        self._counts: dict[int, tuple[int, int]] = {}  # channel id -> (messages, latest log time)
         try:
             self._scan()
         except BaseException:
@@ -184,14 +185,17 @@ class BagReader:
             pass
         elif opcode == Opcode.MESSAGE:
             channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body)
+            self._count(channel_id, log_time)
             self._blocks.append(_Block(offset, length, False, log_time, {channel_id}, 1))
         elif opcode == Opcode.CHUNK:
             payload = _chunk_payload(Chunk.read(_stream(body)))
             block = _Block(offset, length, True, 2**64)
+            times: list[tuple[int, int]] = []  # counted once the whole chunk has been read
             for inner, inner_offset, inner_length in _records(payload):
                 inner_body = payload[inner_offset:inner_offset + inner_length]
                 if inner == Opcode.MESSAGE:
                     channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(inner_body)
+                    times.append((channel_id, log_time))
                     block.channel_ids.add(channel_id)
                     block.start_time = min(block.start_time, log_time)
                     block.message_count += 1
@@ -199,6 +203,12 @@ class BagReader:
                     self._register(inner, inner_body)
             if block.message_count:
                 self._blocks.append(block)
+                for channel_id, log_time in times:
+                    self._count(channel_id, log_time)
+
+    def _count(self, channel_id: int, log_time: int) -> None:
+        count, last = self._counts.get(channel_id, (0, log_time))
+        self._counts[channel_id] = (count + 1, max(last, log_time))
 
     def _register(self, opcode: int, body: bytes) -> bool:
         """Keep a Schema or Channel record (found at the top level or inside a chunk); False for others."""
@@ -224,6 +234,16 @@ class BagReader:
     def message_count(self) -> int:
         """Messages that can be read (all of them if the bag is not truncated)."""
         return sum(block.message_count for block in self._blocks)
+
+    def topic_counts(self) -> dict[str, tuple[int, int]]:
+        """{topic: (readable messages, the latest log time among them)}, from the scan (nothing is decoded)."""
+        result: dict[str, tuple[int, int]] = {}
+        for channel_id, (count, last) in self._counts.items():
+            channel = self._channels.get(channel_id)
+            if channel is not None:
+                before, latest = result.get(channel.topic, (0, last))
+                result[channel.topic] = (before + count, max(latest, last))
+        return result
 
     def channels(self) -> dict[str, tuple[str, str]]:
         """{topic: (type name "pkg/msg/Type", offered_qos_profiles YAML)} of the topics defined in what is readable."""

@@ -82,10 +82,10 @@ def run(args: list[str]) -> int:
         if first is not None:
             _log_end(nodes[ender], first)
         if ender != "recorder" and rclpy.ok():
-            # as auv-launch stops the processes: the loop's nodes first, the recorder last, once it has drained
-            for name in ("simulator", "sonar", "guidance", "controller"):
-                executor.remove_node(nodes[name])
-                nodes.pop(name).destroy_node()
+            # the recorder drains and finishes its bag; the loop's nodes stay on the executor meanwhile, as the
+            # processes do until they are stopped: the EventsExecutor still delivers the events it has queued
+            # for a node it no longer spins, and a node destroyed under them would fail in its callback (the
+            # controller answering the simulator's last odometry). Their own ends are ignored from here on.
             nodes["recorder"].request_stop()
             last = spin_until_exit(executor, [nodes["recorder"]])
             if last is not None:

@@ -10,7 +10,8 @@ params file per node (config/params.yaml plus the scenario), starts the five nod
 executables on the current ROS_DOMAIN_ID, waits until every endpoint of the graph is discovered (which
 endpoints follows the parameters: auv_bringup.graph), then lets the simulator, which owns time, start
 (/auv/start). It shows progress on a terminal, stops every process when the mission completes or max-time
-is reached and prints a one-line summary (exit 0).
+is reached and prints a one-line summary (exit 0). It then checks the bag: finished, with one /clock and one
+odometry per step from 0 to the run's end; a bag that lacks part of the run is one line and exit 1.
 
 ``--external NODE``: NODE is the user's. Its params file is written and named in one line, and the launcher
 waits (``--external-timeout``) for a node of that name to join and offer what the loop needs of it
@@ -35,12 +36,13 @@ node processes auv_bringup.launch_processes, the supervision auv_bringup.launch_
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import sys
 import time
 from pathlib import Path
 
+from auv_bringup.bag_errors import BagError
+from auv_bringup.bag_reader import BagReader
 from auv_bringup.graph import NODE_NAMES
 from auv_bringup.launch_config import (
     DEFAULT_PARAMS,
@@ -51,9 +53,22 @@ from auv_bringup.launch_config import (
     WIRING_TIMEOUT,
     plan_run,
 )
-from auv_bringup.launch_errors import EXIT_COLLISION, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, LaunchError
+from auv_bringup.launch_errors import (
+    EXIT_COLLISION,
+    EXIT_FAILURE,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    LaunchError,
+)
 from auv_bringup.launch_monitor import Monitor, answer_keys, supervise, wait_for_endpoints, wait_for_nodes
-from auv_bringup.launch_processes import composed_processes, node_processes, prepare_output, stop_all
+from auv_bringup.launch_processes import (
+    composed_processes,
+    node_environment,
+    node_processes,
+    prepare_output,
+    stop_all,
+)
 from auv_bringup.scenario import ScenarioError
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
@@ -113,7 +128,7 @@ def run(argv: list[str] | None = None) -> int:
     for name in sorted(plan.external):
         print(f"auv-launch: --external {name}: start your node, named '{name}', with --ros-args --params-file "
               f"{(work / f'{name}.yaml').resolve()} (waiting up to {args.external_timeout:g} s)", flush=True)
-    env = dict(os.environ)
+    env = node_environment(work)
     answers = answer_keys(plan)
     tty = sys.stderr.isatty()
     started_wall = time.monotonic()
@@ -147,6 +162,9 @@ def run(argv: list[str] | None = None) -> int:
         raise LaunchError(EXIT_INTERRUPTED, f"interrupted at t = {monitor.progress.time_s:.2f} s; bag kept: {bag}")
     p = monitor.progress
     label = _label(plan)
+    lacking = bag_lacks_part(bag, round(p.time_s * NANOSECONDS), plan)
+    if lacking:
+        raise LaunchError(EXIT_FAILURE, f"{label}: {collision or outcome}, but {lacking}; bag kept: {bag}")
     if collision is not None:  # a failed mission: one line, the bag kept
         raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
     startup = (p.first_odometry_wall or time.monotonic()) - started_wall
@@ -155,6 +173,32 @@ def run(argv: list[str] | None = None) -> int:
                         for topic, count in sorted(p.malformed.items()))
     _print_summary(label, outcome, p.time_s, p.contacts, wall, startup, loop_wall, bag, malformed)
     return EXIT_COLLISION if p.contacts else EXIT_OK
+
+
+def bag_lacks_part(bag: Path, end_ns: int, plan) -> str | None:
+    """What the bag of a run that ended at simulation time ``end_ns`` (or later, if the bag says so) lacks, in
+    words, or None: it must be finished, and hold one /clock and one odometry per step from 0 to the end (those
+    it records). A recorder that fell behind and was stopped, or lost the last messages with their writer,
+    would otherwise leave a bag that every tool reads as the whole run."""
+    try:
+        with BagReader(bag) as reader:
+            if reader.truncated:
+                return reader.problem
+            counts = reader.topic_counts()
+    except BagError as exc:
+        return str(exc)
+    step_ns = round(plan.params["simulator"]["step_period"] * NANOSECONDS)
+    recorded = plan.params["recorder"]["topics"]
+    every_step = [topic for topic in (interface.CLOCK, interface.ODOMETRY) if topic in recorded]
+    end_ns = max([end_ns] + [counts[topic][1] for topic in every_step if topic in counts])
+    expected = round(end_ns / step_ns) + 1
+    for topic in every_step:
+        count, last = counts.get(topic, (0, 0))
+        if count < expected:
+            return (f"the bag lacks part of the run: {topic} has {count} of its {expected} messages "
+                    f"(t = 0 to {end_ns / NANOSECONDS:.2f} s, one per {step_ns / NANOSECONDS:g} s step), the last "
+                    f"at t = {last / NANOSECONDS:.2f} s")
+    return None
 
 
 def _print_summary(label: str, outcome: str, t_s: float, contacts: list[str], wall: float, startup: float,

@@ -105,6 +105,40 @@ def _probe_writable(path: Path) -> None:
         path.unlink()
 
 
+# The Fast DDS profile the launcher gives the nodes it starts (docs/design.md §10): every writer's heartbeat
+# every 0.1 s instead of Fast DDS's default 3 s. A reliable reader acknowledges, and asks again for a message it
+# lost, only in answer to a heartbeat; at the end of a run the simulator waits for the acknowledgements of its
+# last messages (FINAL_ACK_TIMEOUT), which took up to 3 s with the default, and a recorder that had lost a
+# message of the run's end got it again only then. A profile file of the user's own
+# (FASTDDS_DEFAULT_PROFILES_FILE or FASTRTPS_DEFAULT_PROFILES_FILE in the environment) is left as it is.
+HEARTBEAT_PERIOD_NS = 100_000_000
+DDS_PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
+<!-- written by auv-launch (auv_bringup.launch_processes.DDS_PROFILE) -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="auv_launch_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>{HEARTBEAT_PERIOD_NS}</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
+"""
+PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
+
+
+def node_environment(work: Path) -> dict[str, str]:
+    """The environment of the nodes: the launcher's, with ``work``/fastdds.xml (DDS_PROFILE) as the Fast DDS
+    profile file unless the user has one."""
+    env = dict(os.environ)
+    if not any(env.get(variable) for variable in PROFILE_VARIABLES):
+        profile = work / "fastdds.xml"
+        try:
+            profile.write_text(DDS_PROFILE)
+        except OSError as exc:
+            raise LaunchError(EXIT_USAGE, f"cannot write {profile}: {exc.strerror}") from None
+        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(profile.resolve())
+    return env
+
+
 def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:
     """One params file per node in ``work`` -- an external node's too, to start it with -- and the processes
     of the nodes the launcher starts, in the order of graph.NODES."""
@@ -179,6 +213,9 @@ def composed_processes(plan: Plan, work: Path) -> dict[str, NodeInProcess]:
     return {name: NodeInProcess(name, shared) for name in order}
 
 
+RECORDER_STOP_TIMEOUT = 15.0  # s (wall): more than the recorder's own drain limit (recorder_node.DRAIN_LIMIT)
+
+
 def stop_all(processes: dict[str, NodeProcess]) -> None:
     """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes.
     An external node is the user's: it is left running."""
@@ -189,4 +226,4 @@ def stop_all(processes: dict[str, NodeProcess]) -> None:
         processes[name].stop(timeout=5.0)
     if "recorder" in processes:
         time.sleep(0.2)
-        processes["recorder"].stop(timeout=10.0)
+        processes["recorder"].stop(timeout=RECORDER_STOP_TIMEOUT)

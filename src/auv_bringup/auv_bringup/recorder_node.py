@@ -15,7 +15,10 @@ i.e. what a sim-time clock read on its arrival, however late the callback runs. 
   the same time. Its header stamp is never used: a heartbeat's is the publisher's wall clock. Should no
   /clock ever come (the graph never started), the held messages are written at 0 when the file is finished;
 - a message that arrives after the last /clock (the shutdown heartbeats and statuses) is logged at the last
-  simulation time, so nothing extends the bag past the mission's end.
+  simulation time, so nothing extends the bag past the mission's end;
+- a message of a topic stamped in simulation time (:data:`SIMULATION_STAMPED`) is logged no earlier than its
+  stamp, and one stamped ahead of every /clock received is held until that /clock comes (:class:`LogTimes`):
+  a /clock the middleware lost and sent again must not pull the other topics' log times back.
 
 /clock is subscribed to as the time base even when it is not recorded; ``use_sim_time`` plays no part.
 
@@ -33,6 +36,7 @@ recorded topic's subscription has matched at least one publisher (``unmatched`` 
 from __future__ import annotations
 
 import bisect
+import heapq
 import signal
 import time
 from dataclasses import dataclass
@@ -60,7 +64,7 @@ DIAGNOSTICS_PERIOD = 1.0   # s (wall)
 QUEUE_DEPTH = 5000
 BATCH = 100                # messages a callback takes from its subscription at most
 DRAIN_QUIET = 0.2          # s (wall) without a message after SIGINT/SIGTERM before the file is finished
-DRAIN_LIMIT = 2.0          # s (wall) at most between the signal and finishing the file
+DRAIN_LIMIT = 10.0         # s (wall) at most between the signal and finishing the file
 _CLOCK_TYPE = interface.RECORDED_TOPICS[interface.CLOCK]
 
 
@@ -130,6 +134,72 @@ class ReceptionClock:
         return self._values[max(index, 0)]
 
 
+# Topics whose header stamp is, by the interface contract, the simulation time the message answers (the lockstep
+# loop, its diagnostics-free outputs, the contact marker): a message of these cannot have been sent before its
+# stamp. /diagnostics is not among them (a heartbeat is stamped with its node's wall clock), nor /clock.
+SIMULATION_STAMPED = frozenset(interface.RECORDED_TOPICS) - {interface.CLOCK, interface.DIAGNOSTICS}
+
+
+class LogTimes:
+    """The log time of every message (the rules of this module's docstring), with no rclpy: a message is
+    handed in with its reception stamp and, for a :data:`SIMULATION_STAMPED` topic, its header stamp, and
+    comes back -- now or later -- as ``(topic, cdr, log time)`` to write, in the order to write them.
+
+    A message of a simulation-stamped topic is logged no earlier than its stamp: its sender had the /clock
+    of that time, so the recorder's not having it yet means that /clock is late (a sample the middleware lost
+    and sent again, ~0.1 s to 3 s later, while the messages of the other topics came on time). Logged by the
+    reception clock alone, every message of those seconds got the last /clock before the gap: a bag of
+    issue 15's CI had its odometry of t = 15.02 ... 19.82 s all at 15.00 s. A message stamped ahead of every
+    /clock received is held until a /clock of its time comes, and is then written at its stamp; one whose
+    /clock never comes, at the last simulation time when the file is finished.
+    """
+
+    def __init__(self) -> None:
+        self.clock = ReceptionClock()
+        self.before_start: list[tuple[str, bytes]] = []  # (topic, CDR) of what came before the first /clock
+        self.ahead: list[tuple[int, int, str, bytes]] = []  # heap: (stamp, arrival, topic, CDR) ahead of /clock
+        self._arrivals = 0
+
+    @property
+    def held(self) -> int:
+        return len(self.before_start) + len(self.ahead)
+
+    def on_clock(self, received_ns: int, t_ns: int, cdr: bytes) -> list[tuple[str, bytes, int]]:
+        """A /clock tick: what it releases (the messages held before the first /clock, at its time), itself,
+        then the messages it releases that were stamped ahead (at their stamps)."""
+        self.clock.add(received_ns, t_ns)
+        out = [(topic, data, t_ns) for topic, data in self.before_start]
+        self.before_start.clear()
+        out.append((interface.CLOCK, cdr, t_ns))
+        while self.ahead and self.ahead[0][0] <= t_ns:
+            stamp, _, topic, data = heapq.heappop(self.ahead)
+            out.append((topic, data, stamp))
+        return out
+
+    def on_message(self, topic: str, cdr: bytes, received_ns: int, stamp: int = 0) -> list[tuple[str, bytes, int]]:
+        """Any other message, with its header stamp (used only for a simulation-stamped topic; 0: none)."""
+        t_ns = self.clock.at(received_ns)
+        if t_ns is None:
+            self.before_start.append((topic, cdr))
+            return []
+        if stamp > t_ns and topic in SIMULATION_STAMPED:
+            if stamp > self.clock.latest:  # its /clock has not come yet
+                self._arrivals += 1
+                heapq.heappush(self.ahead, (stamp, self._arrivals, topic, cdr))
+                return []
+            t_ns = stamp
+        return [(topic, cdr, t_ns)]
+
+    def finish(self) -> list[tuple[str, bytes, int]]:
+        """What is still held when the file is finished: at the last simulation time (0 if time never started)."""
+        t_ns = self.clock.latest or 0
+        out = [(topic, data, t_ns) for topic, data in self.before_start]
+        out += [(topic, data, t_ns) for _, _, topic, data in sorted(self.ahead)]
+        self.before_start.clear()
+        self.ahead.clear()
+        return out
+
+
 # ------------------------------------------------------------------------------------------------------------
 # the node
 
@@ -177,8 +247,7 @@ class RecorderNode(Node):
             raise ConfigurationError(str(exc)) from None
 
         self.counts = dict.fromkeys(topics, 0)
-        self.sim_clock = ReceptionClock()
-        self.held: list[tuple[str, bytes]] = []  # (topic, CDR) of what came before the first /clock
+        self.log_times = LogTimes()
         self.last_message_wall = time.monotonic()
         self.stop_requested_wall: float | None = None
         self.record_clock = interface.CLOCK in topics
@@ -203,14 +272,16 @@ class RecorderNode(Node):
     # subscription (up to BATCH), which spares the executor's per-message overhead when the graph runs fast
 
     def on_clock(self, cdr: bytes, info: dict) -> None:
-        t_ns = stamp_ns(cdr, _CLOCK_TYPE)
-        self.sim_clock.add(info.get("received_timestamp", 0), t_ns)
-        if self.held:  # time has started: what came before it is logged now, at this first time
-            self._write_held(t_ns)
+        self._write(self.log_times.on_clock(info.get("received_timestamp", 0), stamp_ns(cdr, _CLOCK_TYPE), cdr))
         if self.record_clock:
-            self.writer.write(interface.CLOCK, cdr, t_ns, t_ns)
             self.counts[interface.CLOCK] += 1
             self.last_message_wall = time.monotonic()
+
+    def _write(self, messages: list[tuple[str, bytes, int]]) -> None:
+        write, record_clock = self.writer.write, self.record_clock
+        for topic, cdr, t_ns in messages:
+            if topic != interface.CLOCK or record_clock:
+                write(topic, cdr, t_ns, t_ns)
 
     def _drain_clock(self) -> None:
         """Takes every /clock already received, so that the reception clock is up to date."""
@@ -222,15 +293,15 @@ class RecorderNode(Node):
     def _recorder_for(self, topic: str):
         write = self.writer.write
         counts = self.counts
+        log_times = self.log_times
+        type_name = interface.RECORDED_TOPICS[topic] if topic in SIMULATION_STAMPED else None
 
         def record(cdr: bytes, info: dict) -> None:
             if not self.in_order:
                 self._drain_clock()
-            t_ns = self.sim_clock.at(info.get("received_timestamp", 0))
-            if t_ns is None:  # before the first /clock: held back until it comes
-                self.held.append((topic, cdr))
-            else:
-                write(topic, cdr, t_ns, t_ns)
+            stamp = stamp_ns(cdr, type_name) if type_name else 0
+            for _, data, t_ns in log_times.on_message(topic, cdr, info.get("received_timestamp", 0), stamp):
+                write(topic, data, t_ns, t_ns)
             counts[topic] += 1
 
         if self.in_order:  # the executor takes each message itself; the latest /clock is this one's
@@ -249,11 +320,6 @@ class RecorderNode(Node):
 
         return on_message
 
-    def _write_held(self, t_ns: int) -> None:
-        for topic, cdr in self.held:
-            self.writer.write(topic, cdr, t_ns, t_ns)
-        self.held.clear()
-
     def on_flush(self) -> None:
         self.writer.flush_chunk()
 
@@ -267,7 +333,7 @@ class RecorderNode(Node):
                                             ("output", str(self.path)), ("messages", self.writer.message_count)]
         values += list(self.counts.items())
         self.diag_pub.publish(diagnostics_message(
-            self.sim_clock.latest or 0, interface.RECORDER_STATUS,
+            self.log_times.clock.latest or 0, interface.RECORDER_STATUS,
             "recording" if ready else "waiting for publishers",
             values, DiagnosticStatus.OK if ready else DiagnosticStatus.WARN))
 
@@ -284,14 +350,17 @@ class RecorderNode(Node):
             return
         now = time.monotonic()
         if now - self.last_message_wall >= DRAIN_QUIET or now - self.stop_requested_wall >= DRAIN_LIMIT:
+            if now - self.last_message_wall < DRAIN_QUIET:
+                self.get_logger().warning(f"messages still coming {DRAIN_LIMIT:g} s after the stop: the bag is "
+                                          f"finished without the rest")
             end_node(self, EXIT_OK, f"recorder stopped: {self.writer.message_count} messages in {self.path}")
 
     def destroy_node(self) -> None:
         """Finishes the bag (summary and footer) on every way out of the node, then destroys it."""
         writer = getattr(self, "writer", None)
         if writer is not None:
-            if getattr(self, "held", None):  # no /clock ever came: no simulation time has passed
-                self._write_held(0)
+            if getattr(self, "log_times", None) is not None:  # what is held: at the last simulation time
+                self._write(self.log_times.finish())
             writer.close()
         super().destroy_node()
 

@@ -28,7 +28,11 @@ from auv_sim.simulator_port import (  # noqa: F401 (PARAMETER_GROUPS, configure:
     configure,
 )
 
-FINAL_ACK_TIMEOUT = 2.0  # s (wall): at the end, how long the last messages may take to be acknowledged
+# s (wall): at the end, how long the last messages may take to be acknowledged by every reader, all publishers
+# together. A reliable reader acknowledges in answer to its writer's heartbeat, which Fast DDS sends every 3 s
+# by default (auv-launch gives its nodes 0.1 s: auv_bringup.launch_processes.DDS_PROFILE); a reader that lost
+# a message gets it again only then. With 2 s, a recorder behind the graph could lose the end of a run.
+FINAL_ACK_TIMEOUT = 10.0
 
 
 class SimulatorNode(PortNode):
@@ -78,8 +82,15 @@ class SimulatorNode(PortNode):
         """End the node; at max-time or on a collision once the last messages are acknowledged (the run's last
         state and its contact must not be lost with the process). A failure ends it at once."""
         if action.code in (EXIT_OK, EXIT_COLLISION):
-            for publisher in (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub):
-                publisher.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
+            deadline = time.monotonic() + FINAL_ACK_TIMEOUT
+            unacknowledged = [publisher.topic_name
+                              for publisher in (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub)
+                              if not publisher.wait_for_all_acked(
+                                  Duration(seconds=max(0.0, deadline - time.monotonic())))]
+            if unacknowledged:
+                self.get_logger().warning(
+                    f"the last messages on {', '.join(unacknowledged)} were not acknowledged by every reader "
+                    f"within {FINAL_ACK_TIMEOUT:g} s: a recording may lack the end of the run")
         end_node(self, action.code, action.text)
 
 
