@@ -148,7 +148,7 @@ def contact_messages(bag):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("runtime", ["processes", "direct"])
+@pytest.mark.parametrize("runtime", ["processes", "composed", "direct"])
 def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_a_bag(tmp_path, runtime):
     scenario = tmp_path / "wall.yaml"
     scenario.write_text(yaml.safe_dump(WALL))
