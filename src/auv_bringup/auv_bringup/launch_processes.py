@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from auv_bringup import dds_profile
 from auv_bringup.graph import NODES
 from auv_bringup.launch_config import Plan
 from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
@@ -105,38 +106,13 @@ def _probe_writable(path: Path) -> None:
         path.unlink()
 
 
-# The Fast DDS profile the launcher gives the nodes it starts (docs/design.md §10): every writer's heartbeat
-# every 0.1 s instead of Fast DDS's default 3 s. A reliable reader acknowledges, and asks again for a message it
-# lost, only in answer to a heartbeat; at the end of a run the simulator waits for the acknowledgements of its
-# last messages (FINAL_ACK_TIMEOUT), which took up to 3 s with the default, and a recorder that had lost a
-# message of the run's end got it again only then. A profile file of the user's own
-# (FASTDDS_DEFAULT_PROFILES_FILE or FASTRTPS_DEFAULT_PROFILES_FILE in the environment) is left as it is.
-HEARTBEAT_PERIOD_NS = 100_000_000
-DDS_PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
-<!-- written by auv-launch (auv_bringup.launch_processes.DDS_PROFILE) -->
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <data_writer profile_name="auv_launch_writer" is_default_profile="true">
-    <times>
-      <heartbeatPeriod><sec>0</sec><nanosec>{HEARTBEAT_PERIOD_NS}</nanosec></heartbeatPeriod>
-    </times>
-  </data_writer>
-</profiles>
-"""
-PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
-
-
 def node_environment(work: Path) -> dict[str, str]:
-    """The environment of the nodes: the launcher's, with ``work``/fastdds.xml (DDS_PROFILE) as the Fast DDS
-    profile file unless the user has one."""
-    env = dict(os.environ)
-    if not any(env.get(variable) for variable in PROFILE_VARIABLES):
-        profile = work / "fastdds.xml"
-        try:
-            profile.write_text(DDS_PROFILE)
-        except OSError as exc:
-            raise LaunchError(EXIT_USAGE, f"cannot write {profile}: {exc.strerror}") from None
-        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(profile.resolve())
-    return env
+    """The environment of the nodes: the launcher's, with ``work``/fastdds.xml (auv_bringup.dds_profile) as the
+    Fast DDS profile file unless the user has one."""
+    try:
+        return dds_profile.environment(work)
+    except OSError as exc:
+        raise LaunchError(EXIT_USAGE, f"cannot write {work / dds_profile.FILE_NAME}: {exc.strerror}") from None
 
 
 def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:

@@ -41,8 +41,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
@@ -51,6 +53,7 @@ from typing import NoReturn
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from auv_bringup import dds_profile
 from auv_bringup.bag_errors import BagError
 from auv_bringup.bag_qos import qos_from_yaml
 from auv_bringup.bag_reader import BagMessage, BagReader
@@ -285,12 +288,23 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
     from auv_common import qos
     from auv_common.messages import clock_message
 
-    try:
-        rclpy.init(args=[], signal_handler_options=rclpy.SignalHandlerOptions.NO)  # our handlers: _on_signal
-    except Exception as exc:  # RCLError, e.g. for a ROS_DOMAIN_ID out of range
-        reason = str(exc).split(", at /")[0].splitlines()[0]
-        raise ReplayError(f"cannot start ROS 2: {reason}") from None
-    node = rclpy.create_node("auv_replay")
+    with tempfile.TemporaryDirectory(prefix="auv-replay-") as profile_dir:
+        # the short heartbeat (auv_bringup.dds_profile): the acknowledgements of the last messages come in ~0.1 s,
+        # not ~3 s. Read when the process's first participant is made (rclpy.init), then no longer needed.
+        before = {variable: os.environ.get(variable) for variable in dds_profile.VARIABLES}
+        dds_profile.apply(os.environ, Path(profile_dir))
+        try:
+            rclpy.init(args=[], signal_handler_options=rclpy.SignalHandlerOptions.NO)  # our handlers: _on_signal
+            node = rclpy.create_node("auv_replay")
+        except Exception as exc:  # RCLError, e.g. for a ROS_DOMAIN_ID out of range
+            reason = str(exc).split(", at /")[0].splitlines()[0]
+            raise ReplayError(f"cannot start ROS 2: {reason}") from None
+        finally:  # the environment as it was: the file is gone with the directory
+            for variable, value in before.items():
+                if value is None:
+                    os.environ.pop(variable, None)
+                else:
+                    os.environ[variable] = value
     try:
         # the generated clock ticks at least once per distinct log time
         clock_pub = None if args.no_clock else node.create_publisher(Clock, interface.CLOCK,

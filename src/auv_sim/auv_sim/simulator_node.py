@@ -30,7 +30,7 @@ from auv_sim.simulator_port import (  # noqa: F401 (PARAMETER_GROUPS, configure:
 
 # s (wall): at the end, how long the last messages may take to be acknowledged by every reader, all publishers
 # together. A reliable reader acknowledges in answer to its writer's heartbeat, which Fast DDS sends every 3 s
-# by default (auv-launch gives its nodes 0.1 s: auv_bringup.launch_processes.DDS_PROFILE); a reader that lost
+# by default (auv-launch gives its nodes 0.1 s: auv_bringup.dds_profile); a reader that lost
 # a message gets it again only then. With 2 s, a recorder behind the graph could lose the end of a run.
 FINAL_ACK_TIMEOUT = 10.0
 
