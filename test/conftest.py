@@ -19,6 +19,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings as hypothesis_settings
 
+from auv_bringup import dds_profile
+
 REPO = Path(__file__).resolve().parents[1]
 TEST_DIR = REPO / "test"
 CONFIG = REPO / "config"
@@ -106,6 +108,9 @@ class NodeProcesses:
         self.domain = domain
         self.log_dir = log_dir
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+        # the short DDS heartbeat auv-launch gives its nodes (auv_bringup/dds_profile.py): a node that waits for
+        # the acknowledgement of its last messages (the simulator at max_time) ends ~3 s sooner
+        dds_profile.apply(self.env, log_dir)
         self.started: list[subprocess.Popen] = []
 
     def start(self, command: list[str], name: str | None = None) -> subprocess.Popen:

@@ -11,6 +11,7 @@ import pytest
 
 from auv_bringup import dds_profile
 from auv_bringup.launch_processes import node_environment
+
 from conftest import next_domain_id
 
 # One reliable depth-50 writer (as /diagnostics) and its reader in another process; the writer prints how long
@@ -22,7 +23,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 rclpy.init()
 node = Node("reader")
-node.create_subscription(String, "/profile_probe", lambda m: None, QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+profile = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+node.create_subscription(String, "/profile_probe", lambda m: None, profile)
 try:
     rclpy.spin(node)
 except BaseException:

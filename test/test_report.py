@@ -418,6 +418,9 @@ def test_publish_copies_the_report_and_refreshes_the_readme_block(bag, tmp_path)
     done = run_report(str(bag), "--out", str(tmp_path / "out2"), "--publish", str(tmp_path / "p2"),
                       "--readme", str(plain))
     assert done.returncode == 2 and "no <!-- report:start -->" in done.stderr
+    done = run_report(str(bag), "--out", str(tmp_path / "out3"), "--publish", str(tmp_path / "p3"), "--no-figures")
+    assert done.returncode == 2 and done.stderr == "auv-report: --publish needs the figures: leave out --no-figures\n"
+    assert not (tmp_path / "out3").exists()
 
 
 def test_bags_cut_at_random_offsets_are_reported_from_what_is_readable_in_one_line_each(bag, tmp_path):
@@ -442,7 +445,7 @@ def test_bags_cut_at_random_offsets_are_reported_from_what_is_readable_in_one_li
 
     # one run for the bags with something in them: one line per bag, then the report of what was read
     out = tmp_path / "report"
-    done = run_report(*(str(paths[cut]) for cut in readable), "--out", str(out))
+    done = run_report(*(str(paths[cut]) for cut in readable), "--out", str(out), "--no-figures")
     assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == len(readable), lines
@@ -859,8 +862,11 @@ def test_a_run_that_records_none_of_them_gets_the_defaults_and_says_so_in_one_li
     mission, _ = load_mission(path)
     assert (mission.fin_limit, mission.hull, mission.rate_bounds) == (FIN_LIMIT, HULL, DEFAULT_RATE_BOUNDS)
     out = tmp_path / "report"
-    done = run_report(str(path), "--out", str(out))
+    done = run_report(str(path), "--out", str(out), "--no-figures")
     assert done.returncode == 0, done.stderr
+    # --no-figures: the metrics and the report, no figure and no figure section
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "report.md"]
+    assert "## Figures" not in (out / "report.md").read_text() and "fig3" not in done.stdout
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"auv-report: warning: {path}: records no fin limit, hull or "
                                                    "MPC rate bounds"), lines
@@ -875,7 +881,7 @@ def test_a_controller_vehicle_other_than_the_simulators_is_one_warning_line(tmp_
     write_synthetic_bag(same)
     assert load_mission(same)[0].vehicle_digests == {"controller": "c0ffee", "simulator": "c0ffee"}
     out = tmp_path / "report"
-    done = run_report(str(path), str(same), "--out", str(out))
+    done = run_report(str(path), str(same), "--out", str(out), "--no-figures")
     assert done.returncode == 0, done.stderr  # a warning: a nominal model other than the plant may be deliberate
     lines = done.stderr.strip().splitlines()
     assert lines == [f"auv-report: warning: {path}: the controller's vehicle (digest 0123456789ab) is not the "

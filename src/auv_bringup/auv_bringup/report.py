@@ -43,20 +43,22 @@ def _json_ready(value):
 
 
 def write_report(missions: Sequence[MissionData], out: Path, notices: Sequence[str] = (), paper=None,
-                 paper_note: str | None = None) -> dict[str, dict]:
-    """Writes metrics.json, the figures and report.md under ``out``; returns the metrics and facts of each run.
+                 paper_note: str | None = None, figures: bool = True) -> dict[str, dict]:
+    """Writes metrics.json, the figures (unless ``figures`` is false) and report.md under ``out``; returns the
+    metrics and facts of each run.
 
     ``paper``: the paper's :class:`~auv_bringup.scenario.Scenario`; only the bags of that scenario are judged
     against the paper's claims (None: none is, ``paper_note`` says why)."""
-    from auv_bringup.report_figures import write_figures
-
     out.mkdir(parents=True, exist_ok=True)
     results = {m.name: {k: _json_ready(v) for k, v in {**metrics(m), **run_facts(m, paper, paper_note)}.items()}
                for m in missions}
     (out / "metrics.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    write_figures(missions, out)
+    if figures:
+        from auv_bringup.report_figures import write_figures
+
+        write_figures(missions, out)
     claims = evaluate_claims({name: r for name, r in results.items() if r["scenario"] == "paper"})
-    markdown = report_markdown(results, claims, figure_captions(missions), notices)
+    markdown = report_markdown(results, claims, figure_captions(missions) if figures else {}, notices)
     (out / "report.md").write_text(markdown + "\n", encoding="utf-8")
     return results
 
@@ -85,10 +87,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--readme", type=Path, metavar="FILE",
                         help="replace the block between the report markers of this markdown file with the "
                              "claims and the figures of the published copy")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="metrics.json and report.md only (a campaign of many runs; about 3 s less per report)")
     parser.add_argument("--paper-scenario", type=Path, metavar="FILE",
                         help="the paper's scenario: only bags of it (its waypoints, obstacles and safe distance) "
                              f"are judged against the paper's claims (default: {PAPER_SCENARIO}, if it is there)")
     args = parser.parse_args(argv)
+    if args.no_figures and args.publish:
+        print("auv-report: --publish needs the figures: leave out --no-figures", file=sys.stderr)
+        return 2
     from auv_bringup.scenario import ScenarioError, load_scenario
 
     paper, paper_note = None, None
@@ -123,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"auv-report: {error}", file=sys.stderr)
         return 2
     try:
-        results = write_report(missions, args.out, notices, paper, paper_note)
+        results = write_report(missions, args.out, notices, paper, paper_note, figures=not args.no_figures)
     except OSError as exc:
         print(f"auv-report: {args.out}: cannot write ({exc.strerror or exc})", file=sys.stderr)
         return 2
@@ -131,7 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         banner = collision_banner(name, r)
         if banner:
             print("auv-report: " + banner.replace("**", "").replace("`", ""), file=sys.stderr)
-    print(f"auv-report: {len(missions)} bag(s) -> {args.out}/metrics.json, report.md, fig3-fig6.png")
+    written = "metrics.json, report.md" + ("" if args.no_figures else ", fig3-fig6.png")
+    print(f"auv-report: {len(missions)} bag(s) -> {args.out}/{written}")
     if args.publish:
         try:
             publish(args.out, args.publish, args.readme)

@@ -100,8 +100,9 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
         lines += ["", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
         for n in other:
             lines.append("| " + " | ".join(_cell(cell) for cell in verdicts.general_verdicts(n, results[n])) + " |")
-    lines += ["", "## Figures", ""]
     captions = figures if isinstance(figures, Mapping) else {name: figure_caption(name) for name in figures}
+    if captions:
+        lines += ["", "## Figures", ""]
     for name, caption in captions.items():
         lines += [f"### {caption}", "", f"![{name}]({name}.png)", ""]
     return "\n".join(lines)
