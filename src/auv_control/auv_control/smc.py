@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import astuple, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -165,7 +165,8 @@ class SlidingModeController:
             # soon as the error turns (standard conditional integration). Compared on the actuator values, not
             # on τ: τ − τ̄ carries rounding for an unsaturated propeller
             push = np.sign(d) * error
-            beyond = np.subtract(astuple(commanded), astuple(applied))
+            beyond = np.subtract((commanded.propeller_speed, commanded.stern_plane, commanded.rudder),
+                                 (applied.propeller_speed, applied.stern_plane, applied.rudder))
             held = ((beyond > 0.0) & (push > 0.0)) | ((beyond < 0.0) & (push < 0.0))
             integral[held] = self.integral[held]
         lambda2 = self._a2 * self.lambda2 + self._b2 * forcing

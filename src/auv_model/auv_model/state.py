@@ -66,7 +66,8 @@ class Actuators:
     rudder: float = 0.0
 
     def is_finite(self) -> bool:
-        return all(math.isfinite(value) for value in astuple(self))
+        # the fields by name: dataclasses.astuple deep-copies, and this runs twice per step
+        return math.isfinite(self.propeller_speed) and math.isfinite(self.stern_plane) and math.isfinite(self.rudder)
 
     def saturated(self, vehicle: Remus100) -> Actuators:
         """Clip to the actuator limits: 0 ≤ n_p ≤ n_max, |δ_s|, |δ_r| ≤ δ_max."""
