@@ -31,7 +31,7 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 		--force-reinstall $(addprefix ./src/,$(PACKAGES))
 	rm -rf $(addsuffix /build,$(addprefix src/,$(PACKAGES))) src/*/*.egg-info
 	@echo "compiling the numba kernels into their cache (once per install)"
-	$(PY) -c 'from auv_sim.simulation import Simulation, SimulationSettings; Simulation(SimulationSettings()); \
+	$(PY) -c 'from auv_sim.simulation import Simulation, SimulationSettings; Simulation(SimulationSettings()).warm_up(); \
 		from auv_guidance.mpc import ModelPredictiveGuidance; ModelPredictiveGuidance()'
 	touch $@
 

@@ -41,6 +41,7 @@ def run_simulation(world: ObstacleWorld) -> float:
     """Wall time of the manoeuvre through Simulation.step (plant + contact check), obstacles far off the track."""
     commands = [manoeuvre(k * 0.02) for k in range(round(DURATION / 0.02))]
     sim = Simulation(SimulationSettings(), world=world)
+    sim.warm_up()
     start = time.perf_counter()
     for command in commands:
         sim.step(command)

@@ -99,6 +99,7 @@ class DirectRun:
         (the recorder's ``topics``); ``observer(emit, received)`` sees every message, with (stamp, value) as the
         subscribing ports read it (None for a topic no port reads): auv_bringup.direct's record."""
         self.ports = build_ports(settings, solver)
+        self.ports["simulator"].simulation.warm_up()  # start-up, not the loop's first step
         self.subs = subscriptions(self.ports)
         self.topics = tuple(topics or interface.RECORDED_TOPICS)
         self.log = log or (lambda line: print(line, file=sys.stderr))

@@ -73,9 +73,13 @@ class Simulation:
         self.state: np.ndarray = settings.initial_state().as_array()
         self.held_command = Actuators()  # at rest: propeller stopped, fins centred
         self.rejected_commands = 0
-        self.plant.advance(self.state, self.held_command, 0, self.plant.integration_step_ns)  # compile the kernel now
         self.contacts = ContactMonitor(world or ObstacleWorld(), hull)
         self.new_contacts: list[Contact] = self.contacts.check(self.state, 0)
+
+    def warm_up(self) -> None:
+        """Load (or compile) the plant's kernel now, not in the first step: a node does so before it says it is
+        ready; auv-launch's parameter check, which builds a Simulation only to validate, need not (~0.8 s)."""
+        self.plant.advance(self.state, self.held_command, 0, self.plant.integration_step_ns)
 
     @property
     def time_ns(self) -> int:

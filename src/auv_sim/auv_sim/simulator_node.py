@@ -42,6 +42,7 @@ class SimulatorNode(PortNode):
         super().__init__("simulator")
         loop, settings, _, hull, _ = parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
         self.port = SimulatorPort(loop, configure(*parameters), hull, time.monotonic())
+        self.port.simulation.warm_up()
 
         self.clock_pub = self.port_publisher(interface.CLOCK, qos.CLOCK)
         self.odom_pub = self.port_publisher(interface.ODOMETRY, qos.LOCKSTEP)
