@@ -438,3 +438,25 @@ def test_a_bag_that_lacks_part_of_the_run_is_named_in_one_line(tmp_path):
     assert "truncated" in bag_lacks_part(bag("cut.mcap", 10, 10, close=False), 9 * step, plan)
     (tmp_path / "junk.mcap").write_bytes(b"junk")
     assert "not an MCAP file" in bag_lacks_part(tmp_path / "junk.mcap", 0, plan)
+
+
+def test_the_contacts_a_bag_holds_are_read_back_in_order(tmp_path):
+    """auv-launch counts the contacts of the bag when its monitor missed a contact status (the bag has them all)."""
+    from rclpy.serialization import serialize_message
+    from visualization_msgs.msg import Marker
+
+    from auv_bringup.bag_writer import BagWriter
+    from auv_bringup.launch import bag_contacts
+    from auv_common import qos
+
+    path = tmp_path / "contacts.mcap"
+    lines = ["collision with obstacle 2 at t = 3.00 s, penetration 0.001 m",
+             "collision with obstacle 1 at t = 9.50 s, penetration 0.004 m"]
+    with BagWriter(path) as writer:
+        topic = interface.CONTACT
+        writer.add_topic(topic, interface.RECORDED_TOPICS[topic], qos.TOPIC_QOS[topic])
+        for t_s, line in zip((3.0, 9.5), lines, strict=True):
+            writer.write(interface.CONTACT, serialize_message(Marker(text=line)), round(t_s * 1e9))
+    assert bag_contacts(path) == lines
+    (tmp_path / "junk.mcap").write_bytes(b"junk")
+    assert bag_contacts(tmp_path / "junk.mcap") == []

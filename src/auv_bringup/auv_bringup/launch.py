@@ -165,6 +165,10 @@ def run(argv: list[str] | None = None) -> int:
     lacking = bag_lacks_part(bag, round(p.time_s * NANOSECONDS), plan)
     if lacking:
         raise LaunchError(EXIT_FAILURE, f"{label}: {collision or outcome}, but {lacking}; bag kept: {bag}")
+    # the contacts the bag holds (every one, reliable and deep) when the monitor missed a status of one
+    recorded = bag_contacts(bag) if interface.CONTACT in plan.params["recorder"]["topics"] else []
+    if len(recorded) > len(p.contacts):
+        p.contacts = recorded
     if collision is not None:  # a failed mission: one line, the bag kept
         raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
     startup = (p.first_odometry_wall or time.monotonic()) - started_wall
@@ -199,6 +203,18 @@ def bag_lacks_part(bag: Path, end_ns: int, plan) -> str | None:
                     f"(t = 0 to {end_ns / NANOSECONDS:.2f} s, one per {step_ns / NANOSECONDS:g} s step), the last "
                     f"at t = {last / NANOSECONDS:.2f} s")
     return None
+
+
+def bag_contacts(bag: Path) -> list[str]:
+    """The contact lines of the /auv/contact markers in ``bag``, in order (each marker's text is its line)."""
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import Marker
+
+    try:
+        with BagReader(bag) as reader:
+            return [deserialize_message(m.data, Marker).text for m in reader.messages([interface.CONTACT])]
+    except BagError:
+        return []
 
 
 def _print_summary(label: str, outcome: str, t_s: float, contacts: list[str], wall: float, startup: float,

@@ -60,6 +60,9 @@ class Progress:
     malformed: dict = field(default_factory=dict)     # topic -> messages ignored as no stamped CDR (cdr_stamp)
 
 
+MONITOR_DIAGNOSTICS_DEPTH = 2000
+
+
 class Monitor:
     """An rclpy node in the launcher: progress, completion and which node stopped answering."""
 
@@ -70,6 +73,7 @@ class Monitor:
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile
 
         from auv_bringup.message_types import message_class
         from auv_common import qos
@@ -86,7 +90,11 @@ class Monitor:
         # answered which step comes from the diagnostics the sonar and the guidance publish per step
         self.node.create_subscription(Odometry, interface.ODOMETRY, self._stamper(interface.ODOMETRY), qos.LOCKSTEP,
                                       raw=True)
-        self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, qos.DIAGNOSTICS)
+        # deeper than its writers (50): at the composed runtime's rate, a launcher held up for a moment dropped
+        # the oldest statuses from a 50-deep queue, a contact's among them (the run then said no contact)
+        diagnostics = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=MONITOR_DIAGNOSTICS_DEPTH,
+                                 reliability=qos.DIAGNOSTICS.reliability, durability=qos.DIAGNOSTICS.durability)
+        self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, diagnostics)
         for topic in answer_topics:
             self.node.create_subscription(message_class(interface.RECORDED_TOPICS[topic]), topic,
                                           self._stamper(topic), qos.TOPIC_QOS[topic], raw=True)
