@@ -90,7 +90,22 @@ def contact_marker(t: float, obstacle: int, position, penetration: float) -> Mar
     return marker
 
 
-def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
+_SYNTHETIC_BAGS: dict[str, bytes] = {}  # the bytes of each synthetic bag written, by its arguments
+
+
+def write_synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, **options) -> None:
+    """:func:`synthetic_bag` into ``path``: written once per set of arguments in this process (about 1.5 s
+    each: 4000 steps of messages built and serialized), then copied."""
+    key = repr((complete, corrupted, sorted(options.items())))
+    if key not in _SYNTHETIC_BAGS:
+        scratch = path.with_name(path.name + ".first")
+        synthetic_bag(scratch, complete, corrupted, **options)
+        _SYNTHETIC_BAGS[key] = scratch.read_bytes()
+        scratch.unlink()
+    path.write_bytes(_SYNTHETIC_BAGS[key])
+
+
+def synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
                         waypoints=WAYPOINTS, obstacles=(OBSTACLE, FAR_OBSTACLE), safe_distance: float | None = None,
                         contacts=None, contact_statuses=(), steps: int = STEPS, switch_time: float = 25.0,
                         drop_commands=(), fin_limit: float | None = FIN_LIMIT,
@@ -202,9 +217,22 @@ def mission(bag) -> MissionData:
 
 
 def run_report(*args: str) -> subprocess.CompletedProcess:
-    """auv-report from the repository's root, as `make run` runs it (its default --paper-scenario is there)."""
-    return subprocess.run([sys.executable, "-m", "auv_bringup.report", *args], capture_output=True, text=True,
-                          timeout=120, cwd=REPO)
+    """auv-report's ``main(argv)`` from the repository's root, as `make run` runs it (its default
+    --paper-scenario is there), in this process: its exit code, stdout and stderr. The command's own process
+    (its imports, the Agg backend chosen before pyplot) is test_the_report_imports_neither_…'s; here the
+    interpreter and matplotlib start once for the file instead of once per report (about 2 s each)."""
+    import contextlib
+    import io
+
+    from auv_bringup.report import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.chdir(REPO), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse's own refusals
+            code = exc.code
+    return subprocess.CompletedProcess(["auv-report", *args], code, out.getvalue(), err.getvalue())
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -570,7 +598,7 @@ def test_a_bag_of_another_scenario_gets_general_verdicts_and_is_not_judged_by_th
     write_paper_bag(paper)
     write_synthetic_bag(other, safe_distance=3.0, contacts=[])
     out = tmp_path / "report"
-    done = run_report(str(paper), str(other), "--out", str(out))
+    done = run_report(str(paper), str(other), "--out", str(out), "--no-figures")
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "metrics.json").read_text())
     assert results["paper-mpc_smc"]["scenario"] == "paper" and results["paper-mpc_smc"]["scenario_note"] is None
@@ -581,7 +609,7 @@ def test_a_bag_of_another_scenario_gets_general_verdicts_and_is_not_judged_by_th
     # the LOS+PID bag is of another scenario: the rudder claim lacks both LOS bags, not only LOS+SMC
     assert "no los_pid / los_smc bag" in claims and "other-los_pid" not in claims.split("Judged on")[0]
     assert "Judged on `paper-mpc_smc` only" in claims
-    verdicts = report[report.index("## General verdicts"):report.index("## Figures")]
+    verdicts = report[report.index("## General verdicts"):]
     assert "`other-los_pid`: 3 waypoints, the paper's 10" in verdicts and "paper-mpc_smc" not in verdicts
     row = next(line for line in verdicts.splitlines() if line.startswith("| `other-los_pid` |"))
     cells = [cell.strip() for cell in row.strip("|").split(" | ")]
