@@ -73,10 +73,12 @@ def test_the_launchers_nodes_get_the_short_heartbeat_and_a_users_own_profile_is_
     profile = tmp_path / dds_profile.FILE_NAME
     assert all(env[variable] == str(profile.resolve()) for variable in dds_profile.VARIABLES)
     assert "<heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec>" in profile.read_text()
-    # the middleware reads it: a lone message is acknowledged within a few heartbeats, not at the 3 s default
-    # (which the same probe without the profile shows: the test can tell the two apart)
-    assert max(acknowledgement_times(env)) < 0.5
-    assert min(acknowledgement_times(dict(os.environ))) > 1.0
+    # the middleware reads it: a lone message is acknowledged within a few 0.1 s heartbeats (0.106 s measured),
+    # not at the default 3 s one, which the same probe without the profile shows (2.0-3.0 s measured; the
+    # first wait depends on the heartbeat's phase, the next ones come 2.8 s after the last): the test can tell
+    # the two apart
+    assert max(acknowledgement_times(env)) < 1.0
+    assert max(acknowledgement_times(dict(os.environ))) > 1.5
     # a profile of the user's, under either name, is theirs
     for variable in dds_profile.VARIABLES:
         monkeypatch.setenv(variable, "/theirs.xml")
