@@ -99,6 +99,11 @@ class SlidingModeController:
         self._b2 = -np.expm1(-c2 * h) / c2
         self._phi = self._a1 * h * np.array([_relative_expm1((a - b) * h) for a, b in zip(c1, c2, strict=True)])
         self._psi = (-np.expm1(-c1 * h) / c1 - self._phi) / c2
+        # the same constants as Python floats, for the per-channel law
+        self._c1_list, self._c2_list, self._c34_list = c1.tolist(), c2.tolist(), self._c34.tolist()
+        self._reaching_list = np.asarray(self._reaching, dtype=float).tolist()
+        self._a1_list, self._a2_list, self._b2_list = self._a1.tolist(), self._a2.tolist(), self._b2.tolist()
+        self._phi_list, self._psi_list = self._phi.tolist(), self._psi.tolist()
         self._last_surge_setpoint = 0.0  # for the safe command's trim when u_d itself is not finite
         self.reset()
 
@@ -134,51 +139,57 @@ class SlidingModeController:
             return self._rejected()
 
     def _law(self, x: np.ndarray, v_d: np.ndarray, v_d_rate: np.ndarray) -> ControlOutput:
+        # Per channel (u, q, r) in Python floats: the same IEEE operations, in the same order, as on numpy
+        # 3-vectors (so the same bits), without numpy's per-call overhead on three elements (~1 ms of a direct
+        # run's ~7 ms per step under cProfile).
         cruising = self.gate.update(float(x[SURGE]), float(v_d[0]))
-        if not cruising:
-            # hold q_d = r_d = 0 and v_d' = 0 until the fins have authority (docs/design.md §6 start-up)
-            v_d = np.array([v_d[0], 0.0, 0.0])
-            v_d_rate = np.zeros(3)
-        v_a = np.array([x[SURGE], x[PITCH_RATE], x[YAW_RATE]])
-        c_v, g, d = self.model_terms(x)
+        setpoint = [float(v_d[0]), 0.0, 0.0] if not cruising else [float(value) for value in v_d]
+        setpoint_rate = [0.0, 0.0, 0.0] if not cruising else [float(value) for value in v_d_rate]
+        # hold q_d = r_d = 0 and v_d' = 0 until the fins have authority (docs/design.md §6 start-up)
+        v_a = (float(x[SURGE]), float(x[PITCH_RATE]), float(x[YAW_RATE]))
+        c_v, g, d = (array.tolist() for array in self.model_terms(x))
+        c1, c2, c34, reaching = self._c1_list, self._c2_list, self._c34_list, self._reaching_list
+        integral0, lambda1_0, lambda2_0 = self.integral.tolist(), self.lambda1.tolist(), self.lambda2.tolist()
 
-        error = v_d - v_a
-        lambda1_rate = -self._c1 * self.lambda1 + self.lambda2
-        if not cruising:
-            lambda1_rate[PITCH:] = 0.0  # frozen states do not move
-        z1 = self.integral + self.lambda1
-        z1_rate = error + lambda1_rate
-        z3 = self._c34 * z1 + z1_rate                       # c4 z1 + c3 z1 + z1'
-        tau = (self._c34 * z1_rate + v_d_rate - c_v - g - self._c1 * lambda1_rate - self._c2 * self.lambda2
-               + self._reaching * z3) / d                    # (36)
+        error, lambda1_rate, tau = [0.0] * 3, [0.0] * 3, [0.0] * 3
+        for i in range(3):
+            error[i] = setpoint[i] - v_a[i]
+            rate = -c1[i] * lambda1_0[i] + lambda2_0[i]
+            lambda1_rate[i] = 0.0 if (not cruising and i >= PITCH) else rate  # frozen states do not move
+            z1 = integral0[i] + lambda1_0[i]
+            z1_rate = error[i] + lambda1_rate[i]
+            z3 = c34[i] * z1 + z1_rate                       # c4 z1 + c3 z1 + z1'
+            tau[i] = (c34[i] * z1_rate + setpoint_rate[i] - c_v[i] - g[i] - c1[i] * lambda1_rate[i]
+                      - c2[i] * lambda2_0[i] + reaching[i] * z3) / d[i]   # (36)
 
-        commanded = Actuators(float(np.sign(tau[0]) * np.sqrt(abs(tau[0]))), float(tau[1]), float(tau[2]))
+        commanded = Actuators(float(np.sign(tau[0]) * math.sqrt(abs(tau[0]))), tau[1], tau[2])
         applied = commanded.saturated(self.vehicle)
-        tau_applied = np.array([applied.propeller_speed * abs(applied.propeller_speed),
-                                applied.stern_plane, applied.rudder])
-        forcing = d * (tau_applied - tau)                     # D_a Δτ_a of (34)
+        tau_applied = (applied.propeller_speed * abs(applied.propeller_speed), applied.stern_plane, applied.rudder)
+        beyond = (commanded.propeller_speed - applied.propeller_speed, commanded.stern_plane - applied.stern_plane,
+                  commanded.rudder - applied.rudder)
 
-        integral = self.integral + self.period * error
-        if self.gains.conditional_integration:
-            # ∂τ_i/∂∫_i = (1/(2γ²) + ½ + c5)(c3 + c4)/d_i: the step moves τ_i the way of sign(d_i)·e_i. Hold
-            # ∫_i while its actuator is beyond a limit and the step would push it further out; it unwinds as
-            # soon as the error turns (standard conditional integration). Compared on the actuator values, not
-            # on τ: τ − τ̄ carries rounding for an unsaturated propeller
-            push = np.sign(d) * error
-            beyond = np.subtract((commanded.propeller_speed, commanded.stern_plane, commanded.rudder),
-                                 (applied.propeller_speed, applied.stern_plane, applied.rudder))
-            held = ((beyond > 0.0) & (push > 0.0)) | ((beyond < 0.0) & (push < 0.0))
-            integral[held] = self.integral[held]
-        lambda2 = self._a2 * self.lambda2 + self._b2 * forcing
-        lambda1 = self._a1 * self.lambda1 + self._phi * self.lambda2 + self._psi * forcing
-        if not cruising:  # freeze the pitch and yaw integrators (SMC's ∫ and λ) during start-up
-            integral[PITCH:] = self.integral[PITCH:]
-            lambda1[PITCH:], lambda2[PITCH:] = self.lambda1[PITCH:], self.lambda2[PITCH:]
+        integral, lambda1, lambda2 = [0.0] * 3, [0.0] * 3, [0.0] * 3
+        for i in range(3):
+            forcing = d[i] * (tau_applied[i] - tau[i])      # D_a Δτ_a of (34)
+            integral[i] = integral0[i] + self.period * error[i]
+            if self.gains.conditional_integration:
+                # ∂τ_i/∂∫_i = (1/(2γ²) + ½ + c5)(c3 + c4)/d_i: the step moves τ_i the way of sign(d_i)·e_i. Hold
+                # ∫_i while its actuator is beyond a limit and the step would push it further out; it unwinds as
+                # soon as the error turns (standard conditional integration). Compared on the actuator values,
+                # not on τ: τ − τ̄ carries rounding for an unsaturated propeller
+                push = float(np.sign(d[i])) * error[i]
+                if (beyond[i] > 0.0 and push > 0.0) or (beyond[i] < 0.0 and push < 0.0):
+                    integral[i] = integral0[i]
+            lambda2[i] = self._a2_list[i] * lambda2_0[i] + self._b2_list[i] * forcing
+            lambda1[i] = (self._a1_list[i] * lambda1_0[i] + self._phi_list[i] * lambda2_0[i]
+                          + self._psi_list[i] * forcing)
+            if not cruising and i >= PITCH:  # freeze the pitch and yaw integrators (SMC's ∫ and λ) during start-up
+                integral[i], lambda1[i], lambda2[i] = integral0[i], lambda1_0[i], lambda2_0[i]
 
-        if not (commanded.is_finite() and np.all(np.isfinite(integral)) and np.all(np.isfinite(lambda1))
-                and np.all(np.isfinite(lambda2))):
+        if not (commanded.is_finite() and all(map(math.isfinite, integral)) and all(map(math.isfinite, lambda1))
+                and all(map(math.isfinite, lambda2))):
             return self._rejected()
-        self.integral, self.lambda1, self.lambda2 = integral, lambda1, lambda2
+        self.integral, self.lambda1, self.lambda2 = np.array(integral), np.array(lambda1), np.array(lambda2)
         return ControlOutput(commanded, applied, rejected=False, starting_up=not cruising)
 
     def _rejected(self) -> ControlOutput:
