@@ -89,21 +89,19 @@ class SlidingModeController:
         self.vehicle = vehicle or Remus100()  # the nominal model: never the uncertain plant
         self.period = period
         c1, c2 = np.asarray(self.gains.lambda1_decay, float), np.asarray(self.gains.lambda2_decay, float)
-        self._c1, self._c2 = c1, c2
-        self._c34 = np.asarray(self.gains.z2_gain, float) + np.asarray(self.gains.z3_gain, float)
-        self._reaching = self.gains.reaching_rate()
+        c34 = np.asarray(self.gains.z2_gain, float) + np.asarray(self.gains.z3_gain, float)
         # Exact zero-order-hold discretisation of (34), per channel:
         #   λ2⁺ = a2 λ2 + b2 f,   λ1⁺ = a1 λ1 + φ λ2 + ψ f,   f = D_a Δτ_a held over the period.
         h = period
-        self._a1, self._a2 = np.exp(-c1 * h), np.exp(-c2 * h)
-        self._b2 = -np.expm1(-c2 * h) / c2
-        self._phi = self._a1 * h * np.array([_relative_expm1((a - b) * h) for a, b in zip(c1, c2, strict=True)])
-        self._psi = (-np.expm1(-c1 * h) / c1 - self._phi) / c2
-        # the same constants as Python floats, for the per-channel law
-        self._c1_list, self._c2_list, self._c34_list = c1.tolist(), c2.tolist(), self._c34.tolist()
-        self._reaching_list = np.asarray(self._reaching, dtype=float).tolist()
-        self._a1_list, self._a2_list, self._b2_list = self._a1.tolist(), self._a2.tolist(), self._b2.tolist()
-        self._phi_list, self._psi_list = self._phi.tolist(), self._psi.tolist()
+        a1, a2 = np.exp(-c1 * h), np.exp(-c2 * h)
+        b2 = -np.expm1(-c2 * h) / c2
+        phi = a1 * h * np.array([_relative_expm1((a - b) * h) for a, b in zip(c1, c2, strict=True)])
+        psi = (-np.expm1(-c1 * h) / c1 - phi) / c2
+        # kept as Python floats, per channel (u, q, r), for the law
+        self._c1, self._c2, self._c34 = c1.tolist(), c2.tolist(), c34.tolist()
+        self._reaching = np.asarray(self.gains.reaching_rate(), dtype=float).tolist()
+        self._a1, self._a2, self._b2 = a1.tolist(), a2.tolist(), b2.tolist()
+        self._phi, self._psi = phi.tolist(), psi.tolist()
         self._last_surge_setpoint = 0.0  # for the safe command's trim when u_d itself is not finite
         self.reset()
 
@@ -148,7 +146,7 @@ class SlidingModeController:
         # hold q_d = r_d = 0 and v_d' = 0 until the fins have authority (docs/design.md §6 start-up)
         v_a = (float(x[SURGE]), float(x[PITCH_RATE]), float(x[YAW_RATE]))
         c_v, g, d = (array.tolist() for array in self.model_terms(x))
-        c1, c2, c34, reaching = self._c1_list, self._c2_list, self._c34_list, self._reaching_list
+        c1, c2, c34, reaching = self._c1, self._c2, self._c34, self._reaching
         integral0, lambda1_0, lambda2_0 = self.integral.tolist(), self.lambda1.tolist(), self.lambda2.tolist()
 
         error, lambda1_rate, tau = [0.0] * 3, [0.0] * 3, [0.0] * 3
@@ -180,9 +178,8 @@ class SlidingModeController:
                 push = float(np.sign(d[i])) * error[i]
                 if (beyond[i] > 0.0 and push > 0.0) or (beyond[i] < 0.0 and push < 0.0):
                     integral[i] = integral0[i]
-            lambda2[i] = self._a2_list[i] * lambda2_0[i] + self._b2_list[i] * forcing
-            lambda1[i] = (self._a1_list[i] * lambda1_0[i] + self._phi_list[i] * lambda2_0[i]
-                          + self._psi_list[i] * forcing)
+            lambda2[i] = self._a2[i] * lambda2_0[i] + self._b2[i] * forcing
+            lambda1[i] = self._a1[i] * lambda1_0[i] + self._phi[i] * lambda2_0[i] + self._psi[i] * forcing
             if not cruising and i >= PITCH:  # freeze the pitch and yaw integrators (SMC's ∫ and λ) during start-up
                 integral[i], lambda1[i], lambda2[i] = integral0[i], lambda1_0[i], lambda2_0[i]
 
