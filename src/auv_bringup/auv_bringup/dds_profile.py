@@ -14,8 +14,10 @@ DDS 3's name, ignored by 2.x). Both are set; a profile file of the user's own, n
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import MutableMapping
+import tempfile
+from collections.abc import Iterator, MutableMapping
 from pathlib import Path
 
 HEARTBEAT_PERIOD_NS = 100_000_000
@@ -56,3 +58,20 @@ def environment(directory: Path) -> dict[str, str]:
     env = dict(os.environ)
     apply(env, directory)
     return env
+
+
+@contextlib.contextmanager
+def for_this_process() -> Iterator[None]:
+    """The profile in os.environ while the block makes the process's first DDS participant (which reads it
+    then), in a directory of its own; afterwards the environment and the disk are as they were."""
+    before = {variable: os.environ.get(variable) for variable in VARIABLES}
+    with tempfile.TemporaryDirectory(prefix="auv-dds-profile-") as directory:
+        apply(os.environ, Path(directory))
+        try:
+            yield
+        finally:
+            for variable, value in before.items():
+                if value is None:
+                    os.environ.pop(variable, None)
+                else:
+                    os.environ[variable] = value

@@ -41,10 +41,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import signal
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
@@ -288,23 +286,15 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
     from auv_common import qos
     from auv_common.messages import clock_message
 
-    with tempfile.TemporaryDirectory(prefix="auv-replay-") as profile_dir:
-        # the short heartbeat (auv_bringup.dds_profile): the acknowledgements of the last messages come in ~0.1 s,
-        # not ~3 s. Read when the process's first participant is made (rclpy.init), then no longer needed.
-        before = {variable: os.environ.get(variable) for variable in dds_profile.VARIABLES}
-        dds_profile.apply(os.environ, Path(profile_dir))
+    # the short heartbeat (auv_bringup.dds_profile): the acknowledgements of the last messages come in ~0.1 s,
+    # not ~3 s
+    with dds_profile.for_this_process():
         try:
             rclpy.init(args=[], signal_handler_options=rclpy.SignalHandlerOptions.NO)  # our handlers: _on_signal
             node = rclpy.create_node("auv_replay")
         except Exception as exc:  # RCLError, e.g. for a ROS_DOMAIN_ID out of range
             reason = str(exc).split(", at /")[0].splitlines()[0]
             raise ReplayError(f"cannot start ROS 2: {reason}") from None
-        finally:  # the environment as it was: the file is gone with the directory
-            for variable, value in before.items():
-                if value is None:
-                    os.environ.pop(variable, None)
-                else:
-                    os.environ[variable] = value
     try:
         # the generated clock ticks at least once per distinct log time
         clock_pub = None if args.no_clock else node.create_publisher(Clock, interface.CLOCK,
