@@ -402,7 +402,10 @@ def test_a_bag_that_lacks_part_of_the_run_is_named_in_one_line(tmp_path):
     from types import SimpleNamespace
 
     from auv_bringup.bag_writer import BagWriter
-    from auv_bringup.launch import bag_lacks_part
+    from auv_bringup.launch import read_bag_after_run
+
+    def bag_lacks_part(path, end_ns, plan):
+        return read_bag_after_run(path, end_ns, plan)[0]
     from auv_common import qos
 
     step = 20_000_000
@@ -442,11 +445,19 @@ def test_a_bag_that_lacks_part_of_the_run_is_named_in_one_line(tmp_path):
 
 def test_the_contacts_a_bag_holds_are_read_back_in_order(tmp_path):
     """auv-launch counts the contacts of the bag when its monitor missed a contact status (the bag has them all)."""
+    from types import SimpleNamespace
+
     from rclpy.serialization import serialize_message
     from visualization_msgs.msg import Marker
 
     from auv_bringup.bag_writer import BagWriter
-    from auv_bringup.launch import bag_contacts
+    from auv_bringup.launch import read_bag_after_run
+
+    plan = SimpleNamespace(params={"simulator": {"step_period": 0.02},
+                                   "recorder": {"topics": [interface.CONTACT]}})
+
+    def bag_contacts(path):
+        return read_bag_after_run(path, 0, plan)[1]
     from auv_common import qos
 
     path = tmp_path / "contacts.mcap"

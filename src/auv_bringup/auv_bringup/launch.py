@@ -162,11 +162,9 @@ def run(argv: list[str] | None = None) -> int:
         raise LaunchError(EXIT_INTERRUPTED, f"interrupted at t = {monitor.progress.time_s:.2f} s; bag kept: {bag}")
     p = monitor.progress
     label = _label(plan)
-    lacking = bag_lacks_part(bag, round(p.time_s * NANOSECONDS), plan)
+    lacking, recorded = read_bag_after_run(bag, round(p.time_s * NANOSECONDS), plan)
     if lacking:
         raise LaunchError(EXIT_FAILURE, f"{label}: {collision or outcome}, but {lacking}; bag kept: {bag}")
-    # the contacts the bag holds (every one, reliable and deep) when the monitor missed a status of one
-    recorded = bag_contacts(bag) if interface.CONTACT in plan.params["recorder"]["topics"] else []
     if len(recorded) > len(p.contacts):
         p.contacts = recorded
     if collision is not None:  # a failed mission: one line, the bag kept
@@ -179,18 +177,27 @@ def run(argv: list[str] | None = None) -> int:
     return EXIT_COLLISION if p.contacts else EXIT_OK
 
 
-def bag_lacks_part(bag: Path, end_ns: int, plan) -> str | None:
+def read_bag_after_run(bag: Path, end_ns: int, plan) -> tuple[str | None, list[str]]:
+    """The bag of a run that ended at ``end_ns``, read once: what it lacks (:func:`bag_lacks_part`; a bag that
+    cannot be read lacks everything), and the contact lines it holds (every one, on a reliable, deep topic:
+    they count should the monitor have missed a status of one)."""
+    try:
+        with BagReader(bag) as reader:
+            lacking = bag_lacks_part(reader, end_ns, plan)
+            recorded = bag_contacts(reader) if interface.CONTACT in plan.params["recorder"]["topics"] else []
+    except BagError as exc:
+        return str(exc), []
+    return lacking, recorded
+
+
+def bag_lacks_part(reader: BagReader, end_ns: int, plan) -> str | None:
     """What the bag of a run that ended at simulation time ``end_ns`` (or later, if the bag says so) lacks, in
     words, or None: it must be finished, and hold one /clock and one odometry per step from 0 to the end (those
     it records). A recorder that fell behind and was stopped, or lost the last messages with their writer,
     would otherwise leave a bag that every tool reads as the whole run."""
-    try:
-        with BagReader(bag) as reader:
-            if reader.truncated:
-                return reader.problem
-            counts = reader.topic_counts()
-    except BagError as exc:
-        return str(exc)
+    if reader.truncated:
+        return reader.problem
+    counts = reader.topic_counts()
     step_ns = round(plan.params["simulator"]["step_period"] * NANOSECONDS)
     recorded = plan.params["recorder"]["topics"]
     every_step = [topic for topic in (interface.CLOCK, interface.ODOMETRY) if topic in recorded]
@@ -205,16 +212,12 @@ def bag_lacks_part(bag: Path, end_ns: int, plan) -> str | None:
     return None
 
 
-def bag_contacts(bag: Path) -> list[str]:
-    """The contact lines of the /auv/contact markers in ``bag``, in order (each marker's text is its line)."""
+def bag_contacts(reader: BagReader) -> list[str]:
+    """The contact lines of the /auv/contact markers of a bag, in order (each marker's text is its line)."""
     from rclpy.serialization import deserialize_message
     from visualization_msgs.msg import Marker
 
-    try:
-        with BagReader(bag) as reader:
-            return [deserialize_message(m.data, Marker).text for m in reader.messages([interface.CONTACT])]
-    except BagError:
-        return []
+    return [deserialize_message(m.data, Marker).text for m in reader.messages([interface.CONTACT])]
 
 
 def _print_summary(label: str, outcome: str, t_s: float, contacts: list[str], wall: float, startup: float,
