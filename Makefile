@@ -9,6 +9,10 @@ PACKAGE_FILES := $(shell find $(addprefix src/,$(PACKAGES)) -type f \
 	-not -path '*/build/*' -not -path '*.egg-info*' -not -path '*/__pycache__/*' 2>/dev/null)
 # The nodes find their packages through the ament index of the venv (docs/design.md §13).
 RUN_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH
+# uv (pinned in requirements.txt, bootstrapped with pip) installs everything else from the same index as pip,
+# ~10 s against pip's ~100 s on this machine. It compiles no bytecode: each module is compiled on first import.
+# The workspace packages are built with --no-cache: uv would otherwise reuse a wheel built from older sources.
+UV = $(VENV)/bin/uv pip install --python $(PY) --quiet
 PYTEST_ARGS ?=
 # two workers, each test file on one of them (module fixtures run once; every test picks its own ROS domain)
 PYTEST_WORKERS ?= 2
@@ -21,14 +25,14 @@ $(VENV)/.requirements-installed: requirements.txt
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else \
 		"auv-pathfollow needs Python 3.11 (the ROS 2 Jazzy wheels are built for it); set PYTHON=python3.11")'
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --disable-pip-version-check --quiet -r requirements.txt
+	$(PY) -m pip install --disable-pip-version-check --quiet "$$(grep -E '^uv==' requirements.txt)"
+	$(UV) -r requirements.txt
 	touch $@
 
 # A regular (not editable) install: an editable one installs no data_files, and the data_files are what
 # `ros2 run` finds (lib/<package>/<executable>, the ament index marker, share/<package>/package.xml).
 $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
-	$(PY) -m pip install --disable-pip-version-check --quiet --no-deps --no-build-isolation \
-		--force-reinstall $(addprefix ./src/,$(PACKAGES))
+	$(UV) --no-cache --no-deps --no-build-isolation --reinstall $(addprefix ./src/,$(PACKAGES))
 	rm -rf $(addsuffix /build,$(addprefix src/,$(PACKAGES))) src/*/*.egg-info
 	@echo "compiling the numba kernels into their cache (once per install)"
 	$(PY) -c 'from auv_sim.simulation import Simulation, SimulationSettings; Simulation(SimulationSettings()).warm_up(); \
