@@ -18,7 +18,7 @@ from auv_bringup.bag_reader import BagReader
 from auv_bringup.direct import run_direct
 from auv_bringup.scenario import parse_scenario
 from auv_common import interface
-from auv_model.hull import HullSettings, forward_axis, hull_clearance
+from auv_model.hull import HullCapsule, HullSettings, forward_axis, hull_clearance
 from auv_model.state import Actuators
 from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder
 from auv_sim.contact import ContactMonitor
@@ -116,6 +116,22 @@ def test_the_simulation_checks_every_state_it_integrates():
     assert 0.0 < contact.penetration <= advance
     assert sim.state[0] + BOW == pytest.approx(3.0, abs=advance)  # head-on: the nose on the surface, x = 3
     assert Simulation(SimulationSettings()).contacts.clearance == math.inf     # no obstacles, no contact
+
+
+def test_the_clearances_along_a_track_are_those_of_each_pose_bit_for_bit():
+    # the report's clearances over a whole run (whole arrays) against the simulator's, pose by pose: every
+    # kind of obstacle, poses inside, near (the exact axis walk) and far (the lower bound), across chunks
+    world = ObstacleWorld((Sphere((5.0, 0.0, 2.0), 2.0), Sphere((0.0, 6.0, 1.0), 1.0)),
+                          (VerticalCylinder((-4.0, -3.0), 1.5, 0.0, 6.0),), (Box((2.0, -6.0, 0.0), (4.0, -4.0, 3.0)),))
+    capsule = HullCapsule(world)
+    rng = np.random.default_rng(3)
+    positions = rng.uniform(-12.0, 12.0, (700, 3))
+    pitches, yaws = rng.uniform(-1.0, 1.0, 700), rng.uniform(-math.pi, math.pi, 700)
+    along = capsule.clearances_along(positions, pitches, yaws, chunk=64)
+    each = np.array([capsule.clearances(p, float(a), float(b))[0] for p, a, b in zip(positions, pitches, yaws,
+                                                                                      strict=True)])
+    assert along.shape == (700, 4) and (along < 0.0).any() and (along > 5.0).any()
+    assert np.array_equal(along, each)
 
 
 def test_hull_settings_are_checked():

@@ -45,9 +45,8 @@ def clearance(position: np.ndarray, obstacles: Sequence[Obstacle]) -> np.ndarray
     out = np.full(len(position), math.inf)
     if not obstacles:
         return out
-    world = obstacle_world(obstacles)
     finite = np.all(np.isfinite(position), axis=1)
-    out[finite] = [world.distance_to_surface(p) for p in position[finite]]
+    out[finite] = obstacle_world(obstacles).surface_distances(position[finite]).min(axis=1)
     return out
 
 
@@ -63,8 +62,7 @@ def hull_clearance(position: np.ndarray, attitude: np.ndarray, obstacles: Sequen
         return out
     capsule = HullCapsule(obstacle_world(obstacles), hull)
     finite = np.all(np.isfinite(position), axis=1) & np.all(np.isfinite(attitude), axis=1)
-    for i in np.flatnonzero(finite):
-        out[i] = capsule.clearances(position[i], float(attitude[i, 0]), float(attitude[i, 1]))[0].min()
+    out[finite] = capsule.clearances_along(position[finite], attitude[finite, 0], attitude[finite, 1]).min(axis=1)
     return out
 
 

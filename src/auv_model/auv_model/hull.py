@@ -95,6 +95,25 @@ class HullCapsule:
             points[near] = axis[nearest]
         return clearances, points
 
+    def clearances_along(self, positions: np.ndarray, pitches: np.ndarray, yaws: np.ndarray,
+                         chunk: int = 2048) -> np.ndarray:
+        """The hull's clearance to each obstacle (N × len(world), m) at each of N poses (N × 3 positions, N
+        pitches, N yaws): :meth:`clearances` pose by pose, the same floating-point operations on whole arrays
+        (the forward axes by ``math``, as there), so the same bits. ``chunk`` poses are examined at a time."""
+        origins = np.asarray(positions, dtype=float).reshape(-1, 3)
+        clearances = self.world.surface_distances(origins) - self.hull.radius
+        near = clearances < self._axis_reach + EXACT_WITHIN
+        clearances -= self._axis_reach
+        rows = np.flatnonzero(near.any(axis=1))
+        for start in range(0, rows.size, chunk):
+            these = rows[start:start + chunk]
+            forward = np.array([forward_axis(float(pitches[i]), float(yaws[i])) for i in these]).reshape(-1, 3)
+            axis = origins[these, None, :] + self._offsets[None, :, None] * forward[:, None, :]
+            distances = self.world.surface_distances(axis.reshape(-1, 3)).reshape(
+                these.size, self._offsets.size, -1) - self.hull.radius
+            clearances[these] = np.where(near[these], distances.min(axis=1), clearances[these])
+        return clearances
+
 
 def hull_clearance(world: ObstacleWorld, position, pitch: float, yaw: float, hull: HullSettings | None = None) -> float:
     """The hull's smallest clearance (m) to any obstacle of ``world`` at one pose; +inf without obstacles."""
