@@ -36,7 +36,7 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 	rm -rf $(addsuffix /build,$(addprefix src/,$(PACKAGES))) src/*/*.egg-info
 	@echo "compiling the numba kernels into their cache (once per install)"
 	$(PY) -c 'from auv_sim.simulation import Simulation, SimulationSettings; Simulation(SimulationSettings()).warm_up(); \
-		from auv_guidance.mpc import ModelPredictiveGuidance; ModelPredictiveGuidance()'
+		from auv_guidance.mpc import ModelPredictiveGuidance; ModelPredictiveGuidance().warm_up()'
 	touch $@
 
 # the paper scenario through the node graph, one bag per method (and MPC+SMC without the reference lag,

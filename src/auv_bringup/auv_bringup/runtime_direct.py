@@ -100,6 +100,7 @@ class DirectRun:
         subscribing ports read it (None for a topic no port reads): auv_bringup.direct's record."""
         self.ports = build_ports(settings, solver)
         self.ports["simulator"].simulation.warm_up()  # start-up, not the loop's first step
+        self.ports["guidance"].guidance.warm_up()
         self.subs = subscriptions(self.ports)
         self.topics = tuple(topics or interface.RECORDED_TOPICS)
         self.log = log or (lambda line: print(line, file=sys.stderr))

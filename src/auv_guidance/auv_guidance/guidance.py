@@ -84,6 +84,11 @@ class Guidance:
         self.cross_offset = 0.0
         self.fallbacks = 0
 
+    def warm_up(self) -> None:
+        """Load the MPC's compiled kernels now rather than in the first step (nothing to load for LOS)."""
+        if self.mpc is not None:
+            self.mpc.warm_up()
+
     def step(self, state: Sequence[float], scan: tuple[Sequence[float], Sequence[float]] | None = None
              ) -> GuidanceOutput:
         """The setpoint for the measured state [ξ, η, ζ, θ, ψ, u, v, w, q, r].

@@ -46,6 +46,7 @@ class GuidanceNode(PortNode):
         parameters = declare_dataclasses(self, *PARAMETER_GROUPS)
         inputs, settings = parameters[:2]
         self.port = GuidancePort(*parameters, now=time.monotonic(), solver=solver)
+        self.port.guidance.warm_up()
 
         self.port_publisher(interface.SETPOINT, qos.LOCKSTEP)
         self.port_publisher(interface.PATH_ERROR, qos.LOCKSTEP)

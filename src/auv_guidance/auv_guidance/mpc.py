@@ -239,10 +239,11 @@ class ModelPredictiveGuidance:
         self.previous = np.zeros(nc * INPUTS)                     # U_{k−1}
         self.counts = StabilityCounts()
         self.failures = 0
-        self._warm_up()
 
-    def _warm_up(self) -> None:
-        """Compile (or load from numba's cache) the kernels now, so that the first real step is fast."""
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the kernels now, so that the first real step is fast: the
+        guidance node does so before it says it is ready; auv-launch's parameter check, which builds the MPC
+        only to validate its settings, need not (~1 s)."""
         # pragma: no mutate block -- its results are discarded: it changes when the kernels compile, not what
         # they compute, so no test can tell a mutant of it from the original
         x = np.zeros(STATES)
