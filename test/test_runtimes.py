@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 from nav_msgs.msg import Odometry
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from auv_bringup.bag_reader import BagReader
 from auv_common import interface
@@ -138,3 +138,33 @@ def test_run_directs_record_gives_the_metrics_the_bag_gives(runs, method):
             assert kept[name] == pytest.approx(value, rel=1e-6, abs=1e-6), name
         else:
             assert kept[name] == value, name
+
+
+def test_every_message_the_graph_recorded_is_decoded_as_rclpy_reads_it_and_encoded_as_the_middleware_wrote_it(runs):
+    """auv_bringup.cdr, which the direct runtime writes with and auv-report reads with, on real middleware CDR:
+    the graph's MPC+SMC bag, every topic: the same values as rclpy's; the middleware's bytes exactly but for
+    /diagnostics, whose padding can carry a buffer's old bytes, and where every other byte is the same."""
+    from padding_oracle import zero_padding
+    from test_cdr import assert_same_values
+
+    from auv_bringup import cdr
+    from auv_bringup.message_types import message_class
+
+    exact: dict[str, int] = {}
+    count: dict[str, int] = {}
+    with BagReader(runs["mpc_smc", "processes"][1]) as reader:
+        for topic, type_name, data, _, _ in reader.messages():
+            data = bytes(data) + bytes(-len(data) % 4)  # the recorder's own status: serialized, not sent
+            cls = message_class(type_name)
+            reference = deserialize_message(data, cls)
+            assert_same_values(cdr.decode(data, cls), reference, topic)
+            written = cdr.encode(reference)
+            assert len(written) == len(data), topic
+            assert all(a == b for a, b in zip(written, data, strict=True) if a != 0), topic
+            zeroed = zero_padding(serialize_message(reference), reference)
+            assert written == zeroed + bytes(len(written) - len(zeroed)), topic
+            exact[topic] = exact.get(topic, 0) + (written == data)
+            count[topic] = count.get(topic, 0) + 1
+    assert count[interface.ODOMETRY] > 1000 and count[interface.SONAR] > 50, count
+    assert {topic: n for topic, n in exact.items() if topic != interface.DIAGNOSTICS} \
+        == {topic: n for topic, n in count.items() if topic != interface.DIAGNOSTICS}

@@ -160,14 +160,14 @@ def _finite(values: tuple[float, ...]) -> tuple[float, ...]:
 
 
 class _Decoder:
-    """Deserializes CDR with the generated message classes; counts what it could not use."""
+    """Decodes CDR (auv_bringup.cdr: the values rclpy's deserialize_message gives, faster); counts what it could
+    not use."""
 
     def __init__(self) -> None:
-        from rclpy.serialization import deserialize_message
-
+        from auv_bringup.cdr import decode
         from auv_bringup.message_types import message_class
 
-        self._deserialize = deserialize_message
+        self._deserialize = decode
         self._classes = {type_name: message_class(type_name) for type_name in set(NEEDED_TYPES.values())}
         self.failures = 0
 

@@ -1,8 +1,8 @@
 """The ``direct`` runtime: the nodes' ports wired in one Python loop, with no DDS (docs/design.md §10).
 
 Every rule of the graph is in the ports (``<package>.<node>_port``); what the transport adds is carried here:
-each Emit becomes its topic's message (auv_common.wire), is serialized (CDR, as the middleware sends it, its
-padding zeroed: auv_bringup.bag_padding),
+each Emit becomes its topic's message (auv_common.wire), is encoded (CDR, the bytes the middleware sends, its
+padding zeroed: auv_bringup.cdr),
 written to the bag the recorder would write (same schemas, QoS metadata and log times: the latest /clock), and
 handed -- deserialized where the wire rounds it (ROUNDED_ON_THE_WIRE) -- to the ports that subscribe to the
 topic, which get it in the order it was emitted. A port's answer goes to the back of the queue, so the loop is
@@ -25,9 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rclpy.serialization import deserialize_message, serialize_message
-
-from auv_bringup.bag_padding import zero_padding
+from auv_bringup.cdr import decode, encode
 from auv_common import interface, qos, wire
 from auv_common.port import EXIT_FAILURE, EXIT_OK, Action, Emit, Log, LogThrottle, Status, Stop
 
@@ -146,13 +144,13 @@ class DirectRun:
                     # rounding of the wire (a run without a bag serializes little more than the scans)
                     if topic in recorded or handlers:
                         msg = wire.message(action)
-                        cdr = None
+                        data = None
                         if topic in recorded:
-                            cdr = zero_padding(serialize_message(msg), msg)
-                            self.writer.write(topic, cdr, clock_ns, clock_ns)
+                            data = encode(msg)
+                            self.writer.write(topic, data, clock_ns, clock_ns)
                         if handlers:
                             if topic in ROUNDED_ON_THE_WIRE:
-                                msg = deserialize_message(cdr or serialize_message(msg), type(msg))
+                                msg = decode(data or encode(msg), type(msg))
                             received = wire.port_input(topic, msg)
                     if self.observer is not None:
                         self.observer(action, received)

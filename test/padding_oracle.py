@@ -1,11 +1,11 @@
-"""Zeroed alignment padding in CDR from rclpy's ``serialize_message`` (docs/design.md §13).
+"""The tests' oracle for auv_bringup.cdr.encode: rclpy's ``serialize_message`` with its alignment padding zeroed.
 
 The middleware (Fast DDS) writes a message's alignment padding as zeros; rclpy's ``serialize_message`` leaves
-it as whatever its buffer held. Both are valid CDR of the same values, but a bag written from
-``serialize_message`` (the direct runtime's) would then differ byte for byte from the recorder's bag of the
-same run. :func:`zero_padding` walks the message's fields (the rosidl type description every generated class
-carries) along the classic little-endian CDR layout -- each primitive aligned to its size, strings and
-sequences led by a 4-byte count -- and zeroes the bytes between fields.
+it as whatever its buffer held. Both are valid CDR of the same values. :func:`zero_padding` walks the
+message's fields (the rosidl type description every generated class carries) along the classic little-endian
+CDR layout -- each primitive aligned to its size, strings and sequences led by a 4-byte count -- and zeroes the
+bytes between fields: a second, independent reading of the layout that auv_bringup.cdr encodes by (this walk
+was the direct runtime's until cdr replaced it; it matched 34,363 messages the middleware recorded).
 """
 
 from __future__ import annotations
