@@ -68,23 +68,24 @@ def short_scenario(tmp_path: Path, **changes) -> Path:
 
 def odometry_track(bag: Path) -> np.ndarray:
     from nav_msgs.msg import Odometry
-    from rclpy.serialization import deserialize_message
 
+    from auv_bringup.cdr import decode
     from auv_common.messages import state_from_odometry
 
     with BagReader(bag) as reader:
-        return np.array([state_from_odometry(deserialize_message(m.data, Odometry))[:3]
+        return np.array([state_from_odometry(decode(m.data, Odometry))[:3]
                          for m in reader.messages([interface.ODOMETRY])])
 
 
 def guidance_status(bag: Path) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
+
+    from auv_bringup.cdr import decode
 
     last = {}
     with BagReader(bag) as reader:
         for m in reader.messages([interface.DIAGNOSTICS]):
-            for status in deserialize_message(m.data, DiagnosticArray).status:
+            for status in decode(m.data, DiagnosticArray).status:
                 if status.name == "auv_guidance/guidance":
                     last = {"message": status.message, **{kv.key: kv.value for kv in status.values}}
     return last
@@ -125,11 +126,12 @@ def short_run(tmp_path_factory) -> Path:
 def real_odometry(bag: Path) -> list[tuple[int, bytes]]:
     """(log time, CDR) of every /auv/odom the simulator published (not a fault injector's)."""
     from nav_msgs.msg import Odometry
-    from rclpy.serialization import deserialize_message
+
+    from auv_bringup.cdr import decode
 
     with BagReader(bag) as reader:
         return [(m.log_time_ns, m.data) for m in reader.messages([interface.ODOMETRY])
-                if deserialize_message(m.data, Odometry).header.frame_id != FaultInjector.INJECTED]
+                if decode(m.data, Odometry).header.frame_id != FaultInjector.INJECTED]
 
 
 def test_shortened_mission_gives_a_complete_bag_with_every_step_spanning_the_mission(short_run):
@@ -341,10 +343,11 @@ class FaultInjector:
 
 
 def decoded(bag: Path, topic: str, cls) -> list:
-    from rclpy.serialization import deserialize_message
+    """Every ``topic`` message of the bag (auv_bringup.cdr's Decoded: rclpy's values, read faster)."""
+    from auv_bringup.cdr import decode
 
     with BagReader(bag) as reader:
-        return [deserialize_message(m.data, cls) for m in reader.messages([topic])]
+        return [decode(m.data, cls) for m in reader.messages([topic])]
 
 
 def node_counters(bag: Path) -> dict[str, dict[str, str]]:
