@@ -10,9 +10,11 @@ PACKAGE_FILES := $(shell find $(addprefix src/,$(PACKAGES)) -type f \
 # The nodes find their packages through the ament index of the venv (docs/design.md §13).
 RUN_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH
 # uv (pinned in requirements.txt, bootstrapped with pip) installs everything else from the same index as pip,
-# ~10 s against pip's ~100 s on this machine. It compiles no bytecode: each module is compiled on first import.
-# The workspace packages are built with --no-cache: uv would otherwise reuse a wheel built from older sources.
-UV = $(VENV)/bin/uv pip install --python $(PY) --quiet
+# ~25 s against pip's ~100 s on this machine. It compiles the bytecode at install, as pip does: with
+# PYTHONDONTWRITEBYTECODE set (as here) nothing compiled on import is kept, and every node process would
+# compile numpy, rclpy and the rest again (the suite's CPU time went up by 40 %). The workspace packages are
+# built with --no-cache: uv would otherwise reuse a wheel built from older sources.
+UV = $(VENV)/bin/uv pip install --python $(PY) --quiet --compile-bytecode
 PYTEST_ARGS ?=
 # two workers, each test file on one of them (module fixtures run once; every test picks its own ROS domain)
 PYTEST_WORKERS ?= 2
