@@ -23,7 +23,7 @@ PYTEST_WORKERS ?= 2
 
 setup: $(VENV)/.packages-installed
 
-$(VENV)/.requirements-installed: requirements.txt
+$(VENV)/.requirements-installed: requirements.txt Makefile
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else \
 		"auv-pathfollow needs Python 3.11 (the ROS 2 Jazzy wheels are built for it); set PYTHON=python3.11")'
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

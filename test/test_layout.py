@@ -66,3 +66,16 @@ def test_colcon_builds_the_workspace_into_lib_package(tmp_path):
         path = tmp_path / "install" / package / "lib" / package / executable
         assert path.is_file() and os.access(path, os.X_OK), path
     assert not list((REPO / "src").glob("*/build")), "colcon must not build inside the source tree"
+
+
+@pytest.mark.parametrize("module", ["numpy", "rclpy", "matplotlib.pyplot", "numba", "yaml", "auv_sim.plant",
+                                    "auv_bringup.cdr"])
+def test_make_setup_compiled_the_bytecode_every_node_process_imports(module):
+    # with PYTHONDONTWRITEBYTECODE (set on these machines) a module compiled on import is not kept: without
+    # the bytecode of the install, every node process compiles numpy, rclpy and the rest again
+    import importlib
+    import importlib.util
+
+    source = importlib.import_module(module).__file__
+    assert source.startswith(sys.prefix), f"{module} is not the venv's: {source}"
+    assert Path(importlib.util.cache_from_source(source)).is_file(), f"no bytecode for {source}"
