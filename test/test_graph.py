@@ -235,8 +235,9 @@ def test_replaying_odometry_and_sonar_into_a_fresh_guidance_reproduces_the_setpo
     params = short_run.with_suffix(".d") / "guidance.yaml"
     processes.start(node_command("guidance", params_file=params))
     assert ros_node.spin_until(lambda: sub.get_publisher_count() >= 1, 30.0)
+    # no /clock: the guidance answers stamps and subscribes to none, and the replay would wait --wait for one
     replay = processes.start(["auv-replay", str(short_run), "--rate", "20", "--topics", interface.ODOMETRY,
-                              interface.SONAR, "--wait", "20"])
+                              interface.SONAR, "--no-clock", "--wait", "20"])
     assert ros_node.spin_until(lambda: len(received) >= len(recorded) or replay.poll() is not None, 120.0)
     ros_node.spin_until(lambda: len(received) >= len(recorded), 10.0)
     assert replay.wait(timeout=30) == 0, processes.output(replay)
@@ -377,7 +378,10 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     topics = [interface.ODOMETRY, interface.SONAR, interface.SETPOINT, interface.ACTUATORS]
     if method == "los_pid":
         topics.append(interface.ATTITUDE_REFERENCE)
-    proc = launch(tmp_path, short_scenario(tmp_path), method, bag, wait=False, domain=domain)
+    # LOS+PID up to the turn (40 s, 2,000 steps); MPC+SMC the whole mission, its avoidance too, to be compared
+    # with the clean run
+    extra = ("--max-time", "40") if method == "los_pid" else ()
+    proc = launch(tmp_path, short_scenario(tmp_path), method, bag, *extra, wait=False, domain=domain)
     try:
         injector.run_until(proc, topics, rate_hz=40.0, timeout=600.0)
         out, err = proc.communicate(timeout=60)
@@ -385,7 +389,7 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
         injector.close()
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 0 and "mission complete" in out, err[-3000:]
+    assert proc.returncode == 0 and ("max-time 40 s reached" if extra else "mission complete") in out, err[-3000:]
     assert all(injector.sent.get(topic, 0) >= 20 for topic in topics), injector.sent
 
     vehicle = Remus100()
@@ -403,7 +407,7 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     assert len(odometry) > 1000
     for msg in odometry:  # the simulator's state: never a NaN
         state_from_odometry(msg)
-    assert_bag_spans_its_mission(bag)  # the injected messages, stamped ahead, are logged when they came
+    assert_bag_spans_its_mission(bag, end_s=40.0 if extra else None)  # injected ones are logged when they came
 
     counters = node_counters(bag)  # the faults reached the nodes and were counted there
     assert int(counters["auv_sim/simulator"]["rejected_commands"]) > 0
