@@ -25,11 +25,12 @@ from test_graph import launch_command
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 RUNTIMES = ("processes", "composed", "direct")
-# about 40 s: two legs, a turn, a scan-driven avoidance of the sphere beside the second leg, and completion
+# 30-36 s: two legs, a turn, a scan-driven avoidance of the sphere beside the second leg (released before the
+# end), and completion
 MISSION = {
     "name": "runtimes", "surge_speed": 1.0, "acceptance_radius": 3.0, "safe_distance": 2.0, "max_time": 90.0,
     "start": {"position": [0.0, 0.0, 0.0], "pitch": 0.0, "yaw": 0.0},
-    "waypoints": [[6, 0, 0], [12, 4, 1], [40, 4, 1]],
+    "waypoints": [[6, 0, 0], [12, 4, 1], [32, 4, 1]],
     "obstacles": [{"center": [24, 5.5, 1], "radius": 2}],
     "uncertainty": [{"start": 0, "end": 15, "scale": 1.2}],
 }
