@@ -213,6 +213,10 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     assert ros_node.spin_until(lambda: any(s["ready"] == "True" and s[interface.ODOMETRY] == str(steps + 1)
                                            for s in recorder_status(diagnostics)),
                                10.0), recorder_status(diagnostics)[-1]
+    # and a heartbeat of the recorder's after the last /clock (one comes every 0.5 s), which it logs at that time
+    seen = len(diagnostics)
+    assert ros_node.spin_until(lambda: any(status.name.startswith(interface.HEARTBEAT_PREFIX)
+                                           for msg in diagnostics[seen:] for status in msg.status), 10.0)
 
     os.killpg(recorder.pid, signal.SIGINT)
     assert recorder.wait(timeout=15.0) == 0, processes.output(recorder)

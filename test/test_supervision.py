@@ -64,8 +64,10 @@ def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_
     assert codes == dict.fromkeys(procs, 0), {name: processes.output(procs[name]) for name in procs if codes[name]}
 
 
-def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_id, monkeypatch):
-    """A foreign or repeated odometry stamp is not progress (so it cannot hide a stalled loop)."""
+def test_the_launchers_progress_is_the_simulators_clock_moving_forward(domain_id, monkeypatch):
+    """A repeated or older /clock is not progress (so it cannot hide a stalled loop), and an odometry -- a
+    foreign publisher's, stamped ahead -- is none at all: it would move the run's end as the launcher sees it,
+    and its bag check would ask for steps that never were."""
     from rclpy.serialization import serialize_message
 
     from auv_bringup.launch_monitor import Monitor
@@ -74,18 +76,28 @@ def test_the_launchers_progress_is_time_moving_forward_not_any_odometry(domain_i
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
     monitor = Monitor()
     try:
-        on_odometry = monitor._stamper(interface.ODOMETRY)
-        state = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
-        on_odometry(serialize_message(odometry_message(state, 40_000_000)))
+        on_clock = monitor._stamper(interface.CLOCK)
+        on_clock(clock_payload(40_000_000))
         moved = monitor.progress.progress_wall
         time.sleep(0.01)
         for t_ns in (20_000_000, 40_000_000, 0):  # older or the same: the loop has not moved
-            on_odometry(serialize_message(odometry_message(state, t_ns)))
+            on_clock(clock_payload(t_ns))
+        state = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+        monitor._stamper(interface.ODOMETRY)(serialize_message(odometry_message(state, 140_000_000)))
         assert monitor.progress.progress_wall == moved and monitor.progress.time_s == 0.04
-        on_odometry(serialize_message(odometry_message(state, 60_000_000)))
+        on_clock(clock_payload(60_000_000))
         assert monitor.progress.progress_wall > moved and monitor.progress.time_s == 0.06
     finally:
         monitor.close()
+
+
+def clock_payload(t_ns: int) -> bytes:
+    """The CDR bytes of a /clock of ``t_ns``, as the raw subscription of the launcher gets them."""
+    from rclpy.serialization import serialize_message
+
+    from auv_common.messages import clock_message
+
+    return serialize_message(clock_message(t_ns))
 
 
 def odometry_payload(t_ns: int) -> bytes:
@@ -112,32 +124,32 @@ def test_the_launcher_reads_a_stamp_only_from_a_payload_that_holds_one():
     assert {case: cdr_stamp(data) for case, data in malformed.items()} == dict.fromkeys(malformed)
 
 
-def test_a_malformed_odometry_is_counted_and_ignored_by_the_launchers_monitor(domain_id, monkeypatch, ros_node):
+def test_a_malformed_clock_is_counted_and_ignored_by_the_launchers_monitor(domain_id, monkeypatch, ros_node):
     """Called directly and through the executor, from a publisher on the graph: no exception in the callback
-    (it would end the launcher with a traceback), no progress, a count; a good odometry after it counts."""
-    from nav_msgs.msg import Odometry
+    (it would end the launcher with a traceback), no progress, a count; a good /clock after it counts."""
+    from rosgraph_msgs.msg import Clock
 
     from auv_bringup.launch_monitor import Monitor
 
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
     monitor = Monitor()
     try:
-        on_odometry = monitor._stamper(interface.ODOMETRY)
+        on_clock = monitor._stamper(interface.CLOCK)
         for data in (b"", b"\x00\x01\x00\x00", b"\x00\x07" + bytes(60)):
-            on_odometry(data)
+            on_clock(data)
         p = monitor.progress
-        assert p.malformed == {interface.ODOMETRY: 3} and not p.stamps and p.first_odometry_wall is None
-        publisher = ros_node.node.create_publisher(Odometry, interface.ODOMETRY, qos.LOCKSTEP)
+        assert p.malformed == {interface.CLOCK: 3} and not p.stamps and p.first_step_wall is None
+        publisher = ros_node.node.create_publisher(Clock, interface.CLOCK, qos.CLOCK)
         assert ros_node.spin_until(lambda: publisher.get_subscription_count() >= 1, 30.0)
         publisher.publish(b"\x00\x01\x00\x00\x01\x02\x03\x04")  # raw: CDR, but shorter than a stamp
         deadline = time.monotonic() + 10.0
-        while p.malformed[interface.ODOMETRY] < 4 and time.monotonic() < deadline:
+        while p.malformed[interface.CLOCK] < 4 and time.monotonic() < deadline:
             monitor.spin(0.05)
-        assert p.malformed == {interface.ODOMETRY: 4} and p.time_s == 0.0
-        publisher.publish(odometry_payload(20_000_000))
+        assert p.malformed == {interface.CLOCK: 4} and p.time_s == 0.0
+        publisher.publish(clock_payload(20_000_000))
         deadline = time.monotonic() + 10.0
         while p.time_s == 0.0 and time.monotonic() < deadline:
             monitor.spin(0.05)
-        assert p.time_s == 0.02 and p.malformed == {interface.ODOMETRY: 4}
+        assert p.time_s == 0.02 and p.malformed == {interface.CLOCK: 4}
     finally:
         monitor.close()

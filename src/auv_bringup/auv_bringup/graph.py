@@ -45,7 +45,7 @@ class Endpoints:
 
 
 # the launcher's own monitor (auv_bringup.launch_monitor.Monitor): progress, completion, heartbeats
-MONITOR = Endpoints(subscribes=frozenset({i.ODOMETRY, i.DIAGNOSTICS}))
+MONITOR = Endpoints(subscribes=frozenset({i.CLOCK, i.DIAGNOSTICS}))
 
 
 def _pid(params: Mapping[str, Mapping]) -> bool:

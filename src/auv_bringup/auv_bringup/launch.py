@@ -45,6 +45,7 @@ from auv_bringup.bag_errors import BagError
 from auv_bringup.bag_reader import BagReader
 from auv_bringup.graph import NODE_NAMES
 from auv_bringup.launch_config import (
+    COMPLETION_GRACE,
     DEFAULT_PARAMS,
     DEFAULT_VEHICLE,
     EXTERNAL_WAIT,
@@ -150,6 +151,8 @@ def run(argv: list[str] | None = None) -> int:
         monitor.spin(0.2)  # discovery seen here is a few packets ahead of matching elsewhere
         monitor.start_time()
         outcome, collision = supervise(plan, monitor, processes, answers, args.stall_timeout, started_wall, tty)
+        if outcome == interface.MISSION_COMPLETE:
+            monitor.spin(COMPLETION_GRACE)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -169,8 +172,8 @@ def run(argv: list[str] | None = None) -> int:
         p.contacts = recorded
     if collision is not None:  # a failed mission: one line, the bag kept
         raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
-    startup = (p.first_odometry_wall or time.monotonic()) - started_wall
-    loop_wall = max(1e-9, p.progress_wall - (p.first_odometry_wall or p.progress_wall))
+    startup = (p.first_step_wall or time.monotonic()) - started_wall
+    loop_wall = max(1e-9, p.progress_wall - (p.first_step_wall or p.progress_wall))
     malformed = "".join(f"; {count} malformed message{'s' if count > 1 else ''} on {topic} ignored"
                         for topic, count in sorted(p.malformed.items()))
     _print_summary(label, outcome, p.time_s, p.contacts, wall, startup, loop_wall, bag, malformed)

@@ -39,6 +39,11 @@ WIRING_TIMEOUT = 60.0      # s (wall): then for every endpoint of the graph (gra
 EXTERNAL_WAIT = 120.0      # s (wall): default --external-timeout, for a node the user starts by hand
 STARTUP_TIMEOUT_MAX = 3600.0  # s: the simulator's largest startup_timeout (the maximum it declares)
 LOCKSTEP_TIMEOUT = 120.0   # s (wall): the nodes' wall-clock timeouts in lockstep (see node_parameters)
+# s (wall): the graph left running after "mission complete" before it is stopped. The simulator is idle then
+# (the controller waits for a setpoint that never comes), but a last sample the recorder lost is sent again only
+# on its writer's next heartbeat (0.1 s, auv_bringup.dds_profile): stopped at once, the simulator took it with it
+# (a CI bag lacked its last /clock). At max-time and on a collision the simulator waits for the acknowledgements.
+COMPLETION_GRACE = 0.5
 
 
 def _set(tree: dict, dotted: str, value: Any) -> None:

@@ -54,7 +54,7 @@ class Progress:
     to_go: float = math.nan
     complete: bool = False
     messages: int = 0
-    first_odometry_wall: float | None = None
+    first_step_wall: float | None = None              # wall time of the first /clock
     heard: dict = field(default_factory=dict)         # node name -> wall time of its last heartbeat
     contacts: list = field(default_factory=list)      # the simulator's contact lines, in order
     malformed: dict = field(default_factory=dict)     # topic -> messages ignored as no stamped CDR (cdr_stamp)
@@ -71,9 +71,9 @@ class Monitor:
         diagnostics (external ones; graph.ANSWER_TOPICS)."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile
+        from rosgraph_msgs.msg import Clock
 
         from auv_bringup.message_types import message_class
         from auv_common import qos
@@ -86,10 +86,11 @@ class Monitor:
         self.executor.add_node(self.node)
         self.progress = Progress()
         self._start_pub = None
-        # one lockstep topic only (each subscription costs every node a delivery per step); which node
-        # answered which step comes from the diagnostics the sonar and the guidance publish per step
-        self.node.create_subscription(Odometry, interface.ODOMETRY, self._stamper(interface.ODOMETRY), qos.LOCKSTEP,
-                                      raw=True)
+        # one per-step topic only (each subscription costs its writer a delivery per step): /clock, which only
+        # the simulator publishes -- a foreign publisher's odometry, stamped ahead, moved the run's end as the
+        # launcher saw it, and its bag check then asked for steps that never were. Which node answered which
+        # step comes from the diagnostics the sonar and the guidance publish per step.
+        self.node.create_subscription(Clock, interface.CLOCK, self._stamper(interface.CLOCK), qos.CLOCK, raw=True)
         # deeper than its writers (50): at the composed runtime's rate, a launcher held up for a moment dropped
         # the oldest statuses from a 50-deep queue, a contact's among them (the run then said no contact)
         diagnostics = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=MONITOR_DIAGNOSTICS_DEPTH,
@@ -107,13 +108,13 @@ class Monitor:
                 p.malformed[topic] = p.malformed.get(topic, 0) + 1
                 return
             # progress is time moving forward: a stamp seen before (or a foreign publisher's) is not progress
-            if topic == self.interface.ODOMETRY and t > p.stamps.get(topic, -1):
+            if topic == self.interface.CLOCK and t > p.stamps.get(topic, -1):
                 p.progress_wall = time.monotonic()
                 p.time_s = t / NANOSECONDS
-                if p.first_odometry_wall is None:
-                    p.first_odometry_wall = p.progress_wall
+                if p.first_step_wall is None:
+                    p.first_step_wall = p.progress_wall
                 p.stamps[topic] = t
-            elif topic != self.interface.ODOMETRY:
+            elif topic != self.interface.CLOCK:
                 p.stamps[topic] = max(t, p.stamps.get(topic, -1))
             p.messages += 1
         return on_message
@@ -173,7 +174,7 @@ class Monitor:
         scans, "controller" only when its commands are followed (an external simulator or controller).
         """
         s = self.progress.stamps
-        t = s.get(self.interface.ODOMETRY, -1)
+        t = s.get(self.interface.CLOCK, -1)
         due = t - t % guidance_period_ns  # the latest guidance step
         if "sonar" in answers and due % scan_period_ns == 0 and s.get(answers["sonar"], -1) < due:
             return "sonar"
@@ -254,7 +255,7 @@ def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], a
         if silent:  # stopped, hung or stuck in a callback: no heartbeat, whether or not the loop goes on
             raise LaunchError(EXIT_FAILURE, f"node '{silent[0]}' stopped answering at t = {p.time_s:.2f} s "
                                             f"(no heartbeat for {silent[1]:.1f} s)")
-        if (p.first_odometry_wall is not None or plan.external) and \
+        if (p.first_step_wall is not None or plan.external) and \
                 time.monotonic() - max(p.progress_wall, started_time_wall) > stall_timeout:
             # alive but not answering: the oldest heartbeat, if it is late, else the missing answer
             late = monitor.silent_node(watched, started_time_wall, HEARTBEAT_LATE)
