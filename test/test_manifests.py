@@ -80,7 +80,7 @@ NOT_IMPORTED = {
     "auv_bringup": {
         key: "the recorder and the replayer import the graph's message types by name (message_types.message_class) "
              "and read their definitions from the ament index (bag_definitions)"
-        for key in ("geometry_msgs", "sensor_msgs")},
+        for key in ("geometry_msgs", "nav_msgs", "sensor_msgs")},
     "auv_sonar": {"rclpy": "its node is an rclpy Node through auv_common.node_main.PortNode, which it subclasses"},
 }
 
