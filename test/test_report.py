@@ -443,9 +443,14 @@ def test_publish_copies_the_report_and_refreshes_the_readme_block(bag, tmp_path)
     assert text.index("#### General verdicts") < text.index("#### Metrics (docs/design.md §11)") < text.index("![fig3]")
     plain = tmp_path / "plain.md"
     plain.write_text("no markers\n")
-    done = run_report(str(bag), "--out", str(tmp_path / "out2"), "--publish", str(tmp_path / "p2"),
-                      "--readme", str(plain))
-    assert done.returncode == 2 and "no <!-- report:start -->" in done.stderr
+    for readme_args in (["--publish", str(tmp_path / "p2"), "--readme", str(plain)],   # refused before any work
+                        ["--publish", str(tmp_path / "p2"), "--readme", str(tmp_path / "missing.md")],
+                        ["--readme", str(readme)]):                                    # and not ignored
+        done = run_report(str(bag), "--out", str(tmp_path / "out2"), *readme_args)
+        assert done.returncode == 2 and len(done.stderr.splitlines()) == 1, done.stderr
+        assert not (tmp_path / "out2").exists() and not (tmp_path / "p2").exists()
+    assert "no <!-- report:start -->" in run_report(str(bag), "--out", str(tmp_path / "out2"), "--publish",
+                                                    str(tmp_path / "p2"), "--readme", str(plain)).stderr
     done = run_report(str(bag), "--out", str(tmp_path / "out3"), "--publish", str(tmp_path / "p3"), "--no-figures")
     assert done.returncode == 2 and done.stderr == "auv-report: --publish needs the figures: leave out --no-figures\n"
     assert not (tmp_path / "out3").exists()

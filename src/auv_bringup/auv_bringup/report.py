@@ -28,7 +28,7 @@ from pathlib import Path
 from auv_bringup.bag_errors import BagError
 from auv_bringup.report_claims import evaluate_claims
 from auv_bringup.report_data import MissionData, load_mission
-from auv_bringup.report_markdown import figure_captions, publish, report_markdown
+from auv_bringup.report_markdown import figure_captions, publish, readme_problem, report_markdown
 from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.report_verdicts import collision_banner
 from auv_common.ament import ensure_own_prefix
@@ -95,6 +95,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.no_figures and args.publish:
         print("auv-report: --publish needs the figures: leave out --no-figures", file=sys.stderr)
+        return 2
+    if args.readme is not None and args.publish is None:
+        print("auv-report: --readme refreshes the block of a published report: add --publish DIR", file=sys.stderr)
+        return 2
+    problem = readme_problem(args.readme) if args.readme is not None else None
+    if problem:  # before any bag is read: a wrong README costs no report
+        print(f"auv-report: cannot publish: {problem}", file=sys.stderr)
         return 2
     from auv_bringup.scenario import ScenarioError, load_scenario
 

@@ -108,18 +108,32 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
     return "\n".join(lines)
 
 
+def readme_problem(readme: Path) -> str | None:
+    """Why the report block cannot go into ``readme`` (unreadable, or without both markers), or None: auv-report
+    asks before it reads a bag, and publish before it copies a file."""
+    try:
+        text = readme.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        return f"cannot read {readme} ({getattr(exc, 'strerror', None) or exc})"
+    if README_START not in text or README_END not in text:
+        return f"{readme} has no {README_START} … {README_END} block"
+    return None
+
+
 def publish(out: Path, target: Path, readme: Path | None) -> None:
-    """Copy report.md, metrics.json and the figures to ``target``; refresh the README's report block."""
+    """Copy report.md, metrics.json and the figures to ``target``; refresh the README's report block. ValueError,
+    with nothing copied, if the README cannot take the block."""
     import shutil
 
+    problem = readme_problem(readme) if readme is not None else None
+    if problem:
+        raise ValueError(problem)
     target.mkdir(parents=True, exist_ok=True)
     for name in PUBLISHED:
         shutil.copyfile(out / name, target / name)
     if readme is None:
         return
     text = readme.read_text(encoding="utf-8")
-    if README_START not in text or README_END not in text:
-        raise ValueError(f"{readme} has no {README_START} … {README_END} block")
     report = (out / "report.md").read_text(encoding="utf-8")
     head, *parts = re.split(r"^## ", report, flags=re.M)
     sections = {part.split("\n", 1)[0]: "#### " + part.strip() for part in parts}
