@@ -128,3 +128,23 @@ def test_a_four_or_five_step_mpc_horizon_cannot_keep_the_clearance(horizon):
     result = run_direct(two_leg_mission(**SHORT_HORIZON_CASES[horizon]), "mpc_smc", PARAMS_FILE,
                         [("guidance", "mpc.prediction_horizon", horizon)], stop_on_contact=False)
     assert result.min_hull_clearance >= REQUIRED
+
+
+# A defect found on 2026-12-20, outside the property test's range (its second obstacle is 30-45 m after the
+# turn): a sphere of r = 2 m 12 m after a turn of about 34°, beside the leg. With the default parameters every
+# method passes closer than half the safe distance, and LOS+SMC hits it 0.5 and 1 m off the leg (hull clearance
+# -0.28 and -0.03 m). The launcher says so (exit 3): not silent, but the avoidance does not hold. Strict: a
+# fix makes these pass, and the property test's range of obstacle positions should then grow to cover them.
+def obstacle_after_a_turn(off: float):
+    return parse_scenario({
+        "name": "after_the_turn", "surge_speed": 1.0, "acceptance_radius": 3.0, "safe_distance": SAFE_DISTANCE,
+        "max_time": 90.0, "start": {"position": [0.0, 0.0, 0.0], "pitch": 0.0, "yaw": 0.0},
+        "waypoints": [[6, 0, 0], [12, 4, 1], [32, 4, 1]], "obstacles": [{"center": [24, 4 + off, 1], "radius": 2}]})
+
+
+@pytest.mark.xfail(strict=True, reason="an obstacle 12 m after a turn: the avoidance does not keep half the safe "
+                                       "distance (a defect of 2026-12-20, LOS+SMC hits it)")
+@pytest.mark.parametrize("method, off", [("los_pid", 0.5), ("los_smc", 0.5), ("los_smc", 1.0), ("mpc_smc", 2.0)])
+def test_an_obstacle_just_after_a_turn_is_passed_with_half_the_safe_distance(method, off):
+    result = run_direct(obstacle_after_a_turn(off), method, PARAMS_FILE, stop_on_contact=False)
+    assert result.completed and result.min_hull_clearance >= REQUIRED
