@@ -421,7 +421,10 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     # and the run is the clean run, bit for bit
     assert counters["auv_sim/simulator"]["stale_commands"] == "0"
     if method == "mpc_smc":  # a second lockstep run, with faults: byte for byte the first, clean one
-        assert real_odometry(bag) == real_odometry(request.getfixturevalue("short_run"))
+        # the states, not their log times: a sample the recorder lost is sent again a heartbeat later and logged
+        # when it came (a CI run logged the odometry of 12.50 s at 12.76 s), while the loop went on
+        assert [data for _, data in real_odometry(bag)] == \
+            [data for _, data in real_odometry(request.getfixturevalue("short_run"))]
 
 
 def test_in_real_time_a_stopped_guidance_gives_the_safe_command_and_control_resumes_when_it_is_back(tmp_path):
