@@ -217,10 +217,11 @@ def bag_lacks_part(reader: BagReader, end_ns: int, plan) -> str | None:
 
 def bag_contacts(reader: BagReader) -> list[str]:
     """The contact lines of the /auv/contact markers of a bag, in order (each marker's text is its line)."""
-    from rclpy.serialization import deserialize_message
     from visualization_msgs.msg import Marker
 
-    return [deserialize_message(m.data, Marker).text for m in reader.messages([interface.CONTACT])]
+    from auv_bringup.cdr import decode
+
+    return [decode(m.data, Marker).text for m in reader.messages([interface.CONTACT])]
 
 
 def _print_summary(label: str, outcome: str, t_s: float, contacts: list[str], wall: float, startup: float,
