@@ -167,13 +167,13 @@ class _Decoder:
         from auv_bringup.cdr import decode
         from auv_bringup.message_types import message_class
 
-        self._deserialize = decode
+        self._decode = decode
         self._classes = {type_name: message_class(type_name) for type_name in set(NEEDED_TYPES.values())}
         self.failures = 0
 
     def __call__(self, type_name: str, data: bytes):
         try:
-            return self._deserialize(data, self._classes[type_name])
+            return self._decode(data, self._classes[type_name])
         except Exception:  # a message the middleware cannot decode is skipped and counted, not fatal
             self.failures += 1
             return None

@@ -140,8 +140,8 @@ class DirectRun:
                         self._note_status(action.payload, outcome)
                     handlers = self.subs.get(topic)
                     received = None
-                    # a message is built only for the bag or a port, and serialized only for the bag or the
-                    # rounding of the wire (a run without a bag serializes little more than the scans)
+                    # a message is built only for the bag or a port, and encoded only for the bag or the
+                    # rounding of the wire (a run without a bag encodes little more than the scans)
                     if topic in recorded or handlers:
                         msg = wire.message(action)
                         data = None
