@@ -105,7 +105,7 @@ controller:
     guidance_period: 0.1  # T, s, guidance period: odometry stamped on a multiple of it waits for the setpoint of that stamp
     setpoint_timeout: 2.0  # s (wall), longest wait for a due setpoint before the safe command
     diagnostics_period: 1.0  # s, simulation time between /diagnostics messages
-    # docs/design.md §8 (the paper's Table 2); (35) as written unless conditional_integration
+    # docs/design.md §8 (the paper's Table 2); (35) with anti-windup (§6), as written with conditional_integration: false
     smc:
       lambda1_decay: [1.0, 1.0, 1.0]  # c1, 1/s, decay rate of λ1 in the auxiliary system (34)
       lambda2_decay: [1.0, 1.0, 1.0]  # c2, 1/s, decay rate of λ2 in the auxiliary system (34)
@@ -113,7 +113,7 @@ controller:
       z3_gain: [0.5, 0.5, 0.5]  # c4, 1/s, sliding variable z3 = c4 z1 + z2 (35)
       reaching_gain: [1.0, 1.0, 1.0]  # c5, 1/s, feedback of z3 in the control law (36)
       attenuation: 0.2  # γ, disturbance attenuation level; (36) adds (1/(2γ²) + ½) z3
-      conditional_integration: false  # anti-windup: hold a channel's ∫(v_d − v_a) while its actuator saturates that way (false: (35) as written)
+      conditional_integration: true  # anti-windup: hold a channel's ∫(v_d − v_a) while its actuator saturates that way (false: (35) as written)
     # docs/design.md §8 (the paper's Table 2). The paper does not state the unit of n_p for these gains: with n_p in
     # rad/s and the trim n_0 ≈ 101.6 rad/s (docs/design.md §7) they work as given; the speed loop is soft but harmless.
     pid:

@@ -131,10 +131,12 @@ def test_a_four_or_five_step_mpc_horizon_cannot_keep_the_clearance(horizon):
 
 
 # A defect found on 2026-12-20, outside the property test's range (its second obstacle is 30-45 m after the
-# turn): a sphere of r = 2 m 12 m after a turn of about 34°, beside the leg. With the default parameters every
-# method passes closer than half the safe distance, and LOS+SMC hits it 0.5 and 1 m off the leg (hull clearance
-# -0.28 and -0.03 m). The launcher says so (exit 3): not silent, but the avoidance does not hold. Strict: a
-# fix makes these pass, and the property test's range of obstacle positions should then grow to cover them.
+# turn): a sphere of r = 2 m 12 m after a turn of about 34°, beside the leg. With the SMC as written every method
+# passed closer than half the safe distance and LOS+SMC hit it 0.5 and 1 m off the leg (hull clearance -0.28 and
+# -0.03 m). With the SMC's anti-windup on (the default since issue 16) MPC+SMC keeps 1.13-1.21 m at every offset,
+# LOS+SMC no longer touches it but keeps only 0.09-0.78 m, LOS+PID 0.72 m (0.5 off) and 0.91 m (1 m off). The
+# launcher would say so: not silent, but the avoidance does not hold for the LOS methods. Strict: a fix makes
+# these pass, and the property test's range of obstacle positions should then grow to cover them.
 def obstacle_after_a_turn(off: float):
     return parse_scenario({
         "name": "after_the_turn", "surge_speed": 1.0, "acceptance_radius": 3.0, "safe_distance": SAFE_DISTANCE,
@@ -142,9 +144,14 @@ def obstacle_after_a_turn(off: float):
         "waypoints": [[6, 0, 0], [12, 4, 1], [32, 4, 1]], "obstacles": [{"center": [24, 4 + off, 1], "radius": 2}]})
 
 
-@pytest.mark.xfail(strict=True, reason="an obstacle 12 m after a turn: the avoidance does not keep half the safe "
-                                       "distance (a defect of 2026-12-20, LOS+SMC hits it)")
-@pytest.mark.parametrize("method, off", [("los_pid", 0.5), ("los_smc", 0.5), ("los_smc", 1.0), ("mpc_smc", 2.0)])
+AFTER_THE_TURN_DEFECT = pytest.mark.xfail(strict=True, reason=(
+    "an obstacle 12 m after a turn: the LOS avoidance does not keep half the safe distance (a defect of 2026-12-20)"))
+
+
+@pytest.mark.parametrize("method, off", [pytest.param("los_pid", 0.5, marks=AFTER_THE_TURN_DEFECT),
+                                         pytest.param("los_smc", 0.5, marks=AFTER_THE_TURN_DEFECT),
+                                         pytest.param("los_smc", 2.0, marks=AFTER_THE_TURN_DEFECT),
+                                         ("mpc_smc", 2.0)])
 def test_an_obstacle_just_after_a_turn_is_passed_with_half_the_safe_distance(method, off):
     result = run_direct(obstacle_after_a_turn(off), method, PARAMS_FILE, stop_on_contact=False)
     assert result.completed and result.min_hull_clearance >= REQUIRED

@@ -33,6 +33,7 @@ NOMINAL = Remus100()
 FIN = NOMINAL.fin_limit
 CRUISE = VehicleState(surge=1.0).as_array()
 ZERO_RATE = (0.0, 0.0, 0.0)
+AS_WRITTEN = SmcGains(conditional_integration=False)  # the paper's (35), without our anti-windup (docs/design.md §6)
 
 
 class Loop:
@@ -130,9 +131,9 @@ def test_setpoint_rate_enters_as_feedforward_not_as_a_difference_of_setpoints():
 
 def test_startup_holds_pitch_and_yaw_demand_and_freezes_their_integrators():
     at_rest = VehicleState()
-    held = SlidingModeController(period=PERIOD)
+    held = SlidingModeController(AS_WRITTEN, period=PERIOD)  # as written, the saturated surge ∫ moves from the start
     out = held.step(at_rest, (1.0, 0.1, 0.2), (0.0, 1.0, 1.0))
-    reference = SlidingModeController(period=PERIOD).step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
+    reference = SlidingModeController(AS_WRITTEN, period=PERIOD).step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
     assert out.starting_up and out.commanded == reference.commanded
     for _ in range(50):
         held.step(VehicleState(surge=0.5, pitch_rate=0.01, yaw_rate=-0.02), (1.0, 0.1, 0.2), ZERO_RATE)
@@ -247,7 +248,7 @@ def test_smc_tracks_steps_in_surge_pitch_rate_and_yaw_rate(plant_scale):
 
 
 def test_smc_keeps_lambda_bounded_and_z1_small_while_the_rudder_saturates():
-    smc = SlidingModeController(period=PERIOD)
+    smc = SlidingModeController(AS_WRITTEN, period=PERIOD)  # the auxiliary system (34) of (35) as written
     loop = Loop(smc, x=CRUISE)
     loop.run(10.0, (1.0, 0.0, 0.0), ZERO_RATE)
     loop.run(10.0, (1.0, 0.0, 0.5), ZERO_RATE)    # about 2.4 × the full-rudder turn rate at 1 m/s
@@ -266,28 +267,42 @@ def test_smc_keeps_lambda_bounded_and_z1_small_while_the_rudder_saturates():
     assert np.max(np.abs(np.array(loop.lambdas)[-1])) < 1e-3
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "docs/design.md §6 as written: λ1 hides the wound-up ∫(v_d − v_a) during saturation and releases it afterwards; "
-    "after 10 s of r_d = 0.5 the rudder stays saturated ~17 s longer and r settles ~23 s after the drop"))
-def test_smc_recovers_from_rudder_saturation_within_five_seconds():
-    loop = Loop(SlidingModeController(period=PERIOD), x=CRUISE)
+AS_WRITTEN_WINDS_UP = pytest.mark.xfail(strict=True, reason=(
+    "docs/design.md §6: (35) as written winds up. λ1 hides the growing ∫(v_d − v_a) while an actuator saturates and "
+    "releases it afterwards: from rest u overshoots to ~1.45 m/s and the propeller is then cut to 0 for seconds; "
+    "after 10 s of r_d = 0.5 the rudder stays saturated ~17 s longer"))
+WIND_UP_CASES = [pytest.param(SmcGains(), id="default"), pytest.param(AS_WRITTEN, id="as-written",
+                                                                      marks=AS_WRITTEN_WINDS_UP)]
+
+
+@pytest.mark.parametrize("gains", WIND_UP_CASES)
+def test_smc_leaves_rudder_saturation_as_soon_as_the_demand_is_feasible(gains):
+    """After 10 s of an infeasible r_d = 0.5 the demand drops to 0.05: the rudder leaves its limit within 1 s and r
+    is within 2 % of r_d 15 s later. Measured with the default: off the limit at once; r undershoots to ~0.042
+    while λ1 gives back the deficit it took up (c1 = c2 = 1/s), within 2 % after ~10 s."""
+    loop = Loop(SlidingModeController(gains, period=PERIOD), x=CRUISE)
     loop.run(10.0, (1.0, 0.0, 0.5), ZERO_RATE)
-    loop.run(5.0, (1.0, 0.0, 0.05), ZERO_RATE)
-    assert abs(loop.x[R] - 0.05) < 0.0025
+    assert loop.saturation_fraction(9.0, 10.0)[2] == 1.0
+    loop.run(15.0, (1.0, 0.0, 0.05), ZERO_RATE)
+    assert loop.saturation_fraction(11.0, 25.0)[2] == 0.0
+    assert np.max(np.abs(loop.window(24.0, 25.0)[:, R] - 0.05)) < 0.001
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "docs/design.md §6 as written: from rest the propeller saturates for ~10 s while the surge ∫ winds up; "
-    "u overshoots to ~1.45 m/s and needs ~34 s to settle within 2 %"))
-def test_smc_accelerates_from_rest_with_less_than_ten_percent_overshoot():
-    loop = Loop(SlidingModeController(period=PERIOD)).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
-    assert np.max(np.array(loop.states)[:, U]) < 1.1
+@pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
+@pytest.mark.parametrize("gains", WIND_UP_CASES)
+def test_smc_accelerates_from_rest_without_wind_up(gains, plant_scale):
+    """Issue 16's start-up: u overshoots u_d by at most 5 %, and the propeller is never cut to 0 after t = 5 s
+    (as written it is, for seconds, once the hidden integral comes out), on the nominal and the uncertain plants."""
+    loop = Loop(SlidingModeController(gains, period=PERIOD), plant_scale).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    assert np.max(np.array(loop.states)[:, U]) <= 1.05
+    propeller = np.array([o.applied.propeller_speed for o in loop.outputs])
+    after_five_seconds = np.arange(len(propeller)) * DT >= 5.0
+    assert np.all(propeller[after_five_seconds] > 0.0)
 
 
 def test_conditional_integration_holds_a_channel_only_while_it_saturates_that_way():
     at_rest = VehicleState()
-    paper, held = SlidingModeController(period=PERIOD), SlidingModeController(SmcGains(conditional_integration=True),
-                                                                              period=PERIOD)
+    paper, held = SlidingModeController(AS_WRITTEN, period=PERIOD), SlidingModeController(period=PERIOD)
     for _ in range(50):  # from rest the propeller is at n_max and u_d − u > 0 would wind the surge ∫ up
         out = held.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
         paper.step(at_rest, (1.0, 0.0, 0.0), ZERO_RATE)
@@ -346,10 +361,10 @@ def test_smc_start_up_gate_opens_at_eight_tenths_of_the_surge_setpoint():
 @pytest.mark.parametrize("plant_scale", [1.0, 1.2, 0.8])
 def test_conditional_integration_cuts_the_startup_surge_overshoot(plant_scale):
     # the paper's law (the xfail test above): u overshoots ~45 % and needs ~34 s to settle within 2 %
-    paper = Loop(SlidingModeController(period=PERIOD), plant_scale).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
+    paper = Loop(SlidingModeController(AS_WRITTEN, period=PERIOD), plant_scale).run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
     assert np.max(np.array(paper.states)[:, U]) > 1.4
     # measured with conditional integration: ~1 % overshoot, inside 2 % after 8–12 s
-    loop = Loop(SlidingModeController(SmcGains(conditional_integration=True), period=PERIOD), plant_scale)
+    loop = Loop(SlidingModeController(period=PERIOD), plant_scale)  # the default: conditional integration
     loop.run(40.0, (1.0, 0.0, 0.0), ZERO_RATE)
     assert np.max(np.array(loop.states)[:, U]) < 1.03
     assert np.max(np.abs(loop.window(15.0, 40.0)[:, U] - 1.0)) < 0.02

@@ -47,11 +47,12 @@ STEP_NS, GUIDANCE_PERIOD_NS = 20_000_000, 100_000_000
 # boolean or a choice, and auv-launch's own flags. Each run is --max-time 3 on AHEAD; the switches batched
 # into one run do not interfere there (the start-up rule holds q_d = r_d = 0 until u >= 0.8 u_d, so every
 # run goes straight over those 3 s, whatever its laws):
-#   los_smc   --method los_smc, controller.reference_lag=true (not what --method gives LOS). The baseline
-#             of the effects below: sonar on, no resolution margin, the SMC without conditional integration.
-#             Also: values as rcl reads them (1e1, a mixed list) reach the nodes as checked.
+#   los_smc   --method los_smc, controller.reference_lag=true (not what --method gives LOS),
+#             controller.smc.conditional_integration=false (the paper's (35) as written). The baseline of the
+#             effects below: sonar on, no resolution margin. Also: values as rcl reads them (1e1, a mixed list)
+#             reach the nodes as checked.
 #   mpc_smc   --method mpc_smc, guidance.mpc.stability_constraint=false, guidance.avoidance.resolution_margin=true,
-#             controller.reference_lag=false, controller.smc.conditional_integration=true.
+#             controller.reference_lag=false; the SMC's conditional integration at its default (on).
 #   los_pid   --method los_pid, guidance.use_sonar=false, simulator.wait_for_start=false; run as the README
 #             writes it, .venv/bin/auv-launch from the repository root, without AMENT_PREFIX_PATH and without
 #             the venv on PATH. Also: its bag decodes with two independent readers.
@@ -62,12 +63,12 @@ STEP_NS, GUIDANCE_PERIOD_NS = 20_000_000, 100_000_000
 # one pairing that cannot run, the PID after the MPC, is refused before the start: below).
 RUNS = {
     "los_smc": ("--method", "los_smc", "--set", "controller.reference_lag=true",
+                "--set", "controller.smc.conditional_integration=false",
                 # read as rcl reads them (each equal to its default, so the baseline stays the baseline)
                 "--set", "guidance.mpc.stability_penalty=1e1", "--set", "controller.smc.lambda1_decay=[1, 1, 1.0]",
                 "--set", "simulator.integration_step=1e-2"),
     "mpc_smc": ("--method", "mpc_smc", "--set", "guidance.mpc.stability_constraint=false",
-                "--set", "guidance.avoidance.resolution_margin=true", "--set", "controller.reference_lag=false",
-                "--set", "controller.smc.conditional_integration=true"),
+                "--set", "guidance.avoidance.resolution_margin=true", "--set", "controller.reference_lag=false"),
     "los_pid": ("--method", "los_pid", "--set", "guidance.use_sonar=false", "--set", "simulator.wait_for_start=false"),
 }
 
@@ -238,7 +239,8 @@ def test_stability_constraint_false_is_never_evaluated(runs):
 
 
 def test_conditional_integration_holds_the_saturated_surge_integral(runs):
-    """The propeller saturates from rest; (35) as written winds the surge integral up, the switch holds it."""
+    """The propeller saturates from rest; (35) as written (the switch off) winds the surge integral up, the
+    default holds it."""
     def commanded_propeller(name: str) -> list[float]:
         return [m.velocity[0] for m in decoded(runs[name]["bag"], interface.ACTUATORS_COMMANDED)]
 

@@ -13,11 +13,12 @@ the sliding variables (35) and the control law (36),
 with τ_a = [n_p|n_p|, δ_s, δ_r], so n_p = sign(τ_a,1) √|τ_a,1|. Substituting (36) into (32) gives
 z3' = −(1/(2γ²) + ½ + c5) z3 − b_a: the model error b_a is the only thing that moves z3.
 
-Option ``conditional_integration`` (off by default: the paper's law as written): a channel's
-∫(v_d − v_a) holds while that channel's actuator is saturated and integrating would push it further
-out. As written, the auxiliary system only hides the wound-up integral in λ1 while the actuator
-saturates and releases it afterwards: from rest the propeller saturates for ~10 s and u overshoots by
-~45 %; with the option the overshoot is ~1 % (test_control_core).
+Option ``conditional_integration`` (on by default, our departure from (35); false: the paper's law as
+written): a channel's ∫(v_d − v_a) holds while that channel's actuator is saturated and integrating would
+push it further out. As written, the auxiliary system only hides the wound-up integral in λ1 while the
+actuator saturates and releases it afterwards: from rest the propeller saturates for ~8 s, u overshoots by
+~45 % and the propeller is then cut to 0 for seconds; with the option the overshoot is ~1 %
+(test_control_core).
 
 References: X. Yao et al., Sensors 20(3), 795, 2020, section 3.2; T. Prestero, MIT MS thesis, 2001.
 """
@@ -56,7 +57,7 @@ class SmcGains:
                                       minimum=1e-6, maximum=1e3)
     attenuation: float = spec(0.2, "γ", "", "disturbance attenuation level; (36) adds (1/(2γ²) + ½) z3",
                               minimum=1e-3, maximum=1e3)
-    conditional_integration: bool = spec(False, "", "", "anti-windup: hold a channel's ∫(v_d − v_a) while its "
+    conditional_integration: bool = spec(True, "", "", "anti-windup: hold a channel's ∫(v_d − v_a) while its "
                                          "actuator saturates that way (false: (35) as written)")
 
     def __post_init__(self) -> None:
