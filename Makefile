@@ -41,9 +41,10 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 		from auv_guidance.mpc import ModelPredictiveGuidance; ModelPredictiveGuidance().warm_up()'
 	touch $@
 
-# the paper scenario through the node graph, one bag per method, and two variants of MPC+SMC: without the
-# reference lag (the paper's plain variant) and with the SMC's (35) as written, without our anti-windup (it
-# shows the wind-up the default avoids); kept on this host unless the caller chose otherwise
+# the paper scenario through the node graph, one bag per method, and three variants of MPC+SMC: without the
+# reference lag (the paper's plain variant), with the SMC's (35) as written, without our anti-windup (it shows
+# the wind-up the default avoids), and with the MPC tuned to capture a leg without overshoot
+# (config/sets/mpc_damped.yaml); kept on this host unless the caller chose otherwise
 LAUNCH := $(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/auv-launch \
 	--scenario config/scenarios/paper.yaml --params config/params.yaml
 
@@ -59,8 +60,10 @@ run: setup
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
 	$(LAUNCH) --method mpc_smc --set controller.smc.conditional_integration=false \
 		--bag runs/paper-mpc_smc_as_written.mcap || { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	$(LAUNCH) --method mpc_smc --set-file config/sets/mpc_damped.yaml --bag runs/paper-mpc_smc_damped.mcap \
+		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
 	$(RUN_ENV) $(VENV)/bin/auv-report runs/paper-los_pid.mcap runs/paper-los_smc.mcap runs/paper-mpc_smc.mcap \
-		runs/paper-mpc_smc_plain.mcap runs/paper-mpc_smc_as_written.mcap \
+		runs/paper-mpc_smc_plain.mcap runs/paper-mpc_smc_as_written.mcap runs/paper-mpc_smc_damped.mcap \
 		--out runs/report --publish docs/report --readme README.md \
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
 	exit $$status

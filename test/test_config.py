@@ -143,3 +143,32 @@ def test_rclpy_still_offers_no_public_route_to_the_params_file_values(tmp_path):
             Node("probe", context=context, automatically_declare_parameters_from_overrides=True)
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_a_named_parameter_set_is_applied_as_its_set_entries_and_checked_as_they_are(tmp_path):
+    """config/sets/*.yaml (auv-launch --set-file): each entry is a --set, checked by the node that declares it."""
+    from pathlib import Path
+
+    from auv_bringup.direct import node_settings
+    from auv_bringup.launch_config import LaunchError, load_parameter_set
+    from auv_bringup.scenario import load_scenario
+
+    scenario = load_scenario(PAPER_SCENARIO)
+    for path in sorted(Path(PARAMS_FILE).parent.glob("sets/*.yaml")):
+        entries = load_parameter_set(path)
+        settings = node_settings(scenario, "mpc_smc", PARAMS_FILE, [entry[:3] for entry in entries])
+        checked = {f"{field.name}": value for group in settings["guidance"] for field, value in
+                   zip(dataclasses.fields(group), dataclasses.astuple(group), strict=True)}
+        for node, name, value, _ in entries:
+            if node == "guidance" and name.startswith("mpc."):
+                assert checked[name.removeprefix("mpc.")] == value, (path.name, name)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("guidance.mpc.prediction_horizont: 20\n")
+    with pytest.raises(ConfigurationError, match="prediction_horizont"):
+        node_settings(scenario, "mpc_smc", PARAMS_FILE, [entry[:3] for entry in load_parameter_set(bad)])
+    bad.write_text("- guidance.mpc.prediction_horizon\n")
+    with pytest.raises(LaunchError, match="bad.yaml: a parameter set is a mapping"):
+        load_parameter_set(bad)
+    bad.write_text("horizon: 20\n")
+    with pytest.raises(LaunchError, match="expected NODE.PARAMETER"):
+        load_parameter_set(bad)

@@ -338,7 +338,8 @@ def claim_results(**overrides) -> dict[str, dict]:
 
 def test_claims_reproduced_when_the_numbers_agree_with_the_paper():
     claims = evaluate_claims(claim_results())
-    assert [c.verdict for c in claims] == ["reproduced"] * 5
+    # the first five; the further six (test_report_fidelity) have no metrics here
+    assert [c.verdict for c in claims] == ["reproduced"] * 5 + ["not evaluated"] * 6
     assert "−38 % vs los_pid" in claims[0].ours.replace("-", "−")
 
 

@@ -90,6 +90,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--max-time", type=float, metavar="S", help="stop at this simulation time (s)")
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAMETER=VALUE",
                         help="override one node parameter (repeatable)")
+    parser.add_argument("--set-file", action="append", default=[], type=Path, metavar="FILE",
+                        help="a named parameter set, a YAML mapping of NODE.PARAMETER: VALUE (config/sets/); "
+                             "applied before --set (repeatable)")
     parser.add_argument("--on-contact", choices=("stop", "continue"), default="stop",
                         help="when the hull touches an obstacle: stop the run (exit 3), or go on and count the "
                              "contacts (exit 3 at the end all the same: a collision is a failed mission)")

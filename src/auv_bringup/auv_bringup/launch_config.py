@@ -255,6 +255,21 @@ def parse_override(text: str) -> tuple[str, str, Any]:
         raise LaunchError(EXIT_USAGE, f"--set {text!r}: the value is not YAML") from None
 
 
+def load_parameter_set(path: Path) -> list[tuple[str, str, Any, str]]:
+    """``--set-file FILE``: a named parameter set (config/sets/), a mapping of ``NODE.PARAMETER: VALUE``; each entry
+    as ``--set NODE.PARAMETER=VALUE`` would give it, with the text that names it in an error."""
+    data = _read_yaml(path, f"--set-file {path}")
+    if not isinstance(data, dict) or not data:
+        raise LaunchError(EXIT_USAGE, f"{path.name}: a parameter set is a mapping of NODE.PARAMETER: VALUE")
+    entries = []
+    for key, value in data.items():
+        node, dot, name = str(key).partition(".")
+        if not dot or not name:
+            raise LaunchError(EXIT_USAGE, f"{path.name}: {key!r}: expected NODE.PARAMETER")
+        entries.append((node, name, value, f"{path.name}: {key}"))
+    return entries
+
+
 def _read_yaml(path: Path, label: str) -> Any:
     """The YAML document in ``path``; LaunchError (exit 2): ``label`` cannot be read, or the line that is not YAML."""
     try:
@@ -334,8 +349,11 @@ def plan_run(args: argparse.Namespace) -> Plan:
     external = frozenset(args.external)
     max_time = args.max_time or scenario.max_time
     bag = args.bag or Path("runs") / f"{scenario.name}-{args.method}.mcap"
-    overrides = [("simulator", "contact_action", args.on_contact)] + [parse_override(text) for text in args.set]
-    texts = [f"--on-contact {args.on_contact}"] + list(args.set)
+    # a parameter set first, so that a --set beside it wins
+    named = [entry for path in args.set_file for entry in load_parameter_set(path)]
+    overrides = ([("simulator", "contact_action", args.on_contact)] + [entry[:3] for entry in named]
+                 + [parse_override(text) for text in args.set])
+    texts = [f"--on-contact {args.on_contact}"] + [entry[3] for entry in named] + list(args.set)
     params = node_parameters(scenario, base, vehicle, args.method, bag.resolve(), args.realtime or 0.0, max_time,
                              overrides)
     sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, texts, strict=True)],

@@ -28,6 +28,7 @@ from pathlib import Path
 from auv_bringup.bag_errors import BagError
 from auv_bringup.report_claims import evaluate_claims
 from auv_bringup.report_data import MissionData, load_mission
+from auv_bringup.report_fidelity import fidelity_tables
 from auv_bringup.report_markdown import figure_captions, publish, readme_problem, report_markdown
 from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.report_verdicts import collision_banner
@@ -39,6 +40,10 @@ PAPER_SCENARIO = Path("config/scenarios/paper.yaml")  # as auv-launch's --params
 def _json_ready(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
+    if isinstance(value, list):
+        return [_json_ready(item) for item in value]
+    if isinstance(value, dict):
+        return {key: _json_ready(item) for key, item in value.items()}
     return value
 
 
@@ -50,7 +55,8 @@ def write_report(missions: Sequence[MissionData], out: Path, notices: Sequence[s
     ``paper``: the paper's :class:`~auv_bringup.scenario.Scenario`; only the bags of that scenario are judged
     against the paper's claims (None: none is, ``paper_note`` says why)."""
     out.mkdir(parents=True, exist_ok=True)
-    results = {m.name: {k: _json_ready(v) for k, v in {**metrics(m), **run_facts(m, paper, paper_note)}.items()}
+    results = {m.name: {k: _json_ready(v) for k, v in {**metrics(m), **run_facts(m, paper, paper_note),
+                                                        **fidelity_tables(m)}.items()}
                for m in missions}
     (out / "metrics.json").write_text(json.dumps(results, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     if figures:

@@ -144,4 +144,8 @@ def evaluate_claims(results: dict[str, dict]) -> list[Claim]:
         verdict = "reproduced" if p99 < GUIDANCE_BUDGET_MS else "partly" if median < GUIDANCE_BUDGET_MS \
             else "not reproduced"
         claims.append(Claim(text, paper, f"median {median:.2f} ms, p99 {p99:.2f} ms", verdict))
-    return claims
+    # 6-11: the claims beside Figs. 4 and 6, on the metrics of auv_bringup.report_fidelity (a module that builds
+    # on this one's Claim and method_bags)
+    from auv_bringup.report_claims_further import further_claims
+
+    return claims + further_claims(results)

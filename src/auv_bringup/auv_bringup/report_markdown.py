@@ -6,6 +6,7 @@ Text only, from the runs' metrics (metrics.json), the claims and the figures' ca
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -28,6 +29,10 @@ FIGURES = {
 TRACKING_METRICS = ("cross_track_rms_m", "vertical_rms_m", "max_cross_track_m", "max_vertical_m")
 TRACKED_FRACTION = "tracked_fraction"
 README_START, README_END = "<!-- report:start -->", "<!-- report:end -->"
+# the per-switch and per-leg lists of metrics.json (auv_bringup.report_fidelity): tables of their own in report.md,
+# not in the README's block
+TABLES = ("leg_switches", "leg_steady_states")
+TABLE_SECTIONS = ("Leg switches", "Steady state per leg")
 PUBLISHED = ("report.md", "metrics.json", "fig3.png", "fig4.png", "fig5.png", "fig6.png")
 
 
@@ -66,7 +71,8 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
     names = list(results)
     paper = [n for n in names if results[n].get("scenario") == "paper"]
     other = [n for n in names if n not in paper]
-    keys = [key for key in dict.fromkeys(key for r in results.values() for key in r) if key not in FACTS]
+    keys = [key for key in dict.fromkeys(key for r in results.values() for key in r)
+            if key not in FACTS and key not in TABLES]
     lines = ["# auv-pathfollow report", ""]
     banners = [b for b in (verdicts.collision_banner(n, results[n]) for n in names) if b]
     for banner in banners:  # each its own quote: one after another, they would run into one paragraph
@@ -91,6 +97,7 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
         if other:
             lines += ["", "Judged on " + ", ".join(f"`{n}`" for n in paper) + " only: the other runs are not of "
                       "the paper's scenario (see the general verdicts)."]
+        lines += _fidelity_tables(results, paper)
     if other:
         lines += ["", "## General verdicts", "",
                   "Not of the paper's scenario (its waypoints, obstacles and safe distance), so the paper's claims "
@@ -106,6 +113,48 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
     for name, caption in captions.items():
         lines += [f"### {caption}", "", f"![{name}]({name}.png)", ""]
     return "\n".join(lines)
+
+
+def _number(value, digits: int = 3) -> str:
+    return "—" if value is None else f"{value:.{digits}g}"
+
+
+def _fidelity_tables(results: dict[str, dict], names: Sequence[str]) -> list[str]:
+    """The leg switches and the legs' steady states of the paper-scenario runs ``names`` (docs/design.md §11)."""
+    from auv_bringup.report_fidelity import CAPTURED_ERROR, STEADY_WINDOW, SWITCH_WINDOW
+
+    switches = [(n, row) for n in names for row in results[n].get("leg_switches") or ()]
+    legs = [(n, row) for n in names for row in results[n].get("leg_steady_states") or ()]
+    lines = []
+    if switches:
+        lines += ["", f"## {TABLE_SECTIONS[0]}", "",
+                  f"Each switch to a new leg: the errors to close, how far each went past the new leg (— : it "
+                  f"started within {CAPTURED_ERROR:g} m), the time until |y_e| and |z_e| stayed below "
+                  f"{CAPTURED_ERROR:g} m (— : never, or avoiding), the RMS of y_e over the {SWITCH_WINDOW:g} s after "
+                  f"the switch; a switch during avoidance is not measured.", "",
+                  "| run | t (s) | leg | y_e at switch (m) | z_e at switch (m) | overshoot y_e (m) | overshoot z_e (m) "
+                  "| capture (s) | y_e RMS (m) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for n, row in switches:
+            if row["avoiding"] and row["cross_track_rms"] is None:
+                lines.append(f"| {n} | {row['time']:.1f} | {row['leg']} | avoiding | | | | | |")
+                continue
+            lines.append(f"| {n} | {row['time']:.1f} | {row['leg']} | {_number(row['initial_cross_track'])} | "
+                         f"{_number(row['initial_vertical'])} | {_number(row['cross_overshoot'])} | "
+                         f"{_number(row['vertical_overshoot'])} | {_number(row['capture_time'])} | "
+                         f"{_number(row['cross_track_rms'])}" + (" (avoiding)" if row["avoiding"] else "") + " |")
+    if legs:
+        lines += ["", f"## {TABLE_SECTIONS[1]}", "",
+                  f"Each leg's last {STEADY_WINDOW:g} s (avoidance left out): the mean errors and velocities; "
+                  f"settled: those seconds lie in the tracking windows and the errors stay below "
+                  f"{CAPTURED_ERROR:g} m (docs/design.md §11 explains the depth bias on the inclined legs).", "",
+                  "| run | leg | slope (°) | mean y_e (m) | mean z_e (m) | mean v (m/s) | mean w (m/s) | settled |",
+                  "|---|---:|---:|---:|---:|---:|---:|---|"]
+        for n, row in legs:
+            slope = row["path_slope"]
+            lines.append(f"| {n} | {row['leg']} | {'—' if slope is None else f'{math.degrees(slope):.1f}'} | "
+                         f"{row['mean_cross_track']:+.3f} | {row['mean_vertical']:+.3f} | {row['mean_sway']:+.4f} | "
+                         f"{row['mean_heave']:+.4f} | {'yes' if row['settled'] else 'no'} |")
+    return lines
 
 
 def readme_problem(readme: Path) -> str | None:
@@ -143,7 +192,7 @@ def publish(out: Path, target: Path, readme: Path | None) -> None:
     relative = os.path.relpath(target, readme.parent)
     figures = "\n\n".join(f"![{name}]({relative}/{name}.png)" for name in FIGURES)
     # the verdicts first, then the metrics, then the figures
-    chosen = [text for title, text in sections.items() if title not in ("Metrics", "Figures")]
+    chosen = [text for title, text in sections.items() if title not in ("Metrics", "Figures", *TABLE_SECTIONS)]
     chosen += [sections[title] for title in ("Metrics",) if title in sections]
     body = "\n\n".join(([banners] if banners else []) + chosen + [figures])
     block = (f"{README_START}\n_Written by `make run` (auv-report); the full report is "

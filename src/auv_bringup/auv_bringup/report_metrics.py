@@ -225,6 +225,10 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
     for index in range(len(data.obstacles)):
         peaks = [peak for _, _, peak, nearest in episodes if nearest == index]
         result[f"obstacle_{index + 1}_penalty_m"] = max(peaks, key=abs) if peaks else None
+    # the metrics of the paper's further claims (docs/design.md §11), a module of their own that builds on this one
+    from auv_bringup.report_fidelity import fidelity_metrics
+
+    result.update(fidelity_metrics(data))
     return result
 
 
