@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -142,3 +143,21 @@ def test_the_reports_claims_on_these_runs(paper):
     assert verdicts["obstacle penalty y_ed: ≈ +5 m at obstacle 1, ≈ −1 m at obstacle 2"] == "reproduced"
     # the cut is larger than the paper's, so "about 40 %" holds only partly
     assert verdicts["MPC+SMC cuts the rudder MSE against both LOS methods"] in ("reproduced", "partly")
+
+
+@pytest.mark.parametrize("method", ("los_smc", "mpc_smc"))
+def test_the_smc_starts_the_paper_mission_without_wind_up(runs, method):
+    """Issue 16: with the default anti-windup, u overshoots u_d = 1 m/s by at most 5 % and the propeller is never
+    cut to 0 after t = 5 s (with (35) as written: 1.44 and 1.38 m/s, and 0 rad/s for 4-5.5 s from t ≈ 20 s)."""
+    data = runs[method][0].mission_data(method)
+    assert data.velocity[:, 0].max() <= 1.05
+    assert np.all(data.actuators[data.t > 5.0, 0] > 0.0)
+
+
+def test_every_further_claim_is_evaluated_on_these_runs(paper):
+    """The claims beside Figs. 4 and 6 (docs/design.md §11) all get a verdict from these runs; the angular rates of
+    MPC+SMC stay inside the MPC's bounds, which the QP imposes on q_d, r_d and the lag carries to q, r."""
+    claims = evaluate_claims(paper)
+    assert len(claims) == 11 and all(c.verdict != "not evaluated" for c in claims), [
+        (c.claim, c.ours) for c in claims if c.verdict == "not evaluated"]
+    assert paper["paper-mpc_smc"]["rate_bound_excess_fraction"] == 0.0

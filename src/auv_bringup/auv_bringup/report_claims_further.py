@@ -120,7 +120,8 @@ def further_claims(results: dict[str, dict]) -> list[Claim]:
     # 11. steady state
     text = "all tracking errors converge to zero on each straight path"
     paper = "y_e, z_e → 0 on every leg (Fig. 4)"
-    settled = {name: r for name, r in results.items() if r.get("settled_legs")}
+    # the paper's three methods (a variant's tuning is not the paper's law)
+    settled = {bag: results[bag] for bag in bags.values() if results[bag].get("settled_legs")}
     if not settled:
         claims.append(Claim(text, paper, "no leg was captured before its last seconds", "not evaluated"))
     else:
@@ -130,8 +131,11 @@ def further_claims(results: dict[str, dict]) -> list[Claim]:
                 + "; ".join(f"{name}: {fmt(r['steady_cross_track_max_m'])} m, {fmt(r['steady_vertical_max_m'])} m "
                             f"({r['settled_legs']} legs)" for name, r in settled.items()))
         if not all(vertical_ok):
-            ours += (" — z_e settles off zero on the inclined legs: the paper's law leaves a bias of about Δθ·w/u "
-                     "(docs/design.md §11)")
+            ours += (" — z_e settles off zero on the inclined legs: the paper's law leaves a bias of Δθ·w/u (LOS), "
+                     "5.3 m·w/u (MPC) (docs/design.md §11)")
+        if not all(cross_ok):
+            ours += (" — y_e is still decaying from the turn at the start of the paper's 60 m legs; it has no "
+                     "steady bias (docs/design.md §11)")
         verdict = "reproduced" if all(cross_ok) and all(vertical_ok) else "partly" if any(cross_ok + vertical_ok) \
             else "not reproduced"
         claims.append(Claim(text, paper, ours, verdict))
