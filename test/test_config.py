@@ -172,3 +172,21 @@ def test_a_named_parameter_set_is_applied_as_its_set_entries_and_checked_as_they
     bad.write_text("horizon: 20\n")
     with pytest.raises(LaunchError, match="expected NODE.PARAMETER"):
         load_parameter_set(bad)
+
+
+def test_auv_launch_applies_a_parameter_set_before_the_sets_beside_it_and_names_a_bad_entry(tmp_path):
+    from pathlib import Path
+
+    from auv_bringup.launch import _arguments
+    from auv_bringup.launch_config import LaunchError, plan_run
+
+    damped = Path(PARAMS_FILE).parent / "sets" / "mpc_damped.yaml"
+    common = ["--scenario", str(PAPER_SCENARIO), "--params", str(PARAMS_FILE), "--vehicle", str(VEHICLE_FILE),
+              "--bag", str(tmp_path / "run.mcap"), "--set-file", str(damped)]
+    mpc = plan_run(_arguments(common + ["--set", "guidance.mpc.prediction_horizon=12"])).params["guidance"]["mpc"]
+    assert mpc["prediction_horizon"] == 12                                 # the --set wins
+    assert mpc["state_weights"] == [2.0, 2.0, 6.0, 6.0, 1.0, 1.0] and mpc["input_weights"] == [10.0, 10.0]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("guidance.mpc.prediction_horizon: -3\n")
+    with pytest.raises(LaunchError, match="bad.yaml: guidance.mpc.prediction_horizon"):
+        plan_run(_arguments(common[:-1] + [str(bad)]))

@@ -35,9 +35,10 @@ from auv_bringup.bag_writer import BagWriter
 from auv_bringup.report_claims import evaluate_claims, method_bags
 from auv_bringup.report_data import MissionData, load_mission, missing_steps
 from auv_bringup.report_markdown import figure_caption, figure_captions, report_markdown
-from auv_bringup.report_metrics import FACTS, metrics, run_facts, tracking_mask
+from auv_bringup.report_metrics import FACTS, metrics, run_facts
 from auv_bringup.report_settings import DEFAULT_RATE_BOUNDS
 from auv_bringup.report_verdicts import SCENARIO_TOLERANCE, scenario_mismatch
+from auv_bringup.report_windows import tracking_mask
 from auv_bringup.scenario import load_scenario, load_yaml
 from auv_common import interface, qos
 from auv_common.messages import (

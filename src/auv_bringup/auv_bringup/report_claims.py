@@ -11,47 +11,16 @@ Autonomous Underwater Vehicle*, Sensors 20(3), 795, 2020, section 4 (Figs. 3-6, 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
 
+from auv_bringup.report_claim import METHODS, Claim, fmt, method_bags
+from auv_bringup.report_claims_further import further_claims
 from auv_bringup.report_metrics import CONVERGED_ERROR, CONVERGENCE_WINDOW
 
-METHODS = ("los_pid", "los_smc", "mpc_smc")
 RUDDER_MSE_CUT = 0.40          # the paper: MPC+SMC cuts the rudder MSE by about 40 % against both LOS methods
 RUDDER_MSE_CUT_TOLERANCE = 0.15  # "about": 25 %-55 % reproduces it; a cut outside that only partly
 OBSTACLE_PENALTIES = (5.0, -1.0)  # m, the paper's y_ed at obstacles 1 and 2
 OBSTACLE_PENALTY_TOLERANCE = (1.5, 1.0)  # m; the sign must match too
 GUIDANCE_BUDGET_MS = 10.0
-
-
-@dataclass(frozen=True)
-class Claim:
-    claim: str
-    paper: str
-    ours: str
-    verdict: str  # "reproduced", "partly", "not reproduced", "not evaluated"
-
-
-def method_bags(names: Sequence[str]) -> dict[str, str]:
-    """{method: bag name} from the stems: one ending in the method's name is preferred, else the first containing it."""
-    result = {}
-    for method in METHODS:
-        candidates = [name for name in names if method in name]
-        ending = [name for name in candidates if name.endswith(method)]
-        if ending or candidates:
-            result[method] = (ending or candidates)[0]
-    return result
-
-
-def fmt(value, digits: int = 3, unit: str = "") -> str:
-    """A metric as the report prints it: — for none, yes/no, an int as it is, a float to ``digits`` digits."""
-    if value is None:
-        return "—"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return f"{value}{unit}"
-    return f"{value:.{digits}g}{unit}"
 
 
 def evaluate_claims(results: dict[str, dict]) -> list[Claim]:
@@ -144,8 +113,5 @@ def evaluate_claims(results: dict[str, dict]) -> list[Claim]:
         verdict = "reproduced" if p99 < GUIDANCE_BUDGET_MS else "partly" if median < GUIDANCE_BUDGET_MS \
             else "not reproduced"
         claims.append(Claim(text, paper, f"median {median:.2f} ms, p99 {p99:.2f} ms", verdict))
-    # 6-11: the claims beside Figs. 4 and 6, on the metrics of auv_bringup.report_fidelity (a module that builds
-    # on this one's Claim and method_bags)
-    from auv_bringup.report_claims_further import further_claims
-
+    # 6-11: the claims beside Figs. 4 and 6, on the metrics of auv_bringup.report_fidelity
     return claims + further_claims(results)

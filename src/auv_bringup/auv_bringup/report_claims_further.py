@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from auv_bringup.report_claims import Claim, fmt, method_bags
+from auv_bringup.report_claim import Claim, fmt, method_bags
 from auv_bringup.report_fidelity import CAPTURED_ERROR, STEADY_WINDOW, SWITCH_WINDOW
 
 SMALL_VELOCITY = 0.1    # m/s, "small" sway and heave: a tenth of the paper's u_d = 1 m/s (a drift angle of ~6°)

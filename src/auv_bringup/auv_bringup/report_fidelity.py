@@ -5,7 +5,7 @@ error of each leg. Pure functions of a :class:`~auv_bringup.report_data.MissionD
 :mod:`auv_bringup.report_metrics`.
 
 Every window is in simulation time on the controller's 0.02 s grid; the start-up (the first
-:data:`~auv_bringup.report_metrics.SETTLING_TIME`) is left out of the whole-mission figures, avoidance (y_ed ≠ 0)
+:data:`~auv_bringup.report_windows.SETTLING_TIME`) is left out of the whole-mission figures, avoidance (y_ed ≠ 0)
 out of those that measure the errors against the leg.
 """
 
@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from auv_bringup.report_data import MissionData, in_mission
-from auv_bringup.report_metrics import SETTLING_TIME, leg_switch_times, tracking_windows
+from auv_bringup.report_windows import SETTLING_TIME, leg_switch_times, tracking_windows
 
 CAPTURED_ERROR = 0.5     # m, a new leg is captured once |y_e| and |z_e| stay below this until the next switch
 SWITCH_WINDOW = 20.0     # s, after a switch: the window of the switch's cross-track RMS (the tracking metrics'

@@ -15,8 +15,9 @@ from pathlib import Path
 from auv_bringup import report_verdicts as verdicts
 from auv_bringup.report_claims import Claim, fmt
 from auv_bringup.report_data import MissionData, distinct_fin_limits, distinct_obstacles
-from auv_bringup.report_metrics import FACTS, SETTLING_TIME
+from auv_bringup.report_metrics import FACTS
 from auv_bringup.report_settings import fin_limit_text
+from auv_bringup.report_windows import SETTLING_TIME
 
 FIGURES = {
     "fig3": "Fig. 3: the path in 3-D, its horizontal projection, {closeups}, its vertical projection",

@@ -15,11 +15,11 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from auv_bringup.report_data import MissionData, Obstacle, in_mission
+from auv_bringup.report_fidelity import fidelity_metrics
 from auv_bringup.report_verdicts import scenario_mismatch
+from auv_bringup.report_windows import SETTLING_TIME, tracking_mask, tracking_windows
 from auv_model.hull import HullSettings
 
-SETTLING_TIME = 20.0          # s, excluded at the start, after each leg switch and after each release
-                              # (docs/design.md §11)
 CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WINDOW of a leg for "converged"
 CONVERGENCE_WINDOW = 2.0      # s
 
@@ -64,47 +64,6 @@ def hull_clearance(position: np.ndarray, attitude: np.ndarray, obstacles: Sequen
     finite = np.all(np.isfinite(position), axis=1) & np.all(np.isfinite(attitude), axis=1)
     out[finite] = capsule.clearances_along(position[finite], attitude[finite, 0], attitude[finite, 1]).min(axis=1)
     return out
-
-
-def _after(t: np.ndarray, events: np.ndarray, span: float) -> np.ndarray:
-    """Samples within ``span`` seconds after any of the event times (event ≤ t < event + span)."""
-    mask = np.zeros(t.size, dtype=bool)
-    for event in events:
-        mask |= (t >= event) & (t < event + span)
-    return mask
-
-
-def leg_switch_times(data: MissionData) -> np.ndarray:
-    """Times at which the active leg changed (s)."""
-    valid = data.leg >= 0
-    change = np.zeros(data.t.size, dtype=bool)
-    change[1:] = valid[1:] & valid[:-1] & (data.leg[1:] != data.leg[:-1])
-    return data.t[change]
-
-
-def release_times(data: MissionData) -> np.ndarray:
-    """Times at which an avoidance ended (y_ed became zero again) (s)."""
-    avoiding = np.nan_to_num(data.cross_offset) != 0.0
-    release = np.zeros(data.t.size, dtype=bool)
-    release[1:] = avoiding[:-1] & ~avoiding[1:]
-    return data.t[release]
-
-
-def tracking_windows(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
-    """The samples the exclusion windows of docs/design.md §11 leave: in the mission, after the first ``settling_time``,
-    not within ``settling_time`` after a leg switch or a release, not avoiding."""
-    t = data.t
-    mask = in_mission(data) & (t >= settling_time)
-    mask &= ~_after(t, leg_switch_times(data), settling_time)
-    mask &= ~_after(t, release_times(data), settling_time)
-    mask &= np.nan_to_num(data.cross_offset) == 0.0
-    return mask
-
-
-def tracking_mask(data: MissionData, settling_time: float = SETTLING_TIME) -> np.ndarray:
-    """The samples on which tracking is measured (docs/design.md §11): those of :func:`tracking_windows`
-    with finite errors."""
-    return tracking_windows(data, settling_time) & np.all(np.isfinite(data.path_error[:, 1:3]), axis=1)
 
 
 def avoidance_episodes(data: MissionData) -> list[tuple[float, float, float, int]]:
@@ -225,10 +184,7 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
     for index in range(len(data.obstacles)):
         peaks = [peak for _, _, peak, nearest in episodes if nearest == index]
         result[f"obstacle_{index + 1}_penalty_m"] = max(peaks, key=abs) if peaks else None
-    # the metrics of the paper's further claims (docs/design.md §11), a module of their own that builds on this one
-    from auv_bringup.report_fidelity import fidelity_metrics
-
-    result.update(fidelity_metrics(data))
+    result.update(fidelity_metrics(data))  # the metrics of the paper's further claims (docs/design.md §11)
     return result
 
 
