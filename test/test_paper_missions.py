@@ -20,6 +20,7 @@ The guidance's step time is a speed figure and lives in bench/, not here.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -161,3 +162,16 @@ def test_every_further_claim_is_evaluated_on_these_runs(paper):
     assert len(claims) == 11 and all(c.verdict != "not evaluated" for c in claims), [
         (c.claim, c.ours) for c in claims if c.verdict == "not evaluated"]
     assert paper["paper-mpc_smc"]["rate_bound_excess_fraction"] == 0.0
+
+
+def test_these_runs_give_the_published_report_to_the_last_bit(paper):
+    """docs/report/metrics.json (make run, the process graph) is what these direct runs give, every metric but the
+    guidance's wall-clock step times: a change that moves a number of the paper mission must republish the report
+    (make run) and say why in its note. Issue 17's no-current runs are held to it bit for bit."""
+    published = json.loads((Path(__file__).resolve().parents[1] / "docs" / "report" / "metrics.json").read_text())
+    for name, ours in paper.items():
+        theirs = published[name]
+        moved = {key: (theirs.get(key), value) for key, value in ours.items()
+                 if "step_ms" not in key and key in theirs and theirs[key] != value
+                 and not (isinstance(value, float) and math.isnan(value))}
+        assert not moved, (name, moved)
