@@ -27,6 +27,11 @@ simulator:
     uncertainty_start: []  # s, start of each uncertainty window
     uncertainty_end: []  # s, end of each uncertainty window
     uncertainty_scale: []  # 1 + ε, hydrodynamic coefficient scale in each window
+    # the ocean current (the launcher fills it from the scenario's current; docs/design.md §2)
+    current_velocity: [0.0, 0.0, 0.0]  # v_c, m/s, mean ocean current over ground in world_ned (ξ, η, ζ); the hydrodynamics act on the velocity relative to it
+    current_time_constant: 0.0  # T_c, s, time constant of the current's first-order Gauss-Markov deviation per axis (0: a constant current)
+    current_sigma: 0.0  # σ_c, m/s, stationary standard deviation of that deviation (0: none)
+    current_seed: 0  # seed of the current's Gauss-Markov generator
     # the obstacles, ground truth for the contact check (the launcher fills them from the scenario, as the sonar's)
     sphere_centers: []  # m, ξ, η, ζ of each sphere, concatenated
     sphere_radii: []  # r, m, radius of each sphere

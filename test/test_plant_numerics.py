@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from auv_common.fields import field_specs
 from auv_model.remus100 import Remus100
 from auv_model.state import Actuators, VehicleState
-from auv_sim.plant import Plant, derivatives, rk4_advance
+from auv_sim.plant import NO_CURRENT, Plant, derivatives, rk4_advance
 from auv_sim.uncertainty import UncertaintySchedule, UncertaintyWindow
 
 TRIM = 101.586
@@ -60,10 +60,10 @@ def test_plant_integrates_with_the_scaled_model_up_to_the_edge_and_nominal_after
     x0 = VehicleState(surge=1.0, yaw_rate=0.1).as_array()
     command = Actuators(120.0, 0.1, -0.2)
     one_call = plant.advance(x0, command, 0, 100_000_000)
-    by_hand = rk4_advance(x0, 120.0, 0.1, -0.2, plant.coefficients(1.2), 0.01, 5)
-    by_hand = rk4_advance(by_hand, 120.0, 0.1, -0.2, plant.coefficients(1.0), 0.01, 5)
+    by_hand = rk4_advance(x0, 120.0, 0.1, -0.2, plant.coefficients(1.2), NO_CURRENT, 0.01, 5)
+    by_hand = rk4_advance(by_hand, 120.0, 0.1, -0.2, plant.coefficients(1.0), NO_CURRENT, 0.01, 5)
     assert np.array_equal(one_call, by_hand)
-    nominal_only = rk4_advance(x0, 120.0, 0.1, -0.2, plant.coefficients(1.0), 0.01, 10)
+    nominal_only = rk4_advance(x0, 120.0, 0.1, -0.2, plant.coefficients(1.0), NO_CURRENT, 0.01, 10)
     assert not np.array_equal(one_call, nominal_only)
 
 
@@ -73,8 +73,8 @@ def test_an_edge_between_integration_steps_applies_from_the_next_step():
     plant = Plant(uncertainty=schedule)
     x0 = VehicleState(surge=1.0).as_array()
     command = Actuators(120.0, 0.1, -0.2)
-    by_hand = rk4_advance(x0, 120.0, 0.1, -0.2, plant.coefficients(1.2), 0.01, 2)
-    by_hand = rk4_advance(by_hand, 120.0, 0.1, -0.2, plant.coefficients(1.0), 0.01, 2)
+    by_hand = rk4_advance(x0, 120.0, 0.1, -0.2, plant.coefficients(1.2), NO_CURRENT, 0.01, 2)
+    by_hand = rk4_advance(by_hand, 120.0, 0.1, -0.2, plant.coefficients(1.0), NO_CURRENT, 0.01, 2)
     assert np.array_equal(plant.advance(x0, command, 0, 40_000_000), by_hand)
 
 
@@ -87,7 +87,7 @@ def test_an_advance_from_mid_mission_across_two_window_edges_equals_one_step_at_
     by_hand = x0
     for k in range(12):
         scale = schedule.scale_at(0.07 + 0.01 * k)
-        by_hand = rk4_advance(by_hand, 120.0, 0.1, -0.2, plant.coefficients(scale), 0.01, 1)
+        by_hand = rk4_advance(by_hand, 120.0, 0.1, -0.2, plant.coefficients(scale), NO_CURRENT, 0.01, 1)
     assert [schedule.scale_at(0.07 + 0.01 * k) for k in (0, 3, 6, 9)] == [1.0, 1.2, 0.8, 1.0]
     one_call = plant.advance(x0, Actuators(120.0, 0.1, -0.2), 70_000_000, 120_000_000)
     assert np.allclose(one_call, by_hand, rtol=0.0, atol=1e-15)

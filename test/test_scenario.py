@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -201,3 +202,42 @@ def test_set_below_a_scalar_parameter_is_a_one_line_error(tmp_path, domain_id):
     lines = result.stderr.strip().splitlines()
     assert "Traceback" not in result.stderr
     assert result.returncode == 2 and len(lines) == 1 and "guidance.period.x" in lines[0], lines
+
+
+WITH_CURRENT = {"velocity": [0.2, -0.15, 0.0], "gauss_markov": {"time_constant": 120.0, "sigma": 0.03, "seed": 7}}
+# the scenario's current (issue 17); in-process only: the launcher reports every ScenarioError the same way (above)
+CURRENT_BAD = [
+    ("current not a mapping", [0.2, 0.0, 0.0], "current: must be a mapping"),
+    ("current without velocity", {"gauss_markov": WITH_CURRENT["gauss_markov"]}, "current.velocity: missing"),
+    ("current velocity of two numbers", {"velocity": [0.2, 0.1]}, "current.velocity: must be a list of 3"),
+    ("non-finite current", {"velocity": [0.2, float("nan"), 0.0]}, "current.velocity[1]: must be finite"),
+    ("current beyond 5 m/s", {"velocity": [0.2, 0.0, -7.0]}, "current.velocity[2]: must lie within ±5 m/s"),
+    ("unknown current key", {"velocity": [0.2, 0.0, 0.0], "direction": 30}, "current.direction: unknown key"),
+    ("negative time constant", {"velocity": [0.2, 0.0, 0.0], "gauss_markov": {"time_constant": -1.0, "sigma": 0.03}},
+     "current.gauss_markov.time_constant: must be positive"),
+    ("negative sigma", {"velocity": [0.2, 0.0, 0.0], "gauss_markov": {"time_constant": 60.0, "sigma": -0.1}},
+     "current.gauss_markov.sigma: must be at least 0"),
+    ("fractional seed", {"velocity": [0.2, 0.0, 0.0], "gauss_markov": {"time_constant": 60.0, "sigma": 0.1,
+                                                                        "seed": 1.5}},
+     "current.gauss_markov.seed: must be an integer"),
+]
+
+
+@pytest.mark.parametrize("case, current, message", CURRENT_BAD, ids=[case for case, _, _ in CURRENT_BAD])
+def test_a_bad_current_is_rejected_naming_the_key(case, current, message):
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        parse_scenario({**paper(), "current": current}, "paper.yaml")
+
+
+def test_a_scenario_s_current_reaches_the_simulator_and_no_current_is_still_water():
+    from auv_bringup.direct import node_settings
+
+    def simulation(data):
+        settings = node_settings(parse_scenario(data, "paper.yaml"), "mpc_smc", PARAMS_FILE)["simulator"]
+        return next(group for group in settings if type(group).__name__ == "SimulationSettings")
+
+    flowing = simulation({**paper(), "current": WITH_CURRENT})
+    assert (flowing.current_velocity, flowing.current_time_constant, flowing.current_sigma, flowing.current_seed) \
+        == ([0.2, -0.15, 0.0], 120.0, 0.03, 7)
+    still = simulation(paper())
+    assert still.current_velocity == [0.0, 0.0, 0.0] and still.current_sigma == 0.0

@@ -102,6 +102,9 @@ def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, 
         "uncertainty_start": _floats(w.start for w in scenario.uncertainty),
         "uncertainty_end": _floats(w.end for w in scenario.uncertainty),
         "uncertainty_scale": _floats(w.scale for w in scenario.uncertainty),
+        "current_velocity": _floats(scenario.current.velocity),
+        "current_time_constant": float(scenario.current.time_constant),
+        "current_sigma": float(scenario.current.sigma), "current_seed": int(scenario.current.seed),
         "realtime_rate": float(realtime), "max_time": float(max_time), "wait_for_start": True,
     })
     obstacles = {"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
@@ -167,7 +170,8 @@ _RCLPY_OWN = ("use_sim_time",)  # rclpy's own parameters: never what a node's se
 # the parameters node_parameters() takes from the scenario
 _SCENARIO_KEYS = {"simulator": ("initial_position", "initial_pitch", "initial_yaw", "uncertainty_start",
                                 "uncertainty_end", "uncertainty_scale", "max_time", "sphere_centers",
-                                "sphere_radii"),
+                                "sphere_radii", "current_velocity", "current_time_constant", "current_sigma",
+                                "current_seed"),
                   "sonar": ("sphere_centers", "sphere_radii"),
                   "guidance": ("surge_speed", "acceptance_radius", "waypoints", "avoidance.safe_distance")}
 

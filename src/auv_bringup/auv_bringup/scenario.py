@@ -15,10 +15,15 @@ from typing import Any
 import yaml
 
 REQUIRED = ("name", "surge_speed", "acceptance_radius", "safe_distance", "max_time", "start", "waypoints")
-OPTIONAL = ("obstacles", "uncertainty")
+OPTIONAL = ("obstacles", "uncertainty", "current")
 START_KEYS = ("position", "pitch", "yaw")
 OBSTACLE_KEYS = ("center", "radius")
 WINDOW_KEYS = ("start", "end", "scale")
+CURRENT_KEYS = ("velocity",)
+CURRENT_OPTIONAL = ("gauss_markov",)
+GAUSS_MARKOV_KEYS = ("time_constant", "sigma")
+GAUSS_MARKOV_OPTIONAL = ("seed",)
+MAX_CURRENT = 5.0  # m/s per axis, the simulator's bound on the mean and on σ (SimulationSettings)
 
 
 class ConfigLoader(yaml.SafeLoader):
@@ -53,6 +58,17 @@ class Window:
 
 
 @dataclass(frozen=True)
+class Current:
+    """The ocean current of a run (docs/design.md §2, §12): its mean over ground, world_ned, and an optional
+    first-order Gauss-Markov deviation per axis (time_constant 0: none)."""
+
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    time_constant: float = 0.0
+    sigma: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     surge_speed: float
@@ -65,6 +81,7 @@ class Scenario:
     waypoints: tuple[tuple[float, float, float], ...]
     obstacles: tuple[Obstacle, ...]
     uncertainty: tuple[Window, ...]
+    current: Current = Current()  # still water unless the scenario has a current
 
 
 class _Checker:
@@ -162,7 +179,30 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
         windows.append(window)
 
     return Scenario(name.strip(), surge, radius, safe, max_time, position, pitch, yaw, waypoints,
-                    tuple(obstacles), tuple(windows))
+                    tuple(obstacles), tuple(windows), _current(c, top.get("current")))
+
+
+def _current(c: _Checker, raw: Any) -> Current:
+    """The scenario's ``current``: velocity [3] m/s (each within ±MAX_CURRENT); gauss_markov: time_constant > 0 s,
+    sigma ≥ 0 m/s (≤ MAX_CURRENT), seed an integer ≥ 0 (default 0)."""
+    if raw is None:
+        return Current()
+    m = c.mapping("current", raw, CURRENT_KEYS, CURRENT_OPTIONAL)
+    velocity = c.point("current.velocity", m["velocity"])
+    for i, value in enumerate(velocity):
+        if abs(value) > MAX_CURRENT:
+            raise c.fail(f"current.velocity[{i}]", f"must lie within ±{MAX_CURRENT:g} m/s, got {value:g}")
+    if "gauss_markov" not in m:
+        return Current(velocity)
+    g = c.mapping("current.gauss_markov", m["gauss_markov"], GAUSS_MARKOV_KEYS, GAUSS_MARKOV_OPTIONAL)
+    time_constant = c.number("current.gauss_markov.time_constant", g["time_constant"], positive=True)
+    sigma = c.number("current.gauss_markov.sigma", g["sigma"], minimum=0.0)
+    if sigma > MAX_CURRENT:
+        raise c.fail("current.gauss_markov.sigma", f"must be at most {MAX_CURRENT:g} m/s, got {sigma:g}")
+    seed = g.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise c.fail("current.gauss_markov.seed", f"must be an integer ≥ 0, got {seed!r}")
+    return Current(velocity, time_constant, sigma, seed)
 
 
 def load_scenario(path: str | Path) -> Scenario:

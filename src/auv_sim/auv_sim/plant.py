@@ -66,14 +66,26 @@ def pack_coefficients(p: Remus100) -> np.ndarray:
 
 
 @njit(cache=True)
-def derivatives_into(x, n_p, delta_s, delta_r, c, out):  # pragma: no cover - compiled
+def derivatives_into(x, n_p, delta_s, delta_r, c, current, out):  # pragma: no cover - compiled
     """x' = f(x, n_p, δ_s, δ_r): kinematics (1) and M ν' = F (docs/design.md §2), written into ``out``.
 
-    The inputs are the *applied* (saturated) actuator values.
+    The inputs are the *applied* (saturated) actuator values. ``current``: the water's velocity over ground in
+    world_ned (m/s, 3), held over the call. The state's ν is the velocity over ground; the forces act on the
+    velocity relative to the water, ν_r = ν − ν_c with ν_c = Rᵀ v_c (Fossen 2011, §10.3: for an irrotational
+    current constant in world_ned, M ν_r' + C(ν_r) ν_r + D(ν_r) ν_r + g = τ), and ν' = ν_r' + ν_c' with
+    ν_c' = −ω × ν_c, ω = (0, q, r) (roll neglected). Without a current the arithmetic is that of ν alone, bit for
+    bit.
     """
     theta, psi = x[PITCH], x[YAW]
     u, v, w, q, r = x[SURGE], x[SWAY], x[HEAVE], x[PITCH_RATE], x[YAW_RATE]
     cth, sth, cps, sps = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    flowing = current[0] != 0.0 or current[1] != 0.0 or current[2] != 0.0
+    u_c = v_c = w_c = 0.0
+    if flowing:  # ν_c = Rᵀ v_c, R = R_z(ψ) R_y(θ)
+        u_c = cps * cth * current[0] + sps * cth * current[1] - sth * current[2]
+        v_c = -sps * current[0] + cps * current[1]
+        w_c = cps * sth * current[0] + sps * sth * current[1] + cth * current[2]
+        u, v, w = u - u_c, v - v_c, w - w_c  # the hydrodynamics see the relative velocity
     uu = u * u
     mzg = c[_MZG]
     fx = (c[_M22] * v * r - c[_M33] * w * q + c[_X_UU] * u * abs(u) + c[_K_P] * n_p * abs(n_p)
@@ -86,6 +98,7 @@ def derivatives_into(x, n_p, delta_s, delta_r, c, out):  # pragma: no cover - co
           + c[_M_DS] * uu * delta_s - c[_ZGW] * sth + mzg * (v * r - w * q))
     fn = (c[_N_UV] * u * v + c[_N_UR] * u * r + c[_N_RR] * r * abs(r) + c[_N_VV] * v * abs(v)
           + c[_N_DR] * uu * delta_r)
+    u, v, w = x[SURGE], x[SWAY], x[HEAVE]  # the kinematics move the vehicle over ground
     out[NORTH] = u * cps * cth - v * sps + w * cps * sth
     out[EAST] = u * sps * cth + v * cps + w * sps * sth
     out[DOWN] = -u * sth + w * cth
@@ -94,11 +107,16 @@ def derivatives_into(x, n_p, delta_s, delta_r, c, out):  # pragma: no cover - co
     for i in range(5):
         k = _MINV + 5 * i
         out[SURGE + i] = c[k] * fx + c[k + 1] * fy + c[k + 2] * fz + c[k + 3] * fm + c[k + 4] * fn
+    if flowing:  # ν' = ν_r' + ν_c', ν_c' = −ω × ν_c
+        out[SURGE] += r * v_c - q * w_c
+        out[SWAY] -= r * u_c
+        out[HEAVE] += q * u_c
 
 
 @njit(cache=True)
-def rk4_advance(x, n_p, delta_s, delta_r, c, h, steps):  # pragma: no cover - compiled
-    """``steps`` classical Runge-Kutta steps of length ``h`` with the inputs held; returns a new state."""
+def rk4_advance(x, n_p, delta_s, delta_r, c, current, h, steps):  # pragma: no cover - compiled
+    """``steps`` classical Runge-Kutta steps of length ``h`` with the inputs and the current held; returns a new
+    state."""
     k1 = np.empty(STATE_SIZE)
     k2 = np.empty(STATE_SIZE)
     k3 = np.empty(STATE_SIZE)
@@ -107,27 +125,35 @@ def rk4_advance(x, n_p, delta_s, delta_r, c, h, steps):  # pragma: no cover - co
     x = x.copy()
     half, sixth = 0.5 * h, h / 6.0
     for _ in range(steps):
-        derivatives_into(x, n_p, delta_s, delta_r, c, k1)
+        derivatives_into(x, n_p, delta_s, delta_r, c, current, k1)
         for i in range(STATE_SIZE):
             y[i] = x[i] + half * k1[i]
-        derivatives_into(y, n_p, delta_s, delta_r, c, k2)
+        derivatives_into(y, n_p, delta_s, delta_r, c, current, k2)
         for i in range(STATE_SIZE):
             y[i] = x[i] + half * k2[i]
-        derivatives_into(y, n_p, delta_s, delta_r, c, k3)
+        derivatives_into(y, n_p, delta_s, delta_r, c, current, k3)
         for i in range(STATE_SIZE):
             y[i] = x[i] + h * k3[i]
-        derivatives_into(y, n_p, delta_s, delta_r, c, k4)
+        derivatives_into(y, n_p, delta_s, delta_r, c, current, k4)
         for i in range(STATE_SIZE):
             x[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return x
 
 
-def derivatives(x: np.ndarray, applied: Actuators, packed: np.ndarray) -> np.ndarray:
-    """x' for a state and applied actuators (for analysis and tests; the integrator calls the kernel)."""
+NO_CURRENT = np.zeros(3)  # still water, for the kernels' callers (writable: numba compiles a read-only array apart)
+
+
+def derivatives(x: np.ndarray, applied: Actuators, packed: np.ndarray, current: np.ndarray | None = None) -> np.ndarray:
+    """x' for a state, applied actuators and a current (m/s, world_ned; None: still water), for analysis and tests;
+    the integrator calls the kernel."""
     out = np.empty(STATE_SIZE)
     derivatives_into(np.asarray(x, dtype=np.float64), applied.propeller_speed, applied.stern_plane,
-                     applied.rudder, packed, out)
+                     applied.rudder, packed, _current_array(current), out)
     return out
+
+
+def _current_array(current) -> np.ndarray:
+    return np.zeros(3) if current is None else np.ascontiguousarray(current, dtype=np.float64).reshape(3)
 
 
 class Plant:
@@ -155,8 +181,10 @@ class Plant:
             self._packed[scale] = pack_coefficients(self.vehicle.scaled(scale))
         return self._packed[scale]
 
-    def advance(self, x: np.ndarray, command: Actuators, t_ns: int, duration_ns: int) -> np.ndarray:
-        """Integrate from ``t_ns`` over ``duration_ns`` holding ``command`` (saturated here).
+    def advance(self, x: np.ndarray, command: Actuators, t_ns: int, duration_ns: int,
+                current: np.ndarray | None = None) -> np.ndarray:
+        """Integrate from ``t_ns`` over ``duration_ns`` holding ``command`` (saturated here) and ``current`` (the
+        water's velocity over ground, m/s in world_ned; None: still water).
 
         The uncertainty scale is piecewise constant and read at the start of every RK4 step, so a window
         edge that falls on the integration grid switches the coefficients exactly there.
@@ -165,13 +193,14 @@ class Plant:
         if duration_ns % h_ns:
             raise ValueError(f"duration {duration_ns} ns is not a multiple of the integration step {h_ns} ns")
         applied = command.saturated(self.vehicle)
+        water = _current_array(current)
         h = h_ns / NANOSECONDS
         remaining, t = duration_ns // h_ns, t_ns
         while remaining:
             scale = self.uncertainty.scale_at_ns(t)
             run = min(remaining, self.uncertainty.steps_until_change(t, h_ns))
             x = rk4_advance(x, applied.propeller_speed, applied.stern_plane, applied.rudder,
-                            self.coefficients(scale), h, run)
+                            self.coefficients(scale), water, h, run)
             remaining -= run
             t += run * h_ns
         return x

@@ -20,13 +20,14 @@ from auv_model.remus100 import Remus100
 from auv_model.state import Actuators, VehicleState
 from auv_model.world import ObstacleWorld
 from auv_sim.contact import Contact, ContactMonitor
+from auv_sim.current import OceanCurrent
 from auv_sim.plant import Plant
 from auv_sim.uncertainty import UncertaintySchedule
 
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """Time steps, initial state and uncertainty windows of one run (docs/design.md §2, §8, §10)."""
+    """Time steps, initial state, uncertainty windows and ocean current of one run (docs/design.md §2, §8, §10)."""
 
     step_period: float = spec(0.02, "", "s", "command period: the dynamics controller's rate, one lockstep step",
                               minimum=1e-4, maximum=10.0)
@@ -38,6 +39,14 @@ class SimulationSettings:
     uncertainty_end: list[float] = spec([], "", "s", "end of each uncertainty window", minimum=0.0)
     uncertainty_scale: list[float] = spec([], "1 + ε", "", "hydrodynamic coefficient scale in each window",
                                           minimum=0.01, maximum=100.0)
+    current_velocity: list[float] = spec([0.0, 0.0, 0.0], "v_c", "m/s", "mean ocean current over ground in "
+                                         "world_ned (ξ, η, ζ); the hydrodynamics act on the velocity relative to it",
+                                         minimum=-5.0, maximum=5.0)
+    current_time_constant: float = spec(0.0, "T_c", "s", "time constant of the current's first-order Gauss-Markov "
+                                        "deviation per axis (0: a constant current)", minimum=0.0, maximum=1e6)
+    current_sigma: float = spec(0.0, "σ_c", "m/s", "stationary standard deviation of that deviation (0: none)",
+                                minimum=0.0, maximum=5.0)
+    current_seed: int = spec(0, "", "", "seed of the current's Gauss-Markov generator", minimum=0)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -48,9 +57,16 @@ class SimulationSettings:
             raise ValueError(f"'integration_step' = {self.integration_step} does not divide "
                              f"'step_period' = {self.step_period}")
         self.schedule()  # raises on mismatched or overlapping windows
+        if len(self.current_velocity) != 3:
+            raise ValueError(f"'current_velocity' needs 3 values, got {len(self.current_velocity)}")
+        self.current()  # raises on a Gauss-Markov deviation without a time constant
 
     def schedule(self) -> UncertaintySchedule:
         return UncertaintySchedule.from_lists(self.uncertainty_start, self.uncertainty_end, self.uncertainty_scale)
+
+    def current(self) -> OceanCurrent:
+        return OceanCurrent(self.current_velocity, self.current_time_constant, self.current_sigma,
+                            self.current_seed, self.step_period)
 
     def initial_state(self) -> VehicleState:
         north, east, down = self.initial_position
@@ -73,6 +89,7 @@ class Simulation:
         self.state: np.ndarray = settings.initial_state().as_array()
         self.held_command = Actuators()  # at rest: propeller stopped, fins centred
         self.rejected_commands = 0
+        self.current = settings.current()  # the water's velocity at t_k, held over each step
         self.contacts = ContactMonitor(world or ObstacleWorld(), hull)
         self.new_contacts: list[Contact] = self.contacts.check(self.state, 0)
 
@@ -97,10 +114,12 @@ class Simulation:
                 self.held_command = command
             else:
                 self.rejected_commands += 1
-        state = self.plant.advance(self.state, self.held_command, self.time_ns, self.step_ns)
+        water = None if self.current.still else self.current.velocity()
+        state = self.plant.advance(self.state, self.held_command, self.time_ns, self.step_ns, water)
         if not np.all(np.isfinite(state)):
             raise DivergedError(f"vehicle state is no longer finite after t = {self.time_ns / NANOSECONDS:.2f} s")
         self.state = state
         self.step_index += 1
+        self.current.advance()
         self.new_contacts = self.contacts.check(state, self.time_ns)
         return state
