@@ -117,3 +117,37 @@ def test_the_gauss_markov_deviation_has_its_sigma_and_time_constant_and_its_seed
 def test_a_current_the_simulator_cannot_run_is_refused_naming_it(settings, problem):
     with pytest.raises(ValueError, match=problem):
         SimulationSettings(**settings)
+
+
+def test_a_current_run_records_the_truth_current_and_is_not_judged_as_the_paper_s_scenario(tmp_path):
+    """Through the direct runtime (the nodes' ports, the bag the launcher writes): /auv/current holds the water's
+    velocity at every step, the report reads it back, and the paper's path in a current is not the paper's scenario;
+    still water publishes none."""
+    import yaml
+
+    from auv_bringup.direct import run_direct
+    from auv_bringup.report_data import load_mission
+    from auv_bringup.report_metrics import run_facts
+    from auv_bringup.scenario import load_scenario, parse_scenario
+    from auv_common import interface
+
+    from conftest import PAPER_SCENARIO, PARAMS_FILE
+    from test_graph import decoded
+
+    data = yaml.safe_load(PAPER_SCENARIO.read_text())
+    data["current"] = {"velocity": [0.0, 0.3, 0.0]}
+    bag = tmp_path / "current.mcap"
+    result = run_direct(parse_scenario(data), "los_smc", PARAMS_FILE, max_time=4.0, bag=bag)
+    from geometry_msgs.msg import Vector3Stamped
+
+    recorded = decoded(bag, interface.CURRENT, Vector3Stamped)
+    assert len(recorded) == round(4.0 / 0.02) + 1 and recorded[0].header.frame_id == interface.WORLD_FRAME
+    assert {(m.vector.x, m.vector.y, m.vector.z) for m in recorded} == {(0.0, 0.3, 0.0)}
+    mission, _ = load_mission(bag)
+    assert mission.current[:, 1].tolist() == [0.3] * len(mission.t)
+    assert result.mission_data("current").current[:, 1].tolist() == [0.3] * len(mission.t)
+    facts = run_facts(mission, paper=load_scenario(PAPER_SCENARIO))
+    assert facts["scenario"] == "other" and "a current of up to 0.3 m/s" in facts["scenario_note"]
+    still = tmp_path / "still.mcap"
+    run_direct(load_scenario(PAPER_SCENARIO), "los_smc", PARAMS_FILE, max_time=1.0, bag=still)
+    assert decoded(still, interface.CURRENT, Vector3Stamped) == [] and not load_mission(still)[0].current.any()

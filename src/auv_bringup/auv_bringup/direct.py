@@ -56,7 +56,7 @@ class DirectResult:
             contacts=[Contact(c.time_ns / NANOSECONDS, c.obstacle, np.array(c.point), c.penetration)
                       for c in self.contacts],
             safe_distance=r["safe_distance"], fin_limit=r["fin_limit"], hull=r["hull"], rate_bounds=r["rate_bounds"],
-            vehicle_digests=r["vehicle_digests"])
+            vehicle_digests=r["vehicle_digests"], current=r["current"])
 
 
 def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
@@ -153,6 +153,8 @@ class _Collector:
         self.setpoint = np.full(3, np.nan)
         self.leg = -1
         self.last_commanded: tuple = (math.nan,) * 3
+        self.water = np.zeros(3)  # the last /auv/current (none: still water)
+        self.currents: list[np.ndarray] = []
 
     def __call__(self, emit, received) -> None:
         from auv_common import interface as i
@@ -169,12 +171,15 @@ class _Collector:
             self.setpoint = np.array(payload[:3], dtype=float)
         elif topic == i.ACTUATORS_COMMANDED:
             self.last_commanded = tuple(payload[:3])
+        elif topic == i.CURRENT:
+            self.water = np.array(payload, dtype=float)
         elif topic == i.ACTUATORS and self.state is not None and self.state[0] == emit.t_ns:
             self.t.append(emit.t_ns / NANOSECONDS)
             self.states.append(self.state[1])
             self.applied.append(tuple(payload[:3]))
             self.commanded.append(self.last_commanded)
             self.held.append((self.errors, self.cross_offset, self.setpoint, self.leg))
+            self.currents.append(self.water)
         elif topic == i.DIAGNOSTICS and payload.name == i.GUIDANCE_STATUS:
             values = dict(payload.values)
             if payload.message != i.MISSION_COMPLETE:
@@ -191,6 +196,7 @@ class _Collector:
             "cross_offset": np.array([h[1] for h in self.held]),
             "setpoint": np.array([h[2] for h in self.held]).reshape(-1, 3),
             "leg": np.array([h[3] for h in self.held], dtype=int),
+            "current": np.array(self.currents, dtype=float).reshape(-1, 3),
             "step_ms": np.array(self.step_ms), "stability_time": stability[:, 0],
             "stability_value": stability[:, 1],
         }

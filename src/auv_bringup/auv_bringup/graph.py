@@ -80,7 +80,8 @@ def _own_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
         return Endpoints(frozenset({i.ACTUATORS, i.ACTUATORS_COMMANDED, i.DIAGNOSTICS}),
                          frozenset({i.ODOMETRY, i.SETPOINT} | ({i.ATTITUDE_REFERENCE} if _pid(params) else set())))
     if node == "simulator":
-        return Endpoints(frozenset({i.CLOCK, i.ODOMETRY, i.DIAGNOSTICS, i.CONTACT}), frozenset({i.ACTUATORS}))
+        return Endpoints(frozenset({i.CLOCK, i.ODOMETRY, i.DIAGNOSTICS, i.CONTACT, i.CURRENT}),
+                         frozenset({i.ACTUATORS}))
     raise KeyError(node)
 
 

@@ -71,6 +71,7 @@ class MissionData:
     hull: HullSettings = field(default_factory=HullSettings)  # the capsule of the simulator's contact check
     rate_bounds: tuple[float, float] | None = None  # rad/s, the MPC's bounds on q_d, r_d; None: none (LOS)
     vehicle_digests: dict[str, str] = field(default_factory=dict)  # {"controller" | "simulator": digest}
+    current: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (N, 3) m/s, world_ned; none: still water
     warnings: tuple[str, ...] = ()         # one line each: a setting not recorded, digests that differ
 
     @property
@@ -113,7 +114,7 @@ def distinct_fin_limits(missions: Sequence[MissionData]) -> list[float]:
 NEEDED_TYPES = {topic: interface.RECORDED_TOPICS[topic] for topic in (
     interface.ODOMETRY, interface.OBSTACLES, interface.PATH, interface.SETPOINT, interface.PATH_ERROR,
     interface.AVOIDANCE, interface.ACTUATORS, interface.ACTUATORS_COMMANDED, interface.DIAGNOSTICS,
-    interface.CONTACT)}
+    interface.CONTACT, interface.CURRENT)}
 _LEG_FRAME = re.compile(r"leg_(\d+)")
 _PENETRATION = re.compile(r"penetration\s+([-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*m")
 
@@ -201,7 +202,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                 raise BagError(f"{path}: not an auv-pathfollow bag ({topic} is {type_name or 'untyped'}, "
                                f"not {NEEDED_TYPES[topic]})")
         decode = _Decoder()
-        odometry, applied, commanded, errors, offsets, setpoints = [], [], [], [], [], []
+        odometry, applied, commanded, errors, offsets, setpoints, currents = [], [], [], [], [], [], []
         legs: list[tuple[int, Sequence[float]]] = []
         waypoints = np.zeros((0, 3))
         obstacles: list[Obstacle] = []
@@ -239,6 +240,9 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                                           for p in msg.poses], dtype=float).reshape(-1, 3)
                 elif topic == interface.OBSTACLES:
                     obstacles = _obstacles_from_markers(msg)
+                elif topic == interface.CURRENT:
+                    v = msg.vector
+                    currents.append((ns_from_stamp(msg.header.stamp), _finite((v.x, v.y, v.z))))
                 elif topic == interface.CONTACT:
                     if msg.action == 0:  # ADD
                         contacts.append(_contact_from_marker(msg))
@@ -289,6 +293,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
     offset_t, offset_v = _series(offsets, 1)
     setpoint_t, setpoint_v = _series(setpoints, 3)
     stability_t, stability_v = _series(stability, 1)
+    current_t, current_v = _series(currents, 3)
     held_leg = _hold(leg_t, leg_v[:, 0], grid, fill=-1.0)
     data = MissionData(
         name=name or path.stem,
@@ -311,6 +316,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         guidance_counters=counters,
         truncated=truncated,
         contacts=_merge_contacts(contacts, contact_statuses) if contacts_recorded else None,
+        current=_hold(current_t, current_v, grid, fill=0.0),  # no /auv/current message: still water
         **run_settings(path, statuses),
     )
     return data, notice

@@ -205,7 +205,9 @@ def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
     if paper is None:
         mismatch = paper_note or "no paper scenario to compare with"
     else:
-        mismatch = scenario_mismatch(data.waypoints, data.obstacles, data.safe_distance, paper)
+        speeds = np.linalg.norm(data.current, axis=1) if data.current.size else np.zeros(0)
+        mismatch = scenario_mismatch(data.waypoints, data.obstacles, data.safe_distance, paper,
+                                     float(np.nanmax(speeds)) if speeds.size else 0.0)
     inside = in_mission(data)
     distances = clearance(data.position[inside], data.obstacles)
     least = least_time = least_obstacle = None

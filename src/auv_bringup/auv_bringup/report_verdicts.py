@@ -25,10 +25,11 @@ def _metres(value: float) -> str:
 
 
 def scenario_mismatch(waypoints: np.ndarray, obstacles: Sequence[tuple[str, np.ndarray, np.ndarray]],
-                      safe_distance: float | None, paper) -> str | None:
+                      safe_distance: float | None, paper, current_speed: float = 0.0) -> str | None:
     """None if a run's waypoints (K × 3), obstacles ((shape, centre, size) as recorded: a sphere's size is its
     diameter) and safe distance are the paper scenario's (``paper``, an :class:`auv_bringup.scenario.Scenario`)
-    within :data:`SCENARIO_TOLERANCE`; else why not, in a few words."""
+    within :data:`SCENARIO_TOLERANCE`, in still water (``current_speed``: the largest current the run recorded,
+    m/s); else why not, in a few words."""
     reasons = []
     expected = np.asarray(paper.waypoints, dtype=float).reshape(-1, 3)
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3)
@@ -52,6 +53,8 @@ def scenario_mismatch(waypoints: np.ndarray, obstacles: Sequence[tuple[str, np.n
         reasons.append("its safe distance is not recorded")
     elif abs(safe_distance - paper.safe_distance) > SCENARIO_TOLERANCE:
         reasons.append(f"safe distance {_metres(safe_distance)} m, the paper's {_metres(paper.safe_distance)} m")
+    if current_speed > 0.0:
+        reasons.append(f"a current of up to {current_speed:.3g} m/s (the paper's water is still)")
     return "; ".join(reasons) or None
 
 

@@ -19,6 +19,7 @@ ACTUATORS_COMMANDED = "/auv/actuators_commanded"  # the same command before satu
 ATTITUDE_REFERENCE = "/auv/attitude_reference"  # LOS references for the PID baseline (JointState)
 DIAGNOSTICS = "/diagnostics"
 CONTACT = "/auv/contact"  # visualization_msgs/Marker from the simulator when the hull touches an obstacle
+CURRENT = "/auv/current"  # geometry_msgs/Vector3Stamped from the simulator: the water's velocity (world_ned)
 START = "/auv/start"  # std_msgs/Empty from the launcher (transient local): the graph is wired, time may start
 
 # Liveness: every node publishes, on its wall clock, a /diagnostics status named HEARTBEAT_PREFIX + its node
@@ -51,6 +52,7 @@ RECORDED_TOPICS = {
     ATTITUDE_REFERENCE: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     CONTACT: "visualization_msgs/msg/Marker",
+    CURRENT: "geometry_msgs/msg/Vector3Stamped",
 }
 
 # frames (REP 103 suffixes: NED world, FRD body)

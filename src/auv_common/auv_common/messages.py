@@ -11,7 +11,7 @@ from collections.abc import Iterable, Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
@@ -250,6 +250,16 @@ def path_message(waypoints: Sequence[Sequence[float]], t_ns: int) -> Path:
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = float(north), float(east), float(down)
         pose.pose.orientation.w = 1.0
         msg.poses.append(pose)
+    return msg
+
+
+def current_message(velocity: Sequence[float], t_ns: int) -> Vector3Stamped:
+    """/auv/current: the water's velocity over ground (m/s) in world_ned at ``t_ns``, the truth the simulator
+    integrates with (docs/design.md §2, §10)."""
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp_from_ns(t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in velocity)
     return msg
 
 

@@ -44,4 +44,5 @@ TOPIC_QOS = {
     interface.ATTITUDE_REFERENCE: LOCKSTEP,
     interface.DIAGNOSTICS: DIAGNOSTICS,
     interface.CONTACT: LOCKSTEP,  # rare events, none may be lost; a late joiner gets the ones it missed
+    interface.CURRENT: LOCKSTEP,  # the truth current, one per step when there is a current: for analysis
 }

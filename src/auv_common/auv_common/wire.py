@@ -29,7 +29,7 @@ from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
@@ -44,7 +44,7 @@ MESSAGE_TYPES: dict[str, type] = {
     i.CLOCK: Clock, i.ODOMETRY: Odometry, i.DIAGNOSTICS: DiagnosticArray, i.CONTACT: Marker,
     i.ACTUATORS: JointState, i.ACTUATORS_COMMANDED: JointState, i.SONAR: LaserScan, i.OBSTACLES: MarkerArray,
     i.PATH: Path, i.SETPOINT: TwistStamped, i.PATH_ERROR: PoseStamped, i.AVOIDANCE: PointStamped,
-    i.ATTITUDE_REFERENCE: JointState, i.START: Empty,
+    i.ATTITUDE_REFERENCE: JointState, i.START: Empty, i.CURRENT: Vector3Stamped,
 }
 
 _LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
@@ -89,6 +89,7 @@ _ENCODERS: dict[str, Callable[[int, Any], Any]] = {
     i.PATH_ERROR: _path_error,
     i.AVOIDANCE: lambda t_ns, p: m.avoidance_message(p[0], p[1], t_ns, p[2]),
     i.ATTITUDE_REFERENCE: _attitude_reference,
+    i.CURRENT: lambda t_ns, velocity: m.current_message(velocity, t_ns),
 }
 
 

@@ -48,6 +48,7 @@ class SimulatorNode(PortNode):
         self.odom_pub = self.port_publisher(interface.ODOMETRY, qos.LOCKSTEP)
         self.diag_pub = self.port_publisher(interface.DIAGNOSTICS, qos.DIAGNOSTICS)
         self.contact_pub = self.port_publisher(interface.CONTACT, qos.TOPIC_QOS[interface.CONTACT])
+        self.current_pub = self.port_publisher(interface.CURRENT, qos.TOPIC_QOS[interface.CURRENT])
         self.command_sub = self.create_subscription(JointState, interface.ACTUATORS, self.on_command, qos.LOCKSTEP)
         if loop.wait_for_start:
             self.create_subscription(Empty, interface.START, lambda _: self.port.on_start(), qos.LATCHED)

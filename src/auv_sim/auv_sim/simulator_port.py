@@ -178,6 +178,8 @@ class SimulatorPort:
         sim = self.simulation
         t_ns = sim.time_ns
         actions: list[Action] = [Emit(interface.CLOCK, t_ns), Emit(interface.ODOMETRY, t_ns, sim.state.copy())]
+        if not sim.current.still:  # the truth current held over the coming step (none in still water)
+            actions.append(Emit(interface.CURRENT, t_ns, sim.current.velocity()))
         if sim.step_index % self.diagnostics_every == 0:
             actions.append(self.diagnostics())
         contacts: list[Contact] = sim.new_contacts
