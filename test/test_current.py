@@ -151,3 +151,13 @@ def test_a_current_run_records_the_truth_current_and_is_not_judged_as_the_paper_
     still = tmp_path / "still.mcap"
     run_direct(load_scenario(PAPER_SCENARIO), "los_smc", PARAMS_FILE, max_time=1.0, bag=still)
     assert decoded(still, interface.CURRENT, Vector3Stamped) == [] and not load_mission(still)[0].current.any()
+
+
+def test_the_current_scenario_of_config_is_valid_and_flows():
+    from auv_bringup.scenario import load_scenario
+
+    from conftest import PAPER_SCENARIO
+
+    scenario = load_scenario(PAPER_SCENARIO.parent / "paper_current.yaml")
+    assert scenario.current.velocity == (0.0, 0.3, 0.0) and scenario.current.time_constant == 120.0
+    assert scenario.waypoints == load_scenario(PAPER_SCENARIO).waypoints
