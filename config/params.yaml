@@ -82,6 +82,10 @@ guidance:
       yaw_lookahead: 10.0  # Δψ, m, lateral look-ahead distance
       pitch_gain: 0.2  # k_q, 1/s, pitch backstepping gain
       yaw_gain: 0.2  # k_r, 1/s, yaw backstepping gain
+      integral: false  # integral LOS (Børhaug et al. 2008) in both planes, to cancel a current's or a trim's steady drift (false: the paper's (11))
+      sideslip_compensation: false  # aim the velocity over ground, not the nose: subtract the measured crab angle atan(v/u) from ψ_ed and add the angle of attack atan(w/u) to θ_ed (false: the paper's (11))
+      cross_integral_gain: 0.5  # κ_y, m/s, integral LOS gain of the lateral plane (Børhaug et al. 2008 need it below u_d less the current's speed)
+      vertical_integral_gain: 0.5  # κ_z, m/s, integral LOS gain of the vertical plane
     mpc:
       pitch_lag: 1.0  # T1, s, time constant of the modelled pitch-rate loop (15)
       yaw_lag: 1.0  # T2, s, time constant of the modelled yaw-rate loop (15)

@@ -161,3 +161,35 @@ def test_the_current_scenario_of_config_is_valid_and_flows():
     scenario = load_scenario(PAPER_SCENARIO.parent / "paper_current.yaml")
     assert scenario.current.velocity == (0.0, 0.3, 0.0) and scenario.current.time_constant == 120.0
     assert scenario.waypoints == load_scenario(PAPER_SCENARIO).waypoints
+
+
+CROSSING = {"name": "cross_current", "surge_speed": 1.0, "acceptance_radius": 5.0, "safe_distance": 2.0,
+            "max_time": 300.0, "start": {"position": [0.0, 0.0, 0.0], "pitch": 0.0, "yaw": 0.0},
+            "waypoints": [[10, 0, 0], [10, 15, 2], [210, 15, 28]],   # then 200 m north, descending 7.4°
+            "current": {"velocity": [0.0, 0.3, 0.0]}}                  # 0.3 m/s east: across the long leg
+
+
+@pytest.mark.parametrize("compensation, bound", [
+    (None, None),                                   # the paper's law: the bias Δψ·v_c/u ≈ 3 m
+    (("los.sideslip_compensation", True), 0.1),
+    (("los.integral", True), 0.1),
+])
+def test_a_cross_current_biases_the_papers_los_and_the_compensated_laws_remove_it(compensation, bound):
+    """Issue 17: the steady-state error of the long leg (mean |y_e|, |z_e| over its last 10 s, settled) in a
+    0.3 m/s cross current. The paper's LOS (11) settles where its look-ahead angle matches the crab angle,
+    y_e ≈ Δψ·v_c/u = 3 m; aiming the velocity over ground (sideslip compensation) or integrating the error
+    (integral LOS) brings it below 0.1 m."""
+    from auv_bringup.direct import run_direct
+    from auv_bringup.report_fidelity import leg_steady_states
+    from auv_bringup.scenario import parse_scenario
+
+    from conftest import PARAMS_FILE
+
+    overrides = [("guidance", *compensation)] if compensation else []
+    result = run_direct(parse_scenario(CROSSING), "los_smc", PARAMS_FILE, overrides, stop_on_contact=False)
+    assert result.completed
+    (long_leg,) = [leg for leg in leg_steady_states(result.mission_data("crossing")) if leg.leg == 2]
+    if bound is None:
+        assert long_leg.mean_cross_track == pytest.approx(10.0 * 0.3 / 1.0, rel=0.1)
+    else:
+        assert long_leg.settled and long_leg.mean_abs_cross_track < bound and long_leg.mean_abs_vertical < bound

@@ -53,7 +53,9 @@ STEP_NS, GUIDANCE_PERIOD_NS = 20_000_000, 100_000_000
 #             reach the nodes as checked.
 #   mpc_smc   --method mpc_smc, guidance.mpc.stability_constraint=false, guidance.avoidance.resolution_margin=true,
 #             controller.reference_lag=false; the SMC's conditional integration at its default (on).
-#   los_pid   --method los_pid, guidance.use_sonar=false, simulator.wait_for_start=false; run as the README
+#   los_pid   --method los_pid, guidance.use_sonar=false, simulator.wait_for_start=false,
+#             guidance.los.integral=true, guidance.los.sideslip_compensation=true (what they do: test_current.py,
+#             test_path_los.py; here that they start and run through the graph); run as the README
 #             writes it, .venv/bin/auv-launch from the repository root, without AMENT_PREFIX_PATH and without
 #             the venv on PATH. Also: its bag decodes with two independent readers.
 #   external  --external guidance: a foreign guidance node written below joins the lockstep.
@@ -69,7 +71,8 @@ RUNS = {
                 "--set", "simulator.integration_step=1e-2"),
     "mpc_smc": ("--method", "mpc_smc", "--set", "guidance.mpc.stability_constraint=false",
                 "--set", "guidance.avoidance.resolution_margin=true", "--set", "controller.reference_lag=false"),
-    "los_pid": ("--method", "los_pid", "--set", "guidance.use_sonar=false", "--set", "simulator.wait_for_start=false"),
+    "los_pid": ("--method", "los_pid", "--set", "guidance.use_sonar=false", "--set", "simulator.wait_for_start=false",
+                "--set", "guidance.los.integral=true", "--set", "guidance.los.sideslip_compensation=true"),
 }
 
 # Someone else's guidance: rclpy and standard messages only, none of this project's packages. It answers
@@ -473,3 +476,10 @@ def test_the_contacts_a_bag_holds_are_read_back_in_order(tmp_path):
     assert bag_contacts(path) == lines
     (tmp_path / "junk.mcap").write_bytes(b"junk")
     assert bag_contacts(tmp_path / "junk.mcap") == []
+
+
+def test_the_drift_compensations_reach_the_guidance_and_the_run_goes_through(runs):
+    written = yaml.safe_load((runs["los_pid"]["bag"].with_suffix(".d") / "guidance.yaml").read_text())
+    los = written["guidance"]["ros__parameters"]["los"]
+    assert los["integral"] is True and los["sideslip_compensation"] is True
+    assert runs["los_pid"]["code"] == 0

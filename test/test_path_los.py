@@ -236,3 +236,67 @@ def test_los_law_by_hand_on_a_climbing_leg_with_both_penalties():
     assert (c.pitch_reference, c.yaw_reference) == pytest.approx((theta_ed, psi_ed), abs=1e-12)
     assert c.pitch_rate == pytest.approx(0.2 * (theta_ed - 0.1), abs=1e-12)
     assert c.yaw_rate == pytest.approx(math.cos(0.3) / math.cos(0.5) * 0.2 * (psi_ed + 0.2), abs=1e-12)
+
+
+# --- the drift-cancelling options of the LOS law (issue 17; docs/design.md §4.1) --------------------------------
+
+def test_with_sideslip_compensation_a_crabbing_vehicle_on_the_path_is_at_its_equilibrium():
+    """On the path (ȳ_e = z̄_e = 0), crabbing into a cross current: the heading is off the leg by the measured crab
+    angle, ψ_e = −atan(v/u), and the pitch by the angle of attack, θ_e = atan(w/u). The compensated law asks for no
+    correction there (q_d = r_d = 0); the paper's law steers the nose back onto the leg, and the water sets the
+    vehicle off it again."""
+    surge, sway, heave = 1.0, 0.3, -0.02
+    crab, attack = math.atan2(sway, surge), math.atan2(heave, surge)
+    errors = PathErrors(0.0, 0.0, 0.0, attack, -crab)
+    compensated = los_law(LosGains(sideslip_compensation=True), errors, 0.0, 0.0, attack, 0.0, surge, sway, heave,
+                          0.0, 0.0)
+    assert compensated.yaw_reference == pytest.approx(-crab) and compensated.pitch_reference == pytest.approx(attack)
+    # the path errors barely move either: ẏ_e = ż_e = 0 up to the coupling of the two planes (w sin ψ_e sin θ_e and
+    # cos θ_e in ẏ_e of (9), which atan(v/u) leaves out): q_d and r_d are 0 to within 1e-5 rad/s
+    assert compensated.yaw_rate == pytest.approx(0.0, abs=1e-5) and compensated.pitch_rate == pytest.approx(0.0,
+                                                                                                          abs=1e-5)
+    paper = los_law(LosGains(), errors, 0.0, 0.0, attack, 0.0, surge, sway, heave, 0.0, 0.0)
+    assert paper.yaw_rate > 0.01  # turns the nose (crabbed to port) back to the leg's heading, to starboard
+
+
+def test_the_offset_rates_enter_the_references_rates_and_zero_rates_are_the_paper_law_bit_for_bit():
+    gains, e = LosGains(), PathErrors(0.0, 3.0, -1.0, 0.05, 0.1)
+    measured = (0.05, 0.0, 1.0, 0.02, -0.01, 0.01, 0.02)
+    plain = los_law(gains, e, 0.5, 0.2, *measured)
+    assert los_law(gains, e, 0.5, 0.2, *measured, cross_offset_rate=0.0, vertical_offset_rate=0.0) == plain
+    moving = los_law(gains, e, 0.5, 0.2, *measured, cross_offset_rate=0.1, vertical_offset_rate=-0.05)
+    # ψ_ed = −atan(ȳ/Δψ): ψ_ed' = −Δψ (ẏ_e − y_ed')/(Δψ² + ȳ²), so a rising offset raises ψ_ed'
+    assert moving.yaw_reference_rate - plain.yaw_reference_rate == pytest.approx(10.0 * 0.1 / (100.0 + 2.5 ** 2))
+    assert moving.pitch_reference_rate - plain.pitch_reference_rate == pytest.approx(10.0 * 0.05 / (100.0 + 1.2 ** 2))
+
+
+def test_the_integral_los_rates_are_borhaugs():
+    from auv_guidance.los import LosIntegrals
+
+    gains = LosGains(integral=True, cross_integral_gain=0.5, vertical_integral_gain=0.25)
+    integrals = LosIntegrals(cross=2.0, vertical=-4.0)
+    cross_rate, vertical_rate = integrals.rates(gains, 3.0, -1.0)
+    assert cross_rate == pytest.approx(10.0 * 3.0 / (100.0 + (3.0 + 0.5 * 2.0) ** 2))
+    assert vertical_rate == pytest.approx(10.0 * -1.0 / (100.0 + (-1.0 - 0.25 * 4.0) ** 2))
+    assert abs(integrals.rates(gains, 50.0, 0.0)[0]) < 50.0 / 10.0  # bounded by |ȳ|/Δψ, and smaller far off
+
+
+def test_the_integral_los_shifts_the_line_by_its_integral_and_restarts_at_every_leg():
+    from auv_guidance.guidance import Guidance, GuidanceSettings
+
+    settings = GuidanceSettings(method="los", waypoints=[0.0, 0.0, 0.0, 100.0, 0.0, 0.0, 100.0, 100.0, 0.0])
+    guidance = Guidance(settings, LosGains(integral=True))
+    state = [20.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]  # 2 m right of leg 1
+    first = guidance.step(state)
+    assert guidance.integrals.cross == pytest.approx(0.1 * 10.0 * 2.0 / (100.0 + 4.0))  # one period of y_int'
+    assert first.los == los_law(LosGains(), first.errors, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+                                cross_offset_rate=-0.5 * 10.0 * 2.0 / 104.0)  # y_int = 0 still: no shift yet
+    for _ in range(50):
+        guidance.step(state)
+    shifted = guidance.step(state)
+    assert shifted.los.yaw_reference < first.los.yaw_reference  # the integral adds to the correction
+    guidance.step([95.0, 0.0, 0.0, 0.0, 1.5, 1.0, 0.0, 0.0, 0.0, 0.0])   # within R_k of waypoint 2: leg 2
+    # 5 m right of leg 2 (it runs east; the vehicle is south of it): y_int starts again from 0
+    assert guidance.path.leg.index == 2 and guidance.integrals.cross == pytest.approx(0.1 * 10.0 * 5.0 / 125.0)
+    assert Guidance(GuidanceSettings(method="mpc", waypoints=settings.waypoints), LosGains(integral=True)).integrals \
+        is None  # the MPC has its own way (its fallback LOS stays the paper's)

@@ -15,7 +15,7 @@ import numpy as np
 
 from auv_common.fields import spec, validate
 from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance
-from auv_guidance.los import LosCommand, LosGains, los_law
+from auv_guidance.los import LosCommand, LosGains, LosIntegrals, los_law
 from auv_guidance.mpc import BoxQpSolver, ModelPredictiveGuidance, MpcSettings
 from auv_guidance.path import PathErrors, WaypointPath, path_errors
 
@@ -83,6 +83,25 @@ class Guidance:
                     if settings.method == "mpc" else None)
         self.cross_offset = 0.0
         self.fallbacks = 0
+        # the integral LOS of the LOS law (LosGains.integral), reset at every leg switch (docs/design.md §4.1)
+        self.integrals = LosIntegrals() if self.los_gains.integral and self.mpc is None else None
+
+    def _integral_los(self, errors: PathErrors, vertical_offset: float, switched: bool, *measured: float
+                      ) -> LosCommand:
+        """The LOS law with the integral LOS's shift κ y_int of the offsets, its integrals advanced by one period
+        (Euler, as Fossen's MSS ILOSpsi) after the law has used them."""
+        gains, integrals = self.los_gains, self.integrals
+        if switched:
+            integrals.cross = integrals.vertical = 0.0
+        cross_error, vertical_error = errors.cross_track - self.cross_offset, errors.vertical - vertical_offset
+        cross_rate, vertical_rate = integrals.rates(gains, cross_error, vertical_error)
+        los = los_law(gains, errors, self.cross_offset - gains.cross_integral_gain * integrals.cross,
+                      vertical_offset - gains.vertical_integral_gain * integrals.vertical, *measured,
+                      cross_offset_rate=-gains.cross_integral_gain * cross_rate,
+                      vertical_offset_rate=-gains.vertical_integral_gain * vertical_rate)
+        integrals.cross += self.settings.period * cross_rate
+        integrals.vertical += self.settings.period * vertical_rate
+        return los
 
     def warm_up(self) -> None:
         """Load the MPC's compiled kernels now rather than in the first step (nothing to load for LOS)."""
@@ -109,8 +128,12 @@ class Guidance:
         leg = self.path.leg
         errors = path_errors(leg, (north, east, down), pitch, yaw)
         vertical_offset = self.avoidance.vertical_offset
-        los = los_law(self.los_gains, errors, self.cross_offset, vertical_offset, pitch, leg.path_pitch,
-                      surge, sway, heave, q, r)
+        if self.integrals is None:
+            los = los_law(self.los_gains, errors, self.cross_offset, vertical_offset, pitch, leg.path_pitch,
+                          surge, sway, heave, q, r)
+        else:
+            los = self._integral_los(errors, vertical_offset, switched, pitch, leg.path_pitch, surge, sway, heave,
+                                     q, r)
         common = dict(surge_speed=self.settings.surge_speed, errors=errors, cross_offset=self.cross_offset,
                       vertical_offset=vertical_offset, leg=leg.index, leg_switched=switched,
                       complete=self.path.complete, path_pitch=leg.path_pitch, path_yaw=leg.path_yaw, los=los)

@@ -24,9 +24,41 @@ class LosGains:
     yaw_lookahead: float = spec(10.0, "Δψ", "m", "lateral look-ahead distance", minimum=1e-3, maximum=1e4)
     pitch_gain: float = spec(0.2, "k_q", "1/s", "pitch backstepping gain", minimum=0.0, maximum=100.0)
     yaw_gain: float = spec(0.2, "k_r", "1/s", "yaw backstepping gain", minimum=0.0, maximum=100.0)
+    integral: bool = spec(False, "", "", "integral LOS (Børhaug et al. 2008) in both planes, to cancel a current's "
+                          "or a trim's steady drift (false: the paper's (11))")
+    sideslip_compensation: bool = spec(False, "", "", "aim the velocity over ground, not the nose: subtract the "
+                                       "measured crab angle atan(v/u) from ψ_ed and add the angle of attack atan(w/u) "
+                                       "to θ_ed (false: the paper's (11))")
+    cross_integral_gain: float = spec(0.5, "κ_y", "m/s", "integral LOS gain of the lateral plane (Børhaug et al. "
+                                      "2008 need it below u_d less the current's speed)", minimum=0.0, maximum=10.0)
+    vertical_integral_gain: float = spec(0.5, "κ_z", "m/s", "integral LOS gain of the vertical plane", minimum=0.0,
+                                         maximum=10.0)
 
     def __post_init__(self) -> None:
         validate(self)
+
+
+@dataclass
+class LosIntegrals:
+    """The integral LOS states y_int, z_int (s) of the active leg (Børhaug, Pavlov & Pettersen 2008), applied as
+
+        ψ_ed = −atan((ȳ_e + κ_y y_int)/Δψ),   y_int' = Δψ ȳ_e / (Δψ² + (ȳ_e + κ_y y_int)²)
+        θ_ed =  atan((z̄_e + κ_z z_int)/Δθ),   z_int' = Δθ z̄_e / (Δθ² + (z̄_e + κ_z z_int)²)
+
+    The rate is at most |ȳ_e|/Δψ and shrinks as the corrected error ȳ_e + κ_y y_int grows, which limits wind-up
+    at a leg switch. docs/design.md §4.1 "Integral LOS".
+    """
+
+    cross: float = 0.0     # y_int
+    vertical: float = 0.0  # z_int
+
+    def rates(self, gains: LosGains, cross_error: float, vertical_error: float) -> tuple[float, float]:
+        """(y_int', z_int') at the corrected errors ȳ_e = ``cross_error``, z̄_e = ``vertical_error``."""
+        d_psi, d_theta = gains.yaw_lookahead, gains.pitch_lookahead
+        shifted_y = cross_error + gains.cross_integral_gain * self.cross
+        shifted_z = vertical_error + gains.vertical_integral_gain * self.vertical
+        return (d_psi * cross_error / (d_psi * d_psi + shifted_y * shifted_y),
+                d_theta * vertical_error / (d_theta * d_theta + shifted_z * shifted_z))
 
 
 @dataclass(frozen=True)
@@ -45,11 +77,14 @@ class LosCommand:
 
 def los_law(gains: LosGains, errors: PathErrors, cross_offset: float, vertical_offset: float,
             pitch: float, path_pitch: float, surge: float, sway: float, heave: float,
-            pitch_rate: float, yaw_rate: float) -> LosCommand:
+            pitch_rate: float, yaw_rate: float, cross_offset_rate: float = 0.0,
+            vertical_offset_rate: float = 0.0) -> LosCommand:
     """Eqs. (11) and (14) for ȳ_e = y_e − y_ed, z̄_e = z_e − z_ed.
 
     ``pitch`` is θ, ``path_pitch`` θ_F; the surge, sway and heave speeds (u, v, w) and the pitch and yaw
     rates (q, r) are measured. The second derivatives assume constant u, v, w over the step.
+    ``cross_offset_rate``, ``vertical_offset_rate``: the rates of y_ed, z_ed (0: held, as the penalty is; the
+    integral LOS passes −κ y_int', −κ z_int' here, their own rates neglected in the second derivatives).
     """
     d_theta, d_psi = gains.pitch_lookahead, gains.yaw_lookahead
     y_bar, z_bar = errors.cross_track - cross_offset, errors.vertical - vertical_offset
@@ -60,8 +95,8 @@ def los_law(gains: LosGains, errors: PathErrors, cross_offset: float, vertical_o
     th_e_rate, ps_e_rate = pitch_rate, yaw_rate * c_f / cos_pitch        # eq. (7)
 
     # error model (9) and its time derivative (u, v, w held)
-    y_rate = surge * s_ps * c_th + sway * c_ps + heave * s_ps * s_th
-    z_rate = -surge * s_th + heave * c_th
+    y_rate = surge * s_ps * c_th + sway * c_ps + heave * s_ps * s_th - cross_offset_rate
+    z_rate = -surge * s_th + heave * c_th - vertical_offset_rate
     y_acc = (surge * (c_ps * ps_e_rate * c_th - s_ps * s_th * th_e_rate) - sway * s_ps * ps_e_rate
              + heave * (c_ps * ps_e_rate * s_th + s_ps * c_th * th_e_rate))
     z_acc = -(surge * c_th + heave * s_th) * th_e_rate
@@ -70,9 +105,13 @@ def los_law(gains: LosGains, errors: PathErrors, cross_offset: float, vertical_o
     dz = d_theta * d_theta + z_bar * z_bar
     dy = d_psi * d_psi + y_bar * y_bar
     th_ed = math.atan(z_bar / d_theta)
+    crab = attack = 0.0
+    if gains.sideslip_compensation:  # the course over ground, not the heading, follows the LOS angle
+        crab, attack = math.atan2(sway, surge), math.atan2(heave, surge)
+        th_ed += attack
     th_ed_rate = d_theta * z_rate / dz
     th_ed_acc = d_theta * z_acc / dz - 2.0 * d_theta * z_bar * z_rate * z_rate / (dz * dz)
-    ps_ed = -math.atan(y_bar / d_psi)
+    ps_ed = -math.atan(y_bar / d_psi) - crab
     ps_ed_rate = -d_psi * y_rate / dy
     ps_ed_acc = -d_psi * y_acc / dy + 2.0 * d_psi * y_bar * y_rate * y_rate / (dy * dy)
 
