@@ -97,6 +97,7 @@ guidance:
       max_yaw_rate: 0.2  # u_max,2, rad/s, bound on r_d
       stability_constraint: true  # impose the stability constraint (28)
       stability_penalty: 10.0  # ρ, L1 exact-penalty weight of the stability constraint
+      offset_free: false  # offset-free model: plan on the angle errors from the equilibrium that cancels the measured drift of (10), b_y = v cos ψ_e + w sin ψ_e sin θ_e and b_z = w cos θ_e (false: the paper's model, which has no drift)
     avoidance:
       safe_distance: 2.0  # y_es, m, safe distance kept between the vehicle and an obstacle
       run_split_distance: 3.0  # m, adjacent hits farther apart than this plus ρ·Δψ_b belong to different obstacles

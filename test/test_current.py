@@ -169,16 +169,18 @@ CROSSING = {"name": "cross_current", "surge_speed": 1.0, "acceptance_radius": 5.
             "current": {"velocity": [0.0, 0.3, 0.0]}}                  # 0.3 m/s east: across the long leg
 
 
-@pytest.mark.parametrize("compensation, bound", [
-    (None, None),                                   # the paper's law: the bias Δψ·v_c/u ≈ 3 m
-    (("los.sideslip_compensation", True), 0.1),
-    (("los.integral", True), 0.1),
+@pytest.mark.parametrize("method, compensation, bias", [
+    ("los_smc", None, 10.0 * 0.3),                  # the paper's LOS: Δψ·v_c/u = 3 m
+    ("los_smc", ("los.sideslip_compensation", True), None),
+    ("los_smc", ("los.integral", True), None),
+    ("mpc_smc", None, 5.3 * 0.3),                   # the paper's MPC: its effective 5.3 m look-ahead (§11)
+    ("mpc_smc", ("mpc.offset_free", True), None),
 ])
-def test_a_cross_current_biases_the_papers_los_and_the_compensated_laws_remove_it(compensation, bound):
+def test_a_cross_current_biases_the_papers_laws_and_the_compensated_laws_remove_it(method, compensation, bias):
     """Issue 17: the steady-state error of the long leg (mean |y_e|, |z_e| over its last 10 s, settled) in a
-    0.3 m/s cross current. The paper's LOS (11) settles where its look-ahead angle matches the crab angle,
-    y_e ≈ Δψ·v_c/u = 3 m; aiming the velocity over ground (sideslip compensation) or integrating the error
-    (integral LOS) brings it below 0.1 m."""
+    0.3 m/s cross current. The paper's laws settle where their look-ahead angle matches the crab angle,
+    y_e ≈ Δ·v_c/u; aiming the velocity over ground (sideslip compensation), integrating the error (integral LOS) or
+    planning from the drift-cancelling equilibrium (offset-free MPC) brings it below 0.1 m."""
     from auv_bringup.direct import run_direct
     from auv_bringup.report_fidelity import leg_steady_states
     from auv_bringup.scenario import parse_scenario
@@ -186,10 +188,28 @@ def test_a_cross_current_biases_the_papers_los_and_the_compensated_laws_remove_i
     from conftest import PARAMS_FILE
 
     overrides = [("guidance", *compensation)] if compensation else []
-    result = run_direct(parse_scenario(CROSSING), "los_smc", PARAMS_FILE, overrides, stop_on_contact=False)
+    result = run_direct(parse_scenario(CROSSING), method, PARAMS_FILE, overrides, stop_on_contact=False)
     assert result.completed
     (long_leg,) = [leg for leg in leg_steady_states(result.mission_data("crossing")) if leg.leg == 2]
-    if bound is None:
-        assert long_leg.mean_cross_track == pytest.approx(10.0 * 0.3 / 1.0, rel=0.1)
+    if bias is not None:
+        assert long_leg.mean_cross_track == pytest.approx(bias, rel=0.1)
     else:
-        assert long_leg.settled and long_leg.mean_abs_cross_track < bound and long_leg.mean_abs_vertical < bound
+        assert long_leg.settled and long_leg.mean_abs_cross_track < 0.1 and long_leg.mean_abs_vertical < 0.1
+
+
+def test_the_offset_free_mpc_plans_from_the_equilibrium_that_cancels_the_drift():
+    """On the path, crabbing at ψ* = −b_y/(u k_y): the shifted state is at rest (ψ_e − ψ* = 0, θ_e − θ* = 0), so
+    the MPC asks for nothing; the paper's model sees a heading error and turns the nose back onto the leg."""
+    from auv_guidance.mpc import ModelPredictiveGuidance, MpcSettings
+
+    surge, b_y, b_z = 1.0, 0.3, -0.02
+    # the model's equilibrium: θ* inside the ±15° band (k_z = 1), ψ* outside it (k_y = cos θ sin ψ/ψ)
+    theta_star = b_z / surge
+    psi_star = -math.asin(b_y / (surge * math.cos(theta_star)))
+    x = np.array([0.0, 0.0, theta_star, psi_star, 0.0, 0.0])
+    free = ModelPredictiveGuidance(MpcSettings(offset_free=True))
+    shifted = free.offset_free_state(x, surge, (b_y, b_z))
+    assert shifted[2] == pytest.approx(0.0, abs=1e-12) and shifted[3] == pytest.approx(0.0, abs=1e-12)
+    assert np.abs(free.solve(x, surge, theta_star, 0.0, (b_y, b_z)).first_move).max() < 0.02
+    paper = ModelPredictiveGuidance(MpcSettings()).solve(x, surge, theta_star, 0.0, (b_y, b_z))
+    assert paper.first_move[1] > 0.05  # r_d > 0: back to the leg's heading, and off the path with the water

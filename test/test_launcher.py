@@ -52,7 +52,8 @@ STEP_NS, GUIDANCE_PERIOD_NS = 20_000_000, 100_000_000
 #             effects below: sonar on, no resolution margin. Also: values as rcl reads them (1e1, a mixed list)
 #             reach the nodes as checked.
 #   mpc_smc   --method mpc_smc, guidance.mpc.stability_constraint=false, guidance.avoidance.resolution_margin=true,
-#             controller.reference_lag=false; the SMC's conditional integration at its default (on).
+#             controller.reference_lag=false, guidance.mpc.offset_free=true; the SMC's conditional integration at
+#             its default (on).
 #   los_pid   --method los_pid, guidance.use_sonar=false, simulator.wait_for_start=false,
 #             guidance.los.integral=true, guidance.los.sideslip_compensation=true (what they do: test_current.py,
 #             test_path_los.py; here that they start and run through the graph); run as the README
@@ -70,7 +71,8 @@ RUNS = {
                 "--set", "guidance.mpc.stability_penalty=1e1", "--set", "controller.smc.lambda1_decay=[1, 1, 1.0]",
                 "--set", "simulator.integration_step=1e-2"),
     "mpc_smc": ("--method", "mpc_smc", "--set", "guidance.mpc.stability_constraint=false",
-                "--set", "guidance.avoidance.resolution_margin=true", "--set", "controller.reference_lag=false"),
+                "--set", "guidance.avoidance.resolution_margin=true", "--set", "controller.reference_lag=false",
+                "--set", "guidance.mpc.offset_free=true"),
     "los_pid": ("--method", "los_pid", "--set", "guidance.use_sonar=false", "--set", "simulator.wait_for_start=false",
                 "--set", "guidance.los.integral=true", "--set", "guidance.los.sideslip_compensation=true"),
 }
@@ -483,3 +485,5 @@ def test_the_drift_compensations_reach_the_guidance_and_the_run_goes_through(run
     los = written["guidance"]["ros__parameters"]["los"]
     assert los["integral"] is True and los["sideslip_compensation"] is True
     assert runs["los_pid"]["code"] == 0
+    written = yaml.safe_load((runs["mpc_smc"]["bag"].with_suffix(".d") / "guidance.yaml").read_text())
+    assert written["guidance"]["ros__parameters"]["mpc"]["offset_free"] is True and runs["mpc_smc"]["code"] == 0

@@ -143,7 +143,11 @@ class Guidance:
                                   qp_status="los", stability_value=math.nan, multiplier=0.0, qp_solves=0, **common)
         x = np.array([errors.cross_track - self.cross_offset, errors.vertical - vertical_offset,
                       errors.pitch, errors.yaw, q, r])
-        result = self.mpc.solve(x, surge, pitch, leg.path_pitch)
+        # the drift of (10) that the MPC's model leaves out, measured (the odometry's twist is over ground); only the
+        # offset-free model uses it
+        drift = (sway * math.cos(errors.yaw) + heave * math.sin(errors.yaw) * math.sin(errors.pitch),
+                 heave * math.cos(errors.pitch))
+        result = self.mpc.solve(x, surge, pitch, leg.path_pitch, drift)
         if result.solved:
             first, rates = result.first_move, (result.next_move - result.first_move) / self.settings.period
         else:  # never an exception: the LOS law clipped to the box, counted

@@ -51,6 +51,9 @@ class MpcSettings:
     stability_constraint: bool = spec(True, "", "", "impose the stability constraint (28)")
     stability_penalty: float = spec(10.0, "ρ", "", "L1 exact-penalty weight of the stability constraint",
                                     minimum=0.0, maximum=1e6)
+    offset_free: bool = spec(False, "", "", "offset-free model: plan on the angle errors from the equilibrium that "
+                             "cancels the measured drift of (10), b_y = v cos ψ_e + w sin ψ_e sin θ_e and "
+                             "b_z = w cos θ_e (false: the paper's model, which has no drift)")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -204,9 +207,11 @@ def _error_model(x, surge, pitch, path_pitch, t, t1, t2):  # pragma: no cover - 
 
 
 @njit(cache=True)
-def _build_qp(x, surge, pitch, path_pitch, t, t1, t2, q, r, q_bar, r_bar, previous, np_, nc):  # pragma: no cover
-    """E, F of the cost and M, m, const of the stability constraint for one step, in one compiled call."""
-    a, b = _error_model(x, surge, pitch, path_pitch, t, t1, t2)
+def _build_qp(x, x_model, surge, pitch, path_pitch, t, t1, t2, q, r, q_bar, r_bar, previous, np_,
+              nc):  # pragma: no cover - compiled
+    """E, F of the cost and M, m, const of the stability constraint for one step, in one compiled call: the model
+    linearised at ``x_model``, the prediction from ``x`` (the same state but for the offset-free model)."""
+    a, b = _error_model(x_model, surge, pitch, path_pitch, t, t1, t2)
     theta, free, a_powers_b = _condense(a, b, x, np_, nc)
     e, f = _cost(theta, free.ravel(), q_bar, r_bar)
     m_matrix, m_vector, constant = _stability_terms(free, a_powers_b, previous, x, q, r, np_, nc)
@@ -250,7 +255,7 @@ class ModelPredictiveGuidance:
         a, b = error_model(self.settings, self.sample_time, x, 1.0, 0.0, 0.0)
         self.stability_terms(self.condense(a, b, x), x)
         s = self.settings
-        _build_qp(x, 1.0, 0.0, 0.0, float(self.sample_time), float(s.pitch_lag), float(s.yaw_lag), self._q,
+        _build_qp(x, x, 1.0, 0.0, 0.0, float(self.sample_time), float(s.pitch_lag), float(s.yaw_lag), self._q,
                   self._r, self._q_bar, self._r_bar, self.previous.reshape(-1, INPUTS), s.prediction_horizon,
                   s.control_horizon)
 
@@ -275,6 +280,20 @@ class ModelPredictiveGuidance:
         return _stability_terms(c.free_response, c.a_powers_b, self.previous.reshape(-1, INPUTS), x,
                                 self._q, self._r, s.prediction_horizon, s.control_horizon)
 
+    def offset_free_state(self, x: np.ndarray, surge: float, drift: tuple[float, float]) -> np.ndarray:
+        """x with the angle errors measured from the equilibrium that cancels the drift (docs/design.md §4.2
+        "Offset-free"): ȳ_e' = u k_y ψ_e + b_y = u k_y (ψ_e − ψ*) with ψ* = −b_y/(u k_y), and z̄_e' =
+        −u k_z (θ_e − θ*) with θ* = b_z/(u k_z), so the paper's drift-free model (16) holds in the shifted angles
+        and its cost drives ȳ_e, z̄_e to zero while the vehicle crabs."""
+        theta_e, psi_e = float(x[2]), float(x[3])
+        k_y = math.cos(theta_e) if abs(psi_e) <= SINGULAR_BAND else math.cos(theta_e) * math.sin(psi_e) / psi_e
+        k_z = 1.0 if abs(theta_e) <= SINGULAR_BAND else math.sin(theta_e) / theta_e
+        speed = max(float(surge), 0.1)  # at rest there is no crab angle to hold: the paper's state
+        shifted = x.copy()
+        shifted[2] = theta_e - drift[1] / (speed * k_z)
+        shifted[3] = psi_e + drift[0] / (speed * k_y)
+        return shifted
+
     # -- the step ---------------------------------------------------------------------------------------
     def _solve_box(self, e: np.ndarray, f: np.ndarray) -> np.ndarray | None:
         if not (np.all(np.isfinite(e)) and np.all(np.isfinite(f))):
@@ -286,12 +305,15 @@ class ModelPredictiveGuidance:
             return None    # a TypeError), it has failed like one that reports failure: fall back, count it
         return None if u is None or not np.all(np.isfinite(u)) else u
 
-    def solve(self, x: np.ndarray, surge: float, pitch: float, path_pitch: float) -> MpcResult:
-        """One MPC step from the error state ``x`` (measured surge u and pitch θ in A_k)."""
+    def solve(self, x: np.ndarray, surge: float, pitch: float, path_pitch: float,
+              drift: tuple[float, float] = (0.0, 0.0)) -> MpcResult:
+        """One MPC step from the error state ``x`` (measured surge u and pitch θ in A_k). ``drift``: the measured
+        (b_y, b_z) of (10), m/s, which the offset-free model cancels (ignored unless ``offset_free``)."""
         s = self.settings
         x = np.asarray(x, dtype=float)
+        start = self.offset_free_state(x, surge, drift) if s.offset_free else x
         e, f, m_matrix, m_vector, constant = _build_qp(
-            x, float(surge), float(pitch), float(path_pitch), float(self.sample_time), float(s.pitch_lag),
+            start, x, float(surge), float(pitch), float(path_pitch), float(self.sample_time), float(s.pitch_lag),
             float(s.yaw_lag), self._q, self._r, self._q_bar, self._r_bar, self.previous.reshape(-1, INPUTS),
             s.prediction_horizon, s.control_horizon)
         u = self._solve_box(e, f)
