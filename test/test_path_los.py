@@ -298,5 +298,9 @@ def test_the_integral_los_shifts_the_line_by_its_integral_and_restarts_at_every_
     guidance.step([95.0, 0.0, 0.0, 0.0, 1.5, 1.0, 0.0, 0.0, 0.0, 0.0])   # within R_k of waypoint 2: leg 2
     # 5 m right of leg 2 (it runs east; the vehicle is south of it): y_int starts again from 0
     assert guidance.path.leg.index == 2 and guidance.integrals.cross == pytest.approx(0.1 * 10.0 * 5.0 / 125.0)
+    guidance.cross_offset = 3.0  # avoiding (y_ed ≠ 0): the lateral integral holds, the vertical one goes on
+    held = guidance.integrals.cross
+    guidance.step([95.0, 0.0, 1.0, 0.0, 1.5, 1.0, 0.0, 0.0, 0.0, 0.0])
+    assert guidance.integrals.cross == held and guidance.integrals.vertical != 0.0
     assert Guidance(GuidanceSettings(method="mpc", waypoints=settings.waypoints), LosGains(integral=True)).integrals \
         is None  # the MPC has its own way (its fallback LOS stays the paper's)

@@ -95,6 +95,8 @@ class Guidance:
             integrals.cross = integrals.vertical = 0.0
         cross_error, vertical_error = errors.cross_track - self.cross_offset, errors.vertical - vertical_offset
         cross_rate, vertical_rate = integrals.rates(gains, cross_error, vertical_error)
+        if self.cross_offset != 0.0:  # avoiding: the moved path is no drift to learn, and y_int must not wind up
+            cross_rate = 0.0
         los = los_law(gains, errors, self.cross_offset - gains.cross_integral_gain * integrals.cross,
                       vertical_offset - gains.vertical_integral_gain * integrals.vertical, *measured,
                       cross_offset_rate=-gains.cross_integral_gain * cross_rate,
