@@ -411,7 +411,10 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
 
     counters = node_counters(bag)  # the faults reached the nodes and were counted there
     assert int(counters["auv_sim/simulator"]["rejected_commands"]) > 0
-    assert int(counters["auv_control/controller"]["rejected_odometry"]) > 0
+    # an injected odometry stamped after the real one is rejected, one stamped with or before it is dropped as out of
+    # order before it is read: which of the two depends on how far the injector's /clock lags under load
+    controller = counters["auv_control/controller"]
+    assert int(controller["rejected_odometry"]) + int(controller["out_of_order_odometry"]) > 0
     assert int(counters["auv_control/controller"]["rejected_setpoints"]) > 0
     assert int(counters["auv_guidance/guidance"]["rejected_scans"]) > 0
     assert int(counters["auv_guidance/guidance"]["rejected_odometry"]) > 0
