@@ -83,7 +83,7 @@ guidance:
       pitch_gain: 0.2  # k_q, 1/s, pitch backstepping gain
       yaw_gain: 0.2  # k_r, 1/s, yaw backstepping gain
       integral: false  # integral LOS (Børhaug et al. 2008) in both planes, to cancel a current's or a trim's steady drift (false: the paper's (11))
-      sideslip_compensation: false  # aim the velocity over ground, not the nose: subtract the measured crab angle atan(v/u) from ψ_ed and add the angle of attack atan(w/u) to θ_ed (false: the paper's (11))
+      sideslip_compensation: false  # aim the velocity over ground, not the nose: subtract the measured crab angle atan(v/u) from ψ_ed and add the angle of attack atan(w/u) to θ_ed, each within ±0.5 rad and none below u = 0.3 m/s (false: the paper's (11))
       cross_integral_gain: 0.5  # κ_y, m/s, integral LOS gain of the lateral plane (Børhaug et al. 2008 need it below u_d less the current's speed)
       vertical_integral_gain: 0.5  # κ_z, m/s, integral LOS gain of the vertical plane
     mpc:

@@ -220,6 +220,9 @@ CURRENT_BAD = [
     ("fractional seed", {"velocity": [0.2, 0.0, 0.0], "gauss_markov": {"time_constant": 60.0, "sigma": 0.1,
                                                                         "seed": 1.5}},
      "current.gauss_markov.seed: must be an integer"),
+    ("seed beyond an int32", {"velocity": [0.2, 0.0, 0.0], "gauss_markov": {"time_constant": 60.0, "sigma": 0.1,
+                                                                             "seed": 2 ** 40}},
+     "current.gauss_markov.seed: must be an integer in [0, 2³¹)"),
 ]
 
 

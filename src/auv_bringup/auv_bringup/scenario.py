@@ -200,8 +200,8 @@ def _current(c: _Checker, raw: Any) -> Current:
     if sigma > MAX_CURRENT:
         raise c.fail("current.gauss_markov.sigma", f"must be at most {MAX_CURRENT:g} m/s, got {sigma:g}")
     seed = g.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise c.fail("current.gauss_markov.seed", f"must be an integer ≥ 0, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 31:
+        raise c.fail("current.gauss_markov.seed", f"must be an integer in [0, 2³¹), got {seed!r}")
     return Current(velocity, time_constant, sigma, seed)
 
 

@@ -15,6 +15,11 @@ from dataclasses import dataclass
 from auv_common.fields import spec, validate
 from auv_guidance.path import PathErrors
 
+# The drift compensations (issue 17) hold no more than this angle, and none below this surge speed, where the
+# velocity's direction says nothing about a current (from rest, a current sweeps the vehicle sideways at ~70°)
+DRIFT_ANGLE_LIMIT = 0.5   # rad
+DRIFT_MIN_SURGE = 0.3     # m/s
+
 
 @dataclass(frozen=True)
 class LosGains:
@@ -28,7 +33,8 @@ class LosGains:
                           "or a trim's steady drift (false: the paper's (11))")
     sideslip_compensation: bool = spec(False, "", "", "aim the velocity over ground, not the nose: subtract the "
                                        "measured crab angle atan(v/u) from ψ_ed and add the angle of attack atan(w/u) "
-                                       "to θ_ed (false: the paper's (11))")
+                                       "to θ_ed, each within ±0.5 rad and none below u = 0.3 m/s (false: the "
+                                       "paper's (11))")
     cross_integral_gain: float = spec(0.5, "κ_y", "m/s", "integral LOS gain of the lateral plane (Børhaug et al. "
                                       "2008 need it below u_d less the current's speed)", minimum=0.0, maximum=10.0)
     vertical_integral_gain: float = spec(0.5, "κ_z", "m/s", "integral LOS gain of the vertical plane", minimum=0.0,
@@ -106,8 +112,9 @@ def los_law(gains: LosGains, errors: PathErrors, cross_offset: float, vertical_o
     dy = d_psi * d_psi + y_bar * y_bar
     th_ed = math.atan(z_bar / d_theta)
     crab = attack = 0.0
-    if gains.sideslip_compensation:  # the course over ground, not the heading, follows the LOS angle
-        crab, attack = math.atan2(sway, surge), math.atan2(heave, surge)
+    if gains.sideslip_compensation and surge >= DRIFT_MIN_SURGE:  # the course over ground follows the LOS angle
+        crab = max(-DRIFT_ANGLE_LIMIT, min(DRIFT_ANGLE_LIMIT, math.atan(sway / surge)))
+        attack = max(-DRIFT_ANGLE_LIMIT, min(DRIFT_ANGLE_LIMIT, math.atan(heave / surge)))
         th_ed += attack
     th_ed_rate = d_theta * z_rate / dz
     th_ed_acc = d_theta * z_acc / dz - 2.0 * d_theta * z_bar * z_rate * z_rate / (dz * dz)

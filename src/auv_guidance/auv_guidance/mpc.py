@@ -23,6 +23,7 @@ import numpy as np
 
 from auv_common.fields import spec, validate
 from auv_common.jit import njit
+from auv_guidance.los import DRIFT_ANGLE_LIMIT, DRIFT_MIN_SURGE
 
 STATES, INPUTS = 6, 2
 SINGULAR_BAND = math.pi / 12  # the paper's rule: use the limit of k_y, k_z inside ±15°
@@ -285,13 +286,15 @@ class ModelPredictiveGuidance:
         "Offset-free"): ȳ_e' = u k_y ψ_e + b_y = u k_y (ψ_e − ψ*) with ψ* = −b_y/(u k_y), and z̄_e' =
         −u k_z (θ_e − θ*) with θ* = b_z/(u k_z), so the paper's drift-free model (16) holds in the shifted angles
         and its cost drives ȳ_e, z̄_e to zero while the vehicle crabs."""
+        if float(surge) < DRIFT_MIN_SURGE:  # from rest the water sweeps the vehicle aside: no crab angle to hold
+            return x
         theta_e, psi_e = float(x[2]), float(x[3])
         k_y = math.cos(theta_e) if abs(psi_e) <= SINGULAR_BAND else math.cos(theta_e) * math.sin(psi_e) / psi_e
         k_z = 1.0 if abs(theta_e) <= SINGULAR_BAND else math.sin(theta_e) / theta_e
-        speed = max(float(surge), 0.1)  # at rest there is no crab angle to hold: the paper's state
+        limit = DRIFT_ANGLE_LIMIT  # k_y → 0 as |ψ_e| → π: the equilibrium is bounded, as the LOS law's is
         shifted = x.copy()
-        shifted[2] = theta_e - drift[1] / (speed * k_z)
-        shifted[3] = psi_e + drift[0] / (speed * k_y)
+        shifted[2] = theta_e - max(-limit, min(limit, drift[1] / (float(surge) * k_z)))
+        shifted[3] = psi_e - max(-limit, min(limit, -drift[0] / (float(surge) * max(k_y, 1e-6))))
         return shifted
 
     # -- the step ---------------------------------------------------------------------------------------

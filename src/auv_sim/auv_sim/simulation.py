@@ -46,7 +46,8 @@ class SimulationSettings:
                                         "deviation per axis (0: a constant current)", minimum=0.0, maximum=1e6)
     current_sigma: float = spec(0.0, "σ_c", "m/s", "stationary standard deviation of that deviation (0: none)",
                                 minimum=0.0, maximum=5.0)
-    current_seed: int = spec(0, "", "", "seed of the current's Gauss-Markov generator", minimum=0)
+    current_seed: int = spec(0, "", "", "seed of the current's Gauss-Markov generator", minimum=0,
+                             maximum=2 ** 31 - 1)
 
     def __post_init__(self) -> None:
         validate(self)
