@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from auv_bringup.report_data import MissionData, in_mission
-from auv_bringup.report_windows import SETTLING_TIME, leg_switch_times, tracking_windows
+from auv_bringup.report_windows import SETTLING_TIME, ended_leg_windows, leg_switch_times, tracking_windows
 
 CAPTURED_ERROR = 0.5     # m, a new leg is captured once |y_e| and |z_e| stay below this until the next switch
 SWITCH_WINDOW = 20.0     # s, after a switch: the window of the switch's cross-track RMS (the tracking metrics'
@@ -107,18 +107,9 @@ class LegSteadyState:
 def leg_steady_states(data: MissionData, window: float = STEADY_WINDOW) -> list[LegSteadyState]:
     """Every leg that ended (a switch followed it or the mission completed), over its last ``window`` s, leaving
     out avoidance; a leg with nothing left is left out."""
-    inside = in_mission(data)
-    usable = inside & (np.nan_to_num(data.cross_offset) == 0.0) & np.all(np.isfinite(data.path_error[:, 1:3]),
-                                                                            axis=1)
-    visited = [leg for leg in dict.fromkeys(data.leg[inside].tolist()) if leg >= 0]
     tracked = tracking_windows(data)
     result = []
-    for position, leg in enumerate(visited):
-        ended = position < len(visited) - 1 or data.completed
-        on_leg = usable & (data.leg == leg)
-        if not ended or not on_leg.any():
-            continue
-        final = on_leg & (data.t >= data.t[on_leg].max() - window)
+    for leg, final in ended_leg_windows(data, window):
         cross, vertical = data.path_error[final, 1], data.path_error[final, 2]
         sway, heave = data.velocity[final, 1], data.velocity[final, 2]
         slope = math.nan

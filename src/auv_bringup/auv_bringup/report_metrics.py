@@ -17,7 +17,7 @@ import numpy as np
 from auv_bringup.report_data import MissionData, Obstacle, in_mission
 from auv_bringup.report_fidelity import fidelity_metrics
 from auv_bringup.report_verdicts import scenario_mismatch
-from auv_bringup.report_windows import SETTLING_TIME, tracking_mask, tracking_windows
+from auv_bringup.report_windows import SETTLING_TIME, ended_leg_windows, tracking_mask, tracking_windows
 from auv_model.hull import HullSettings
 
 CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WINDOW of a leg for "converged"
@@ -96,20 +96,7 @@ def avoidance_episodes(data: MissionData) -> list[tuple[float, float, float, int
 def leg_convergence(data: MissionData, window: float = CONVERGENCE_WINDOW) -> dict[int, float]:
     """{leg: largest |y_e| or |z_e| over the last ``window`` s of that leg} for every leg that ended (a switch
     followed it or the mission completed), leaving out avoidance."""
-    result = {}
-    inside = in_mission(data)
-    usable = inside & (np.nan_to_num(data.cross_offset) == 0.0) & np.all(np.isfinite(data.path_error[:, 1:3]),
-                                                                            axis=1)
-    visited = [leg for leg in dict.fromkeys(data.leg[inside].tolist()) if leg >= 0]
-    for position, leg in enumerate(visited):
-        ended = position < len(visited) - 1 or data.completed
-        on_leg = usable & (data.leg == leg)
-        if not ended or not on_leg.any():
-            continue
-        last = data.t[on_leg].max()
-        final = on_leg & (data.t >= last - window)
-        result[leg] = float(np.max(np.abs(data.path_error[final, 1:3])))
-    return result
+    return {leg: float(np.max(np.abs(data.path_error[final, 1:3]))) for leg, final in ended_leg_windows(data, window)}
 
 
 def _rms(values: np.ndarray) -> float | None:

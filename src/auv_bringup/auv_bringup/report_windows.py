@@ -53,3 +53,19 @@ def tracking_mask(data: MissionData, settling_time: float = SETTLING_TIME) -> np
     """The samples on which tracking is measured (docs/design.md §11): those of :func:`tracking_windows`
     with finite errors."""
     return tracking_windows(data, settling_time) & np.all(np.isfinite(data.path_error[:, 1:3]), axis=1)
+
+
+def ended_leg_windows(data: MissionData, window: float) -> list[tuple[int, np.ndarray]]:
+    """(leg, mask of its last ``window`` s) for every leg that ended (a switch followed it or the mission
+    completed), leaving out avoidance and non-finite errors; a leg with nothing left is left out."""
+    inside = in_mission(data)
+    usable = inside & (np.nan_to_num(data.cross_offset) == 0.0) & np.all(np.isfinite(data.path_error[:, 1:3]),
+                                                                            axis=1)
+    visited = [leg for leg in dict.fromkeys(data.leg[inside].tolist()) if leg >= 0]
+    result = []
+    for position, leg in enumerate(visited):
+        ended = position < len(visited) - 1 or data.completed
+        on_leg = usable & (data.leg == leg)
+        if ended and on_leg.any():
+            result.append((int(leg), on_leg & (data.t >= data.t[on_leg].max() - window)))
+    return result
