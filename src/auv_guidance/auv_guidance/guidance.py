@@ -145,10 +145,10 @@ class Guidance:
                                   qp_status="los", stability_value=math.nan, multiplier=0.0, qp_solves=0, **common)
         x = np.array([errors.cross_track - self.cross_offset, errors.vertical - vertical_offset,
                       errors.pitch, errors.yaw, q, r])
-        # the drift of (10) that the MPC's model leaves out, measured (the odometry's twist is over ground); only the
+        # the drift of (10) that the MPC's model leaves out, measured (the odometry's twist is over ground): only the
         # offset-free model uses it
-        drift = (sway * math.cos(errors.yaw) + heave * math.sin(errors.yaw) * math.sin(errors.pitch),
-                 heave * math.cos(errors.pitch))
+        drift = ((sway * math.cos(errors.yaw) + heave * math.sin(errors.yaw) * math.sin(errors.pitch),
+                  heave * math.cos(errors.pitch)) if self.mpc.settings.offset_free else (0.0, 0.0))
         result = self.mpc.solve(x, surge, pitch, leg.path_pitch, drift)
         if result.solved:
             first, rates = result.first_move, (result.next_move - result.first_move) / self.settings.period
