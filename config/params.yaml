@@ -41,6 +41,9 @@ simulator:
     cylinder_bottoms: []  # m, depth of each cylinder's bottom
     box_lower_corners: []  # m, ξ, η, ζ of each box's lower corner, concatenated
     box_upper_corners: []  # m, ξ, η, ζ of each box's upper corner, concatenated
+    sphere_velocities: []  # m/s, velocity (ξ, η, ζ) of each sphere, concatenated; empty: all still (the centres are the positions at t = 0)
+    cylinder_velocities: []  # m/s, velocity (ξ, η, ζ) of each cylinder, concatenated; empty: all still
+    box_velocities: []  # m/s, velocity (ξ, η, ζ) of each box, concatenated; empty: all still
     # the capsule that stands for the hull in the contact check (Prestero 2001)
     hull:
       length: 1.33  # L, m, overall hull length (the capsule's, ends included)
@@ -66,6 +69,9 @@ sonar:
     cylinder_bottoms: []  # m, depth of each cylinder's bottom
     box_lower_corners: []  # m, ξ, η, ζ of each box's lower corner, concatenated
     box_upper_corners: []  # m, ξ, η, ζ of each box's upper corner, concatenated
+    sphere_velocities: []  # m/s, velocity (ξ, η, ζ) of each sphere, concatenated; empty: all still (the centres are the positions at t = 0)
+    cylinder_velocities: []  # m/s, velocity (ξ, η, ζ) of each cylinder, concatenated; empty: all still
+    box_velocities: []  # m/s, velocity (ξ, η, ζ) of each box, concatenated; empty: all still
 
 guidance:
   ros__parameters:
@@ -105,6 +111,9 @@ guidance:
       passing_margin: 1.0  # m, an obstacle is passed (and released) once all of it lies this far behind the vehicle along the leg (the stern is 0.72 m aft of the origin)
       memory_radius: 150.0  # m, an obstacle all of whose points are farther than this from the vehicle is forgotten
       resolution_margin: false  # add half the beam spacing at the hit range, ρ·Δψ_b/2, to the offsets
+      moving_speed: 0.1  # m/s, an obstacle whose speed fitted from the scans is at least this is a moving contact, judged where it will be when the vehicle is abreast of it
+      motion_window: 4.0  # s, the scans of the last this many seconds give a contact's velocity
+      motion_horizon: 60.0  # s, a moving contact is predicted at most this far ahead
 
 controller:
   ros__parameters:

@@ -244,3 +244,42 @@ def test_a_scenario_s_current_reaches_the_simulator_and_no_current_is_still_wate
         == ([0.2, -0.15, 0.0], 120.0, 0.03, 7)
     still = simulation(paper())
     assert still.current_velocity == [0.0, 0.0, 0.0] and still.current_sigma == 0.0
+
+
+MOVING = {"center": [72.0, -40.0, 28.0], "radius": 5.0, "velocity": [0.0, 0.5, 0.0]}
+# a moving obstacle (issue 17): its centre at t = 0 and a constant velocity, checked like every other key
+MOVING_BAD = [
+    ("velocity of two numbers", {**MOVING, "velocity": [0.5, 0.0]}, "obstacles[0].velocity: must be a list of 3"),
+    ("velocity not a list", {**MOVING, "velocity": 0.5}, "obstacles[0].velocity: must be a list of 3"),
+    ("non-finite velocity", {**MOVING, "velocity": [0.0, float("inf"), 0.0]},
+     "obstacles[0].velocity[1]: must be finite"),
+    ("velocity beyond 5 m/s", {**MOVING, "velocity": [0.0, -6.0, 0.0]}, "obstacles[0].velocity[1]: must lie within"),
+    ("velocity as text", {**MOVING, "velocity": ["fast", 0.0, 0.0]}, "obstacles[0].velocity[0]: must be a number"),
+    ("unknown obstacle key", {**MOVING, "heading": 90}, "obstacles[0].heading: unknown key"),
+    # the vehicle starts at the origin heading north; its nose is 0.61 m ahead of the origin, and the
+    # obstacle's surface is 0.5 m ahead: it does not contain the start position, but it overlaps the hull
+    ("moving obstacle starting inside the vehicle", {**MOVING, "center": [1.5, 0.0, 0.0], "radius": 1.0},
+     "obstacles[0]: overlaps the vehicle's hull at the start"),
+]
+
+
+@pytest.mark.parametrize("case, obstacle, message", MOVING_BAD, ids=[case for case, _, _ in MOVING_BAD])
+def test_a_bad_moving_obstacle_is_rejected_naming_the_key(case, obstacle, message):
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        parse_scenario({**paper(), "obstacles": [obstacle]}, "paper.yaml")
+
+
+def test_a_moving_obstacle_reaches_the_sonar_and_the_simulator_and_still_ones_list_no_velocities():
+    from auv_bringup.direct import node_settings
+    from auv_model.world import WorldParameters
+
+    def worlds(data):
+        settings = node_settings(parse_scenario(data, "paper.yaml"), "los_smc", PARAMS_FILE)
+        return [next(group for group in settings[node] if isinstance(group, WorldParameters))
+                for node in ("sonar", "simulator")]
+
+    for world in worlds({**paper(), "obstacles": [MOVING, {"center": [136, 0, 28], "radius": 5}]}):
+        assert world.sphere_velocities == [0.0, 0.5, 0.0, 0.0, 0.0, 0.0]
+        assert world.world().moving and world.world().at(10.0).spheres[0].center == (72.0, -35.0, 28.0)
+    for world in worlds(paper()):  # the paper's scenario: the parameters it always gave the nodes
+        assert world.sphere_velocities == [] and not world.world().moving

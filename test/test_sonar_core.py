@@ -485,3 +485,39 @@ def test_noisy_returns_stay_between_range_min_and_range_max():
         assert np.array_equal(np.isfinite(ranges), np.isfinite(clean))
         finite = ranges[np.isfinite(ranges)]
         assert np.all((finite >= 0.1) & (finite <= 100.0))
+
+
+def test_a_moving_world_stands_where_its_velocity_has_carried_it_and_a_still_one_is_itself():
+    world = ObstacleWorld(spheres=(Sphere((40.0, -10.0, 5.0), 2.0, (0.0, 0.5, 0.0)),),
+                          cylinders=(VerticalCylinder((0.0, 25.0), 3.0, 0.0, 9.0, (1.0, 0.0, 0.5)),),
+                          boxes=(Box((0.0, 0.0, 0.0), (1.0, 2.0, 3.0), (-1.0, 0.0, 0.0)),))
+    later = world.at(20.0)
+    assert later.spheres[0].center == (40.0, 0.0, 5.0)
+    assert later.cylinders[0].center == (20.0, 25.0)
+    assert (later.cylinders[0].top, later.cylinders[0].bottom) == (10.0, 19.0)
+    assert later.boxes[0].lower == (-20.0, 0.0, 0.0) and later.boxes[0].upper == (-19.0, 2.0, 3.0)
+    assert later.velocities.tolist() == world.velocities.tolist()
+    # distances at a time are those of the world moved there, point by point in time
+    points = np.array([[40.0, 0.0, 5.0], [20.0, 25.0, 15.0], [-19.5, 1.0, 1.5]])
+    np.testing.assert_allclose(world.surface_distances(points, 20.0), later.surface_distances(points), atol=1e-12)
+    per_point = world.surface_distances(points, np.array([0.0, 20.0, 10.0]))
+    np.testing.assert_allclose(per_point[1], later.surface_distances(points[1:2])[0], atol=1e-12)
+    np.testing.assert_allclose(per_point[2], world.at(10.0).surface_distances(points[2:3])[0], atol=1e-12)
+    assert world.distance_to_surface((40.0, 0.0, 5.0), 20.0) == pytest.approx(-2.0)
+    # the sonar casts against the world where it stands: the sphere crosses the fan's centre beam at t = 20 s
+    ahead = fan().scan(later, 0.0, 0.0, 5.0, 0.0)
+    assert ahead[30] == pytest.approx(38.0)
+    assert math.isinf(fan().scan(world, 0.0, 0.0, 5.0, 0.0)[30])
+    still = ObstacleWorld(spheres=(Sphere((40.0, 0.0, 0.0), 5.0),))
+    assert not still.moving and still.at(123.0) is still
+    np.testing.assert_array_equal(still.surface_distances(points, 50.0), still.surface_distances(points))
+
+
+def test_moving_obstacles_round_trip_through_the_node_parameters():
+    world = ObstacleWorld(spheres=(Sphere((72.0, -40.0, 28.0), 5.0, (0.0, 0.5, 0.0)), Sphere((1.0, 2.0, 3.0), 1.0)))
+    parameters = WorldParameters.from_world(world)
+    assert parameters.sphere_velocities == [0.0, 0.5, 0.0, 0.0, 0.0, 0.0]
+    assert parameters.world() == world and parameters.world().velocities.tolist() == world.velocities.tolist()
+    assert WorldParameters.from_world(ObstacleWorld(spheres=(Sphere((1.0, 2.0, 3.0), 1.0),))).sphere_velocities == []
+    with pytest.raises(ValueError, match="'sphere_velocities' needs 3 values per obstacle"):
+        WorldParameters(sphere_centers=[1.0, 2.0, 3.0], sphere_radii=[1.0], sphere_velocities=[0.5]).world()

@@ -49,7 +49,7 @@ class DirectResult:
             name=name, t=r["t"], position=r["state"][:, POSITION], attitude=r["state"][:, PITCH:YAW + 1],
             velocity=r["state"][:, SURGE:], actuators=r["applied"], commanded=r["commanded"],
             path_error=r["path_error"], cross_offset=r["cross_offset"], setpoint=r["setpoint"], leg=r["leg"],
-            waypoints=r["waypoints"], obstacles=r["obstacles"],
+            waypoints=r["waypoints"], obstacles=r["obstacles"], obstacle_velocities=r["obstacle_velocities"],
             completion_time=self.end_time if self.completed else None, step_ms=r["step_ms"],
             stability_time=r["stability_time"], stability_value=r["stability_value"],
             guidance_counters=r["counters"], truncated=False,
@@ -124,6 +124,8 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
         "waypoints": np.array(scenario.waypoints, dtype=float).reshape(-1, 3),
         "obstacles": [("sphere", np.array(o.center, dtype=float), np.full(3, 2.0 * o.radius))
                       for o in scenario.obstacles],
+        "obstacle_velocities": np.array([o.velocity for o in scenario.obstacles], dtype=float).reshape(-1, 3)
+        if any(any(o.velocity) for o in scenario.obstacles) else np.zeros((0, 3)),
         "counters": counters, "safe_distance": settings["guidance"][4].safe_distance,
         "fin_limit": controller.vehicle.fin_limit, "hull": sim.contacts.capsule.hull,
         "rate_bounds": (guidance.mpc.settings.max_pitch_rate, guidance.mpc.settings.max_yaw_rate)

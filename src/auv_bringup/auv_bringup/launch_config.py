@@ -108,7 +108,10 @@ def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, 
         "realtime_rate": float(realtime), "max_time": float(max_time), "wait_for_start": True,
     })
     obstacles = {"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
-                 "sphere_radii": _floats(o.radius for o in scenario.obstacles)}
+                 "sphere_radii": _floats(o.radius for o in scenario.obstacles),
+                 # none moving: none listed, so that a still scenario gives the nodes what it always gave them
+                 "sphere_velocities": _floats(v for o in scenario.obstacles for v in o.velocity)
+                 if any(any(o.velocity) for o in scenario.obstacles) else []}
     params["sonar"].update(obstacles)
     sim.update(obstacles)  # the ground truth of the simulator's contact check: the same obstacles
     guidance = params["guidance"]
@@ -170,9 +173,9 @@ _RCLPY_OWN = ("use_sim_time",)  # rclpy's own parameters: never what a node's se
 # the parameters node_parameters() takes from the scenario
 _SCENARIO_KEYS = {"simulator": ("initial_position", "initial_pitch", "initial_yaw", "uncertainty_start",
                                 "uncertainty_end", "uncertainty_scale", "max_time", "sphere_centers",
-                                "sphere_radii", "current_velocity", "current_time_constant", "current_sigma",
-                                "current_seed"),
-                  "sonar": ("sphere_centers", "sphere_radii"),
+                                "sphere_radii", "sphere_velocities", "current_velocity", "current_time_constant",
+                                "current_sigma", "current_seed"),
+                  "sonar": ("sphere_centers", "sphere_radii", "sphere_velocities"),
                   "guidance": ("surge_speed", "acceptance_radius", "waypoints", "avoidance.safe_distance")}
 
 

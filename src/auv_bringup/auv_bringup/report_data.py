@@ -72,6 +72,9 @@ class MissionData:
     rate_bounds: tuple[float, float] | None = None  # rad/s, the MPC's bounds on q_d, r_d; None: none (LOS)
     vehicle_digests: dict[str, str] = field(default_factory=dict)  # {"controller" | "simulator": digest}
     current: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (N, 3) m/s, world_ned; none: still water
+    # (len(obstacles), 3) m/s, world_ned, each obstacle's velocity (``obstacles`` then hold the positions at t = 0),
+    # from the first and last of the markers the sonar stamps with each scan; empty: all still
+    obstacle_velocities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     warnings: tuple[str, ...] = ()         # one line each: a setting not recorded, digests that differ
 
     @property
@@ -205,7 +208,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         odometry, applied, commanded, errors, offsets, setpoints, currents = [], [], [], [], [], [], []
         legs: list[tuple[int, Sequence[float]]] = []
         waypoints = np.zeros((0, 3))
-        obstacles: list[Obstacle] = []
+        snapshots: list[tuple[int, list[Obstacle]]] = []   # /auv/obstacles: (stamp, the obstacles then)
         completion_ns: int | None = None
         steps, stability, counters = [], [], {}
         contacts: list[Contact] = []
@@ -239,7 +242,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                     waypoints = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                                           for p in msg.poses], dtype=float).reshape(-1, 3)
                 elif topic == interface.OBSTACLES:
-                    obstacles = _obstacles_from_markers(msg)
+                    snapshots.append((_markers_stamp(msg), _obstacles_from_markers(msg)))
                 elif topic == interface.CURRENT:
                     v = msg.vector
                     currents.append((ns_from_stamp(msg.header.stamp), _finite((v.x, v.y, v.z))))
@@ -292,6 +295,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
     leg_t, leg_v = _series(legs, 1)
     offset_t, offset_v = _series(offsets, 1)
     setpoint_t, setpoint_v = _series(setpoints, 3)
+    obstacles, obstacle_velocities = _moving_obstacles(snapshots)
     stability_t, stability_v = _series(stability, 1)
     current_t, current_v = _series(currents, 3)
     held_leg = _hold(leg_t, leg_v[:, 0], grid, fill=-1.0)
@@ -309,6 +313,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         leg=np.where(np.isfinite(held_leg), held_leg, -1).astype(int),
         waypoints=waypoints,
         obstacles=obstacles,
+        obstacle_velocities=obstacle_velocities,
         completion_time=None if completion_ns is None else completion_ns / NANOSECONDS,
         step_ms=np.array(steps, dtype=float),
         stability_time=stability_t,
@@ -348,6 +353,31 @@ def _merge_contacts(markers: list[Contact], statuses: dict[tuple[float, int], fl
         contacts = [Contact(time, obstacle, nowhere, penetration)
                     for (time, obstacle), penetration in statuses.items()]
     return sorted(contacts, key=lambda c: c.time)
+
+
+def _markers_stamp(msg) -> int:
+    """The stamp of a marker array (its first marker's, ns; 0 for none)."""
+    if not msg.markers:
+        return 0
+    stamp = msg.markers[0].header.stamp
+    return stamp.sec * NANOSECONDS + stamp.nanosec
+
+
+def _moving_obstacles(snapshots: Sequence[tuple[int, list[Obstacle]]]) -> tuple[list[Obstacle], np.ndarray]:
+    """(the obstacles at t = 0, their velocities or an empty array) from the /auv/obstacles messages: still
+    obstacles go out once; moving ones with every scan, stamped with it, so the first and the last give the
+    constant velocity exactly (up to rounding)."""
+    if not snapshots:
+        return [], np.zeros((0, 3))
+    (t0, first), (t1, last) = snapshots[0], snapshots[-1]
+    if t1 == t0 or len(last) != len(first) or not first:
+        return last, np.zeros((0, 3))
+    start, end = (np.array([centre for _, centre, _ in o]) for o in (first, last))
+    velocities = (end - start) / ((t1 - t0) / NANOSECONDS)
+    if not np.any(velocities):
+        return last, np.zeros((0, 3))
+    at_zero = start - velocities * (t0 / NANOSECONDS)
+    return [(shape, centre, size) for (shape, _, size), centre in zip(first, at_zero, strict=True)], velocities
 
 
 def _obstacles_from_markers(msg) -> list[Obstacle]:

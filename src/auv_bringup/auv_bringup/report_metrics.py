@@ -24,46 +24,66 @@ CONVERGED_ERROR = 1.0         # m, |y_e| and |z_e| over the last CONVERGENCE_WIN
 CONVERGENCE_WINDOW = 2.0      # s
 
 
-def obstacle_world(obstacles: Iterable[Obstacle]):
-    """The sonar's ObstacleWorld of the recorded markers (spheres, vertical cylinders, boxes)."""
-    from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder
+def obstacle_world(obstacles: Iterable[Obstacle], velocities: np.ndarray | None = None):
+    """The sonar's ObstacleWorld of the recorded markers (spheres, vertical cylinders, boxes), at t = 0, moving
+    with ``velocities`` (one row per obstacle, m/s; None or empty: all still)."""
+    from auv_model.world import STILL, Box, ObstacleWorld, Sphere, VerticalCylinder
 
+    obstacles = list(obstacles)
+    moving = velocities is not None and len(velocities)
     spheres, cylinders, boxes = [], [], []
-    for shape, centre, size in obstacles:
+    for index, (shape, centre, size) in enumerate(obstacles):
+        velocity = tuple(map(float, velocities[index])) if moving else STILL
         if shape == "sphere":
-            spheres.append(Sphere(tuple(map(float, centre)), 0.5 * float(size[0])))
+            spheres.append(Sphere(tuple(map(float, centre)), 0.5 * float(size[0]), velocity))
         elif shape == "cylinder":
             cylinders.append(VerticalCylinder((float(centre[0]), float(centre[1])), 0.5 * float(size[0]),
-                                              float(centre[2] - size[2] / 2), float(centre[2] + size[2] / 2)))
+                                              float(centre[2] - size[2] / 2), float(centre[2] + size[2] / 2),
+                                              velocity))
         else:
-            boxes.append(Box(tuple(map(float, centre - size / 2)), tuple(map(float, centre + size / 2))))
+            boxes.append(Box(tuple(map(float, centre - size / 2)), tuple(map(float, centre + size / 2)), velocity))
     return ObstacleWorld(tuple(spheres), tuple(cylinders), tuple(boxes))
 
 
-def clearance(position: np.ndarray, obstacles: Sequence[Obstacle]) -> np.ndarray:
-    """Distance (m) from each position (N × 3) to the nearest obstacle surface; negative inside; +inf if none."""
+def clearance(position: np.ndarray, obstacles: Sequence[Obstacle], velocities: np.ndarray | None = None,
+              times: np.ndarray | None = None) -> np.ndarray:
+    """Distance (m) from each position (N × 3) to the nearest obstacle surface; negative inside; +inf if none.
+    Moving obstacles (``velocities``) are where they stand at each position's time (``times``, N, s)."""
     out = np.full(len(position), math.inf)
     if not obstacles:
         return out
     finite = np.all(np.isfinite(position), axis=1)
-    out[finite] = obstacle_world(obstacles).surface_distances(position[finite]).min(axis=1)
+    at = None if times is None else np.asarray(times, dtype=float)[finite]
+    out[finite] = obstacle_world(obstacles, velocities).surface_distances(position[finite], at).min(axis=1)
     return out
 
 
 def hull_clearance(position: np.ndarray, attitude: np.ndarray, obstacles: Sequence[Obstacle],
-                   hull: HullSettings | None = None) -> np.ndarray:
+                   hull: HullSettings | None = None, velocities: np.ndarray | None = None,
+                   times: np.ndarray | None = None) -> np.ndarray:
     """Clearance (m) of the hull capsule (auv_model.hull; ``hull``: the run's, None the REMUS 100 default) at
-    each pose (N × 3 positions, N × 2 θ, ψ) to the nearest obstacle; negative inside; +inf if none. The
-    simulator's contact check uses the same capsule."""
+    each pose (N × 3 positions, N × 2 θ, ψ) to the nearest obstacle, moving ones where they stand at each pose's
+    time; negative inside; +inf if none. The simulator's contact check uses the same capsule."""
     from auv_model.hull import HullCapsule
 
     out = np.full(len(position), math.inf)
     if not obstacles:
         return out
-    capsule = HullCapsule(obstacle_world(obstacles), hull)
+    capsule = HullCapsule(obstacle_world(obstacles, velocities), hull)
     finite = np.all(np.isfinite(position), axis=1) & np.all(np.isfinite(attitude), axis=1)
-    out[finite] = capsule.clearances_along(position[finite], attitude[finite, 0], attitude[finite, 1]).min(axis=1)
+    at = None if times is None else np.asarray(times, dtype=float)[finite]
+    out[finite] = capsule.clearances_along(position[finite], attitude[finite, 0], attitude[finite, 1],
+                                           times=at).min(axis=1)
     return out
+
+
+def mission_clearances(data: MissionData, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centre-of-buoyancy clearance, hull clearance) at the samples ``inside``, moving obstacles where they
+    stood at each sample's time."""
+    velocities, times = data.obstacle_velocities, data.t[inside]
+    return (clearance(data.position[inside], data.obstacles, velocities, times),
+            hull_clearance(data.position[inside], data.attitude[inside], data.obstacles, data.hull, velocities,
+                           times))
 
 
 def avoidance_episodes(data: MissionData) -> list[tuple[float, float, float, int]]:
@@ -83,9 +103,11 @@ def avoidance_episodes(data: MissionData) -> list[tuple[float, float, float, int
         peak = float(offset[window][np.argmax(np.abs(offset[window]))])
         nearest = -1
         if data.obstacles:
-            centres = np.array([centre for _, centre, _ in data.obstacles])
+            centres = np.array([centre for _, centre, _ in data.obstacles])[None, :, :2]
+            if len(data.obstacle_velocities):   # moving obstacles: where each stood at each sample
+                centres = centres + data.t[window, None, None] * data.obstacle_velocities[None, :, :2]
             positions = data.position[window]
-            distances = np.linalg.norm(positions[:, None, :2] - centres[None, :, :2], axis=2)
+            distances = np.linalg.norm(positions[:, None, :2] - centres, axis=2)
             distances = np.where(np.isfinite(distances), distances, math.inf)
             nearest = int(np.unravel_index(np.argmin(distances), distances.shape)[1])
         episodes.append((float(data.t[index]), float(data.t[stop - 1]), peak, nearest))
@@ -126,8 +148,7 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
     inside = in_mission(data)
     tracked = tracking_mask(data, settling_time)
     cross, vertical = data.path_error[tracked, 1], data.path_error[tracked, 2]
-    distances = clearance(data.position[inside], data.obstacles)
-    hull = hull_clearance(data.position[inside], data.attitude[inside], data.obstacles, data.hull)
+    distances, hull = mission_clearances(data, inside)
     episodes = avoidance_episodes(data)
     offsets = np.nan_to_num(data.cross_offset[inside])
     finals = leg_convergence(data)
@@ -196,20 +217,27 @@ def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
         mismatch = scenario_mismatch(data.waypoints, data.obstacles, data.safe_distance, paper,
                                      float(np.nanmax(speeds)) if speeds.size else 0.0)
     inside = in_mission(data)
-    distances = clearance(data.position[inside], data.obstacles)
+    distances, hull = mission_clearances(data, inside)
+    velocities = data.obstacle_velocities
+
+    def one_moving(number: int) -> np.ndarray | None:
+        return velocities[number:number + 1] if len(velocities) else None
+
     least = least_time = least_obstacle = None
     if distances.size and np.isfinite(distances).any():
         index = int(np.argmin(np.where(np.isfinite(distances), distances, math.inf)))
         least, least_time = float(distances[index]), float(data.t[inside][index])
-        point = data.position[inside][index]
-        least_obstacle = 1 + int(np.argmin([clearance(point[None, :], [one])[0] for one in data.obstacles]))
-    hull = hull_clearance(data.position[inside], data.attitude[inside], data.obstacles, data.hull)
+        point, when = data.position[inside][index], data.t[inside][index:index + 1]
+        least_obstacle = 1 + int(np.argmin([clearance(point[None, :], [one], one_moving(j), when)[0]
+                                            for j, one in enumerate(data.obstacles)]))
     hull_least, hull_obstacle = (float(hull.min()), None) if hull.size else (math.inf, None)
     if hull.size and hull_least < 0.0:
         index = int(np.argmin(hull))
         point, (pitch, yaw) = data.position[inside][index], data.attitude[inside][index]
+        when = data.t[inside][index:index + 1]
         hull_obstacle = 1 + int(np.argmin([hull_clearance(point[None, :], np.array([[pitch, yaw]]), [one],
-                                                          data.hull)[0] for one in data.obstacles]))
+                                                          data.hull, one_moving(j), when)[0]
+                                           for j, one in enumerate(data.obstacles)]))
     contacts = data.contacts
     first = contacts[0] if contacts else None
     safe = data.safe_distance

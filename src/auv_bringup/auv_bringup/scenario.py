@@ -18,6 +18,8 @@ REQUIRED = ("name", "surge_speed", "acceptance_radius", "safe_distance", "max_ti
 OPTIONAL = ("obstacles", "uncertainty", "current")
 START_KEYS = ("position", "pitch", "yaw")
 OBSTACLE_KEYS = ("center", "radius")
+OBSTACLE_OPTIONAL = ("velocity",)
+MAX_OBSTACLE_SPEED = 5.0  # m/s per axis: faster than the vehicle can ever avoid, and surely a typing error
 WINDOW_KEYS = ("start", "end", "scale")
 CURRENT_KEYS = ("velocity",)
 CURRENT_OPTIONAL = ("gauss_markov",)
@@ -46,8 +48,11 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Obstacle:
+    """A sphere: ``center`` its position at t = 0 (world_ned, m), moving at the constant ``velocity`` (m/s)."""
+
     center: tuple[float, float, float]
     radius: float
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -159,11 +164,14 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
 
     obstacles = []
     for i, raw in enumerate(c.sequence("obstacles", top.get("obstacles", []))):
-        o = c.mapping(f"obstacles[{i}]", raw, OBSTACLE_KEYS)
+        o = c.mapping(f"obstacles[{i}]", raw, OBSTACLE_KEYS, OBSTACLE_OPTIONAL)
         obstacle = Obstacle(c.point(f"obstacles[{i}].center", o["center"]),
-                            c.number(f"obstacles[{i}].radius", o["radius"], positive=True))
+                            c.number(f"obstacles[{i}].radius", o["radius"], positive=True),
+                            _obstacle_velocity(c, f"obstacles[{i}].velocity", o.get("velocity")))
         if math.dist(obstacle.center, position) <= obstacle.radius:
             raise c.fail(f"obstacles[{i}]", "contains the start position")
+        if _hull_clearance_at_start(obstacle, position, pitch, yaw) <= 0.0:
+            raise c.fail(f"obstacles[{i}]", "overlaps the vehicle's hull at the start")
         obstacles.append(obstacle)
 
     windows = []
@@ -180,6 +188,26 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
 
     return Scenario(name.strip(), surge, radius, safe, max_time, position, pitch, yaw, waypoints,
                     tuple(obstacles), tuple(windows), _current(c, top.get("current")))
+
+
+def _obstacle_velocity(c: _Checker, key: str, raw: Any) -> tuple[float, float, float]:
+    """An obstacle's ``velocity``: 3 numbers (m/s, world_ned), each within ±MAX_OBSTACLE_SPEED; absent: still."""
+    if raw is None:
+        return (0.0, 0.0, 0.0)
+    velocity = c.point(key, raw)
+    for i, value in enumerate(velocity):
+        if abs(value) > MAX_OBSTACLE_SPEED:
+            raise c.fail(f"{key}[{i}]", f"must lie within ±{MAX_OBSTACLE_SPEED:g} m/s, got {value:g}")
+    return velocity
+
+
+def _hull_clearance_at_start(obstacle: Obstacle, position: tuple[float, float, float], pitch: float,
+                             yaw: float) -> float:
+    """The default hull's clearance (m) to the obstacle at t = 0 (the REMUS 100 capsule of auv_model.hull)."""
+    from auv_model.hull import hull_clearance
+    from auv_model.world import ObstacleWorld, Sphere
+
+    return hull_clearance(ObstacleWorld((Sphere(obstacle.center, obstacle.radius),)), position, pitch, yaw)
 
 
 def _current(c: _Checker, raw: Any) -> Current:

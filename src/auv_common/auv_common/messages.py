@@ -277,14 +277,15 @@ def contact_marker(obstacle: int, point: Sequence[float], hull_diameter: float, 
     return m
 
 
-def obstacle_markers(world) -> MarkerArray:
+def obstacle_markers(world, t_ns: int = 0) -> MarkerArray:
     """/auv/obstacles: an auv_model.world.ObstacleWorld's spheres, cylinders and boxes as markers in world_ned
-    (a viewer in ENU needs docs/design.md §10's rotation)."""
+    (a viewer in ENU needs docs/design.md §10's rotation), stamped ``t_ns``: where the obstacles stand then."""
     markers = []
 
     def marker(shape: int, position, scale) -> Marker:
         m = Marker(type=shape, action=Marker.ADD, id=len(markers), ns="obstacles")
         m.header.frame_id = WORLD_FRAME
+        m.header.stamp = stamp_from_ns(t_ns)
         m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in position)
         m.pose.orientation.w = 1.0
         m.scale.x, m.scale.y, m.scale.z = (float(v) for v in scale)

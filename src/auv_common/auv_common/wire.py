@@ -83,7 +83,7 @@ _ENCODERS: dict[str, Callable[[int, Any], Any]] = {
     i.ACTUATORS: _actuators,
     i.ACTUATORS_COMMANDED: _actuators,
     i.SONAR: _sonar,
-    i.OBSTACLES: lambda _, world: m.obstacle_markers(world),
+    i.OBSTACLES: lambda t_ns, world: m.obstacle_markers(world, t_ns),
     i.PATH: lambda t_ns, waypoints: m.path_message(waypoints, t_ns),
     i.SETPOINT: lambda t_ns, p: m.setpoint_message(*p, t_ns),
     i.PATH_ERROR: _path_error,

@@ -26,6 +26,17 @@ a remembered, latched obstacle that is released only on evidence that it has bee
 - a leg switch drops the latch (its side belongs to the old leg's frame) but not the memory: the
   obstacles are judged at once in the new leg's frame.
 
+A contact may move (docs/avoidance.md, "Moving contacts"). Its motion is estimated from the sonar alone: each
+scan's hits of an obstacle are fitted with a circle (Kåsa's algebraic fit; a horizontal slice of a sphere or
+a cylinder), and the centres of the last ``motion_window`` seconds with a straight line by least squares. An
+obstacle whose fitted speed is at least ``moving_speed`` is moving: it is remembered as the whole circle last
+fitted to its hits (a scan sees only its near side), carried on at that velocity (not as a smear of cells),
+and it is judged where it will be while the
+vehicle, at u_d along the leg, is abreast of it -- its points shifted across the leg by the contact's
+crossing velocity over the times from reaching its near side to leaving its far side (``passing_margin``
+beyond), at most ``motion_horizon`` ahead. Still obstacles, fitted at a speed below ``moving_speed``, are
+judged exactly as before.
+
 The sonar is a horizontal fan, so the vertical penalty z_ed is always 0; it is kept so that the
 interfaces carry both penalties, as the paper's error model (ȳ_e, z̄_e) does.
 
@@ -51,6 +62,16 @@ _ABEAM_TOLERANCE = 1e-9
 # the vehicle when the beam points forward, beside it on the abeam beams -- the limit ρ → 0⁺.
 _CONTACT_RANGE = 1e-3
 MEMORY_CELL = 0.1  # m: an obstacle remembers one hit point (the latest) per cell of this size
+# A circle fitted to a scan's hits of one obstacle counts as a sighting of its centre only when the hits lie
+# within this RMS of it (m), on at least FIT_POINTS beams, and its radius is below FIT_RADIUS (m): a run that
+# spans two obstacles, or the flat face of a box, fits no circle.
+FIT_RESIDUAL = 0.05
+FIT_POINTS = 3
+FIT_RADIUS = 50.0
+MOTION_SIGHTINGS = 4       # sightings before a velocity is fitted, spanning at least half the motion window
+SWEEP_SAMPLES = 9          # times at which a moving contact's crossing is sampled while the vehicle is abreast
+CIRCLE_POINTS = 36         # points on the fitted circle that stand for a moving contact
+MIN_CLOSING_SPEED = 0.05   # m/s: a contact that the vehicle closes on more slowly is judged where it is now
 
 RIGHT = 1   # pass with the vehicle to the right of the obstacle: y_ed = max y_ec + y_es
 LEFT = -1   # pass with the vehicle to the left of the obstacle:  y_ed = min y_ec − y_es
@@ -73,6 +94,13 @@ class AvoidanceSettings:
                                 "vehicle is forgotten", minimum=1.0, maximum=1e5)
     resolution_margin: bool = spec(False, "", "", "add half the beam spacing at the hit range, ρ·Δψ_b/2, to the "
                                    "offsets")
+    moving_speed: float = spec(0.1, "", "m/s", "an obstacle whose speed fitted from the scans is at least this is "
+                               "a moving contact, judged where it will be when the vehicle is abreast of it",
+                               minimum=0.01, maximum=100.0)
+    motion_window: float = spec(4.0, "", "s", "the scans of the last this many seconds give a contact's velocity",
+                                minimum=0.5, maximum=600.0)
+    motion_horizon: float = spec(60.0, "", "s", "a moving contact is predicted at most this far ahead",
+                                 minimum=0.0, maximum=3600.0)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -125,20 +153,77 @@ def split_runs(ranges: np.ndarray, points: np.ndarray, beam_spacing: float,
     return np.split(returning, breaks)
 
 
+def fit_circle(points: np.ndarray) -> tuple[float, float, float] | None:
+    """(ξ_c, η_c, r) of the circle through ``points`` (n × 2) by Kåsa's algebraic least squares, or None when
+    the points fit no circle (fewer than FIT_POINTS, collinear, RMS residual above FIT_RESIDUAL, r ≥
+    FIT_RADIUS)."""
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if len(points) < FIT_POINTS:
+        return None
+    mean = points.mean(axis=0)
+    x, y = (points - mean).T                       # centred: better conditioned
+    design = np.column_stack((x, y, np.ones_like(x)))
+    (d, e, f), *_ = np.linalg.lstsq(design, -(x * x + y * y), rcond=None)
+    squared = (d * d + e * e) / 4.0 - f
+    if not np.isfinite(squared) or squared <= 0.0:
+        return None
+    cx, cy, radius = -d / 2.0, -e / 2.0, math.sqrt(squared)
+    residual = math.sqrt(float(np.mean((np.hypot(x - cx, y - cy) - radius) ** 2)))
+    if radius >= FIT_RADIUS or residual > FIT_RESIDUAL:
+        return None
+    return float(cx + mean[0]), float(cy + mean[1]), radius
+
+
 class _Track:
     """One remembered obstacle: its hit points in world_ned, one per MEMORY_CELL cell, and each point's
-    resolution margin (ρ·Δψ_b/2 at the range it was seen from, or 0)."""
+    resolution margin (ρ·Δψ_b/2 at the range it was seen from, or 0); and the sightings of its centre that give
+    its velocity. A moving one keeps only the hits of its latest scan (``seen_at``), carried on at ``velocity``."""
 
     def __init__(self, number: int) -> None:
         self.number = number
         self._cells: dict[tuple[int, int], tuple[float, float, float]] = {}
         self.points = np.zeros((0, 2))
         self.margins = np.zeros(0)
+        self.sightings: list[tuple[float, float, float]] = []    # (t, ξ_c, η_c)
+        self.circle: tuple[float, float, float, float] | None = None  # (t, ξ_c, η_c, r), the latest fitted
+        self.velocity = np.zeros(2)                               # (ξ̇, η̇) m/s, fitted
+        self.moving = False
+        self.seen_at = 0.0                                        # s, when ``points`` stood there (moving only)
 
     def add(self, points: np.ndarray, margins: np.ndarray) -> None:
         for (north, east), margin in zip(points, margins, strict=True):
             self._cells[(math.floor(north / MEMORY_CELL), math.floor(east / MEMORY_CELL))] = (north, east, margin)
         self._refresh()
+
+    def observe(self, time: float, points: np.ndarray, margins: np.ndarray, settings: AvoidanceSettings) -> None:
+        """This scan's hits of the obstacle at ``time`` (s), already added: a sighting of its centre if they fit a
+        circle, the velocity refitted over the motion window, and, if it moves, its memory replaced by the whole of
+        its latest fitted circle (a scan sees only the near side of it)."""
+        circle = fit_circle(points)
+        if circle is not None:
+            self.sightings.append((time, circle[0], circle[1]))
+            self.circle = (time, *circle)
+        self.sightings = [s for s in self.sightings if s[0] >= time - settings.motion_window]
+        span = self.sightings[-1][0] - self.sightings[0][0] if self.sightings else 0.0
+        if len(self.sightings) >= MOTION_SIGHTINGS and span >= settings.motion_window / 2.0:
+            t, north, east = np.array(self.sightings).T
+            centred = t - t.mean()
+            self.velocity = np.array([centred @ (north - north.mean()), centred @ (east - east.mean())]) / (
+                centred @ centred)
+            self.moving = bool(np.hypot(*self.velocity) >= settings.moving_speed)
+        if self.moving and self.circle is not None:
+            seen_at, north, east, radius = self.circle
+            around = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)
+            self._cells = {}
+            self.add(np.column_stack((north + radius * np.cos(around), east + radius * np.sin(around))),
+                     np.full(CIRCLE_POINTS, float(margins.max()) if margins.size else 0.0))
+            self.seen_at = seen_at
+
+    def now(self, time: float | None) -> np.ndarray:
+        """The remembered points where they are at ``time`` (s): moved on by the velocity if the obstacle moves."""
+        if not self.moving or time is None:
+            return self.points
+        return self.points + self.velocity * (time - self.seen_at)
 
     def absorb(self, other: _Track) -> None:
         self._cells.update(other._cells)
@@ -148,11 +233,11 @@ class _Track:
         values = np.array(list(self._cells.values()), dtype=float).reshape(-1, 3)
         self.points, self.margins = values[:, :2], values[:, 2]
 
-    def distance_to(self, points: np.ndarray) -> float:
-        """Smallest distance between ``points`` (n × 2) and the remembered ones (m)."""
+    def distance_to(self, points: np.ndarray, time: float | None = None) -> float:
+        """Smallest distance between ``points`` (n × 2) and the remembered ones where they are at ``time`` (m)."""
         if not len(self.points) or not len(points):
             return math.inf
-        step = points[:, None, :] - self.points[None, :, :]
+        step = points[:, None, :] - self.now(time)[None, :, :]
         return float(np.sqrt(np.min(np.einsum("ijk,ijk->ij", step, step))))
 
 
@@ -165,6 +250,8 @@ class _Frame:
     leg_start: np.ndarray     # (ξ_k, η_k)
     tangent: np.ndarray       # (cos ψ_F, sin ψ_F)
     normal: np.ndarray        # (−sin ψ_F, cos ψ_F): y positive to the right of the path
+    time: float | None = None  # s, the scan's (None: no moving contacts are followed)
+    speed: float = 0.0         # m/s, the vehicle's along the leg (u_d)
 
     def along(self, points: np.ndarray) -> np.ndarray:
         """x_ec − x_e of each point: ahead of the vehicle along the leg when positive."""
@@ -250,7 +337,8 @@ class ObstacleAvoidance:
 
     def update(self, ranges: Sequence[float] | np.ndarray | None, beam_angles: Sequence[float] | np.ndarray,
                north: float, east: float, yaw: float, leg_index: int,
-               leg_start_north: float, leg_start_east: float, path_yaw: float) -> float:
+               leg_start_north: float, leg_start_east: float, path_yaw: float,
+               time: float | None = None, speed: float = 0.0) -> float:
         """Process one scan (None: none) and return the lateral penalty y_ed (m).
 
         ``ranges`` ρ_c (m): +inf no return, −inf a hit closer than the sonar's minimum range (taken as a
@@ -258,15 +346,17 @@ class ObstacleAvoidance:
         spaced. (``north``, ``east``) = (ξ, η) and ``yaw`` = ψ of the vehicle; the active leg ``leg_index``
         starts at (ξ_k, η_k) = (``leg_start_north``, ``leg_start_east``) with horizontal direction ψ_F =
         ``path_yaw``. A change of ``leg_index`` drops the latch (not the remembered obstacles) first.
+        ``time`` (s) of the scan and the vehicle's ``speed`` along the leg (m/s, u_d) let moving contacts be
+        followed; without a time every obstacle is taken as still.
         """
         if leg_index != self._leg_index:
             self._drop_latch()
             self._leg_index = leg_index
         if ranges is not None:
-            self._remember(ranges, beam_angles, north, east, yaw)
+            self._remember(ranges, beam_angles, north, east, yaw, time)
         frame = _Frame(north, east, np.array([leg_start_north, leg_start_east]),
                        np.array([math.cos(path_yaw), math.sin(path_yaw)]),
-                       np.array([-math.sin(path_yaw), math.cos(path_yaw)]))
+                       np.array([-math.sin(path_yaw), math.cos(path_yaw)]), time, speed)
         self._forget(frame)
         # The band uses the penalty in force when the update began: on a release that is the corridor the
         # vehicle still has to cross on its way back to the path.
@@ -279,7 +369,7 @@ class ObstacleAvoidance:
 
     # -- memory -------------------------------------------------------------------------------------------
     def _remember(self, ranges: Sequence[float] | np.ndarray, beam_angles: Sequence[float] | np.ndarray,
-                  north: float, east: float, yaw: float) -> None:
+                  north: float, east: float, yaw: float, time: float | None) -> None:
         """Step 1 for every beam; each run joins the remembered obstacle it touches, or becomes a new one."""
         rho = np.array(ranges, dtype=float)
         angles = np.asarray(beam_angles, dtype=float)
@@ -292,8 +382,9 @@ class ObstacleAvoidance:
         points = np.column_stack((north + rho * np.cos(headings), east + rho * np.sin(headings)))  # Step 1
         margins = 0.5 * rho * spacing if self.settings.resolution_margin else np.zeros_like(rho)
         gate = self.settings.association_gate
+        seen: dict[_Track, list[np.ndarray]] = {}    # this scan's beams of each obstacle
         for run in split_runs(rho, points, spacing, self.settings.run_split_distance):
-            touched = [t for t in self._tracks if t.distance_to(points[run]) <= gate]
+            touched = [t for t in self._tracks if t.distance_to(points[run], time) <= gate]
             if not touched:
                 self._numbers += 1
                 touched = [_Track(self._numbers)]
@@ -302,21 +393,47 @@ class ObstacleAvoidance:
             for other in touched[1:]:        # the run joins two remembered obstacles: they are one
                 keep.absorb(other)
                 self._tracks.remove(other)
+                seen.setdefault(keep, []).extend(seen.pop(other, []))
                 if self._latched is other:
                     self._latched = keep
             keep.add(points[run], margins[run])
+            seen.setdefault(keep, []).append(run)
+        if time is not None:
+            for track, runs in seen.items():
+                beams = np.concatenate(runs)
+                track.observe(time, points[beams], margins[beams], self.settings)
 
     def _forget(self, frame: _Frame) -> None:
         radius = self.settings.memory_radius
-        self._tracks = [t for t in self._tracks if t is self._latched or frame.range_to(t.points).min() <= radius]
+        self._tracks = [t for t in self._tracks
+                        if t is self._latched or frame.range_to(t.now(frame.time)).min() <= radius]
+
+    def _judged(self, track: _Track, frame: _Frame) -> tuple[np.ndarray, np.ndarray]:
+        """(points, margins) the track is judged by: its remembered points if it is still; if it moves, its
+        points now, shifted across the leg by its crossing velocity over the times at which the vehicle will be
+        abreast of it (from reaching its nearest point to passing its farthest by ``passing_margin``)."""
+        now = track.now(frame.time)
+        if not track.moving or frame.time is None:
+            return now, track.margins
+        closing = frame.speed - float(track.velocity @ frame.tangent)
+        along = frame.along(now)
+        first = max(float(along.min()), 0.0) / max(closing, MIN_CLOSING_SPEED)
+        last = (float(along.max()) + self.settings.passing_margin) / max(closing, MIN_CLOSING_SPEED)
+        last = min(last, self.settings.motion_horizon)
+        if closing < MIN_CLOSING_SPEED or last <= first:
+            return now, track.margins
+        crossing = float(track.velocity @ frame.normal) * np.linspace(first, last, SWEEP_SAMPLES)
+        swept = now[None, :, :] + crossing[:, None, None] * frame.normal[None, None, :]
+        return swept.reshape(-1, 2), np.tile(track.margins, SWEEP_SAMPLES)
 
     # -- the latch ----------------------------------------------------------------------------------------
     def _not_passed(self, track: _Track, frame: _Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(low y_ec, high y_ec, along) of the track's points not yet passed."""
-        along = frame.along(track.points)
+        points, margins = self._judged(track, frame)
+        along = frame.along(points)
         keep = along > -self.settings.passing_margin
-        cross = frame.cross(track.points[keep])
-        return cross - track.margins[keep], cross + track.margins[keep], along[keep]
+        cross = frame.cross(points[keep])
+        return cross - margins[keep], cross + margins[keep], along[keep]
 
     def _follow(self, frame: _Frame) -> None:
         """Widen y_ed from the latched obstacle's points, or release it once it is passed."""
@@ -340,7 +457,8 @@ class ObstacleAvoidance:
             ahead = along > _ABEAM_TOLERANCE
             conflict = ahead & (high >= band_low) & (low <= band_high)
             if np.any(conflict):
-                candidates.append((float(frame.range_to(track.points).min()), track.number, track, low, high))
+                candidates.append((float(frame.range_to(track.now(frame.time)).min()), track.number, track, low,
+                                   high))
         # the nearest that Steps 3–5 find in the way governs; one they see clear of the path itself (on the
         # band's edge, or in the band just widened by a released penalty) does not hide a farther one
         for _, _, track, low, high in sorted(candidates, key=lambda c: c[:2]):

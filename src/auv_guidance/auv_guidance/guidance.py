@@ -110,13 +110,13 @@ class Guidance:
         if self.mpc is not None:
             self.mpc.warm_up()
 
-    def step(self, state: Sequence[float], scan: tuple[Sequence[float], Sequence[float]] | None = None
-             ) -> GuidanceOutput:
-        """The setpoint for the measured state [ξ, η, ζ, θ, ψ, u, v, w, q, r].
+    def step(self, state: Sequence[float], scan: tuple[Sequence[float], Sequence[float]] | None = None,
+             time: float | None = None) -> GuidanceOutput:
+        """The setpoint for the measured state [ξ, η, ζ, θ, ψ, u, v, w, q, r] at ``time`` (s).
 
         ``scan`` = (ranges, beam angles relative to the heading) when a sonar scan was taken at this
         state; the penalty y_ed is updated from it (after any leg switch, and at a switch without a scan
-        too) and held between updates.
+        too) and held between updates. Without a ``time`` the avoidance takes every contact as still.
         """
         north, east, down, pitch, yaw, surge, sway, heave, q, r = (float(v) for v in state)
         switched = self.path.update((north, east, down))
@@ -126,7 +126,7 @@ class Guidance:
             leg = self.path.leg
             self.cross_offset = self.avoidance.update(scan[0] if scan else None, scan[1] if scan else (),
                                                       north, east, yaw, leg.index, leg.start[0], leg.start[1],
-                                                      leg.path_yaw)
+                                                      leg.path_yaw, time, self.settings.surge_speed)
         leg = self.path.leg
         errors = path_errors(leg, (north, east, down), pitch, yaw)
         vertical_offset = self.avoidance.vertical_offset

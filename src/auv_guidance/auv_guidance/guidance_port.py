@@ -153,7 +153,7 @@ class GuidancePort:
             self.pending.popleft()
             self.pending_since, force = now, False
             started = time.perf_counter()
-            out = self.guidance.step(state, scan)
+            out = self.guidance.step(state, scan, t_ns / NANOSECONDS)
             self.step_ms = (time.perf_counter() - started) * 1e3
             actions += self.step_actions(out, t_ns)
             if out.complete:

@@ -76,32 +76,36 @@ class HullCapsule:
         # surface; farther away its clearance is the lower bound "origin's clearance − the axis's reach"
         self._axis_reach = max(abs(self._offsets[0]), abs(self._offsets[-1]))
 
-    def clearances(self, position: np.ndarray, pitch: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
-        """(clearance of the hull to each obstacle (m, negative inside), the deepest hull point per obstacle).
+    def clearances(self, position: np.ndarray, pitch: float, yaw: float,
+                   time: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(clearance of the hull to each obstacle (m, negative inside), the deepest hull point per obstacle),
+        the obstacles where they are at ``time`` (s; None: t = 0).
 
         Exact within EXACT_WITHIN of an obstacle; beyond, a lower bound (the body origin's clearance less the
         reach of the axis): cheaper, and never farther than the truth."""
         origin = np.asarray(position, dtype=float)[:3]
         n = len(self.world)
-        clearances = self.world.surface_distances(origin[None, :])[0] - self.hull.radius if n else np.zeros(0)
+        clearances = self.world.surface_distances(origin[None, :], time)[0] - self.hull.radius if n else np.zeros(0)
         points = np.repeat(origin[None, :], n, axis=0)
         near = np.flatnonzero(clearances < self._axis_reach + EXACT_WITHIN)
         clearances -= self._axis_reach
         if near.size:
             axis = origin[None, :] + self._offsets[:, None] * forward_axis(pitch, yaw)[None, :]
-            distances = self.world.surface_distances(axis)[:, near] - self.hull.radius
+            distances = self.world.surface_distances(axis, time)[:, near] - self.hull.radius
             nearest = np.argmin(distances, axis=0)
             clearances[near] = distances[nearest, np.arange(near.size)]
             points[near] = axis[nearest]
         return clearances, points
 
     def clearances_along(self, positions: np.ndarray, pitches: np.ndarray, yaws: np.ndarray,
-                         chunk: int = 2048) -> np.ndarray:
+                         chunk: int = 2048, times: np.ndarray | None = None) -> np.ndarray:
         """The hull's clearance to each obstacle (N × len(world), m) at each of N poses (N × 3 positions, N
-        pitches, N yaws): :meth:`clearances` pose by pose, the same floating-point operations on whole arrays
-        (the forward axes by ``math``, as there), so the same bits. ``chunk`` poses are examined at a time."""
+        pitches, N yaws; moving obstacles where they are at the N ``times``, s): :meth:`clearances` pose by pose,
+        the same floating-point operations on whole arrays (the forward axes by ``math``, as there), so the same
+        bits. ``chunk`` poses are examined at a time."""
         origins = np.asarray(positions, dtype=float).reshape(-1, 3)
-        clearances = self.world.surface_distances(origins) - self.hull.radius
+        times = None if times is None else np.asarray(times, dtype=float).reshape(-1)
+        clearances = self.world.surface_distances(origins, times) - self.hull.radius
         near = clearances < self._axis_reach + EXACT_WITHIN
         clearances -= self._axis_reach
         rows = np.flatnonzero(near.any(axis=1))
@@ -109,14 +113,17 @@ class HullCapsule:
             these = rows[start:start + chunk]
             forward = np.array([forward_axis(float(pitches[i]), float(yaws[i])) for i in these]).reshape(-1, 3)
             axis = origins[these, None, :] + self._offsets[None, :, None] * forward[:, None, :]
-            distances = self.world.surface_distances(axis.reshape(-1, 3)).reshape(
+            axis_times = None if times is None else np.repeat(times[these], self._offsets.size)
+            distances = self.world.surface_distances(axis.reshape(-1, 3), axis_times).reshape(
                 these.size, self._offsets.size, -1) - self.hull.radius
             clearances[these] = np.where(near[these], distances.min(axis=1), clearances[these])
         return clearances
 
 
-def hull_clearance(world: ObstacleWorld, position, pitch: float, yaw: float, hull: HullSettings | None = None) -> float:
-    """The hull's smallest clearance (m) to any obstacle of ``world`` at one pose; +inf without obstacles."""
+def hull_clearance(world: ObstacleWorld, position, pitch: float, yaw: float, hull: HullSettings | None = None,
+                   time: float | None = None) -> float:
+    """The hull's smallest clearance (m) to any obstacle of ``world`` at one pose (at ``time``, s, for moving
+    obstacles); +inf without obstacles."""
     if not len(world):
         return math.inf
-    return float(HullCapsule(world, hull).clearances(np.asarray(position, dtype=float), pitch, yaw)[0].min())
+    return float(HullCapsule(world, hull).clearances(np.asarray(position, dtype=float), pitch, yaw, time)[0].min())

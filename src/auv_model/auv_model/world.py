@@ -3,6 +3,10 @@
 All in world_ned (ξ north, η east, ζ down), metres. The sonar fan is horizontal, so every obstacle is
 seen through its slice at the vehicle's depth: a sphere as a circle of radius √(r² − (ζ − ζ_c)²), a
 cylinder as its circle while ζ lies within its depth range, a box as its rectangle likewise.
+
+An obstacle may move at a constant velocity (m/s, world_ned; docs/design.md §5): its position is then the
+one given, at t = 0, plus velocity · t. Every query takes the time (s) it is asked for; a world with no
+moving obstacle answers with exactly the arithmetic of a still one, whatever the time.
 """
 
 from __future__ import annotations
@@ -21,43 +25,58 @@ def _finite(name: str, values: Sequence[float]) -> None:
         raise ValueError(f"{name} has a non-finite value: {list(values)}")
 
 
+STILL = (0.0, 0.0, 0.0)
+
+
+def _velocity(name: str, velocity: Sequence[float]) -> None:
+    _finite(f"{name} velocity", velocity)
+    if len(velocity) != 3:
+        raise ValueError(f"a {name} velocity needs 3 values (ξ, η, ζ), got {list(velocity)}")
+
+
 @dataclass(frozen=True)
 class Sphere:
-    """Centre (ξ, η, ζ) and radius r (m)."""
+    """Centre (ξ, η, ζ) at t = 0, radius r (m) and velocity (m/s)."""
 
     center: tuple[float, float, float]
     radius: float
+    velocity: tuple[float, float, float] = STILL
 
     def __post_init__(self) -> None:
         _finite("sphere centre", self.center)
+        _velocity("sphere", self.velocity)
         if len(self.center) != 3 or not self.radius > 0.0:
             raise ValueError(f"a sphere needs a 3-D centre and a positive radius, got {self}")
 
 
 @dataclass(frozen=True)
 class VerticalCylinder:
-    """Axis through (ξ, η), radius r, spanning depths ζ_top ≤ ζ ≤ ζ_bottom (m)."""
+    """Axis through (ξ, η), radius r, spanning depths ζ_top ≤ ζ ≤ ζ_bottom (m), at t = 0; velocity (m/s)."""
 
     center: tuple[float, float]
     radius: float
     top: float = -math.inf
     bottom: float = math.inf
+    velocity: tuple[float, float, float] = STILL
 
     def __post_init__(self) -> None:
         _finite("cylinder centre", self.center)
+        _velocity("cylinder", self.velocity)
         if len(self.center) != 2 or not self.radius > 0.0 or not self.top < self.bottom:
             raise ValueError(f"a cylinder needs a 2-D axis, a positive radius and top < bottom, got {self}")
 
 
 @dataclass(frozen=True)
 class Box:
-    """Axis-aligned box between corners ``lower`` and ``upper`` (ξ, η, ζ), m."""
+    """Axis-aligned box between corners ``lower`` and ``upper`` (ξ, η, ζ), m, at t = 0; velocity (m/s)."""
 
     lower: tuple[float, float, float]
     upper: tuple[float, float, float]
+    velocity: tuple[float, float, float] = STILL
 
     def __post_init__(self) -> None:
         _finite("box corner", list(self.lower) + list(self.upper))
+        _velocity("box", self.velocity)
         if (len(self.lower) != 3 or len(self.upper) != 3
                 or not all(a < b for a, b in zip(self.lower, self.upper, strict=True))):
             raise ValueError(f"a box needs lower < upper in every axis, got {self}")
@@ -82,14 +101,41 @@ class ObstacleWorld:
             "cylinder_bottom": np.array([c.bottom for c in self.cylinders], dtype=float),
             "box_lower": np.array([b.lower for b in self.boxes], dtype=float).reshape(-1, 3),
             "box_upper": np.array([b.upper for b in self.boxes], dtype=float).reshape(-1, 3),
+            "velocities": np.array([o.velocity for o in (*self.spheres, *self.cylinders, *self.boxes)],
+                                   dtype=float).reshape(-1, 3),
         }
         object.__setattr__(self, "_arrays", arrays)
 
     def __len__(self) -> int:
         return len(self.spheres) + len(self.cylinders) + len(self.boxes)
 
+    @property
+    def moving(self) -> bool:
+        """Whether any obstacle has a velocity."""
+        return bool(np.any(self._arrays["velocities"] != 0.0))
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """Each obstacle's velocity (len(self) × 3, m/s), in the order spheres, cylinders, boxes."""
+        return self._arrays["velocities"].copy()
+
+    def at(self, time: float) -> ObstacleWorld:
+        """The world as it stands at ``time`` (s): every obstacle moved by velocity · time, the velocities kept;
+        the world itself when nothing moves."""
+        if not self.moving:
+            return self
+
+        def moved(position: Sequence[float], velocity: Sequence[float]) -> tuple[float, ...]:
+            return tuple(float(p + v * time) for p, v in zip(position, velocity, strict=False))
+
+        return ObstacleWorld(
+            tuple(Sphere(moved(s.center, s.velocity), s.radius, s.velocity) for s in self.spheres),
+            tuple(VerticalCylinder(moved(c.center, c.velocity[:2]), c.radius, c.top + c.velocity[2] * time,
+                                   c.bottom + c.velocity[2] * time, c.velocity) for c in self.cylinders),
+            tuple(Box(moved(b.lower, b.velocity), moved(b.upper, b.velocity), b.velocity) for b in self.boxes))
+
     def circles_at_depth(self, depth: float) -> tuple[np.ndarray, np.ndarray]:
-        """Centres (n × 2) and radii of every sphere and cylinder slice at ``depth``."""
+        """Centres (n × 2) and radii of every sphere and cylinder slice at ``depth`` (at t = 0: see :meth:`at`)."""
         a = self._arrays
         dz = depth - a["sphere_centers"][:, 2]
         squared = a["sphere_radii"] ** 2 - dz * dz
@@ -105,10 +151,23 @@ class ObstacleWorld:
         cut = (a["box_lower"][:, 2] <= depth) & (depth <= a["box_upper"][:, 2])
         return a["box_lower"][cut, :2], a["box_upper"][cut, :2]
 
-    def surface_distances(self, points: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+    def surface_distances(self, points: np.ndarray | Sequence[Sequence[float]],
+                          times: float | np.ndarray | None = None) -> np.ndarray:
         """Signed distance (m) from each point (n × 3) to each obstacle's surface (n × len(self); negative
-        inside), the obstacles in the order spheres, cylinders, boxes -- the order of their numbers."""
+        inside), the obstacles in the order spheres, cylinders, boxes -- the order of their numbers.
+
+        ``times`` (s, one for all points or one per point) places moving obstacles; None or a still world: t = 0.
+        A moving world is measured in each point's frame moving with each obstacle: the point moved back by
+        velocity · t against the obstacles at t = 0, which is the same distance."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
+        if times is not None and self.moving:
+            t = np.broadcast_to(np.asarray(times, dtype=float), (len(p),))
+            relative = p[:, None, :] - t[:, None, None] * self._arrays["velocities"][None, :, :]
+            columns = [self._still_distances(relative[:, j, :])[:, j] for j in range(len(self))]
+            return np.column_stack(columns) if columns else np.zeros((len(p), 0))
+        return self._still_distances(p)
+
+    def _still_distances(self, p: np.ndarray) -> np.ndarray:
         a = self._arrays
         columns = [np.linalg.norm(p[:, None, :] - a["sphere_centers"][None, :, :], axis=2) - a["sphere_radii"]]
         if len(self.cylinders):
@@ -121,9 +180,10 @@ class ObstacleWorld:
             columns.append(np.linalg.norm(np.maximum(outside, 0.0), axis=2) + inside)
         return np.concatenate(columns, axis=1)
 
-    def distance_to_surface(self, point: Sequence[float]) -> float:
-        """Smallest distance from ``point`` to any obstacle surface (negative inside one); +inf if empty."""
-        distances = self.surface_distances([point])
+    def distance_to_surface(self, point: Sequence[float], time: float | None = None) -> float:
+        """Smallest distance from ``point`` to any obstacle surface (negative inside one) at ``time`` (s; None:
+        t = 0); +inf if empty."""
+        distances = self.surface_distances([point], time)
         return float(distances.min()) if distances.size else math.inf
 
 
@@ -145,6 +205,12 @@ class WorldParameters:
     cylinder_bottoms: list[float] = spec([], "", "m", "depth of each cylinder's bottom")
     box_lower_corners: list[float] = spec([], "", "m", "ξ, η, ζ of each box's lower corner, concatenated")
     box_upper_corners: list[float] = spec([], "", "m", "ξ, η, ζ of each box's upper corner, concatenated")
+    sphere_velocities: list[float] = spec([], "", "m/s", "velocity (ξ, η, ζ) of each sphere, concatenated; "
+                                          "empty: all still (the centres are the positions at t = 0)")
+    cylinder_velocities: list[float] = spec([], "", "m/s", "velocity (ξ, η, ζ) of each cylinder, concatenated; "
+                                            "empty: all still")
+    box_velocities: list[float] = spec([], "", "m/s", "velocity (ξ, η, ζ) of each box, concatenated; empty: all "
+                                       "still")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -157,17 +223,22 @@ class WorldParameters:
                 raise ValueError(f"'{name}' needs {width} values per obstacle ({width * count}), got {len(values)}")
             return [tuple(values[i:i + width]) for i in range(0, len(values), width)]
 
-        spheres = tuple(Sphere(c, r) for c, r in zip(groups("sphere_centers", 3, len(self.sphere_radii)),
-                                                     self.sphere_radii, strict=True))
+        def velocities(name: str, count: int) -> list[tuple[float, ...]]:
+            return groups(name, 3, count) if getattr(self, name) else [STILL] * count
+
+        spheres = tuple(Sphere(c, r, v) for c, r, v in zip(
+            groups("sphere_centers", 3, len(self.sphere_radii)), self.sphere_radii,
+            velocities("sphere_velocities", len(self.sphere_radii)), strict=True))
         n = len(self.cylinder_radii)
         for name in ("cylinder_tops", "cylinder_bottoms"):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"'{name}' needs one value per cylinder ({n}), got {len(getattr(self, name))}")
-        cylinders = tuple(VerticalCylinder(c, r, top, bottom) for c, r, top, bottom in zip(
+        cylinders = tuple(VerticalCylinder(c, r, top, bottom, v) for c, r, top, bottom, v in zip(
             groups("cylinder_centers", 2, n), self.cylinder_radii, self.cylinder_tops, self.cylinder_bottoms,
-            strict=True))
+            velocities("cylinder_velocities", n), strict=True))
         lowers = groups("box_lower_corners", 3, len(self.box_lower_corners) // 3)
-        boxes = tuple(Box(lo, up) for lo, up in zip(lowers, groups("box_upper_corners", 3, len(lowers)), strict=True))
+        boxes = tuple(Box(lo, up, v) for lo, up, v in zip(lowers, groups("box_upper_corners", 3, len(lowers)),
+                                                          velocities("box_velocities", len(lowers)), strict=True))
         return ObstacleWorld(spheres, cylinders, boxes)
 
     @classmethod
@@ -181,4 +252,7 @@ class WorldParameters:
             cylinder_bottoms=[float(c.bottom) for c in world.cylinders],
             box_lower_corners=[float(v) for b in world.boxes for v in b.lower],
             box_upper_corners=[float(v) for b in world.boxes for v in b.upper],
+            **{name: [float(v) for o in group for v in o.velocity] if any(any(o.velocity) for o in group) else []
+               for name, group in (("sphere_velocities", world.spheres), ("cylinder_velocities", world.cylinders),
+                                   ("box_velocities", world.boxes))},
         )

@@ -1,7 +1,7 @@
 """Contact between the hull and the obstacles, step by step: the simulator's ground-truth safety check.
 
 The hull is the capsule of :mod:`auv_model.hull`; a contact begins at the step the capsule enters an obstacle
-it was not touching at the step before.
+it was not touching at the step before. Moving obstacles are where they stand at the step's time.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_common.interface import NANOSECONDS
 from auv_model.hull import HullCapsule, HullSettings
 from auv_model.state import PITCH, POSITION, YAW
 from auv_model.world import ObstacleWorld
@@ -50,7 +51,8 @@ class ContactMonitor:
         """The contacts that begin at this step, for the state [ξ, η, ζ, θ, ψ, ...]."""
         if not len(self.world):
             return []
-        clearances, points = self.capsule.clearances(state[POSITION], float(state[PITCH]), float(state[YAW]))
+        clearances, points = self.capsule.clearances(state[POSITION], float(state[PITCH]), float(state[YAW]),
+                                                     time_ns / NANOSECONDS)
         self.clearance = min(self.clearance, float(clearances.min()))
         began = []
         inside = set()

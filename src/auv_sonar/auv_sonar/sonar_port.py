@@ -3,7 +3,8 @@
 Event-driven on odometry: when a scan is due at an odometry's stamp (:class:`~auv_sonar.sonar.ScanSchedule`),
 the beam fan is cast from that pose and emitted on /auv/sonar with the same stamp, so the lockstep loop stays
 deterministic. A rejected odometry is counted and does not scan. The ground-truth obstacles go out once, at
-the start, on /auv/obstacles (transient local) for viewers.
+the start, on /auv/obstacles (transient local) for viewers; moving obstacles are cast where they are at the
+scan's stamp, and go out again with every scan, stamped with it, where the scan found them.
 """
 
 from __future__ import annotations
@@ -53,12 +54,15 @@ class SonarPort:
             return []
         north, east, depth, _, yaw, *_ = state
         started = time.perf_counter()
-        ranges = self.sonar.scan(self.world, north, east, depth, yaw)
+        world = self.world.at(t_ns / NANOSECONDS)
+        ranges = self.sonar.scan(world, north, east, depth, yaw)
         s = self.sonar.settings
         scan = Emit(interface.SONAR, t_ns, (ranges, s.beam_spacing, s.range_min, s.range_max, s.scan_period))
         self.scan_time_ms = (time.perf_counter() - started) * 1e3
         self.scans += 1
-        return [scan, self.diagnostics(t_ns)]
+        # moving obstacles: their markers where the scan found them, for viewers and for the report's clearance
+        moved = [Emit(interface.OBSTACLES, t_ns, world)] if self.world.moving else []
+        return [scan, *moved, self.diagnostics(t_ns)]
 
     def diagnostics(self, t_ns: int) -> Emit:
         return Emit(interface.DIAGNOSTICS, t_ns, Status(interface.SONAR_STATUS, "scanning", (

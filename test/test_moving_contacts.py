@@ -1,0 +1,140 @@
+"""Moving contacts (issue 17; docs/avoidance.md "Moving contacts"): the avoidance estimates a contact's motion
+from the sonar's scans alone and passes it where it will be; the missions hold the clearance against it.
+
+Hand cases scan a real sonar (auv_sonar.sonar) from a vehicle heading north at u_d = 1 m/s along a leg from the
+origin, so that a hit's cross-track offset y_ec is its east coordinate.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, fit_circle
+from auv_model.world import ObstacleWorld, Sphere
+from auv_sonar.sonar import Sonar
+
+from conftest import PARAMS_FILE
+
+SONAR = Sonar()
+ANGLES = SONAR.relative_angles
+SPEED = 1.0       # m/s, the vehicle's along the leg
+PERIOD = 0.5      # s, the sonar's scan period
+
+
+def approach(world: ObstacleWorld, seconds: float, avoidance: ObstacleAvoidance | None = None,
+             timed: bool = True, start: float = 0.0) -> tuple[ObstacleAvoidance, list[float]]:
+    """Scans every PERIOD from a vehicle on the path heading north at SPEED from ξ = ``start``; the penalties."""
+    avoidance = avoidance or ObstacleAvoidance()
+    penalties = []
+    for k in range(int(seconds / PERIOD) + 1):
+        t = k * PERIOD
+        north = start + SPEED * t
+        ranges = SONAR.scan(world.at(t), north, 0.0, 0.0, 0.0)
+        penalties.append(avoidance.update(ranges, ANGLES, north, 0.0, 0.0, 0, 0.0, 0.0, 0.0,
+                                          t if timed else None, SPEED))
+    return avoidance, penalties
+
+
+def test_a_circle_is_fitted_to_the_hits_of_a_sphere_and_not_to_a_wall():
+    hits = []
+    ranges = SONAR.scan(ObstacleWorld(spheres=(Sphere((15.0, 4.0, 2.0), 3.0),)), 0.0, 0.0, 0.0, 0.0)
+    for rho, angle in zip(ranges, ANGLES, strict=True):
+        if np.isfinite(rho):
+            hits.append((rho * math.cos(angle), rho * math.sin(angle)))
+    north, east, radius = fit_circle(np.array(hits))
+    # the fan cuts the sphere 2 m above its centre: a circle of √5 m about (15, 4)
+    assert (north, east, radius) == pytest.approx((15.0, 4.0, math.sqrt(5.0)), abs=1e-9)
+    assert fit_circle(np.array([(20.0, e) for e in np.linspace(-3.0, 3.0, 7)])) is None   # a flat face
+    assert fit_circle(np.array(hits[:2])) is None                                         # two beams
+    two_spheres = np.array(hits + [(h[0] + 10.0, h[1]) for h in hits])
+    assert fit_circle(two_spheres) is None
+
+
+def test_a_still_obstacle_is_fitted_still_and_judged_exactly_as_without_motion_tracking():
+    world = ObstacleWorld(spheres=(Sphere((40.0, 2.5, 0.0), 3.0),))
+    timed, with_time = approach(world, 30.0)
+    untimed, without_time = approach(world, 30.0, timed=False)
+    assert with_time == without_time and min(with_time) < 0.0        # passed on its left, the same bits
+    track = timed._tracks[0]
+    assert not track.moving and np.hypot(*track.velocity) < 1e-9
+
+
+def test_a_crossing_contact_is_followed_from_the_scans_and_passed_behind():
+    # 45 m ahead, 22 m west of the path (clear of the band), crossing east at 0.5 m/s: on the path at t = 44 s,
+    # when the vehicle gets there. A still obstacle there would need no penalty.
+    crossing = ObstacleWorld(spheres=(Sphere((45.0, -22.0, 0.0), 3.0, (0.0, 0.5, 0.0)),))
+    avoidance, penalties = approach(crossing, 10.0)
+    track = avoidance._tracks[0]
+    assert track.moving and track.velocity == pytest.approx((0.0, 0.5), abs=1e-6)
+    assert track.circle[3] == pytest.approx(3.0, abs=1e-6)
+    # at t = 10 s it is 32 m ahead: abreast from t ≈ 42 s to 49 s, it spans y_ec ∈ [−4, 7.5] meanwhile; its
+    # left side is the nearer, so the vehicle passes left of it, behind it: y_ed = −4 − y_es
+    assert avoidance.latched and penalties[-1] == pytest.approx(-6.0, abs=1e-6)
+    _, blind = approach(crossing, 10.0, timed=False)
+    assert max(map(abs, blind)) == 0.0                   # taken as still, it is clear of the path: no penalty
+    still = ObstacleWorld(spheres=(Sphere((45.0, -22.0, 0.0), 3.0),))
+    assert approach(still, 10.0)[1][-1] == 0.0
+
+
+def test_a_contact_moving_away_faster_than_the_vehicle_is_judged_where_it_is():
+    # 15 m ahead, 5 m right of the path (3 m beyond y_es), running away at 1.5 m/s and drifting towards the path
+    # at 0.1 m/s: the vehicle never reaches it, so it is judged where it is (swept over the 60 s horizon it
+    # would stand on the path)
+    ahead = ObstacleWorld(spheres=(Sphere((15.0, 8.0, 0.0), 3.0, (1.5, -0.1, 0.0)),))
+    avoidance, penalties = approach(ahead, 6.0)
+    assert avoidance._tracks[0].moving and max(map(abs, penalties)) == 0.0
+
+
+def test_a_moving_contact_out_of_the_fan_is_carried_on_at_its_velocity():
+    world = ObstacleWorld(spheres=(Sphere((45.0, -22.0, 0.0), 3.0, (0.0, 0.5, 0.0)),))
+    avoidance, _ = approach(world, 10.0)
+    track = avoidance._tracks[0]
+    np.testing.assert_allclose(track.now(10.0).mean(axis=0), (45.0, -17.0), atol=1e-6)   # the circle's centre
+    np.testing.assert_allclose(track.now(20.0).mean(axis=0), (45.0, -12.0), atol=1e-6)
+
+
+def test_the_motion_settings_are_range_checked():
+    with pytest.raises(ValueError, match="moving_speed"):
+        AvoidanceSettings(moving_speed=0.0)
+    with pytest.raises(ValueError, match="motion_window"):
+        AvoidanceSettings(motion_window=0.1)
+
+
+# ---- missions: the sonar only, every method, clearance against the moving surfaces ---------------------
+
+def _crossing(speed: float, direction: int, late: float = 0.0, along: float = 0.0) -> dict:
+    """One leg north at 10 m depth; a contact crossing it at ``speed`` (``direction`` +1: towards east) that
+    stands on it at ξ = 60 m when the vehicle gets there (about t = 65 s), ``late`` seconds later; ``along``:
+    its speed along the leg (negative: head-on)."""
+    arrival = 65.0 + late
+    return {"name": "crossing", "surge_speed": 1.0, "acceptance_radius": 10.0, "safe_distance": 2.0,
+            "max_time": 200.0, "start": {"position": [0.0, 0.0, 10.0], "pitch": 0.0, "yaw": 0.0},
+            "waypoints": [[20, 0, 10], [140, 0, 10]],
+            "obstacles": [{"center": [60.0 - along * arrival, -direction * speed * arrival, 10.0], "radius": 3.0,
+                           "velocity": [along, direction * speed, 0.0]}]}
+
+
+CASES = [("west to east at 0.5 m/s", _crossing(0.5, 1)), ("east to west at 0.5 m/s, 6 s late", _crossing(0.5, -1, 6.0)),
+         ("head-on at 0.3 m/s", _crossing(0.0, 1, along=-0.3))]
+
+
+@pytest.mark.parametrize("method", ["los_pid", "los_smc", "mpc_smc"])
+@pytest.mark.parametrize("case, scenario", CASES, ids=[c for c, _ in CASES])
+def test_a_contact_crossing_or_coming_down_the_path_is_avoided_with_the_safe_distance_less_half_a_metre(
+        method, case, scenario):
+    from auv_bringup.direct import run_direct
+    from auv_bringup.report_data import in_mission
+    from auv_bringup.report_metrics import metrics, mission_clearances
+    from auv_bringup.scenario import parse_scenario
+
+    result = run_direct(parse_scenario(scenario), method, Path(PARAMS_FILE), stop_on_contact=False)
+    data = result.mission_data(method)
+    _, hull = mission_clearances(data, in_mission(data))
+    assert result.completed and not result.collided and result.latches >= 1
+    assert hull.min() >= scenario["safe_distance"] - 0.5, f"{case}: {hull.min():.2f} m"
+    # the report measures against the moving surface as the simulator does: both find the same least clearance
+    assert metrics(data)["min_hull_clearance_m"] == pytest.approx(result.min_hull_clearance, abs=1e-9)
