@@ -19,7 +19,7 @@ PYTEST_ARGS ?=
 # two workers, each test file on one of them (module fixtures run once; every test picks its own ROS domain)
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup run test bench mutation clean
+.PHONY: setup run beyond test bench mutation clean
 
 setup: $(VENV)/.packages-installed
 
@@ -68,6 +68,30 @@ run: setup
 	$(RUN_ENV) $(VENV)/bin/auv-report runs/paper-los_pid.mcap runs/paper-los_smc.mcap runs/paper-mpc_smc.mcap \
 		runs/paper-mpc_smc_plain.mcap runs/paper-mpc_smc_as_written.mcap runs/paper-mpc_smc_damped.mcap \
 		--out runs/report --publish docs/report --readme README.md \
+		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	exit $$status
+
+# Beyond the paper (issue 17), through the node graph: the paper's path in a 0.3 m/s cross current with each
+# method and each drift compensation, and a leg crossed by moving contacts with each method; one report each,
+# under runs/current and runs/crossing (nothing is published). Fails with the first failing run's exit code.
+BEYOND := $(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/auv-launch \
+	--params config/params.yaml
+beyond: setup
+	@mkdir -p runs/current runs/crossing
+	status=0; \
+	for run in "los_pid" "los_smc" "los_smc sideslip guidance.los.sideslip_compensation=true" \
+			"los_smc integral guidance.los.integral=true" "mpc_smc" "mpc_smc offset_free guidance.mpc.offset_free=true"; do \
+		set -- $$run; name=$$1$${2:+_$$2}; \
+		$(BEYOND) --scenario config/scenarios/paper_current.yaml --method $$1 $${3:+--set $$3} \
+			--bag runs/current/$$name.mcap || { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	done; \
+	for method in los_pid los_smc mpc_smc; do \
+		$(BEYOND) --scenario config/scenarios/crossing.yaml --method $$method --bag runs/crossing/$$method.mcap \
+			|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	done; \
+	$(RUN_ENV) $(VENV)/bin/auv-report runs/current/*.mcap --out runs/current/report \
+		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	$(RUN_ENV) $(VENV)/bin/auv-report runs/crossing/*.mcap --out runs/crossing/report \
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
 	exit $$status
 

@@ -616,8 +616,11 @@ def test_a_bag_of_another_scenario_gets_general_verdicts_and_is_not_judged_by_th
     # the LOS+PID bag is of another scenario: the rudder claim lacks both LOS bags, not only LOS+SMC
     assert "no los_pid / los_smc bag" in claims and "other-los_pid" not in claims.split("Judged on")[0]
     assert "Judged on `paper-mpc_smc` only" in claims
-    verdicts = report[report.index("## General verdicts"):]
+    verdicts = report[report.index("## General verdicts"):].split("\n## ")[0]
     assert "`other-los_pid`: 3 waypoints, the paper's 10" in verdicts and "paper-mpc_smc" not in verdicts
+    # every run's legs follow, the other scenario's with the paper's
+    legs = report[report.index("## Steady state per leg"):].split("\n## ")[0]
+    assert "| other-los_pid |" in legs and "| paper-mpc_smc |" in legs
     row = next(line for line in verdicts.splitlines() if line.startswith("| `other-los_pid` |"))
     cells = [cell.strip() for cell in row.strip("|").split(" | ")]
     assert cells[1:] == ["**yes**, at t = 80.0 s", "no collision (no contact recorded)",

@@ -44,6 +44,47 @@ def _safe_distances(missions: Sequence[MissionData], obstacle) -> list[float]:
     return sorted(found)
 
 
+def _velocity_of(missions: Sequence[MissionData], obstacle) -> np.ndarray | None:
+    """The velocity (m/s) of ``obstacle`` (its position at t = 0) in the first bag that has it moving; None: still."""
+    for m in missions:
+        for index, other in enumerate(m.obstacles):
+            if len(m.obstacle_velocities) and same_obstacle(obstacle, other) and np.any(m.obstacle_velocities[index]):
+                return m.obstacle_velocities[index]
+    return None
+
+
+def _draw_tracks(ax, missions: Sequence[MissionData], obstacles, horizontal: bool) -> None:
+    """Each moving obstacle's track from t = 0 to the last bag's end: dotted, its outline at the end dashed."""
+    end = max((m.end_time for m in missions), default=0.0)
+    for number, obstacle in enumerate(obstacles):
+        velocity = _velocity_of(missions, obstacle)
+        if velocity is None:
+            continue
+        _, centre, size = obstacle
+        final = centre + velocity * end
+        pick = (lambda p: (p[1], p[0])) if horizontal else (lambda p: (p[0], p[2]))
+        (x0, y0), (x1, y1) = pick(centre), pick(final)
+        ax.plot([x0, x1], [y0, y1], ":", color=OBSTACLE_COLOUR, lw=1.2,
+                label=f"obstacle {number + 1} track, {np.linalg.norm(velocity):.2g} m/s")
+        ax.add_patch(Circle((x1, y1), 0.5 * size[0], fill=False, ls="--", color=OBSTACLE_COLOUR, lw=1))
+
+
+def _draw_current(ax, missions: Sequence[MissionData]) -> None:
+    """The mean current of the bags that have one, as an arrow in the panel's corner (η right, ξ up)."""
+    flowing = [m.current[in_mission(m)] for m in missions if m.current.size and np.any(m.current)]
+    if not flowing:
+        return
+    mean = np.concatenate(flowing).mean(axis=0)
+    speed = float(np.hypot(mean[0], mean[1]))
+    if speed == 0.0:
+        return
+    towards = math.degrees(math.atan2(mean[1], mean[0])) % 360.0
+    ax.annotate("", xy=(0.08 + 0.08 * mean[1] / speed, 0.92 + 0.08 * mean[0] / speed), xytext=(0.08, 0.92),
+                xycoords="axes fraction", arrowprops=dict(arrowstyle="->", color="tab:blue", lw=2))
+    ax.text(0.18, 0.92, f"current {speed:.2f} m/s towards {towards:.0f}°", transform=ax.transAxes,
+            color="tab:blue", fontsize=8, va="center")
+
+
 def _waypoints(missions: Sequence[MissionData]) -> np.ndarray:
     return next((m.waypoints for m in missions if len(m.waypoints)), np.zeros((0, 3)))
 
@@ -86,21 +127,28 @@ def path_figure(missions: Sequence[MissionData]):
     cells = grid[:, 2].subgridspec(rows, columns)
     zooms = [fig.add_subplot(cells[i % rows, i // rows]) for i in range(max(len(obstacles), 1))]
     waypoints = _waypoints(missions)
+    # a moving obstacle's close-up is drawn in the frame moving with it: each track relative to it, where the
+    # safe-distance ring means what it says (and the waypoints, which do not move with it, are left out)
+    velocities = [_velocity_of(missions, obstacle) for obstacle in obstacles]
     for index, m in enumerate(missions):
-        p = m.position[in_mission(m)]
+        keep = in_mission(m)
+        p, t = m.position[keep], m.t[keep]
         kw = dict(color=_colour(index), lw=1.2, label=m.name)
         ax3d.plot(p[:, 1], p[:, 0], p[:, 2], **kw)
         ax_h.plot(p[:, 1], p[:, 0], **kw)
         ax_v.plot(p[:, 0], p[:, 2], **kw)
-        for ax in zooms:
-            ax.plot(p[:, 1], p[:, 0], **kw)
+        for number, ax in enumerate(zooms):
+            velocity = velocities[number] if number < len(velocities) else None
+            relative = p if velocity is None else p - t[:, None] * velocity[None, :]
+            ax.plot(relative[:, 1], relative[:, 0], **kw)
     if len(waypoints):
         w = waypoints
         ax3d.plot(w[:, 1], w[:, 0], w[:, 2], "k--o", ms=3, lw=0.7, label="waypoints")
         ax_h.plot(w[:, 1], w[:, 0], "k--o", ms=4, lw=0.7, label="waypoints")
         ax_v.plot(w[:, 0], w[:, 2], "k--o", ms=4, lw=0.7, label="waypoints")
-        for ax in zooms:
-            ax.plot(w[:, 1], w[:, 0], "k--o", ms=4, lw=0.7, label="waypoints")
+        for number, ax in enumerate(zooms):
+            if number >= len(velocities) or velocities[number] is None:
+                ax.plot(w[:, 1], w[:, 0], "k--o", ms=4, lw=0.7, label="waypoints")
     u, v = np.mgrid[0:2 * math.pi:24j, 0:math.pi:12j]
     for _, centre, size in obstacles:
         r = 0.5 * size[0]
@@ -108,6 +156,9 @@ def path_figure(missions: Sequence[MissionData]):
                           centre[2] + r * np.cos(v), color=OBSTACLE_COLOUR, alpha=0.4, linewidth=0)
     _draw_circles(ax_h, obstacles, horizontal=True)
     _draw_circles(ax_v, obstacles, horizontal=False)
+    _draw_tracks(ax_h, missions, obstacles, horizontal=True)
+    _draw_tracks(ax_v, missions, obstacles, horizontal=False)
+    _draw_current(ax_h, missions)
     ax3d.set(xlabel="η east (m)", ylabel="ξ north (m)", zlabel="ζ depth (m)", title="3-D path")
     ax3d.invert_zaxis()
     ax_h.set(xlabel="η east (m)", ylabel="ξ north (m)", title="horizontal projection")
@@ -115,7 +166,7 @@ def path_figure(missions: Sequence[MissionData]):
     ax_v.set(xlabel="ξ north (m)", ylabel="ζ depth (m)", title="vertical projection")
     ax_v.invert_yaxis()
     contacts = [c.position for m in missions for c in (m.contacts or []) if np.all(np.isfinite(c.position))]
-    for ax in (ax_h, *zooms):
+    for ax in (ax_h, *(z for number, z in enumerate(zooms) if number >= len(velocities) or velocities[number] is None)):
         if contacts:
             ax.plot([p[1] for p in contacts], [p[0] for p in contacts], "x", color=CONTACT_COLOUR, ms=8, mew=2,
                     label="contact")
@@ -131,7 +182,11 @@ def path_figure(missions: Sequence[MissionData]):
             ax.set_xlim(centre[1] - half, centre[1] + half)
             ax.set_ylim(centre[0] - half, centre[0] + half)
             ax.set_aspect("equal")
-            ax.set(xlabel="η east (m)", ylabel="ξ north (m)", title=f"obstacle {number + 1}"
+            moving = velocities[number]
+            ax.set(xlabel="η east (m)" + ("" if moving is None else ", relative"),
+                   ylabel="ξ north (m)" + ("" if moving is None else ", relative"), title=f"obstacle {number + 1}"
+                   + ("" if moving is None else f", moving at {np.linalg.norm(moving):.2g} m/s: the tracks relative "
+                      "to it (at its t = 0 place)")
                    + ("" if rings else " (safe distance not recorded)"))
             if rings:
                 ax.legend(handles=[p for p in ax.patches if p.get_label().startswith("safe distance")],
@@ -205,7 +260,9 @@ def actuator_figure(missions: Sequence[MissionData]):
 def velocity_figure(missions: Sequence[MissionData]):
     """Fig. 6: u, v, w; q and r against q_d and r_d and the MPC bounds of the runs that had them; the
     stability-constraint value."""
-    fig, axes = _time_panels(6, "velocities, rate setpoints and the stability constraint")
+    flowing = any(m.current.size and np.any(m.current) for m in missions)
+    fig, axes = _time_panels(7 if flowing else 6, "velocities, rate setpoints and the stability constraint"
+                             + (", the current" if flowing else ""))
     for index, m in enumerate(missions):
         keep = in_mission(m)
         t, nu, sp, colour = m.t[keep], m.velocity[keep], m.setpoint[keep], _colour(index)
@@ -224,6 +281,14 @@ def velocity_figure(missions: Sequence[MissionData]):
     for ax, column in ((axes[3], 0), (axes[4], 1)):
         _limit_lines(ax, [(bound, f"MPC bound ±{bound:g} rad/s") for bound in dict.fromkeys(b[column] for b in bounds)])
     labels = ("u (m/s)", "v (m/s)", "w (m/s)", "q (rad/s)", "r (rad/s)", "stability value")
+    if flowing:
+        for index, m in enumerate(missions):
+            if m.current.size and np.any(m.current):
+                keep = in_mission(m)
+                for column, style, axis in ((0, "-", "north"), (1, "--", "east"), (2, ":", "down")):
+                    axes[6].plot(m.t[keep], m.current[keep, column], color=_colour(index), lw=1, ls=style,
+                                 label=f"{m.name} {axis}")
+        labels += ("current (m/s, world_ned)",)
     for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
     return _finish(fig, axes)

@@ -98,7 +98,8 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
         if other:
             lines += ["", "Judged on " + ", ".join(f"`{n}`" for n in paper) + " only: the other runs are not of "
                       "the paper's scenario (see the general verdicts)."]
-        lines += _fidelity_tables(results, paper)
+        if not other:
+            lines += _fidelity_tables(results, paper)
     if other:
         lines += ["", "## General verdicts", "",
                   "Not of the paper's scenario (its waypoints, obstacles and safe distance), so the paper's claims "
@@ -108,6 +109,7 @@ def report_markdown(results: dict[str, dict], claims: Sequence[Claim], figures: 
         lines += ["", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
         for n in other:
             lines.append("| " + " | ".join(_cell(cell) for cell in verdicts.general_verdicts(n, results[n])) + " |")
+        lines += _fidelity_tables(results, names)  # every run's, the paper's and the others'
     captions = figures if isinstance(figures, Mapping) else {name: figure_caption(name) for name in figures}
     if captions:
         lines += ["", "## Figures", ""]
@@ -121,7 +123,7 @@ def _number(value, digits: int = 3) -> str:
 
 
 def _fidelity_tables(results: dict[str, dict], names: Sequence[str]) -> list[str]:
-    """The leg switches and the legs' steady states of the paper-scenario runs ``names`` (docs/design.md §11)."""
+    """The leg switches and the legs' steady states of the runs ``names`` (docs/design.md §11)."""
     from auv_bringup.report_fidelity import CAPTURED_ERROR, STEADY_WINDOW, SWITCH_WINDOW
 
     switches = [(n, row) for n in names for row in results[n].get("leg_switches") or ()]

@@ -189,9 +189,16 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
         "max_final_leg_error_m": max(finals.values()) if finals else None,
         "truncated": data.truncated,
     }
-    for index in range(len(data.obstacles)):
+    moving = data.obstacle_velocities
+    for index, obstacle in enumerate(data.obstacles):
         peaks = [peak for _, _, peak, nearest in episodes if nearest == index]
         result[f"obstacle_{index + 1}_penalty_m"] = max(peaks, key=abs) if peaks else None
+        # the hull's least clearance to this obstacle alone, a moving one where it stood at each sample
+        own = hull_clearance(data.position[inside], data.attitude[inside], [obstacle], data.hull,
+                             moving[index:index + 1] if len(moving) else None, data.t[inside])
+        result[f"obstacle_{index + 1}_clearance_m"] = float(own.min()) if np.isfinite(own).any() else None
+        if len(moving):
+            result[f"obstacle_{index + 1}_speed_m_s"] = float(np.linalg.norm(moving[index]))
     result.update(fidelity_metrics(data))  # the metrics of the paper's further claims (docs/design.md §11)
     return result
 
