@@ -12,12 +12,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
+from auv_bringup.bag_reader import BagReader
+from auv_bringup.direct import run_direct
+from auv_bringup.report_data import in_mission, load_mission
+from auv_bringup.report_metrics import metrics, mission_clearances
+from auv_bringup.scenario import parse_scenario
+from auv_common import interface
 from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, fit_circle
 from auv_model.world import ObstacleWorld, Sphere
 from auv_sonar.sonar import Sonar
 
 from conftest import PARAMS_FILE
+from test_runtimes import launch_runtime, odometry
 
 SONAR = Sonar()
 ANGLES = SONAR.relative_angles
@@ -106,14 +114,14 @@ def test_the_motion_settings_are_range_checked():
 
 # ---- missions: the sonar only, every method, clearance against the moving surfaces ---------------------
 
-def _crossing(speed: float, direction: int, late: float = 0.0, along: float = 0.0) -> dict:
-    """One leg north at 10 m depth; a contact crossing it at ``speed`` (``direction`` +1: towards east) that
-    stands on it at ξ = 60 m when the vehicle gets there (about t = 65 s), ``late`` seconds later; ``along``:
-    its speed along the leg (negative: head-on)."""
+def _crossing(speed: float, direction: int, late: float = 0.0, along: float = 0.0, end: float = 140.0) -> dict:
+    """One leg north at 10 m depth to ξ = ``end``; a contact crossing it at ``speed`` (``direction`` +1: towards
+    east) that stands on it at ξ = 60 m when the vehicle gets there (about t = 65 s), ``late`` seconds later;
+    ``along``: its speed along the leg (negative: head-on)."""
     arrival = 65.0 + late
     return {"name": "crossing", "surge_speed": 1.0, "acceptance_radius": 10.0, "safe_distance": 2.0,
             "max_time": 200.0, "start": {"position": [0.0, 0.0, 10.0], "pitch": 0.0, "yaw": 0.0},
-            "waypoints": [[20, 0, 10], [140, 0, 10]],
+            "waypoints": [[20, 0, 10], [end, 0, 10]],
             "obstacles": [{"center": [60.0 - along * arrival, -direction * speed * arrival, 10.0], "radius": 3.0,
                            "velocity": [along, direction * speed, 0.0]}]}
 
@@ -126,11 +134,6 @@ CASES = [("west to east at 0.5 m/s", _crossing(0.5, 1)), ("east to west at 0.5 m
 @pytest.mark.parametrize("case, scenario", CASES, ids=[c for c, _ in CASES])
 def test_a_contact_crossing_or_coming_down_the_path_is_avoided_with_the_safe_distance_less_half_a_metre(
         method, case, scenario):
-    from auv_bringup.direct import run_direct
-    from auv_bringup.report_data import in_mission
-    from auv_bringup.report_metrics import metrics, mission_clearances
-    from auv_bringup.scenario import parse_scenario
-
     result = run_direct(parse_scenario(scenario), method, Path(PARAMS_FILE), stop_on_contact=False)
     data = result.mission_data(method)
     _, hull = mission_clearances(data, in_mission(data))
@@ -138,3 +141,26 @@ def test_a_contact_crossing_or_coming_down_the_path_is_avoided_with_the_safe_dis
     assert hull.min() >= scenario["safe_distance"] - 0.5, f"{case}: {hull.min():.2f} m"
     # the report measures against the moving surface as the simulator does: both find the same least clearance
     assert metrics(data)["min_hull_clearance_m"] == pytest.approx(result.min_hull_clearance, abs=1e-9)
+
+
+def test_through_the_dds_graph_a_crossing_contact_is_recorded_moving_and_reported_as_the_direct_run_reports_it(
+        tmp_path):
+    """The processes runtime (DDS, one process per node) against the direct one: the same odometry bytes, the
+    obstacle's markers stamped with every scan where it stood, and the same report of the moving contact."""
+    scenario = tmp_path / "crossing.yaml"
+    scenario.write_text(yaml.safe_dump(_crossing(0.5, 1, end=82.0)))  # done at ξ = 72 m, the contact passed
+    bags = {runtime: tmp_path / f"{runtime}.mcap" for runtime in ("processes", "direct")}
+    for runtime, bag in bags.items():
+        result = launch_runtime(scenario, "los_smc", runtime, bag)
+        assert result.returncode == 0, (runtime, result.stderr[-3000:])
+    graph, direct = odometry(bags["processes"]), odometry(bags["direct"])
+    assert len(direct) - 5 <= len(graph) <= len(direct) and graph == direct[:len(graph)]
+    with BagReader(bags["processes"]) as reader:
+        stamps = [log_time for _, _, _, log_time, _ in reader.messages([interface.OBSTACLES])]
+    assert len(stamps) > 120  # once at the start, then with each of the ~150 scans
+    reports = {runtime: metrics(load_mission(bag)[0]) for runtime, bag in bags.items()}
+    assert reports["processes"]["obstacle_1_speed_m_s"] == pytest.approx(0.5, abs=1e-9)
+    assert reports["processes"]["obstacle_1_clearance_m"] >= 1.5
+    for name, value in reports["direct"].items():
+        if not name.startswith("guidance_step_ms"):
+            assert reports["processes"][name] == value, name
