@@ -92,6 +92,7 @@ guidance:
       sideslip_compensation: false  # aim the velocity over ground, not the nose: subtract the measured crab angle atan(v/u) from ψ_ed and add the angle of attack atan(w/u) to θ_ed, each within ±0.5 rad and none below u = 0.3 m/s (false: the paper's (11))
       cross_integral_gain: 0.5  # κ_y, m/s, integral LOS gain of the lateral plane (Børhaug et al. 2008 need it below u_d less the current's speed)
       vertical_integral_gain: 0.5  # κ_z, m/s, integral LOS gain of the vertical plane
+      integral_rate_band: 0.1  # m/s, the integral LOS integrates a plane's error only while the error changes slower than this: a steady offset, not the transient of a leg switch (0: always)
     mpc:
       pitch_lag: 1.0  # T1, s, time constant of the modelled pitch-rate loop (15)
       yaw_lag: 1.0  # T2, s, time constant of the modelled yaw-rate loop (15)

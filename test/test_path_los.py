@@ -285,7 +285,7 @@ def test_the_integral_los_shifts_the_line_by_its_integral_and_restarts_at_every_
     from auv_guidance.guidance import Guidance, GuidanceSettings
 
     settings = GuidanceSettings(method="los", waypoints=[0.0, 0.0, 0.0, 100.0, 0.0, 0.0, 100.0, 100.0, 0.0])
-    guidance = Guidance(settings, LosGains(integral=True))
+    guidance = Guidance(settings, LosGains(integral=True, integral_rate_band=0.0))  # Børhaug's, integrating always
     state = [20.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]  # 2 m right of leg 1
     first = guidance.step(state)
     assert guidance.integrals.cross == pytest.approx(0.1 * 10.0 * 2.0 / (100.0 + 4.0))  # one period of y_int'
@@ -304,3 +304,19 @@ def test_the_integral_los_shifts_the_line_by_its_integral_and_restarts_at_every_
     assert guidance.integrals.cross == held and guidance.integrals.vertical != 0.0
     assert Guidance(GuidanceSettings(method="mpc", waypoints=settings.waypoints), LosGains(integral=True)).integrals \
         is None  # the MPC has its own way (its fallback LOS stays the paper's)
+
+
+def test_with_a_rate_band_the_integral_los_learns_a_steady_offset_only():
+    from auv_guidance.guidance import Guidance, GuidanceSettings
+
+    settings = GuidanceSettings(method="los", waypoints=[0.0, 0.0, 0.0, 100.0, 0.0, 0.0, 100.0, 100.0, 0.0])
+    guidance = Guidance(settings, LosGains(integral=True, integral_rate_band=0.1))
+    guidance.step([20.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    assert guidance.integrals.cross == 0.0        # the first step: no rate of the error known yet
+    guidance.step([20.1, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    assert guidance.integrals.cross == pytest.approx(0.1 * 10.0 * 2.0 / 104.0)   # steady 2 m: learnt
+    learnt = guidance.integrals.cross
+    guidance.step([20.2, 1.98, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])          # 0.2 m/s towards the leg
+    assert guidance.integrals.cross == learnt                                     # a transient: held
+    guidance.step([20.3, 1.975, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])         # 0.05 m/s: steady enough
+    assert guidance.integrals.cross > learnt

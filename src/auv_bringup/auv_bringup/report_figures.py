@@ -185,8 +185,7 @@ def path_figure(missions: Sequence[MissionData]):
             moving = velocities[number]
             ax.set(xlabel="η east (m)" + ("" if moving is None else ", relative"),
                    ylabel="ξ north (m)" + ("" if moving is None else ", relative"), title=f"obstacle {number + 1}"
-                   + ("" if moving is None else f", moving at {np.linalg.norm(moving):.2g} m/s: the tracks relative "
-                      "to it (at its t = 0 place)")
+                   + ("" if moving is None else f", {np.linalg.norm(moving):.2g} m/s: tracks relative to it")
                    + ("" if rings else " (safe distance not recorded)"))
             if rings:
                 ax.legend(handles=[p for p in ax.patches if p.get_label().startswith("safe distance")],

@@ -97,6 +97,17 @@ class Guidance:
         cross_rate, vertical_rate = integrals.rates(gains, cross_error, vertical_error)
         if self.cross_offset != 0.0:  # avoiding: the moved path is no drift to learn, and y_int must not wind up
             cross_rate = 0.0
+        band = gains.integral_rate_band
+        previous, integrals.previous = integrals.previous, (cross_error, vertical_error)
+        if band > 0.0:  # a leg switch's transient is no drift to learn either: only a steady offset is
+            if switched or previous is None:
+                cross_rate = vertical_rate = 0.0
+            else:
+                period = self.settings.period
+                if abs(cross_error - previous[0]) > band * period:
+                    cross_rate = 0.0
+                if abs(vertical_error - previous[1]) > band * period:
+                    vertical_rate = 0.0
         los = los_law(gains, errors, self.cross_offset - gains.cross_integral_gain * integrals.cross,
                       vertical_offset - gains.vertical_integral_gain * integrals.vertical, *measured,
                       cross_offset_rate=-gains.cross_integral_gain * cross_rate,

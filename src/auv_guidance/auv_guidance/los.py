@@ -39,6 +39,9 @@ class LosGains:
                                       "2008 need it below u_d less the current's speed)", minimum=0.0, maximum=10.0)
     vertical_integral_gain: float = spec(0.5, "κ_z", "m/s", "integral LOS gain of the vertical plane", minimum=0.0,
                                          maximum=10.0)
+    integral_rate_band: float = spec(0.1, "", "m/s", "the integral LOS integrates a plane's error only while the "
+                                     "error changes slower than this: a steady offset, not the transient of a leg "
+                                     "switch (0: always)", minimum=0.0, maximum=100.0)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -57,6 +60,7 @@ class LosIntegrals:
 
     cross: float = 0.0     # y_int
     vertical: float = 0.0  # z_int
+    previous: tuple[float, float] | None = None  # (ȳ_e, z̄_e) at the step before, for integral_rate_band
 
     def rates(self, gains: LosGains, cross_error: float, vertical_error: float) -> tuple[float, float]:
         """(y_int', z_int') at the corrected errors ȳ_e = ``cross_error``, z̄_e = ``vertical_error``."""
