@@ -114,15 +114,17 @@ def test_the_motion_settings_are_range_checked():
 
 # ---- missions: the sonar only, every method, clearance against the moving surfaces ---------------------
 
-def _crossing(speed: float, direction: int, late: float = 0.0, along: float = 0.0, end: float = 140.0) -> dict:
-    """One leg north at 10 m depth to ξ = ``end``; a contact crossing it at ``speed`` (``direction`` +1: towards
-    east) that stands on it at ξ = 60 m when the vehicle gets there (about t = 65 s), ``late`` seconds later;
-    ``along``: its speed along the leg (negative: head-on)."""
-    arrival = 65.0 + late
+def _crossing(speed: float, direction: int, late: float = 0.0, along: float = 0.0, meet: float = 60.0) -> dict:
+    """One leg north at 10 m depth; a contact crossing it at ``speed`` (``direction`` +1: towards east) that
+    stands on it at ξ = ``meet`` when the vehicle gets there (about t = meet + 5 s), ``late`` seconds later;
+    ``along``: its speed along the leg (negative: head-on). The leg ends 22 m beyond: the mission is done 12 m
+    past the contact (the acceptance radius is 10 m)."""
+    arrival = meet + 5.0 + late
+    end = meet + 22.0
     return {"name": "crossing", "surge_speed": 1.0, "acceptance_radius": 10.0, "safe_distance": 2.0,
-            "max_time": 200.0, "start": {"position": [0.0, 0.0, 10.0], "pitch": 0.0, "yaw": 0.0},
+            "max_time": 150.0, "start": {"position": [0.0, 0.0, 10.0], "pitch": 0.0, "yaw": 0.0},
             "waypoints": [[20, 0, 10], [end, 0, 10]],
-            "obstacles": [{"center": [60.0 - along * arrival, -direction * speed * arrival, 10.0], "radius": 3.0,
+            "obstacles": [{"center": [meet - along * arrival, -direction * speed * arrival, 10.0], "radius": 3.0,
                            "velocity": [along, direction * speed, 0.0]}]}
 
 
@@ -148,7 +150,7 @@ def test_through_the_dds_graph_a_crossing_contact_is_recorded_moving_and_reporte
     """The processes runtime (DDS, one process per node) against the direct one: the same odometry bytes, the
     obstacle's markers stamped with every scan where it stood, and the same report of the moving contact."""
     scenario = tmp_path / "crossing.yaml"
-    scenario.write_text(yaml.safe_dump(_crossing(0.5, 1, end=82.0)))  # done at ξ = 72 m, the contact passed
+    scenario.write_text(yaml.safe_dump(_crossing(0.5, 1, meet=35.0)))
     bags = {runtime: tmp_path / f"{runtime}.mcap" for runtime in ("processes", "direct")}
     for runtime, bag in bags.items():
         result = launch_runtime(scenario, "los_smc", runtime, bag)
@@ -157,7 +159,7 @@ def test_through_the_dds_graph_a_crossing_contact_is_recorded_moving_and_reporte
     assert len(direct) - 5 <= len(graph) <= len(direct) and graph == direct[:len(graph)]
     with BagReader(bags["processes"]) as reader:
         stamps = [log_time for _, _, _, log_time, _ in reader.messages([interface.OBSTACLES])]
-    assert len(stamps) > 120  # once at the start, then with each of the ~150 scans
+    assert len(stamps) > 80  # once at the start, then with each of the ~100 scans
     reports = {runtime: metrics(load_mission(bag)[0]) for runtime, bag in bags.items()}
     assert reports["processes"]["obstacle_1_speed_m_s"] == pytest.approx(0.5, abs=1e-9)
     assert reports["processes"]["obstacle_1_clearance_m"] >= 1.5
