@@ -63,13 +63,6 @@ class Progress:
 MONITOR_DIAGNOSTICS_DEPTH = 2000
 
 
-def _clock_latest():
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
 class Monitor:
     """An rclpy node in the launcher: progress, completion and which node stopped answering."""
 
@@ -97,10 +90,7 @@ class Monitor:
         # the simulator publishes -- a foreign publisher's odometry, stamped ahead, moved the run's end as the
         # launcher saw it, and its bag check then asked for steps that never were. Which node answered which
         # step comes from the diagnostics the sonar and the guidance publish per step.
-        # ... and only its latest tick (best effort, depth 1, as rclpy's own time source takes it): progress needs no
-        # other, and a reliable queue of every step (2000 deep) let a launcher short of CPU fall seconds behind the
-        # loop, its heartbeats queued behind the ticks -- under a heavy load it named a healthy node as silent
-        self.node.create_subscription(Clock, interface.CLOCK, self._stamper(interface.CLOCK), _clock_latest(), raw=True)
+        self.node.create_subscription(Clock, interface.CLOCK, self._stamper(interface.CLOCK), qos.CLOCK, raw=True)
         # deeper than its writers (50): at the composed runtime's rate, a launcher held up for a moment dropped
         # the oldest statuses from a 50-deep queue, a contact's among them (the run then said no contact)
         diagnostics = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=MONITOR_DIAGNOSTICS_DEPTH,
