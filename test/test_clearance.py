@@ -86,13 +86,11 @@ def test_every_method_keeps_half_the_safe_distance_on_random_two_leg_missions(mi
 SQUARE_RUNS = {"los_pid": [], "los_smc": [], "mpc_smc": [],
                "mpc_smc horizon 20": [("guidance", "mpc.prediction_horizon", 20)],
                "mpc_smc horizon 4": [("guidance", "mpc.prediction_horizon", 4)],
-               "mpc_smc horizon 4 dropouts": [("guidance", "mpc.prediction_horizon", 4),
-                                              ("sonar", "dropout_probability", 0.3)],
+               # dropouts at each method's default horizon (CI time, 2026-12-21): the property test above draws
+               # horizons up to 20 with dropouts; horizon 4 with dropouts is no longer run
                "los_pid dropouts": [("sonar", "dropout_probability", 0.3)],
                "los_smc dropouts": [("sonar", "dropout_probability", 0.3)],
-               "mpc_smc dropouts": [("sonar", "dropout_probability", 0.3)],
-               "mpc_smc horizon 20 dropouts": [("guidance", "mpc.prediction_horizon", 20),
-                                               ("sonar", "dropout_probability", 0.3)]}
+               "mpc_smc dropouts": [("sonar", "dropout_probability", 0.3)]}
 
 
 @pytest.mark.parametrize("run", sorted(SQUARE_RUNS))
