@@ -70,6 +70,7 @@ MODULES: dict[str, Provider] = {
     "zstandard": Provider(None, "zstandard", f"{NO_KEY}; base.yaml's libzstd-dev is the C library"),
     "lz4": Provider(None, "lz4", f"{NO_KEY}; base.yaml's lz4 and liblz4 are the C library and the CLI"),
     "daqp": Provider(None, "daqp", NO_KEY),
+    "distributed": Provider(None, "distributed", f"{NO_KEY}; Debian has python3-distributed, rosdep no key for it"),
     "osqp": Provider(None, "osqp", f"{NO_KEY}; jazzy's osqp_vendor is the C library (qpsolvers loads osqp by name)"),
 }
 # Keys a package.xml may name for its tests only (never imported by the package itself).

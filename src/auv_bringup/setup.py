@@ -22,5 +22,6 @@ setup(
                                       "recorder = auv_bringup.recorder_node:main",
                                       "composed = auv_bringup.composed:main",
                                       "auv-replay = auv_bringup.replay:main",
-                                      "auv-report = auv_bringup.report:main"]},
+                                      "auv-report = auv_bringup.report:main",
+                                      "auv-campaign = auv_bringup.campaign:main"]},
 )

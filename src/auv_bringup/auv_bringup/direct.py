@@ -11,6 +11,7 @@ auv-report reads from a bag (:meth:`DirectResult.mission_data`), without writing
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +22,10 @@ import numpy as np
 from auv_bringup.scenario import Scenario
 from auv_common.interface import NANOSECONDS
 from auv_model.state import PITCH, POSITION, SURGE, YAW
+
+
+class MissionTimeout(TimeoutError):
+    """A direct run that went past its wall-clock limit."""
 
 
 @dataclass
@@ -92,7 +97,8 @@ def settings_of(tree: dict[str, dict]) -> dict[str, tuple]:
 
 def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path | None = None,
                overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None,
-               stop_on_contact: bool | None = None, solver: Any = None, bag: Path | None = None) -> DirectResult:
+               stop_on_contact: bool | None = None, solver: Any = None, bag: Path | None = None,
+               wall_limit: float | None = None) -> DirectResult:
     """One mission of ``scenario`` with ``method`` (los_pid, los_smc, mpc_smc), through the nodes' ports in the
     direct runtime (auv_bringup.runtime_direct: the graph's rules and messages, no DDS).
 
@@ -100,6 +106,7 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
     ``stop_on_contact`` (default: the simulator's ``contact_action``) ends the run at the first contact.
     ``solver``: the MPC's QP solver (an auv_guidance.mpc.BoxQpSolver; default DAQP), as the guidance node takes.
     ``bag``: also write the run's bag there, as ``auv-launch --runtime direct`` does.
+    ``wall_limit`` (s): MissionTimeout if the run takes longer (a campaign's time limit per mission).
     """
     from auv_bringup.runtime_direct import DirectRun
 
@@ -107,7 +114,7 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
     if stop_on_contact is not None:
         overrides.append(("simulator", "contact_action", "stop" if stop_on_contact else "continue"))
     settings = node_settings(scenario, method, params, overrides, max_time)
-    collector = _Collector()
+    collector = _Collector(None if wall_limit is None else time.monotonic() + wall_limit)
     run = DirectRun(settings, bag, solver=solver, observer=collector)
     outcome = run.run()
     sim = run.ports["simulator"].simulation
@@ -141,7 +148,9 @@ class _Collector:
     """What mission_data() needs, from the ports' messages as a bag would hold them: one row per command (the
     controller's grid), with the state the controller read and the guidance's outputs held from its last step."""
 
-    def __init__(self) -> None:
+    def __init__(self, deadline: float | None = None) -> None:
+        self.deadline = deadline  # time.monotonic() beyond which the run is abandoned (None: never)
+        self.calls = 0
         self.t: list[float] = []
         self.states: list[np.ndarray] = []
         self.applied: list[tuple] = []
@@ -161,6 +170,9 @@ class _Collector:
     def __call__(self, emit, received) -> None:
         from auv_common import interface as i
 
+        self.calls += 1
+        if self.deadline is not None and self.calls % 1024 == 0 and time.monotonic() > self.deadline:
+            raise MissionTimeout(f"the mission ran past its wall-clock limit at t = {emit.t_ns / NANOSECONDS:.1f} s")
         topic, payload = emit.topic, emit.payload
         if topic == i.ODOMETRY:
             self.state = (emit.t_ns, np.array(received[1], dtype=float))

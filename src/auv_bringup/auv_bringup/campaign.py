@@ -1,0 +1,252 @@
+"""auv-campaign: hundreds of randomized missions per method on Dask, and their statistical report
+(docs/design.md §15).
+
+    auv-campaign CONFIG --out DIR [--scheduler ADDRESS] [--workers N] [--resume] [--keep-bags]
+
+Every sample is written to DIR/samples/ as a plain scenario file; each task runs one sample × method in the
+``direct`` runtime (the graph's ports and messages without DDS, equal to the graph by test_runtimes) on a Dask
+worker and returns one row: the sample's drawn parameters and every scalar metric of auv-report. A task that
+raises or passes its time limit is a failed row (its error kept), not a failed campaign. Rows go to
+DIR/results.jsonl as they come (so --resume skips what is done), then to DIR/results.csv, the table, and
+DIR/campaign.md with its figures (auv_bringup.campaign_report).
+
+Exit codes: 0 done (failed samples are results, and counted in the report), 2 a bad campaign file or flag,
+1 the cluster could not be reached or started.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from auv_bringup.campaign_config import Campaign, CampaignError, load_campaign
+from auv_bringup.campaign_sampling import Sample, draw_sample, write_sample
+from auv_bringup.scenario import ScenarioError
+
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+RESULTS_LOG = "results.jsonl"
+RESULTS_TABLE = "results.csv"
+KEPT_WORST = 3   # bags kept per method: the samples of least hull clearance (and every failure's)
+
+
+def run_task(sample: Sample, path: str, method: str, params: str, time_limit: float,
+             bag_dir: str | None) -> dict[str, Any]:
+    """One sample × method in the direct runtime: the row of the table. Never raises: an error is the row's."""
+    import traceback
+
+    row: dict[str, Any] = {"sample": sample.index, "method": method, "scenario_file": path,
+                           "launch_sets": " ".join(sample.set_arguments()), **sample.drawn}
+    started = time.monotonic()
+    try:
+        from auv_bringup.direct import run_direct
+        from auv_bringup.report_metrics import metrics, run_facts
+
+        bag = Path(bag_dir) / f"{sample.name}-{method}.mcap" if bag_dir else None
+        result = run_direct(sample.parsed(), method, Path(params), list(sample.overrides), bag=bag,
+                            wall_limit=time_limit)
+        data = result.mission_data(f"{sample.name}-{method}")
+        scalars = {key: value for key, value in {**metrics(data), **run_facts(data, None, "a campaign sample")}.items()
+                   if isinstance(value, (int, float, str, bool)) or value is None}
+        row.update(scalars)
+        row.update(status="ok", error="", contacts=len(result.contacts), latches=result.latches)
+    except Exception as exc:  # noqa: BLE001 -- any failure of one mission is that sample's result
+        kind = "timeout" if isinstance(exc, TimeoutError) else "failed"
+        row.update(status=kind, error=f"{type(exc).__name__}: {exc}".splitlines()[0][:300])
+        if kind == "failed":
+            row["traceback"] = traceback.format_exc(limit=3)[-1000:]
+    row["wall_s"] = round(time.monotonic() - started, 3)
+    return row
+
+
+def _done(log: Path) -> dict[tuple[int, str], dict]:
+    """The rows already in the log (resume): the last one of each (sample, method)."""
+    rows: dict[tuple[int, str], dict] = {}
+    if not log.exists():
+        return rows
+    for line in log.read_text(encoding="utf-8").splitlines():
+        try:
+            row = json.loads(line)
+            rows[(int(row["sample"]), str(row["method"]))] = row
+        except (ValueError, KeyError, TypeError):
+            continue  # a line cut by an interruption: that task runs again
+    return rows
+
+
+class Progress:
+    """Samples done, failures and the rate, on one line (rewritten on a terminal, every 10 % otherwise)."""
+
+    def __init__(self, total: int, stream=sys.stderr) -> None:
+        self.total, self.stream, self.done, self.failed = total, stream, 0, 0
+        self.started = time.monotonic()
+        self.tty = stream.isatty()
+        self._next_tenth = 1
+
+    def update(self, row: dict) -> None:
+        self.done += 1
+        self.failed += row["status"] != "ok"
+        rate = self.done / max(time.monotonic() - self.started, 1e-9)
+        line = (f"auv-campaign: {self.done}/{self.total} missions, {self.failed} failed, "
+                f"{rate:.2f} missions/s")
+        if self.tty:
+            self.stream.write("\r" + line + " ")
+        elif self.done * 10 >= self._next_tenth * self.total or self.done == self.total:
+            self.stream.write(line + "\n")
+            self._next_tenth = self.done * 10 // self.total + 1
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+
+
+def _client(scheduler: str | None, workers: int):
+    """A Dask client: of the scheduler at ADDRESS, or of a LocalCluster of ``workers`` processes."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout="30s"), None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | None = None, workers: int = 2,
+                 resume: bool = False, keep_bags: bool = False, client=None, keep_worst: int = KEPT_WORST
+                 ) -> list[dict]:
+    """Draw, run and collect every sample × method; the rows, in (sample, method) order. ``client``: a Dask
+    client to use as it is (a test's in-process cluster); otherwise one is made from ``scheduler``/``workers``.
+    ``keep_worst``: the bags kept per method, of the samples of least hull clearance (with every failure's)."""
+    from distributed import as_completed
+
+    out.mkdir(parents=True, exist_ok=True)
+    sample_dir, bag_dir = out / "samples", out / "bags"
+    log = out / RESULTS_LOG
+    if not resume and log.exists():
+        log.unlink()
+    done = _done(log) if resume else {}
+    samples = [draw_sample(campaign, index) for index in range(campaign.samples)]
+    paths = {s.index: write_sample(s, sample_dir, params) for s in samples}
+    todo = [(s, m) for s in samples for m in campaign.methods if (s.index, m) not in done]
+    if keep_bags or todo:
+        bag_dir.mkdir(exist_ok=True)
+    own = client is None
+    if own:
+        client, cluster = _client(scheduler, workers)
+    try:
+        progress = Progress(len(todo))
+        futures = [client.submit(run_task, s, str(paths[s.index]), m, str(params), campaign.time_limit,
+                                 str(bag_dir) if keep_bags else None, key=f"{s.name}-{m}", pure=False)
+                   for s, m in todo]
+        with log.open("a", encoding="utf-8") as stream:
+            for future in as_completed(futures):
+                row = future.result()
+                stream.write(json.dumps(row) + "\n")
+                stream.flush()
+                done[(row["sample"], row["method"])] = row
+                progress.update(row)
+        progress.close()
+        rows = [done[(s.index, m)] for s in samples for m in campaign.methods]
+        if not keep_bags and todo:
+            _keep_worst_bags(client, rows, samples, paths, params, campaign, bag_dir, keep_worst)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return rows
+
+
+def _keep_worst_bags(client, rows: list[dict], samples: Sequence[Sample], paths: dict, params: Path,
+                     campaign: Campaign, bag_dir: Path, keep: int) -> None:
+    """Rerun, with a bag, the worst samples of each method (least hull clearance) and every failure that was
+    not a timeout: the bags a reader opens first."""
+    by_index = {s.index: s for s in samples}
+    chosen = set()
+    for method in campaign.methods:
+        ok = [r for r in rows if r["method"] == method and r["status"] == "ok"
+              and isinstance(r.get("min_hull_clearance_m"), (int, float))]
+        chosen |= {(r["sample"], method) for r in sorted(ok, key=lambda r: r["min_hull_clearance_m"])[:keep]}
+        chosen |= {(r["sample"], method) for r in rows if r["method"] == method and r["status"] == "failed"}
+    futures = [client.submit(run_task, by_index[i], str(paths[i]), m, str(params), campaign.time_limit, str(bag_dir),
+                             key=f"bag-{i}-{m}", pure=False) for i, m in sorted(chosen)]
+    for future in futures:
+        future.result()
+
+
+def write_table(rows: Iterable[dict], path: Path) -> list[str]:
+    """results.csv: one row per sample × method, the columns in first-seen order (the drawn parameters, then
+    the metrics); empty cells for what a row lacks. Returns the columns."""
+    import csv
+
+    rows = list(rows)
+    columns = list(dict.fromkeys(key for row in rows for key in row if key != "traceback"))
+    with path.open("w", newline="", encoding="utf-8") as stream:
+        writer = csv.DictWriter(stream, columns, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+                             for k, v in row.items()})
+    return columns
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="auv-campaign", description=__doc__.split("\n\n")[0])
+    parser.add_argument("config", type=Path, help="the campaign file (YAML)")
+    parser.add_argument("--out", type=Path, required=True, help="directory for the samples, results and report")
+    parser.add_argument("--params", type=Path, default=None, help="node parameters (default: config/params.yaml)")
+    parser.add_argument("--scheduler", default=None, help="a running Dask scheduler, tcp://host:8786 (default: a "
+                                                          "LocalCluster on this machine)")
+    parser.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    parser.add_argument("--resume", action="store_true", help="skip the missions already in DIR/results.jsonl")
+    parser.add_argument("--keep-bags", action="store_true", help="keep every mission's bag (default: the worst "
+                                                                  "per method and the failures')")
+    return parser.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from auv_bringup.launch_config import DEFAULT_PARAMS
+
+    try:
+        args = parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        if args.workers < 1:
+            raise CampaignError(f"--workers {args.workers}: must be at least 1")
+        campaign = load_campaign(args.config)
+        params = (args.params or DEFAULT_PARAMS).resolve()
+        if not params.is_file():
+            raise CampaignError(f"--params {params}: no such file")
+        try:
+            draw_sample(campaign, 0)  # a draw the scenario rules refuse fails before any mission
+        except ScenarioError as exc:
+            raise CampaignError(f"{args.config.name}: draw: gives a scenario that cannot run: {exc}") from None
+    except CampaignError as exc:
+        print(f"auv-campaign: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        rows = run_campaign(campaign, args.out, params, args.scheduler, args.workers, args.resume, args.keep_bags)
+    except OSError as exc:
+        print(f"auv-campaign: the Dask cluster could not be reached or started: {exc}", file=sys.stderr)
+        return EXIT_FAILURE
+    from auv_bringup.campaign_report import write_campaign_report
+
+    write_table(rows, args.out / RESULTS_TABLE)
+    write_campaign_report(campaign, rows, args.out, params)
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"auv-campaign: {campaign.name}: {len(rows)} missions ({campaign.samples} samples × "
+          f"{len(campaign.methods)} methods), {failed} failed -> {args.out / RESULTS_TABLE}, "
+          f"{args.out / 'campaign.md'}")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

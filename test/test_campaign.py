@@ -1,0 +1,190 @@
+"""Campaigns (issue 18; docs/design.md §15): the campaign file's checks, reproducible samples that are plain
+scenarios, the statistics, a run on a Dask cluster with its failures, resume and report, and the campaign's
+direct rows equal to the node graph's on the same sample files."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from auv_bringup.campaign import RESULTS_LOG, RESULTS_TABLE, main, run_campaign, run_task, write_table
+from auv_bringup.campaign_config import CampaignError, load_campaign, parse_campaign
+from auv_bringup.campaign_report import sign_test, wilson_interval, write_campaign_report
+from auv_bringup.campaign_sampling import draw_sample, write_sample
+from auv_bringup.scenario import load_scenario
+
+from conftest import PARAMS_FILE, next_domain_id
+
+# a short base (~45 s of simulation): two legs at 5 m depth, its obstacles drawn anew in every sample
+BASE = {"name": "short", "surge_speed": 1.0, "acceptance_radius": 5.0, "safe_distance": 2.0, "max_time": 120.0,
+        "start": {"position": [0.0, 0.0, 5.0], "pitch": 0.0, "yaw": 0.0},
+        "waypoints": [[5, 0, 5], [30, 0, 5], [30, 15, 5]]}
+DRAW = {"obstacles": {"count": [1, 2], "radius": [1.5, 2.5], "along": [0.5, 0.8], "beside": [-1, 1]},
+        "moving": {"probability": 0.5, "speed": [0.1, 0.3]}, "start": {"offset": [0, 1], "heading": [-0.2, 0.2]},
+        "surge_speed": [0.9, 1.1], "uncertainty_scale": [0.8, 1.2],
+        "sonar": {"range_noise": [0, 0.02], "dropout_probability": [0, 0.1]}, "current": {"speed": [0, 0.1]}}
+
+
+def campaign_file(tmp_path: Path, **changes) -> Path:
+    base = tmp_path / "base.yaml"
+    base.write_text(yaml.safe_dump(BASE))
+    doc = {"name": "test", "base": "base.yaml", "methods": ["los_smc", "mpc_smc"], "samples": 2, "seed": 7,
+           "time_limit": 120, "draw": DRAW} | changes
+    path = tmp_path / "campaign.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+BAD = [
+    ("unknown key", {"sampels": 3}, "sampels: unknown key"),
+    ("unknown method", {"methods": ["los_smc", "pid"]}, "methods[1]: unknown method 'pid'"),
+    ("no methods", {"methods": []}, "methods: needs at least one method"),
+    ("a method twice", {"methods": ["los_smc", "los_smc"]}, "methods: lists a method twice"),
+    ("zero samples", {"samples": 0}, "samples: must lie within [1, 100000]"),
+    ("fractional seed", {"seed": 1.5}, "seed: must be an integer"),
+    ("base missing", {"base": "nowhere.yaml"}, "base: "),
+    ("range backwards", {"draw": {"surge_speed": [1.2, 0.8]}}, "draw.surge_speed: low 1.2 is above high 0.8"),
+    ("range of three", {"draw": {"surge_speed": [0.8, 1.0, 1.2]}}, "draw.surge_speed: must be a number or a range"),
+    ("dropout beyond 1", {"draw": {"sonar": {"dropout_probability": [0, 1.5]}}},
+     "draw.sonar.dropout_probability: must lie within [0, 1]"),
+    ("fractional count", {"draw": {"obstacles": {**DRAW["obstacles"], "count": [1, 2.5]}}},
+     "draw.obstacles.count: must be whole numbers"),
+    ("moving without obstacles", {"draw": {"moving": DRAW["moving"]}}, "draw.moving: needs draw.obstacles"),
+    ("unknown draw", {"draw": {"wind": [0, 1]}}, "draw.wind: unknown key"),
+    ("negative time limit", {"time_limit": -1}, "time_limit: must be positive"),
+]
+
+
+@pytest.mark.parametrize("case, changes, message", BAD, ids=[case for case, _, _ in BAD])
+def test_a_bad_campaign_is_one_line_naming_the_key_and_exit_2(tmp_path, capsys, case, changes, message):
+    path = campaign_file(tmp_path, **changes)
+    with pytest.raises(CampaignError, match=f"^campaign.yaml: {__import__('re').escape(message)}"):
+        load_campaign(path)
+    assert main([str(path), "--out", str(tmp_path / "out")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and not (tmp_path / "out").exists()
+
+
+def test_broken_yaml_and_a_missing_file_are_one_line_errors(tmp_path, capsys):
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: [unclosed\n")
+    for path, message in ((broken, "broken.yaml line 2: not valid YAML"), (tmp_path / "none.yaml", "cannot read")):
+        assert main([str(path), "--out", str(tmp_path / "out")]) == 2
+        assert message in capsys.readouterr().err
+
+
+def test_samples_are_reproducible_plain_scenarios_whatever_the_sample_count(tmp_path):
+    campaign = load_campaign(campaign_file(tmp_path))
+    more = parse_campaign(yaml.safe_load(campaign_file(tmp_path, samples=50).read_text()), "more.yaml", tmp_path)
+    drawn = [draw_sample(campaign, k) for k in range(3)]
+    assert [draw_sample(more, k) for k in range(3)] == drawn           # sample k is its own draw
+    assert drawn[0] != drawn[1] and len({json.dumps(s.scenario) for s in drawn}) == 3
+    path = write_sample(drawn[1], tmp_path / "samples", PARAMS_FILE)
+    first = path.read_text().splitlines()[0]
+    assert first.startswith("# auv-launch --scenario ") and "--set sonar.range_noise=" in first
+    assert load_scenario(path) == drawn[1].parsed()                   # the file is a scenario auv-launch reads
+    assert {"surge_speed", "obstacles", "range_noise_m", "current_speed_mps"} <= set(drawn[1].drawn)
+
+
+def test_the_wilson_interval_and_the_sign_test_give_the_textbook_values():
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.27753), abs=1e-5)
+    assert wilson_interval(5, 10) == pytest.approx((0.23659, 0.76341), abs=1e-5)
+    assert wilson_interval(10, 10) == pytest.approx((0.72247, 1.0), abs=1e-5)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    # 9 of 10 pairs one way: P(X ≤ 1 | n = 10, p = ½) = 11/1024, two-sided 22/1024; ties left out
+    assert sign_test([1.0] * 9 + [-1.0, 0.0]) == (9, 1, pytest.approx(22 / 1024))
+    assert sign_test([0.0, 0.0]) == (0, 0, 1.0)
+
+
+@pytest.fixture(scope="module")
+def campaign_run(tmp_path_factory):
+    """The test campaign (2 samples × 2 methods) on an in-process Dask cluster of 2 workers (processes=False),
+    then resumed."""
+    from distributed import Client, LocalCluster
+
+    tmp_path = tmp_path_factory.mktemp("campaign")
+    campaign = load_campaign(campaign_file(tmp_path))
+    out = tmp_path / "out"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        rows = run_campaign(campaign, out, PARAMS_FILE, client=client, keep_worst=1)
+        logged = (out / RESULTS_LOG).read_text()
+        resumed = run_campaign(campaign, out, PARAMS_FILE, resume=True, client=client, keep_worst=1)
+    return campaign, out, rows, logged, resumed
+
+
+def test_a_campaign_runs_every_sample_and_method_on_dask_and_resume_runs_nothing_again(campaign_run):
+    campaign, out, rows, logged, resumed = campaign_run
+    assert [(r["sample"], r["method"]) for r in rows] == [(k, m) for k in range(2) for m in campaign.methods]
+    # every mission ran (a collision is a result: sample 0's contact crosses the second leg just after the turn)
+    assert all(r["status"] == "ok" and isinstance(r["collision"], bool) for r in rows), rows
+    assert all(isinstance(r["min_hull_clearance_m"], float) and "surge_speed" in r for r in rows)
+    assert sum(r["completed"] for r in rows) >= 2
+    assert (out / RESULTS_LOG).read_text() == logged and resumed == rows   # nothing ran twice
+    assert sorted(p.name for p in (out / "samples").iterdir()) == [f"sample-{k:04d}.yaml" for k in range(2)]
+    # the worst sample's bag is kept, one per method (keep_worst=1)
+    worst = {m: min((r for r in rows if r["method"] == m), key=lambda r: r["min_hull_clearance_m"])["sample"]
+             for m in campaign.methods}
+    assert sorted(p.name for p in (out / "bags").iterdir()) == sorted(
+        f"sample-{k:04d}-{m}.mcap" for m, k in worst.items())
+
+
+def test_the_table_and_the_report_hold_every_row_rates_comparisons_and_replay_commands(campaign_run, tmp_path):
+    campaign, out, rows, _, _ = campaign_run
+    columns = write_table(rows, tmp_path / RESULTS_TABLE)
+    import csv
+
+    table = list(csv.DictReader((tmp_path / RESULTS_TABLE).open()))
+    assert len(table) == len(rows) and {"sample", "method", "status", "min_hull_clearance_m", "surge_speed",
+                                        "rudder_mse_deg2", "launch_sets"} <= set(columns)
+    report = write_campaign_report(campaign, rows, tmp_path, PARAMS_FILE).read_text()
+    ran = [r for r in rows if r["method"] == "los_smc"]
+    done, hit = sum(r["completed"] for r in ran), sum(r["collision"] for r in ran)
+    (c0, c1), (h0, h1) = wilson_interval(done, len(ran)), wilson_interval(hit, len(ran))
+    assert (f"| los_smc | {len(ran)} | 0 | {done}/{len(ran)} = {done / len(ran):.1%} [{c0:.1%}, {c1:.1%}] | "
+            f"{hit}/{len(ran)} = {hit / len(ran):.1%} [{h0:.1%}, {h1:.1%}] |") in report
+    assert "| min_hull_clearance_m | los_smc | mpc_smc |" in report
+    assert "`auv-launch --scenario " in report and "--method mpc_smc --set sonar.range_noise=" in report
+    assert (tmp_path / "rates.png").stat().st_size > 10_000 and (tmp_path / "distributions.png").exists()
+
+
+def test_a_mission_that_raises_or_runs_out_of_time_is_a_failed_row_not_a_failed_campaign(tmp_path):
+    campaign = load_campaign(campaign_file(tmp_path))
+    sample = draw_sample(campaign, 0)
+    path = str(write_sample(sample, tmp_path / "samples", PARAMS_FILE))
+    late = run_task(sample, path, "mpc_smc", str(PARAMS_FILE), 1e-6, None)
+    assert late["status"] == "timeout" and "wall-clock limit" in late["error"]
+    broken = run_task(sample, path, "mpc_smc", str(tmp_path / "no-params.yaml"), 60.0, None)
+    assert broken["status"] == "failed" and broken["error"] and "Traceback" in broken["traceback"]
+
+
+def test_a_sample_through_the_node_graph_gives_the_campaigns_direct_metrics(campaign_run, tmp_path):
+    """The trust test: a campaign sample file with its --set overrides through auv-launch --runtime processes
+    (DDS, one process per node) gives the row the campaign's direct task gave, every metric but wall times."""
+    from auv_bringup.report_data import load_mission
+    from auv_bringup.report_metrics import metrics, run_facts
+
+    campaign, out, rows, _, _ = campaign_run
+    row = next(r for r in rows if r["sample"] == 1 and r["method"] == "los_smc")
+    bag = tmp_path / "graph.mcap"
+    command = ["auv-launch", "--scenario", row["scenario_file"], "--params", str(PARAMS_FILE), "--method", "los_smc",
+               *row["launch_sets"].split(), "--bag", str(bag), "--runtime", "processes"]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    data = load_mission(bag)[0]
+    graph = {**metrics(data), **run_facts(data, None, "a campaign sample")}
+    compared = 0
+    for key, value in row.items():
+        if key in graph and not key.startswith("guidance_step_ms"):
+            theirs = graph[key]
+            same = theirs == value or (isinstance(value, float) and math.isnan(value) and math.isnan(theirs))
+            assert same, (key, value, theirs)
+            compared += 1
+    assert compared > 30
