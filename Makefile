@@ -19,7 +19,7 @@ PYTEST_ARGS ?=
 # two workers, each test file on one of them (module fixtures run once; every test picks its own ROS domain)
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup run beyond test bench mutation clean
+.PHONY: setup run beyond campaign test bench mutation clean
 
 setup: $(VENV)/.packages-installed
 
@@ -95,6 +95,11 @@ beyond: setup
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
 	exit $$status
 
+# A small default campaign (issue 18, docs/design.md §15): 50 samples of the new user's square × 3 methods on a
+# LocalCluster of 2 worker processes; the report is runs/campaign/campaign.md (~8 min on a 2-core machine)
+campaign: setup
+	$(RUN_ENV) $(VENV)/bin/auv-campaign config/campaigns/default.yaml --out runs/campaign --workers 2
+
 test: setup
 	$(RUN_ENV) $(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
@@ -106,6 +111,7 @@ bench: setup
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_graph.py
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_transport.py
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_runtimes.py
+	$(RUN_ENV) $(PY) bench/bench_campaign.py
 
 # mutmut over the cores with the in-process tests (tools/mutation.py); ends with one line per module
 mutation: setup

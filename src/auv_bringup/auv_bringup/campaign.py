@@ -36,8 +36,9 @@ KEPT_WORST = 3   # bags kept per method: the samples of least hull clearance (an
 
 
 def run_task(sample: Sample, path: str, method: str, params: str, time_limit: float,
-             bag_dir: str | None) -> dict[str, Any]:
-    """One sample × method in the direct runtime: the row of the table. Never raises: an error is the row's."""
+             bag_dir: str | None, vehicle: str | None = None) -> dict[str, Any]:
+    """One sample × method in the direct runtime: the row of the table. Never raises: an error is the row's.
+    Every path is absolute (a cluster's worker runs wherever it was started)."""
     import traceback
 
     row: dict[str, Any] = {"sample": sample.index, "method": method, "scenario_file": path,
@@ -48,8 +49,10 @@ def run_task(sample: Sample, path: str, method: str, params: str, time_limit: fl
         from auv_bringup.report_metrics import metrics, run_facts
 
         bag = Path(bag_dir) / f"{sample.name}-{method}.mcap" if bag_dir else None
+        lines: list[str] = []  # the nodes' log lines: counted in the row, not printed by every worker
         result = run_direct(sample.parsed(), method, Path(params), list(sample.overrides), bag=bag,
-                            wall_limit=time_limit)
+                            wall_limit=time_limit, vehicle=Path(vehicle) if vehicle else None, log=lines.append)
+        row["node_warnings"] = sum(" warn" in line or " error" in line for line in lines)
         data = result.mission_data(f"{sample.name}-{method}")
         scalars = {key: value for key, value in {**metrics(data), **run_facts(data, None, "a campaign sample")}.items()
                    if isinstance(value, (int, float, str, bool)) or value is None}
@@ -112,7 +115,7 @@ def _client(scheduler: str | None, workers: int):
     from distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler, timeout="30s"), None
+        return Client(scheduler, timeout="10s"), None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                            silence_logs=logging.ERROR)
     return Client(cluster), cluster
@@ -123,7 +126,7 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
                  ) -> list[dict]:
     """Draw, run and collect every sample × method; the rows, in (sample, method) order. ``client``: a Dask
     client to use as it is (a test's in-process cluster); otherwise one is made from ``scheduler``/``workers``.
-    ``keep_worst``: the bags kept per method, of the samples of least hull clearance (with every failure's)."""
+    ``keep_worst``: the bags kept per method, of the samples of least hull clearance, with every failure's (0: none)."""
     from distributed import as_completed
 
     out.mkdir(parents=True, exist_ok=True)
@@ -137,13 +140,16 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
     todo = [(s, m) for s in samples for m in campaign.methods if (s.index, m) not in done]
     if keep_bags or todo:
         bag_dir.mkdir(exist_ok=True)
+    from auv_bringup.launch_config import DEFAULT_VEHICLE
+
+    vehicle = str(Path(DEFAULT_VEHICLE).resolve())  # auv-launch's default, found here, not in a worker's directory
     own = client is None
     if own:
         client, cluster = _client(scheduler, workers)
     try:
         progress = Progress(len(todo))
         futures = [client.submit(run_task, s, str(paths[s.index]), m, str(params), campaign.time_limit,
-                                 str(bag_dir) if keep_bags else None, key=f"{s.name}-{m}", pure=False)
+                                 str(bag_dir) if keep_bags else None, vehicle, key=f"{s.name}-{m}", pure=False)
                    for s, m in todo]
         with log.open("a", encoding="utf-8") as stream:
             for future in as_completed(futures):
@@ -155,7 +161,7 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
         progress.close()
         rows = [done[(s.index, m)] for s in samples for m in campaign.methods]
         if not keep_bags and todo:
-            _keep_worst_bags(client, rows, samples, paths, params, campaign, bag_dir, keep_worst)
+            _keep_worst_bags(client, rows, samples, paths, params, campaign, bag_dir, keep_worst, vehicle)
     finally:
         if own:
             client.close()
@@ -165,18 +171,20 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
 
 
 def _keep_worst_bags(client, rows: list[dict], samples: Sequence[Sample], paths: dict, params: Path,
-                     campaign: Campaign, bag_dir: Path, keep: int) -> None:
+                     campaign: Campaign, bag_dir: Path, keep: int, vehicle: str) -> None:
     """Rerun, with a bag, the worst samples of each method (least hull clearance) and every failure that was
     not a timeout: the bags a reader opens first."""
     by_index = {s.index: s for s in samples}
     chosen = set()
+    if keep <= 0:
+        return
     for method in campaign.methods:
         ok = [r for r in rows if r["method"] == method and r["status"] == "ok"
               and isinstance(r.get("min_hull_clearance_m"), (int, float))]
         chosen |= {(r["sample"], method) for r in sorted(ok, key=lambda r: r["min_hull_clearance_m"])[:keep]}
         chosen |= {(r["sample"], method) for r in rows if r["method"] == method and r["status"] == "failed"}
     futures = [client.submit(run_task, by_index[i], str(paths[i]), m, str(params), campaign.time_limit, str(bag_dir),
-                             key=f"bag-{i}-{m}", pure=False) for i, m in sorted(chosen)]
+                             vehicle, key=f"bag-{i}-{m}", pure=False) for i, m in sorted(chosen)]
     for future in futures:
         future.result()
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -65,13 +65,15 @@ class DirectResult:
 
 
 def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
-                  overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None) -> dict[str, list]:
-    """{node: its settings, in its PARAMETER_GROUPS order}, as auv-launch builds them."""
+                  overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None,
+                  vehicle: Path | None = None) -> dict[str, list]:
+    """{node: its settings, in its PARAMETER_GROUPS order}, as auv-launch builds them (``vehicle``: its --vehicle
+    file; None: auv-launch's default, relative to the working directory as there)."""
     from auv_bringup.launch_config import DEFAULT_PARAMS, DEFAULT_VEHICLE, load_params, load_vehicle, node_parameters
 
     if params is None or isinstance(params, (str, Path)):
         params = load_params(Path(params or DEFAULT_PARAMS))
-    vehicle = load_vehicle(DEFAULT_VEHICLE)  # as auv-launch's --vehicle default
+    vehicle = load_vehicle(vehicle or DEFAULT_VEHICLE)  # as auv-launch's --vehicle
     tree = node_parameters(scenario, params, vehicle, method, Path("direct.mcap"), 0.0, max_time or scenario.max_time,
                            list(overrides))
     return settings_of(tree)
@@ -98,7 +100,8 @@ def settings_of(tree: dict[str, dict]) -> dict[str, tuple]:
 def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path | None = None,
                overrides: Sequence[tuple[str, str, Any]] = (), max_time: float | None = None,
                stop_on_contact: bool | None = None, solver: Any = None, bag: Path | None = None,
-               wall_limit: float | None = None) -> DirectResult:
+               wall_limit: float | None = None, vehicle: Path | None = None,
+               log: Callable[[str], None] | None = None) -> DirectResult:
     """One mission of ``scenario`` with ``method`` (los_pid, los_smc, mpc_smc), through the nodes' ports in the
     direct runtime (auv_bringup.runtime_direct: the graph's rules and messages, no DDS).
 
@@ -107,15 +110,17 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
     ``solver``: the MPC's QP solver (an auv_guidance.mpc.BoxQpSolver; default DAQP), as the guidance node takes.
     ``bag``: also write the run's bag there, as ``auv-launch --runtime direct`` does.
     ``wall_limit`` (s): MissionTimeout if the run takes longer (a campaign's time limit per mission).
+    ``vehicle``: the vehicle file, as auv-launch's --vehicle (None: its default).
+    ``log``: where the nodes' log lines go (None: stderr, as the nodes print them).
     """
     from auv_bringup.runtime_direct import DirectRun
 
     overrides = list(overrides)
     if stop_on_contact is not None:
         overrides.append(("simulator", "contact_action", "stop" if stop_on_contact else "continue"))
-    settings = node_settings(scenario, method, params, overrides, max_time)
+    settings = node_settings(scenario, method, params, overrides, max_time, vehicle)
     collector = _Collector(None if wall_limit is None else time.monotonic() + wall_limit)
-    run = DirectRun(settings, bag, solver=solver, observer=collector)
+    run = DirectRun(settings, bag, solver=solver, log=log, observer=collector)
     outcome = run.run()
     sim = run.ports["simulator"].simulation
     guidance = run.ports["guidance"].guidance
