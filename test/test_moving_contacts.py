@@ -22,7 +22,7 @@ from auv_bringup.scenario import parse_scenario
 from auv_common import interface
 from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, fit_circle
 from auv_model.world import ObstacleWorld, Sphere
-from auv_sonar.sonar import Sonar
+from auv_sonar.sonar import Sonar, SonarSettings
 
 from conftest import PARAMS_FILE
 from test_runtimes import launch_runtime, odometry
@@ -34,14 +34,14 @@ PERIOD = 0.5      # s, the sonar's scan period
 
 
 def approach(world: ObstacleWorld, seconds: float, avoidance: ObstacleAvoidance | None = None,
-             timed: bool = True, start: float = 0.0) -> tuple[ObstacleAvoidance, list[float]]:
+             timed: bool = True, start: float = 0.0, sonar: Sonar = SONAR) -> tuple[ObstacleAvoidance, list[float]]:
     """Scans every PERIOD from a vehicle on the path heading north at SPEED from ξ = ``start``; the penalties."""
     avoidance = avoidance or ObstacleAvoidance()
     penalties = []
     for k in range(int(seconds / PERIOD) + 1):
         t = k * PERIOD
         north = start + SPEED * t
-        ranges = SONAR.scan(world.at(t), north, 0.0, 0.0, 0.0)
+        ranges = sonar.scan(world.at(t), north, 0.0, 0.0, 0.0)
         penalties.append(avoidance.update(ranges, ANGLES, north, 0.0, 0.0, 0, 0.0, 0.0, 0.0,
                                           t if timed else None, SPEED))
     return avoidance, penalties
@@ -166,3 +166,26 @@ def test_through_the_dds_graph_a_crossing_contact_is_recorded_moving_and_reporte
     for name, value in reports["direct"].items():
         if not name.startswith("guidance_step_ms"):
             assert reports["processes"][name] == value, name
+
+
+def test_with_range_noise_a_still_obstacle_is_rarely_and_briefly_taken_for_a_moving_one():
+    """Noise moves the centres fitted to a small arc by decimetres, and a speed fitted from them passed for motion:
+    in a campaign (2026-12-21) two still obstacles were carried off as moving contacts, and one was hit. A
+    sighting whose radius disagrees with the recent ones is dropped, and a speed within 3 standard errors of its
+    own fit is no motion. Over 45 approaches to a still sphere (σ 2-5 cm, r 2-3 m, 70 s each) the first build
+    took it for moving in 17, for up to 12 scans; now in at most 7, for at most 3 scans in a row."""
+    flagged, longest = 0, 0
+    for noise in (0.02, 0.03, 0.05):
+        for seed in range(5):
+            for radius, east in ((2.0, 2.0), (2.5, 3.0), (3.0, -2.0)):
+                sonar, avoidance = Sonar(SonarSettings(range_noise=noise, seed=seed)), ObstacleAvoidance()
+                world, run, worst = ObstacleWorld(spheres=(Sphere((80.0, east, 0.0), radius),)), 0, 0
+                for k in range(141):
+                    t = k * PERIOD
+                    avoidance.update(sonar.scan(world, SPEED * t, 0.0, 0.0, 0.0), ANGLES, SPEED * t, 0.0, 0.0, 0,
+                                     0.0, 0.0, 0.0, t, SPEED)
+                    run = run + 1 if any(track.moving for track in avoidance._tracks) else 0
+                    worst = max(worst, run)
+                flagged += worst > 0
+                longest = max(longest, worst)
+    assert flagged <= 7 and longest <= 3, (flagged, longest)

@@ -69,6 +69,8 @@ FIT_RESIDUAL = 0.05
 FIT_POINTS = 3
 FIT_RADIUS = 50.0
 MOTION_SIGHTINGS = 4       # sightings before a velocity is fitted, spanning at least half the motion window
+MOTION_SIGNIFICANCE = 3.0  # a fitted speed is a motion only if it is this many standard errors of the fit
+RADIUS_AGREEMENT = 0.1     # a sighting's fitted radius within this fraction of the recent ones' median
 SWEEP_SAMPLES = 9          # times at which a moving contact's crossing is sampled while the vehicle is abreast
 CIRCLE_POINTS = 36         # points on the fitted circle that stand for a moving contact
 MIN_CLOSING_SPEED = 0.05   # m/s: a contact that the vehicle closes on more slowly is judged where it is now
@@ -184,7 +186,7 @@ class _Track:
         self._cells: dict[tuple[int, int], tuple[float, float, float]] = {}
         self.points = np.zeros((0, 2))
         self.margins = np.zeros(0)
-        self.sightings: list[tuple[float, float, float]] = []    # (t, ξ_c, η_c)
+        self.sightings: list[tuple[float, float, float, float]] = []  # (t, ξ_c, η_c, r)
         self.circle: tuple[float, float, float, float] | None = None  # (t, ξ_c, η_c, r), the latest fitted
         self.velocity = np.zeros(2)                               # (ξ̇, η̇) m/s, fitted
         self.moving = False
@@ -200,19 +202,32 @@ class _Track:
         circle, the velocity refitted over the motion window, and, if it moves, its memory replaced by the whole of
         its latest fitted circle (a scan sees only the near side of it)."""
         circle = fit_circle(points)
-        if circle is not None:
-            self.sightings.append((time, circle[0], circle[1]))
-            self.circle = (time, *circle)
         self.sightings = [s for s in self.sightings if s[0] >= time - settings.motion_window]
+        if circle is not None:
+            radii = [s[3] for s in self.sightings]
+            # a sighting whose radius disagrees with the recent ones is a poor fit (range noise on a small arc
+            # moves its centre by decimetres): it would pass for motion
+            if not radii or abs(circle[2] - float(np.median(radii))) <= RADIUS_AGREEMENT * float(np.median(radii)):
+                self.sightings.append((time, circle[0], circle[1], circle[2]))
+                self.circle = (time, *circle)
         span = self.sightings[-1][0] - self.sightings[0][0] if self.sightings else 0.0
         if len(self.sightings) >= MOTION_SIGHTINGS and span >= settings.motion_window / 2.0:
-            t, north, east = np.array(self.sightings).T
+            t, north, east, _ = np.array(self.sightings).T
             centred = t - t.mean()
-            self.velocity = np.array([centred @ (north - north.mean()), centred @ (east - east.mean())]) / (
-                centred @ centred)
-            self.moving = bool(np.hypot(*self.velocity) >= settings.moving_speed)
+            spread = centred @ centred
+            self.velocity = np.array([centred @ (north - north.mean()), centred @ (east - east.mean())]) / spread
+            # the speed's standard error from the line fit's residuals (both axes, n − 2 degrees of freedom each):
+            # with range noise the centres of a still obstacle's small arcs jitter by decimetres, and a fitted
+            # speed that its own scatter explains is no motion
+            residuals = np.concatenate((north - north.mean() - self.velocity[0] * centred,
+                                        east - east.mean() - self.velocity[1] * centred))
+            error = math.sqrt(float(residuals @ residuals) / (2 * (len(t) - 2)) / spread)
+            speed = float(np.hypot(*self.velocity))
+            self.moving = bool(speed >= settings.moving_speed and speed >= MOTION_SIGNIFICANCE * error)
         if self.moving and self.circle is not None:
             seen_at, north, east, radius = self.circle
+            # the largest of the window's fits: never a smaller obstacle than it has been seen to be
+            radius = max((s[3] for s in self.sightings), default=radius)
             around = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)
             self._cells = {}
             self.add(np.column_stack((north + radius * np.cos(around), east + radius * np.sin(around))),
