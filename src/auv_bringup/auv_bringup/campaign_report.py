@@ -174,7 +174,11 @@ def campaign_markdown(campaign: Campaign, rows: Sequence[dict], params: Path, fi
 
 def _replay(row: dict, params: Path, method: str) -> list[str]:
     """The auv-launch command that runs the row's sample through the node graph (its --set overrides kept)."""
+    import os
+
     sets = str(row.get("launch_sets") or "").split()
+    here = Path.cwd()
+    params = Path(os.path.relpath(params)) if Path(params).resolve().is_relative_to(here) else params
     return ["auv-launch", "--scenario", str(row["scenario_file"]), "--params", str(params), "--method", method, *sets,
             "--bag", f"sample-{int(row['sample']):04d}-{method}.mcap"]
 
