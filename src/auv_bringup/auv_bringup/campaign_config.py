@@ -26,9 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from auv_bringup.scenario import Scenario, ScenarioError, _Checker, load_scenario, load_yaml
+from auv_bringup.scenario import Scenario, ScenarioError, _Checker, load_scenario, read_yaml_file
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 REQUIRED = ("name", "base", "methods", "samples", "seed")
@@ -200,14 +198,4 @@ def _draws(c: _CampaignChecker, raw: Any) -> Draws:
 def load_campaign(path: str | Path) -> Campaign:
     """Read and validate a campaign file; CampaignError (one line) for anything wrong with it."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CampaignError(f"{path}: cannot read: {exc.strerror}") from None
-    try:
-        data = load_yaml(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark is not None else ""
-        raise CampaignError(f"{path.name}{where}: not valid YAML: {getattr(exc, 'problem', None) or exc}") from None
-    return parse_campaign(data, path.name, path.parent)
+    return parse_campaign(read_yaml_file(path, CampaignError), path.name, path.parent)

@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from auv_bringup.campaign_config import Campaign
-from auv_bringup.scenario import Scenario, ScenarioError, parse_scenario
+from auv_bringup.scenario import Scenario, parse_scenario
 
 PLACEMENT_TRIES = 200     # draws of one obstacle's place before the sample gets one obstacle fewer
 CLEAR_OF_WAYPOINTS = 3.0  # m: an obstacle's surface at least this far from every waypoint (it must stay reachable)
@@ -179,10 +179,3 @@ def replay_command(sample: Sample, path: Path, params: Path, method: str) -> lis
     return ["auv-launch", "--scenario", str(path), "--params", str(params), "--method", method,
             *sample.set_arguments(), "--bag", f"{sample.name}-{method}.mcap"]
 
-
-def check_draws(campaign: Campaign) -> None:
-    """Draw sample 0 once, so that a campaign whose draws the scenario rules refuse fails before any mission."""
-    try:
-        draw_sample(campaign, 0)
-    except ScenarioError as exc:
-        raise ValueError(f"the draws give a scenario that cannot run: {exc}") from None

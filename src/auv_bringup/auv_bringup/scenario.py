@@ -233,17 +233,22 @@ def _current(c: _Checker, raw: Any) -> Current:
     return Current(velocity, time_constant, sigma, seed)
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file; ScenarioError (one line) for anything wrong with it."""
+def read_yaml_file(path: str | Path, error: type[ValueError] = ScenarioError) -> Any:
+    """A YAML file as the launcher's configuration files are read; ``error`` (one line: the file, the line) if it
+    cannot be read or is not YAML."""
     source = Path(path).name
     try:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+        raise error(f"{path}: cannot read: {exc.strerror}") from None
     try:
-        data = load_yaml(text)
+        return load_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
-        raise ScenarioError(f"{source}{where}: not valid YAML: {getattr(exc, 'problem', None) or exc}") from None
-    return parse_scenario(data, source)
+        raise error(f"{source}{where}: not valid YAML: {getattr(exc, 'problem', None) or exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; ScenarioError (one line) for anything wrong with it."""
+    return parse_scenario(read_yaml_file(path), Path(path).name)
