@@ -8,12 +8,21 @@ import json
 import math
 import os
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import yaml
 
-from auv_bringup.campaign import RESULTS_LOG, RESULTS_TABLE, main, run_campaign, run_task, write_table
+from auv_bringup.campaign import (
+    RESULTS_LOG,
+    RESULTS_TABLE,
+    main,
+    mission_digest,
+    run_campaign,
+    run_task,
+    write_table,
+)
 from auv_bringup.campaign_config import CampaignError, load_campaign, parse_campaign
 from auv_bringup.campaign_report import sign_test, wilson_interval, write_campaign_report
 from auv_bringup.campaign_sampling import draw_sample, write_sample
@@ -116,17 +125,29 @@ def campaign_run(tmp_path_factory):
         rows = run_campaign(campaign, out, PARAMS_FILE, client=client, keep_worst=1)
         logged = (out / RESULTS_LOG).read_text()
         resumed = run_campaign(campaign, out, PARAMS_FILE, resume=True, client=client, keep_worst=1)
-    return campaign, out, rows, logged, resumed
+        # another seed draws other missions: resumed over the first campaign's rows, it must rerun them all
+        (tmp_path / "other").mkdir()
+        (tmp_path / "other" / RESULTS_LOG).write_text(logged)
+        reseeded = replace(campaign, seed=campaign.seed + 1, samples=1)
+        changed = run_campaign(reseeded, tmp_path / "other", PARAMS_FILE, resume=True, client=client, keep_worst=0)
+    return campaign, out, rows, logged, resumed, reseeded, changed
 
 
 def test_a_campaign_runs_every_sample_and_method_on_dask_and_resume_runs_nothing_again(campaign_run):
-    campaign, out, rows, logged, resumed = campaign_run
+    campaign, out, rows, logged, resumed, reseeded, changed = campaign_run
     assert [(r["sample"], r["method"]) for r in rows] == [(k, m) for k in range(2) for m in campaign.methods]
     # every mission ran (a collision is a result: sample 0's contact crosses the second leg just after the turn)
     assert all(r["status"] == "ok" and isinstance(r["collision"], bool) for r in rows), rows
     assert all(isinstance(r["min_hull_clearance_m"], float) and "surge_speed" in r for r in rows)
     assert sum(r["completed"] for r in rows) >= 2
     assert (out / RESULTS_LOG).read_text() == logged and resumed == rows   # nothing ran twice
+    # resumed with another seed over the first campaign's rows: its missions differ, so they ran; none of the old
+    # rows (sample 0 too) was taken for them
+    vehicle = Path(__file__).resolve().parents[1] / "config" / "vehicle" / "remus100.yaml"
+    assert [r["digest"] for r in changed] == [mission_digest(draw_sample(reseeded, 0), m, PARAMS_FILE, vehicle)
+                                              for m in campaign.methods]
+    assert [r["digest"] for r in changed] != [r["digest"] for r in rows[:2]]
+    assert [r["min_hull_clearance_m"] for r in changed] != [r["min_hull_clearance_m"] for r in rows[:2]]
     assert sorted(p.name for p in (out / "samples").iterdir()) == [f"sample-{k:04d}.yaml" for k in range(2)]
     # the worst sample's bag is kept, one per method (keep_worst=1)
     worst = {m: min((r for r in rows if r["method"] == m), key=lambda r: r["min_hull_clearance_m"])["sample"]
@@ -136,7 +157,7 @@ def test_a_campaign_runs_every_sample_and_method_on_dask_and_resume_runs_nothing
 
 
 def test_the_table_and_the_report_hold_every_row_rates_comparisons_and_replay_commands(campaign_run, tmp_path):
-    campaign, out, rows, _, _ = campaign_run
+    campaign, out, rows, *_ = campaign_run
     columns = write_table(rows, tmp_path / RESULTS_TABLE)
     import csv
 
@@ -170,7 +191,7 @@ def test_a_sample_through_the_node_graph_gives_the_campaigns_direct_metrics(camp
     from auv_bringup.report_data import load_mission
     from auv_bringup.report_metrics import metrics, run_facts
 
-    campaign, out, rows, _, _ = campaign_run
+    campaign, out, rows, *_ = campaign_run
     row = next(r for r in rows if r["sample"] == 1 and r["method"] == "los_smc")
     bag = tmp_path / "graph.mcap"
     command = ["auv-launch", "--scenario", row["scenario_file"], "--params", str(PARAMS_FILE), "--method", "los_smc",

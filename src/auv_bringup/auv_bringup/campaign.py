@@ -67,6 +67,18 @@ def run_task(sample: Sample, path: str, method: str, params: str, time_limit: fl
     return row
 
 
+def mission_digest(sample: Sample, method: str, params: Path, vehicle: Path) -> str:
+    """What a row ran, in 16 hex digits: the sample's scenario and overrides, the method, the params and vehicle
+    files' contents. ``--resume`` reuses a row only when it is the same (a changed seed, draw or tuning reruns)."""
+    import hashlib
+
+    text = json.dumps([sample.scenario, [list(o) for o in sample.overrides], method], sort_keys=True)
+    digest = hashlib.sha256(text.encode())
+    for path in (params, vehicle):
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def _done(log: Path) -> dict[tuple[int, str], dict]:
     """The rows already in the log (resume): the last one of each (sample, method)."""
     rows: dict[tuple[int, str], dict] = {}
@@ -134,15 +146,17 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
     log = out / RESULTS_LOG
     if not resume and log.exists():
         log.unlink()
-    done = _done(log) if resume else {}
-    samples = [draw_sample(campaign, index) for index in range(campaign.samples)]
-    paths = {s.index: write_sample(s, sample_dir, params) for s in samples}
-    todo = [(s, m) for s in samples for m in campaign.methods if (s.index, m) not in done]
-    if keep_bags or todo:
-        bag_dir.mkdir(exist_ok=True)
     from auv_bringup.launch_config import DEFAULT_VEHICLE
 
     vehicle = str(Path(DEFAULT_VEHICLE).resolve())  # auv-launch's default, found here, not in a worker's directory
+    samples = [draw_sample(campaign, index) for index in range(campaign.samples)]
+    paths = {s.index: write_sample(s, sample_dir, params) for s in samples}
+    digests = {(s.index, m): mission_digest(s, m, params, Path(vehicle)) for s in samples for m in campaign.methods}
+    # a row is reused only for the very mission it ran: the same scenario, overrides, method, params and vehicle
+    done = {key: row for key, row in (_done(log) if resume else {}).items() if row.get("digest") == digests.get(key)}
+    todo = [(s, m) for s in samples for m in campaign.methods if (s.index, m) not in done]
+    if keep_bags or todo:
+        bag_dir.mkdir(exist_ok=True)
     own = client is None
     if own:
         client, cluster = _client(scheduler, workers)
@@ -154,6 +168,7 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
         with log.open("a", encoding="utf-8") as stream:
             for future in as_completed(futures):
                 row = future.result()
+                row["digest"] = digests[(row["sample"], row["method"])]
                 stream.write(json.dumps(row) + "\n")
                 stream.flush()
                 done[(row["sample"], row["method"])] = row
