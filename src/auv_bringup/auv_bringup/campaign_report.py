@@ -176,11 +176,11 @@ def _replay(row: dict, params: Path, method: str) -> list[str]:
     """The auv-launch command that runs the row's sample through the node graph (its --set overrides kept)."""
     import os
 
-    sets = str(row.get("launch_sets") or "").split()
-    here = Path.cwd()
-    params = Path(os.path.relpath(params)) if Path(params).resolve().is_relative_to(here) else params
-    return ["auv-launch", "--scenario", str(row["scenario_file"]), "--params", str(params), "--method", method, *sets,
-            "--bag", f"sample-{int(row['sample']):04d}-{method}.mcap"]
+    from auv_bringup.campaign_sampling import replay_command
+
+    params = Path(os.path.relpath(params)) if Path(params).resolve().is_relative_to(Path.cwd()) else params
+    return replay_command(Path(row["scenario_file"]), params, method, str(row.get("launch_sets") or "").split(),
+                          f"sample-{int(row['sample']):04d}")
 
 
 def write_campaign_report(campaign: Campaign, rows: Sequence[dict], out: Path, params: Path,

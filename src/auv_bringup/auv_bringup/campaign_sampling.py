@@ -168,14 +168,15 @@ def write_sample(sample: Sample, directory: Path, params: Path) -> Path:
     """DIR/samples/<name>.yaml: the scenario, its first line the auv-launch command that replays it."""
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"{sample.name}.yaml"
-    command = " ".join(replay_command(sample, path, params, "<method>"))
+    command = " ".join(replay_command(path, params, "<method>", sample.set_arguments(), sample.name))
     text = f"# {command}\n" + yaml.safe_dump(sample.scenario, sort_keys=False, default_flow_style=None)
     path.write_text(text, encoding="utf-8")
     return path
 
 
-def replay_command(sample: Sample, path: Path, params: Path, method: str) -> list[str]:
-    """auv-launch through the node graph, for one method, with the sample's overrides."""
-    return ["auv-launch", "--scenario", str(path), "--params", str(params), "--method", method,
-            *sample.set_arguments(), "--bag", f"{sample.name}-{method}.mcap"]
+def replay_command(path: Path, params: Path, method: str, sets: list[str], name: str) -> list[str]:
+    """auv-launch through the node graph: the sample file ``path`` (its name ``name``) with one method and the
+    sample's ``--set`` arguments."""
+    return ["auv-launch", "--scenario", str(path), "--params", str(params), "--method", method, *sets,
+            "--bag", f"{name}-{method}.mcap"]
 

@@ -69,9 +69,14 @@ def _draw_tracks(ax, missions: Sequence[MissionData], obstacles, horizontal: boo
         ax.add_patch(Circle((x1, y1), 0.5 * size[0], fill=False, ls="--", color=OBSTACLE_COLOUR, lw=1))
 
 
+def _flowing(m: MissionData) -> bool:
+    """Whether the bag recorded a current (a run in still water holds zeros, or nothing)."""
+    return bool(m.current.size and np.any(m.current))
+
+
 def _draw_current(ax, missions: Sequence[MissionData]) -> None:
     """The mean current of the bags that have one, as an arrow in the panel's corner (η right, ξ up)."""
-    flowing = [m.current[in_mission(m)] for m in missions if m.current.size and np.any(m.current)]
+    flowing = [m.current[in_mission(m)] for m in missions if _flowing(m)]
     if not flowing:
         return
     mean = np.concatenate(flowing).mean(axis=0)
@@ -129,7 +134,7 @@ def path_figure(missions: Sequence[MissionData]):
     waypoints = _waypoints(missions)
     # a moving obstacle's close-up is drawn in the frame moving with it: each track relative to it, where the
     # safe-distance ring means what it says (and the waypoints, which do not move with it, are left out)
-    velocities = [_velocity_of(missions, obstacle) for obstacle in obstacles]
+    velocities = [_velocity_of(missions, obstacle) for obstacle in obstacles] + [None] * (len(zooms) - len(obstacles))
     for index, m in enumerate(missions):
         keep = in_mission(m)
         p, t = m.position[keep], m.t[keep]
@@ -137,8 +142,7 @@ def path_figure(missions: Sequence[MissionData]):
         ax3d.plot(p[:, 1], p[:, 0], p[:, 2], **kw)
         ax_h.plot(p[:, 1], p[:, 0], **kw)
         ax_v.plot(p[:, 0], p[:, 2], **kw)
-        for number, ax in enumerate(zooms):
-            velocity = velocities[number] if number < len(velocities) else None
+        for ax, velocity in zip(zooms, velocities, strict=True):
             relative = p if velocity is None else p - t[:, None] * velocity[None, :]
             ax.plot(relative[:, 1], relative[:, 0], **kw)
     if len(waypoints):
@@ -146,8 +150,8 @@ def path_figure(missions: Sequence[MissionData]):
         ax3d.plot(w[:, 1], w[:, 0], w[:, 2], "k--o", ms=3, lw=0.7, label="waypoints")
         ax_h.plot(w[:, 1], w[:, 0], "k--o", ms=4, lw=0.7, label="waypoints")
         ax_v.plot(w[:, 0], w[:, 2], "k--o", ms=4, lw=0.7, label="waypoints")
-        for number, ax in enumerate(zooms):
-            if number >= len(velocities) or velocities[number] is None:
+        for ax, velocity in zip(zooms, velocities, strict=True):
+            if velocity is None:
                 ax.plot(w[:, 1], w[:, 0], "k--o", ms=4, lw=0.7, label="waypoints")
     u, v = np.mgrid[0:2 * math.pi:24j, 0:math.pi:12j]
     for _, centre, size in obstacles:
@@ -166,7 +170,7 @@ def path_figure(missions: Sequence[MissionData]):
     ax_v.set(xlabel="ξ north (m)", ylabel="ζ depth (m)", title="vertical projection")
     ax_v.invert_yaxis()
     contacts = [c.position for m in missions for c in (m.contacts or []) if np.all(np.isfinite(c.position))]
-    for ax in (ax_h, *(z for number, z in enumerate(zooms) if number >= len(velocities) or velocities[number] is None)):
+    for ax in (ax_h, *(z for z, velocity in zip(zooms, velocities, strict=True) if velocity is None)):
         if contacts:
             ax.plot([p[1] for p in contacts], [p[0] for p in contacts], "x", color=CONTACT_COLOUR, ms=8, mew=2,
                     label="contact")
@@ -259,7 +263,7 @@ def actuator_figure(missions: Sequence[MissionData]):
 def velocity_figure(missions: Sequence[MissionData]):
     """Fig. 6: u, v, w; q and r against q_d and r_d and the MPC bounds of the runs that had them; the
     stability-constraint value."""
-    flowing = any(m.current.size and np.any(m.current) for m in missions)
+    flowing = any(_flowing(m) for m in missions)
     fig, axes = _time_panels(7 if flowing else 6, "velocities, rate setpoints and the stability constraint"
                              + (", the current" if flowing else ""))
     for index, m in enumerate(missions):
@@ -282,7 +286,7 @@ def velocity_figure(missions: Sequence[MissionData]):
     labels = ("u (m/s)", "v (m/s)", "w (m/s)", "q (rad/s)", "r (rad/s)", "stability value")
     if flowing:
         for index, m in enumerate(missions):
-            if m.current.size and np.any(m.current):
+            if _flowing(m):
                 keep = in_mission(m)
                 for column, style, axis in ((0, "-", "north"), (1, "--", "east"), (2, ":", "down")):
                     axes[6].plot(m.t[keep], m.current[keep, column], color=_colour(index), lw=1, ls=style,

@@ -34,8 +34,8 @@ fitted to its hits (a scan sees only its near side), carried on at that velocity
 and it is judged where it will be while the
 vehicle, at u_d along the leg, is abreast of it -- its points shifted across the leg by the contact's
 crossing velocity over the times from reaching its near side to leaving its far side (``passing_margin``
-beyond), at most ``motion_horizon`` ahead. Still obstacles, fitted at a speed below ``moving_speed``, are
-judged exactly as before.
+beyond), at most ``motion_horizon`` ahead. Still obstacles, fitted at a speed below ``moving_speed`` or within
+3 standard errors of the fit (MOTION_SIGNIFICANCE), are judged exactly as before.
 
 The sonar is a horizontal fan, so the vertical penalty z_ed is always 0; it is kept so that the
 interfaces carry both penalties, as the paper's error model (ȳ_e, z̄_e) does.
@@ -179,7 +179,8 @@ def fit_circle(points: np.ndarray) -> tuple[float, float, float] | None:
 class _Track:
     """One remembered obstacle: its hit points in world_ned, one per MEMORY_CELL cell, and each point's
     resolution margin (ρ·Δψ_b/2 at the range it was seen from, or 0); and the sightings of its centre that give
-    its velocity. A moving one keeps only the hits of its latest scan (``seen_at``), carried on at ``velocity``."""
+    its velocity. A moving one keeps only its latest fitted circle (as seen at ``seen_at``), carried on at
+    ``velocity``."""
 
     def __init__(self, number: int) -> None:
         self.number = number
@@ -204,10 +205,10 @@ class _Track:
         circle = fit_circle(points)
         self.sightings = [s for s in self.sightings if s[0] >= time - settings.motion_window]
         if circle is not None:
-            radii = [s[3] for s in self.sightings]
+            median = float(np.median([s[3] for s in self.sightings])) if self.sightings else circle[2]
             # a sighting whose radius disagrees with the recent ones is a poor fit (range noise on a small arc
             # moves its centre by decimetres): it would pass for motion
-            if not radii or abs(circle[2] - float(np.median(radii))) <= RADIUS_AGREEMENT * float(np.median(radii)):
+            if abs(circle[2] - median) <= RADIUS_AGREEMENT * median:
                 self.sightings.append((time, circle[0], circle[1], circle[2]))
                 self.circle = (time, *circle)
         span = self.sightings[-1][0] - self.sightings[0][0] if self.sightings else 0.0
@@ -431,11 +432,12 @@ class ObstacleAvoidance:
         if not track.moving or frame.time is None:
             return now, track.margins
         closing = frame.speed - float(track.velocity @ frame.tangent)
+        if closing < MIN_CLOSING_SPEED:
+            return now, track.margins
         along = frame.along(now)
-        first = max(float(along.min()), 0.0) / max(closing, MIN_CLOSING_SPEED)
-        last = (float(along.max()) + self.settings.passing_margin) / max(closing, MIN_CLOSING_SPEED)
-        last = min(last, self.settings.motion_horizon)
-        if closing < MIN_CLOSING_SPEED or last <= first:
+        first = max(float(along.min()), 0.0) / closing
+        last = min((float(along.max()) + self.settings.passing_margin) / closing, self.settings.motion_horizon)
+        if last <= first:
             return now, track.margins
         crossing = float(track.velocity @ frame.normal) * np.linspace(first, last, SWEEP_SAMPLES)
         swept = now[None, :, :] + crossing[:, None, None] * frame.normal[None, None, :]

@@ -90,6 +90,7 @@ class ObstacleWorld:
     cylinders: tuple[VerticalCylinder, ...] = ()
     boxes: tuple[Box, ...] = ()
     _arrays: dict = field(init=False, repr=False, compare=False)
+    _moving: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         arrays = {
@@ -105,6 +106,8 @@ class ObstacleWorld:
                                    dtype=float).reshape(-1, 3),
         }
         object.__setattr__(self, "_arrays", arrays)
+        # asked at every contact check and every scan: computed once
+        object.__setattr__(self, "_moving", bool(np.any(arrays["velocities"] != 0.0)))
 
     def __len__(self) -> int:
         return len(self.spheres) + len(self.cylinders) + len(self.boxes)
@@ -112,7 +115,7 @@ class ObstacleWorld:
     @property
     def moving(self) -> bool:
         """Whether any obstacle has a velocity."""
-        return bool(np.any(self._arrays["velocities"] != 0.0))
+        return self._moving
 
     @property
     def velocities(self) -> np.ndarray:
