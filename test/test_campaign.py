@@ -21,6 +21,7 @@ from auv_bringup.campaign import (
     mission_digest,
     run_campaign,
     run_task,
+    traceback_tail,
     write_table,
 )
 from auv_bringup.campaign_config import CampaignError, load_campaign, parse_campaign
@@ -182,7 +183,19 @@ def test_a_mission_that_raises_or_runs_out_of_time_is_a_failed_row_not_a_failed_
     late = run_task(sample, path, "mpc_smc", str(PARAMS_FILE), 1e-6, None)
     assert late["status"] == "timeout" and "wall-clock limit" in late["error"]
     broken = run_task(sample, path, "mpc_smc", str(tmp_path / "no-params.yaml"), 60.0, None)
-    assert broken["status"] == "failed" and broken["error"] and "Traceback" in broken["traceback"]
+    assert broken["status"] == "failed" and broken["error"].startswith("LaunchError: ")
+    tail = broken["traceback"]
+    assert tail.splitlines()[0] in ("Traceback (most recent call last):", "…") and "  File " in tail
+    assert tail.rstrip().endswith("no-params.yaml: cannot read: No such file or directory")
+
+
+def test_a_long_traceback_keeps_its_last_whole_lines():
+    frames = "".join(f'  File "/a/very/long/install/path/{k:04d}/module.py", line {k}, in f\n' for k in range(40))
+    text = "Traceback (most recent call last):\n" + frames + "ValueError: the error\n"
+    tail = traceback_tail(text, 300)
+    assert len(tail) <= 300 and tail.startswith("…\n  File ") and tail.endswith("ValueError: the error\n")
+    assert set(tail.splitlines()[1:]) <= set(text.splitlines())
+    assert traceback_tail("short", 300) == "short"
 
 
 def test_a_sample_through_the_node_graph_gives_the_campaigns_direct_metrics(campaign_run, tmp_path):

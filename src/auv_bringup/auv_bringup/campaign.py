@@ -62,9 +62,22 @@ def run_task(sample: Sample, path: str, method: str, params: str, time_limit: fl
         kind = "timeout" if isinstance(exc, TimeoutError) else "failed"
         row.update(status=kind, error=f"{type(exc).__name__}: {exc}".splitlines()[0][:300])
         if kind == "failed":
-            row["traceback"] = traceback.format_exc(limit=3)[-1000:]
+            row["traceback"] = traceback_tail(traceback.format_exc(limit=3))
     row["wall_s"] = round(time.monotonic() - started, 3)
     return row
+
+
+def traceback_tail(text: str, limit: int = 1000) -> str:
+    """The last whole lines of a traceback that fit in ``limit`` characters, marked when cut: the innermost
+    frames and the error, never a line cut in two (a long install path once cut 'Traceback' to 'aceback')."""
+    if len(text) <= limit:
+        return text
+    kept: list[str] = []
+    for line in reversed(text.splitlines(keepends=True)):
+        if sum(map(len, kept)) + len(line) > limit - 2:
+            break
+        kept.append(line)
+    return "…\n" + "".join(reversed(kept)) if kept else text[-limit:]
 
 
 def mission_digest(sample: Sample, method: str, params: Path, vehicle: Path) -> str:
