@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
-        (f"lib/{PACKAGE}", ["lib/recorder", "lib/composed"]),
+        (f"lib/{PACKAGE}", ["lib/recorder", "lib/composed", "lib/viewer"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -23,5 +23,6 @@ setup(
                                       "composed = auv_bringup.composed:main",
                                       "auv-replay = auv_bringup.replay:main",
                                       "auv-report = auv_bringup.report:main",
-                                      "auv-campaign = auv_bringup.campaign:main"]},
+                                      "auv-campaign = auv_bringup.campaign:main",
+                                      "viewer = auv_bringup.viewer_node:main"]},
 )

@@ -22,11 +22,17 @@ NODES = (("recorder", "auv_bringup", "recorder"), ("sonar", "auv_sonar", "sonar"
          ("guidance", "auv_guidance", "guidance"), ("controller", "auv_control", "controller"),
          ("simulator", "auv_sim", "simulator"))
 NODE_NAMES = tuple(name for name, _, _ in NODES)
+# started only on request (auv-launch --view): no part of the loop, which neither waits for it nor counts it
+# among the nodes it needs; its params file section is checked like the others'
+VIEWER = ("viewer", "auv_bringup", "viewer")
+OPTIONAL_NODES = (VIEWER,)
+ALL_NODES = NODES + OPTIONAL_NODES
+ALL_NODE_NAMES = tuple(name for name, _, _ in ALL_NODES)
 
 
 def package_executable(node: str) -> tuple[str, str]:
     """(package, executable) of ``node``, as ``ros2 run`` and auv_common.ament.executable_path name it."""
-    for name, package, executable in NODES:
+    for name, package, executable in ALL_NODES:
         if name == node:
             return package, executable
     raise KeyError(node)
@@ -46,6 +52,8 @@ class Endpoints:
 
 # the launcher's own monitor (auv_bringup.launch_monitor.Monitor): progress, completion, heartbeats
 MONITOR = Endpoints(subscribes=frozenset({i.CLOCK, i.DIAGNOSTICS}))
+# the viewer (auv_bringup.viewer_node): every recorded topic, and its heartbeat
+VIEWER_ENDPOINTS = Endpoints(frozenset({i.DIAGNOSTICS}), frozenset(i.RECORDED_TOPICS))
 
 
 def _pid(params: Mapping[str, Mapping]) -> bool:
@@ -106,12 +114,14 @@ def loop_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
     raise KeyError(node)
 
 
-def expected_endpoints(params: Mapping[str, Mapping], external: Iterable[str] = ()) -> dict[str, tuple[int, int]]:
-    """topic -> (publishers, subscribers) of the wired graph, the launcher's monitor included."""
+def expected_endpoints(params: Mapping[str, Mapping], external: Iterable[str] = (),
+                       view: bool = False) -> dict[str, tuple[int, int]]:
+    """topic -> (publishers, subscribers) of the wired graph, the launcher's monitor included, and the viewer
+    with ``view``: time starts once it is wired too, so that it shows the mission from its first step."""
     external = set(external)
     counts: dict[str, list[int]] = {}
     every = [node_endpoints(n, params) if n not in external else loop_endpoints(n, params) for n in NODE_NAMES]
-    for endpoints in every + [MONITOR]:
+    for endpoints in every + [MONITOR] + ([VIEWER_ENDPOINTS] if view else []):
         for topic in endpoints.publishes:
             counts.setdefault(topic, [0, 0])[0] += 1
         for topic in endpoints.subscribes:

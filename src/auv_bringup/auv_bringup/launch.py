@@ -64,6 +64,7 @@ from auv_bringup.launch_errors import (
 )
 from auv_bringup.launch_monitor import Monitor, answer_keys, supervise, wait_for_endpoints, wait_for_nodes
 from auv_bringup.launch_processes import (
+    check_view_port,
     composed_processes,
     node_environment,
     node_processes,
@@ -71,6 +72,7 @@ from auv_bringup.launch_processes import (
     stop_all,
 )
 from auv_bringup.scenario import ScenarioError
+from auv_bringup.viewer_view import view_url
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
 from auv_common.interface import NANOSECONDS
@@ -104,6 +106,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                              "the launcher writes to <bag>.d/NODE.yaml (repeatable)")
     parser.add_argument("--external-timeout", type=float, default=EXTERNAL_WAIT, metavar="S",
                         help=f"wall seconds to wait for an external node to join (default {EXTERNAL_WAIT:g})")
+    parser.add_argument("--view", type=_port, nargs="?", const=0, metavar="PORT",
+                        help="serve the running graph to Foxglove on PORT (default: the viewer's port in the params "
+                             "file, 8765): the viewer node, docs/design.md §16 (not with --runtime direct)")
     parser.add_argument("--runtime", choices=RUNTIMES, default="processes",
                         help="processes: one process per node over DDS (the default); composed: every node in one "
                              "process on one executor, over DDS; direct: the nodes' ports in one Python loop without "
@@ -111,12 +116,26 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a port number (1-65535)")
+    return port
+
+
 def run(argv: list[str] | None = None) -> int:
     args = _arguments(argv)
     ensure_own_prefix()  # the nodes are found in, and inherit, the ament index of this tool's own prefix
+    if args.view is not None and args.runtime == "direct":
+        raise LaunchError(EXIT_USAGE, "--view needs the graph's transport: use --runtime processes or composed")
     plan = plan_run(args)  # nothing is written or started before this
     if args.runtime == "direct":
         return run_direct(plan, args)
+    if plan.view:
+        check_view_port(plan.params["viewer"])
     bag, work = plan.bag, plan.bag.with_suffix(".d")
     if args.runtime == "composed" and plan.external:
         raise LaunchError(EXIT_USAGE, "--external needs a node of its own: use --runtime processes")
@@ -133,6 +152,10 @@ def run(argv: list[str] | None = None) -> int:
         print(f"auv-launch: --external {name}: start your node, named '{name}', with --ros-args --params-file "
               f"{(work / f'{name}.yaml').resolve()} (waiting up to {args.external_timeout:g} s)", flush=True)
     env = node_environment(work)
+    if plan.view:
+        viewer = plan.params["viewer"]
+        print(f"auv-launch: live view on {view_url(viewer['host'], viewer['port'])} (Foxglove: Open connection, "
+              f"Foxglove WebSocket; the layout: docs/foxglove/auv-pathfollow.json)", flush=True)
     answers = answer_keys(plan)
     tty = sys.stderr.isatty()
     started_wall = time.monotonic()

@@ -19,7 +19,7 @@ from typing import Any
 import yaml
 
 from auv_bringup import graph
-from auv_bringup.graph import NODE_NAMES, NODES
+from auv_bringup.graph import ALL_NODE_NAMES, ALL_NODES, NODE_NAMES
 from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
 from auv_bringup.scenario import Scenario, load_scenario, load_yaml
 from auv_common import interface
@@ -90,7 +90,7 @@ def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, 
     simulator and the controller), the scenario and the command line; not yet checked (check_node_parameters)."""
     law, controller = METHODS[method]
     params = {}
-    for node, _, _ in NODES:
+    for node, _, _ in ALL_NODES:
         section = base.get(node, {})
         params[node] = copy.deepcopy(section.get("ros__parameters", {})) if isinstance(section, dict) else {}
     for node in ("simulator", "controller"):  # the vehicle file first, a node's own vehicle.* on top of it
@@ -131,7 +131,7 @@ def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, 
     params["recorder"]["output"] = str(bag)
     for node, name, value in overrides:
         if node not in params:
-            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: no node '{node}' (nodes: {', '.join(NODE_NAMES)})")
+            raise LaunchError(EXIT_USAGE, f"--set {node}.{name}: no node '{node}' (nodes: {', '.join(ALL_NODE_NAMES)})")
         try:
             _set(params[node], name, value)
         except ValueError as exc:
@@ -154,7 +154,7 @@ class Sources:
     def of(self, node: str, name: str, value: Any) -> str:
         for n, key, _, text in reversed(self.overrides):
             if (n, key) == (node, name):
-                return text if text.startswith("--on-contact") else f"--set {text}"
+                return text if text.startswith(("--on-contact", "--view")) else f"--set {text}"
         own = flatten_parameters(self.base.get(node, {}).get("ros__parameters", {}))
         if name.startswith("vehicle.") and name not in own and self.vehicle_file is not None:
             return self.vehicle_file.name
@@ -190,7 +190,7 @@ def check_node_parameters(params: dict[str, dict], sources: Sources) -> dict[str
     plant is checked first, as the controller's nominal model is a copy of its.
     """
     checked = {}
-    for node in ("simulator", "sonar", "guidance", "controller", "recorder"):
+    for node in ("simulator", "sonar", "guidance", "controller", "recorder", "viewer"):
         module = importlib.import_module(graph.node_module(node))
         values = flatten_parameters(params[node])
         try:
@@ -294,10 +294,10 @@ def load_params(path: Path) -> dict:
     data = _read_yaml(path, str(path))
     if not isinstance(data, dict):
         raise LaunchError(EXIT_USAGE, f"{path.name}: not a ROS 2 params file (a mapping of node sections)")
-    unknown = [key for key in data if key not in NODE_NAMES]
+    unknown = [key for key in data if key not in ALL_NODE_NAMES]
     if unknown:
         raise LaunchError(EXIT_USAGE, f"{path.name}: {unknown[0]}: unknown node section "
-                                      f"(nodes: {', '.join(NODE_NAMES)})")
+                                      f"(nodes: {', '.join(ALL_NODE_NAMES)})")
     for node, section in data.items():  # NODE: {ros__parameters: {...}}, nothing else (rcl would ignore it)
         if not isinstance(section, dict) or set(section) != {"ros__parameters"}:
             found = (", ".join(repr(k) for k in section) or "an empty section") if isinstance(section, dict) \
@@ -334,6 +334,7 @@ class Plan:
     max_time: float
     external: frozenset[str]               # nodes the user starts (--external)
     expected: dict[str, tuple[int, int]]   # the wired graph: graph.expected_endpoints
+    view: bool = False                     # --view: the viewer node too (docs/design.md §16)
 
 
 def plan_run(args: argparse.Namespace) -> Plan:
@@ -361,13 +362,17 @@ def plan_run(args: argparse.Namespace) -> Plan:
     overrides = ([("simulator", "contact_action", args.on_contact)] + [entry[:3] for entry in named]
                  + [parse_override(text) for text in args.set])
     texts = [f"--on-contact {args.on_contact}"] + [entry[3] for entry in named] + list(args.set)
+    if args.view:  # --view PORT, after every --set: the port named on the command line is the one served
+        overrides.append(("viewer", "port", args.view))
+        texts.append(f"--view {args.view}")
     params = node_parameters(scenario, base, vehicle, args.method, bag.resolve(), args.realtime or 0.0, max_time,
                              overrides)
     sources = Sources(args.params, args.scenario, base, [(*o, text) for o, text in zip(overrides, texts, strict=True)],
                       args.max_time is not None, args.method, args.vehicle)
     params = check_node_parameters(params, sources)
     check_graph(params, sources, external)
-    expected = graph.expected_endpoints(params, external)
+    view = args.view is not None
+    expected = graph.expected_endpoints(params, external, view)
     wire_simulator(params, expected, {name for node, name, _ in overrides if node == "simulator"},
                    external_wait=args.external_timeout if external else 0.0)
-    return Plan(scenario, args.method, params, bag, max_time, external, expected)
+    return Plan(scenario, args.method, params, bag, max_time, external, expected, view)

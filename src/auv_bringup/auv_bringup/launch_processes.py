@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 
 from auv_bringup import dds_profile
-from auv_bringup.graph import NODES
+from auv_bringup.graph import NODES, VIEWER
 from auv_bringup.launch_config import Plan
 from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
 from auv_common.ament import executable_path
@@ -115,11 +115,26 @@ def node_environment(work: Path) -> dict[str, str]:
         raise LaunchError(EXIT_USAGE, f"cannot write {work / dds_profile.FILE_NAME}: {exc.strerror}") from None
 
 
+def check_view_port(viewer: dict[str, Any]) -> None:
+    """LaunchError (one line, exit 2) unless the viewer's host and port can be listened on: before anything
+    starts, rather than a viewer that dies among the started nodes."""
+    import socket
+
+    host, port = viewer["host"], viewer["port"]
+    try:
+        with socket.create_server((host, port)):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise LaunchError(EXIT_USAGE, f"--view: cannot serve the view on {host}:{port}: {reason} "
+                                      f"(another viewer? choose a port: --view PORT)") from None
+
+
 def node_processes(plan: Plan, work: Path) -> dict[str, NodeProcess]:
     """One params file per node in ``work`` -- an external node's too, to start it with -- and the processes
-    of the nodes the launcher starts, in the order of graph.NODES."""
+    of the nodes the launcher starts, in the order of graph.NODES, and with --view the viewer last."""
     processes = {}
-    for name, package, executable in NODES:
+    for name, package, executable in NODES + ((VIEWER,) if plan.view else ()):
         params_file = work / f"{name}.yaml"
         try:
             params_file.write_text(yaml.safe_dump({name: {"ros__parameters": plan.params[name]}}, sort_keys=False))
@@ -176,7 +191,7 @@ class NodeInProcess:
 def composed_processes(plan: Plan, work: Path) -> dict[str, NodeInProcess]:
     """--runtime composed: the params files as node_processes writes them, and one ``composed`` process for
     every node, seen as one entry per node (the simulator first: a crash is reported as its end)."""
-    node_processes(plan, work)  # the params files (and the executables' presence)
+    separate = node_processes(plan, work)  # the params files (and the executables' presence)
     try:
         path = executable_path("auv_bringup", "composed")
     except FileNotFoundError as exc:
@@ -186,7 +201,8 @@ def composed_processes(plan: Plan, work: Path) -> dict[str, NodeInProcess]:
         command += ["--params-file", str(work / f"{name}.yaml")]
     shared = NodeProcess("composed", command, work / "logs" / "composed.log")
     order = ["simulator"] + [name for name, _, _ in NODES if name != "simulator"]
-    return {name: NodeInProcess(name, shared) for name in order}
+    return {name: NodeInProcess(name, shared) for name in order} | {
+        name: process for name, process in separate.items() if name == VIEWER[0]}  # --view: in its own process
 
 
 RECORDER_STOP_TIMEOUT = 15.0  # s (wall): more than the recorder's own drain limit (recorder_node.DRAIN_LIMIT)
@@ -200,6 +216,9 @@ def stop_all(processes: dict[str, NodeProcess]) -> None:
         processes[name].interrupt()
     for name in order:
         processes[name].stop(timeout=5.0)
+    if VIEWER[0] in processes:  # not in the loop: stopped with it, before the recorder drains
+        processes[VIEWER[0]].interrupt()
+        processes[VIEWER[0]].stop(timeout=5.0)
     if "recorder" in processes:
         time.sleep(0.2)
         processes["recorder"].stop(timeout=RECORDER_STOP_TIMEOUT)

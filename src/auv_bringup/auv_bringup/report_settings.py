@@ -86,7 +86,9 @@ def _reals(values: Mapping[str, Any], *keys: str) -> tuple[float, ...] | None:
     return None if None in found else found
 
 
-def _hull(values: Mapping[str, Any], prefix: str) -> HullSettings | None:
+def hull_from_values(values: Mapping[str, Any], prefix: str) -> HullSettings | None:
+    """The hull of ``values`` (a status's ``hull_length``..., a params file's ``hull.length``...: ``prefix``);
+    None if one is missing or it is not a hull the simulator can have used."""
     found = _reals(values, *(prefix + key for key in HULL_KEYS))
     try:
         return None if found is None else HullSettings(*found)
@@ -118,7 +120,7 @@ def run_settings(bag: Path, recorded: StatusValues) -> dict[str, Any]:
     if fin_limit is None:
         fin_limit = Remus100().fin_limit
         assumed.append(("fin limit", fin_limit_text(fin_limit)))
-    hull = _hull(simulator, "hull_") or _hull(params["simulator"], "hull.")
+    hull = hull_from_values(simulator, "hull_") or hull_from_values(params["simulator"], "hull.")
     if hull is None:
         hull = HullSettings()
         assumed.append(("hull", f"{hull.length:g} m × {hull.diameter:g} m (the nose {hull.nose_ahead_of_origin:g} m "
