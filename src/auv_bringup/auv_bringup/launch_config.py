@@ -19,7 +19,7 @@ from typing import Any
 import yaml
 
 from auv_bringup import graph
-from auv_bringup.graph import ALL_NODE_NAMES, ALL_NODES, NODE_NAMES
+from auv_bringup.graph import ALL_NODE_NAMES, ALL_NODES
 from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
 from auv_bringup.scenario import Scenario, load_scenario, load_yaml
 from auv_common import interface

@@ -81,7 +81,7 @@ def leg_transform(index: int, start: Sequence[float], end: Sequence[float]) -> T
 
 def leg_transforms(waypoints: Sequence[Sequence[float]]) -> list[Transform]:
     """One frame per leg: leg k runs from waypoint k to waypoint k + 1 (1-based, as the guidance names it)."""
-    return [leg_transform(k + 1, a, b) for k, (a, b) in enumerate(zip(waypoints, waypoints[1:]))]
+    return [leg_transform(k + 1, a, b) for k, (a, b) in enumerate(zip(waypoints[:-1], waypoints[1:], strict=True))]
 
 
 def timestamp(t_ns: int) -> Timestamp:
@@ -120,6 +120,10 @@ def _point(p: Sequence[float]) -> Point3:
     return Point3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
 
 
+def _vector(p: Sequence[float]) -> Vector3:
+    return Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+
+
 def _line(points: Sequence[Sequence[float]], color: Color, thickness: float,
           kind: LinePrimitiveLineType = LinePrimitiveLineType.LineStrip) -> LinePrimitive:
     return LinePrimitive(type=kind, thickness=thickness, scale_invariant=True, points=[_point(p) for p in points],
@@ -129,7 +133,7 @@ def _line(points: Sequence[Sequence[float]], color: Color, thickness: float,
 def path_entities(waypoints: Sequence[Sequence[float]], active_leg: int | None, t_ns: int) -> list[SceneEntity]:
     """The waypoint path (grey, a small sphere at each waypoint) and the active leg (green), in world_ned."""
     stamp = timestamp(t_ns)
-    spheres = [SpherePrimitive(pose=Pose(position=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])), orientation=Quaternion(w=1.0)),
+    spheres = [SpherePrimitive(pose=Pose(position=_vector(p), orientation=Quaternion(w=1.0)),
                                size=Vector3(x=0.6, y=0.6, z=0.6), color=PATH_COLOR) for p in waypoints]
     entities = [SceneEntity(timestamp=stamp, frame_id=interface.WORLD_FRAME, id="path",
                             lines=[_line(waypoints, PATH_COLOR, 2.0)], spheres=spheres)]
