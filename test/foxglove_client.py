@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import socket
 import struct
 import time
 from collections.abc import Callable
@@ -34,6 +35,7 @@ class Capture:
     channels: dict[int, dict] = field(default_factory=dict)                  # channel id -> its advertisement
     messages: list[tuple[str, int, bytes]] = field(default_factory=list)     # (topic, log time ns, payload)
     times: list[int] = field(default_factory=list)                           # the server's time broadcasts
+    closed: bool = False                                                     # the server closed the connection
 
     def topics(self) -> set[str]:
         return {channel["topic"] for channel in self.channels.values()}
@@ -74,6 +76,9 @@ async def _collect(url: str, seconds: float, until: Callable[[Capture], bool] | 
                 frame = await asyncio.wait_for(ws.recv(), min(remaining, 0.2))
             except TimeoutError:
                 frame = None
+            except websockets.ConnectionClosed:  # the server stopped: the run is over
+                capture.closed = True
+                break
             if isinstance(frame, str):
                 message = json.loads(frame)
                 if message["op"] == "serverInfo":
@@ -101,6 +106,24 @@ def collect(url: str, seconds: float, until: Callable[[Capture], bool] | None = 
             settle: float = 0.0) -> Capture:
     """Connects to ``url`` and collects for ``seconds`` (wall), or until ``until(capture)`` holds."""
     return asyncio.run(_collect(url, seconds, until, settle))
+
+
+def free_port() -> int:
+    """A TCP port nobody listens on now (the kernel's choice)."""
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        return server.getsockname()[1]
+
+
+def wait_until_serving(port: int, timeout: float) -> None:
+    """Until something accepts connections on ``port`` (AssertionError after ``timeout`` wall seconds)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                return
+        except OSError:
+            time.sleep(0.05)
+    raise AssertionError(f"nothing serves on port {port} after {timeout:g} s")
 
 
 def connect_and_leave(url: str) -> dict:

@@ -125,7 +125,7 @@ def check_view_port(viewer: dict[str, Any]) -> None:
         with socket.create_server((host, port)):
             pass
     except OSError as exc:
-        reason = exc.strerror or str(exc)
+        reason = os.strerror(exc.errno) if exc.errno else str(exc)
         raise LaunchError(EXIT_USAGE, f"--view: cannot serve the view on {host}:{port}: {reason} "
                                       f"(another viewer? choose a port: --view PORT)") from None
 

@@ -1,6 +1,6 @@
 """``auv-replay``: publishes a recorded bag with its original timing, scaled, and /clock (docs/design.md §12).
 
-    auv-replay BAG [--rate R] [--topics T ...] [--loop] [--no-clock] [--wait S]
+    auv-replay BAG [--rate R] [--topics T ...] [--loop] [--no-clock] [--wait S] [--view [PORT]]
 
 Each message goes out as the CDR bytes it was recorded as (``Publisher.publish(bytes)``), on a publisher of
 the type its schema names and of the QoS its channel offered (``offered_qos_profiles``: reliability,
@@ -27,6 +27,10 @@ acknowledges, with every sample once a writer's history is full, and otherwise o
 deeper than what it would ever hold kept every replay of a topic with few messages (the sonar of a short
 bag) waiting its full ACK_TIMEOUT past the bag's end; now one in a few still does (measured: a topic whose
 last messages come in a burst), never longer.
+
+``--view [PORT]`` also serves what it plays to Foxglove (:class:`~auv_bringup.viewer_view.MissionView`, the live
+view's own code fed the bag's messages as they are published), so that a recorded mission looks as it did
+live; a port in use is one line and exit 2.
 
 ``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
 
@@ -65,6 +69,7 @@ ACK_TIMEOUT = 2.0     # s (wall): longest wait at the end for reliable subscribe
 CLOCK_RATE = 100.0    # Hz (wall): /clock ticks between messages
 DEFAULT_DEPTH = 100   # queue of a publisher whose recorded history is unknown (as the project's LOCKSTEP)
 PROG = "auv-replay"
+VIEW_PORT = 8765      # --view's default: Foxglove's, and the viewer node's (viewer_view.ViewerSettings.port)
 
 
 class ReplayError(Exception):
@@ -221,11 +226,16 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--topics", nargs="+", metavar="T", help="play only these topics (default: all)")
     parser.add_argument("--loop", action="store_true", help="play again from the start until Ctrl-C")
     parser.add_argument("--no-clock", action="store_true", help="publish no /clock")
+    parser.add_argument("--view", type=int, nargs="?", const=VIEW_PORT, metavar="PORT",
+                        help=f"also serve the replay to Foxglove on PORT (default {VIEW_PORT}), as the live view does "
+                             "(docs/design.md §16)")
     parser.add_argument("--wait", type=float, default=MATCH_TIMEOUT, metavar="S",
                         help=f"wait at most S wall seconds for subscribers before playing (default {MATCH_TIMEOUT:g})")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.rate) and args.rate > 0):
         parser.error(f"--rate {args.rate:g}: must be a positive number")
+    if args.view is not None and not 1 <= args.view <= 65535:
+        parser.error(f"--view {args.view}: not a port number (1-65535)")
     if not (math.isfinite(args.wait) and args.wait >= 0):
         parser.error(f"--wait {args.wait:g}: must be a non-negative number of seconds")
     return args
@@ -295,7 +305,10 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
         except Exception as exc:  # RCLError, e.g. for a ROS_DOMAIN_ID out of range
             reason = str(exc).split(", at /")[0].splitlines()[0]
             raise ReplayError(f"cannot start ROS 2: {reason}") from None
+    view = server = None
     try:
+        if args.view is not None:
+            view, server = _serve_view(args.view)
         # the generated clock ticks at least once per distinct log time
         clock_pub = None if args.no_clock else node.create_publisher(Clock, interface.CLOCK,
                                                                      no_deeper_than(qos.CLOCK, log_times))
@@ -312,6 +325,10 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
             _check_signals()
             if message.topic in publishers:
                 publishers[message.topic].publish(message.data)
+            if view is not None:
+                now = time.monotonic()
+                view.on_message(message.topic, message.data, now)
+                view.flush(now)
 
         def publish_clock(t_ns: int) -> None:
             _check_signals()
@@ -326,13 +343,30 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
                                 None if clock_pub is None else publish_clock)
             if not args.loop:
                 break
+        if view is not None:  # what is held back, and the last scene
+            view.flush(time.monotonic() + 1.0)
         deadline = time.monotonic() + ACK_TIMEOUT
         for pub in everyone:
             pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
         return played
     finally:
+        if server is not None:
+            server.stop()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _serve_view(port: int):
+    """(the MissionView, its server) for --view; ReplayError (one line) if the port cannot be listened on."""
+    from auv_bringup.viewer_view import MissionView, ViewerSettings, serve, view_url
+
+    settings = ViewerSettings(port=port)
+    try:
+        context, server = serve(settings, PROG)
+    except ConnectionError as exc:
+        raise ReplayError(f"--view: {exc}") from None
+    print(f"{PROG}: serving the view on {view_url(settings.host, server.port)}", flush=True)
+    return MissionView(settings, context, broadcast_time=server.broadcast_time), server
 
 
 def main(argv: list[str] | None = None) -> None:
