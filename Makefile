@@ -112,6 +112,7 @@ bench: setup
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_transport.py
 	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_runtimes.py
 	$(RUN_ENV) $(PY) bench/bench_campaign.py
+	$(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PY) bench/bench_viewer.py
 
 # mutmut over the cores with the in-process tests (tools/mutation.py); ends with one line per module
 mutation: setup

@@ -150,3 +150,13 @@ controller:
     lag:
       pitch_time_constant: 1.0  # T1, s, pitch-rate inner-loop time constant of the MPC model (15)
       yaw_time_constant: 1.0  # T2, s, yaw-rate inner-loop time constant of the MPC model (15)
+
+# the live Foxglove view (auv-launch --view, docs/design.md §16); started only on request, no part of the loop
+viewer:
+  ros__parameters:
+    use_sim_time: false  # it logs by the stamps it receives; ROS time plays no part
+    host: 127.0.0.1  # address the Foxglove WebSocket server listens on (0.0.0.0: every interface)
+    port: 8765  # TCP port of the Foxglove WebSocket server (Foxglove's default; auv-launch --view PORT sets it)
+    publish_rate: 30.0  # Hz, most messages a channel sends per wall-clock second; the rest are dropped (the view never slows the loop)
+    trail_spacing: 0.5  # m, distance between the points of the vehicle's trail
+    trail_length: 20000  # points of the trail kept (the oldest go first)

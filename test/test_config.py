@@ -19,7 +19,7 @@ from conftest import PAPER_SCENARIO, PARAMS_FILE, VEHICLE_FILE, next_domain_id
 
 # each node's parameter groups, from the node module itself: (dataclass, name prefix)
 NODE_SECTIONS = {node: [(prefix, cls) for cls, prefix in importlib.import_module(node_module(node)).PARAMETER_GROUPS]
-                 for node in ("simulator", "sonar", "guidance", "controller")}
+                 for node in ("simulator", "sonar", "guidance", "controller", "viewer")}
 RCLPY_PARAMETERS = {"use_sim_time"}
 VEHICLE_NODES = ("simulator", "controller")  # the nodes that load the vehicle file too
 flatten = flatten_parameters

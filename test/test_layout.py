@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from auv_bringup.graph import NODES
+from auv_bringup.graph import ALL_NODES
 from auv_common.ament import executable_path
 
 from conftest import REPO
@@ -37,7 +37,7 @@ def test_package_is_an_ament_python_package(package):
     assert (Path(get_package_share_directory(package)) / "package.xml").is_file()
 
 
-@pytest.mark.parametrize("node, package, executable", NODES)  # what auv-launch starts
+@pytest.mark.parametrize("node, package, executable", ALL_NODES)  # what auv-launch starts (the viewer on --view)
 def test_ros2_run_lookup_finds_an_executable_that_starts_the_node(node, package, executable, tmp_path):
     path = executable_path(package, executable)  # get_package_prefix + lib/<package>/<executable>
     assert Path(path) == Path(sys.prefix) / "lib" / package / executable
@@ -62,7 +62,7 @@ def test_colcon_builds_the_workspace_into_lib_package(tmp_path):
         prefix = tmp_path / "install" / package
         assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
         assert (prefix / "share" / package / "package.xml").is_file()
-    for _, package, executable in NODES:
+    for _, package, executable in ALL_NODES:
         path = tmp_path / "install" / package / "lib" / package / executable
         assert path.is_file() and os.access(path, os.X_OK), path
     assert not list((REPO / "src").glob("*/build")), "colcon must not build inside the source tree"

@@ -71,6 +71,8 @@ MODULES: dict[str, Provider] = {
     "lz4": Provider(None, "lz4", f"{NO_KEY}; base.yaml's lz4 and liblz4 are the C library and the CLI"),
     "daqp": Provider(None, "daqp", NO_KEY),
     "distributed": Provider(None, "distributed", f"{NO_KEY}; Debian has python3-distributed, rosdep no key for it"),
+    "foxglove": Provider(None, "foxglove-sdk", "no rosdep key for the Python SDK known to us (foxglove_bridge and "
+                                               "foxglove_msgs are other, ROS packages); not checked at 8468e88ccd52"),
     "osqp": Provider(None, "osqp", f"{NO_KEY}; jazzy's osqp_vendor is the C library (qpsolvers loads osqp by name)"),
 }
 # Keys a package.xml may name for its tests only (never imported by the package itself).
@@ -78,10 +80,6 @@ TEST_KEYS = {"python3-pytest"}
 
 # Declared run dependencies a package needs without importing them: {package: {key: reason}}.
 NOT_IMPORTED = {
-    "auv_bringup": {
-        key: "the recorder and the replayer import the graph's message types by name (message_types.message_class) "
-             "and read their definitions from the ament index (bag_definitions)"
-        for key in ("geometry_msgs", "nav_msgs", "sensor_msgs")},
     "auv_sonar": {"rclpy": "its node is an rclpy Node through auv_common.node_main.PortNode, which it subclasses"},
 }
 

@@ -13,8 +13,8 @@ and serves, on a foxglove-sdk context:
   its hull, the sonar's fan and returns, the avoidance offset;
 - ``/viewer/fin_limit`` (JSON): ±δ_max, beside every actuator message, for the fin plots.
 
-It never waits and never buffers: a channel sends at most ``publish_rate`` messages per wall-clock second,
-the latest one when it may (the rest are dropped; the SDK also drops a slow client's oldest), so that in
+It never waits and never buffers: a channel sends about ``publish_rate`` messages per wall-clock second at
+most (at least :data:`SLACK` of a period apart), the latest one when it may (the rest are dropped; the SDK also drops a slow client's oldest), so that in
 lockstep, where the graph runs many times faster than real time, the view costs the loop little. What a late
 client must have -- the static frames, the path, the obstacles, the hull -- is sent again every
 :data:`STATIC_PERIOD`. Log times are simulation time: a message's own stamp where it has one, else the
@@ -45,6 +45,9 @@ from auv_model.hull import HullSettings
 TF_TOPIC = "/tf"
 SCENE_TOPIC = "/viewer/scene"
 FIN_LIMIT_TOPIC = "/viewer/fin_limit"
+# a channel sends again once SLACK of its period has passed: a poll a little early (timer jitter) must not
+# skip a frame, which it would with exactly one period between sends
+SLACK = 0.9
 STATIC_PERIOD = 1.0  # s (wall): the static frames, the latched topics and the hull, again for late clients
 # every topic the recorder records but /clock (the view's time, not a picture)
 RELAYED_TOPICS = {topic: type_name for topic, type_name in interface.RECORDED_TOPICS.items()
@@ -92,7 +95,7 @@ class MissionView:
                  ) -> None:
         self.settings, self.broadcast_time = settings, broadcast_time
         self.context = context  # held: the SDK drops a context's channels with the last reference to it
-        self.interval = 1.0 / settings.publish_rate
+        self.interval = SLACK / settings.publish_rate
         self.topics = dict(topics)
         self.channels = {topic: foxglove.Channel(topic, schema=relay_schema(type_name), message_encoding="cdr",
                                                  context=context)
