@@ -18,6 +18,7 @@ from pathlib import Path
 import foxglove
 import numpy as np
 import pytest
+import websockets
 from foxglove.messages import FrameTransforms
 from foxglove_client import Capture, collect, connect_and_leave, decoder, free_port, wait_until_serving
 from nav_msgs.msg import Odometry
@@ -97,11 +98,22 @@ def test_a_leg_frame_takes_the_guidances_path_errors_back_to_the_position():
             np.testing.assert_allclose(back, position, atol=1e-9)
 
 
-def test_the_trail_keeps_a_point_per_spacing_and_drops_the_oldest():
+def test_the_trail_keeps_a_point_per_spacing_in_chunks_and_drops_the_oldest_chunk():
     trail = Trail(spacing=1.0, length=4)
-    kept = [trail.add((0.3 * k, 0.0, 0.0)) for k in range(20)]
-    assert [k for k, ok in enumerate(kept) if ok] == [0, 4, 8, 12, 16]
-    assert [p[0] for p in trail.points] == pytest.approx([1.2, 2.4, 3.6, 4.8])  # the oldest, 0, went
+    trail.CHUNK = 2
+    changes = [trail.add((0.3 * k, 0.0, 0.0)) for k in range(20)]
+    kept = [k for k, (changed, _) in enumerate(changes) if changed]
+    assert kept == [0, 4, 8, 12, 16]                             # one point per metre
+    # point n is in chunk n // 2; a chunk's first point closes the one before; beyond 4 + 2 points a chunk goes
+    assert [changes[k] for k in kept] == [({0}, []), ({0}, []), ({0, 1}, []), ({1}, []), ({1, 2}, [])]
+    assert [p[0] for p in trail.points] == pytest.approx([0.0, 1.2, 2.4, 3.6, 4.8])
+    for k in range(20, 40):
+        changed, dropped = trail.add((0.3 * k, 0.0, 0.0))
+        if dropped:
+            assert dropped == [trail.first // 2 - 1] and trail.first // 2 - 1 not in changed
+    assert 4 <= len(trail.points) <= 6 and trail.first % 2 == 0
+    joined = [p for n in trail.chunks() for p in trail.chunk(n)[:-1]] + [trail.points[-1]]
+    assert joined == trail.points                                 # the chunks cover the trail, joined end to end
 
 
 def test_the_fan_draws_a_ray_to_each_return_and_its_outline_at_the_maximum_range():
@@ -256,10 +268,10 @@ def test_a_paced_run_with_view_is_served_completely_and_decodes_with_its_adverti
             interface.ACTUATORS, TF_TOPIC, SCENE_TOPIC, FIN_LIMIT_TOPIC} <= set(decoded)
     assert _check_frames_and_pose(decoded, bag) >= 100                   # 8 s at up to 30 frames/s
     entities = {e.id: e for _, update in decoded[SCENE_TOPIC] for e in update.entities}
-    assert {"path", "active_leg", "trail", "hull", "sonar_fan", "avoidance"} <= set(entities)
+    assert {"path", "active_leg", "trail/0", "hull", "sonar_fan", "avoidance"} <= set(entities)
     recorded = {(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z)
                 for m in _bag_odometry(bag).values()}
-    trail = entities["trail"].lines[0].points
+    trail = entities["trail/0"].lines[0].points
     assert len(trail) >= 5 and all((p.x, p.y, p.z) in recorded for p in trail)  # the vehicle's own track
     limit = decoded[FIN_LIMIT_TOPIC][-1][1]
     assert limit == {"upper": pytest.approx(math.radians(25)), "lower": pytest.approx(-math.radians(25))}
@@ -294,7 +306,7 @@ def lockstep_run(tmp_path_factory):
         while not stop.is_set() and launcher.poll() is None:
             try:
                 visits.append(connect_and_leave(f"ws://127.0.0.1:{port}"))
-            except OSError:
+            except (OSError, TimeoutError, websockets.WebSocketException):  # the server stopping under it
                 pass
 
     try:

@@ -9,7 +9,7 @@ root, ``world``, for viewers that assume ENU (Foxglove, RViz). The messages are 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from foxglove.messages import (
@@ -23,6 +23,8 @@ from foxglove.messages import (
     Pose,
     Quaternion,
     SceneEntity,
+    SceneEntityDeletion,
+    SceneEntityDeletionType,
     SceneUpdate,
     SpherePrimitive,
     Timestamp,
@@ -98,22 +100,42 @@ def frame_transforms(transforms: Sequence[Transform], t_ns: int) -> FrameTransfo
 
 
 class Trail:
-    """The vehicle's track: a point whenever it has moved ``spacing`` from the last kept one, at most
-    ``length`` points (the oldest go first)."""
+    """The vehicle's track: a point whenever it has moved ``spacing`` from the last kept one. It is drawn in
+    chunks of :attr:`CHUNK` points (entities ``trail/<n>``, n counted from the mission's first point), so that
+    a new point re-sends one chunk, not the whole track; beyond ``length`` points the oldest chunk goes."""
+
+    CHUNK = 250
 
     def __init__(self, spacing: float, length: int) -> None:
         self.spacing, self.length = spacing, length
         self.points: list[tuple[float, float, float]] = []
+        self.first = 0  # the mission-wide index of points[0] (a multiple of CHUNK)
 
-    def add(self, point: Sequence[float]) -> bool:
-        """Keeps ``point`` if it is far enough from the last one; whether it did."""
+    def add(self, point: Sequence[float]) -> tuple[set[int], list[int]]:
+        """Keeps ``point`` if it is far enough from the last one: (the chunks it changed, the chunks dropped)."""
         p = (float(point[0]), float(point[1]), float(point[2]))
         if self.points and math.dist(p, self.points[-1]) < self.spacing:
-            return False
+            return set(), []
         self.points.append(p)
-        if len(self.points) > self.length:
-            del self.points[: len(self.points) - self.length]
-        return True
+        index = self.first + len(self.points) - 1
+        changed = {index // self.CHUNK}
+        if index % self.CHUNK == 0 and index > 0:
+            changed.add(index // self.CHUNK - 1)  # the chunk before ends at this point, to join them
+        dropped = []
+        while len(self.points) > self.length + self.CHUNK:
+            del self.points[:self.CHUNK]
+            dropped.append(self.first // self.CHUNK)
+            self.first += self.CHUNK
+        return changed - set(dropped), dropped
+
+    def chunks(self) -> range:
+        return range(self.first // self.CHUNK, (self.first + len(self.points) - 1) // self.CHUNK + 1) \
+            if self.points else range(0)
+
+    def chunk(self, n: int) -> list[tuple[float, float, float]]:
+        """Chunk n's points, and the next chunk's first one (the line goes on without a gap)."""
+        start = n * self.CHUNK - self.first
+        return self.points[max(start, 0):start + self.CHUNK + 1]
 
 
 def _point(p: Sequence[float]) -> Point3:
@@ -145,9 +167,13 @@ def path_entities(waypoints: Sequence[Sequence[float]], active_leg: int | None, 
     return entities
 
 
-def trail_entity(trail: Trail, t_ns: int) -> SceneEntity:
-    return SceneEntity(timestamp=timestamp(t_ns), frame_id=interface.WORLD_FRAME, id="trail",
-                       lines=[_line(trail.points, TRAIL_COLOR, 2.0)] if len(trail.points) > 1 else [])
+def trail_entities(trail: Trail, chunks: Iterable[int], t_ns: int) -> list[SceneEntity]:
+    out = []
+    for n in chunks:
+        points = trail.chunk(n)
+        out.append(SceneEntity(timestamp=timestamp(t_ns), frame_id=interface.WORLD_FRAME, id=f"trail/{n}",
+                               lines=[_line(points, TRAIL_COLOR, 2.0)] if len(points) > 1 else []))
+    return out
 
 
 def hull_entity(hull: HullSettings, t_ns: int) -> SceneEntity:
@@ -197,5 +223,7 @@ def avoidance_entity(leg: int, leg_length: float, along_track: float, cross_offs
     return SceneEntity(timestamp=timestamp(t_ns), frame_id=f"leg_{leg}", id="avoidance", lines=lines)
 
 
-def scene_update(entities: Sequence[SceneEntity]) -> SceneUpdate:
-    return SceneUpdate(entities=list(entities))
+def scene_update(entities: Sequence[SceneEntity], deleted: Sequence[str] = (), t_ns: int = 0) -> SceneUpdate:
+    deletions = [SceneEntityDeletion(timestamp=timestamp(t_ns), type=SceneEntityDeletionType.MatchingId, id=i)
+                 for i in deleted]
+    return SceneUpdate(deletions=deletions, entities=list(entities))

@@ -14,10 +14,12 @@ and serves, on a foxglove-sdk context:
 - ``/viewer/fin_limit`` (JSON): ±δ_max, beside every actuator message, for the fin plots.
 
 It never waits and never buffers: a channel sends about ``publish_rate`` messages per wall-clock second at
-most (at least :data:`SLACK` of a period apart), the latest one when it may (the rest are dropped; the SDK also drops a slow client's oldest), so that in
-lockstep, where the graph runs many times faster than real time, the view costs the loop little. What a late
-client must have -- the static frames, the path, the obstacles, the hull -- is sent again every
-:data:`STATIC_PERIOD`. Log times are simulation time: a message's own stamp where it has one, else the
+most (at least :data:`SLACK` of a period apart), the latest one when it may (the rest are dropped; the SDK
+also drops a slow client's oldest), so that in lockstep, where the graph runs many times faster than real
+time, the view costs the loop little. The scene goes out in parts, each when it changed: the trail in chunks
+(a new point re-sends its chunk), the fan with each scan, the path with a leg switch, the offset while it is
+not zero. What a late client must have -- the static frames, the path, the obstacles, the whole scene -- is
+sent again every :data:`STATIC_PERIOD`. Log times are simulation time: a message's own stamp where it has one, else the
 latest simulation time seen.
 """
 
@@ -31,11 +33,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry, Path
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import LaserScan
 
 from auv_bringup import viewer_scene as scene
 from auv_bringup.bag_definitions import message_definition
+from auv_bringup.cdr import decode
 from auv_bringup.message_types import stamp_ns
 from auv_bringup.report_settings import hull_from_values, number
 from auv_common import interface
@@ -109,7 +111,9 @@ class MissionView:
         self.latched: dict[str, bytes] = {}               # the latest path and obstacles, for late clients
         self.static_wall = -STATIC_PERIOD
         self.scene_wall = -1.0
-        self.scene_dirty = False
+        self.dirty: set[str] = set()      # the scene's parts to send again: "path", "hull", "fan", "avoidance"
+        self.dirty_trail: set[int] = set()  # and the trail's chunks
+        self.deleted: list[str] = []      # entities to delete with the next scene
         self.waypoints: list[tuple[float, float, float]] = []
         self.legs: list[scene.Transform] = []
         self.active_leg: int | None = None
@@ -149,9 +153,11 @@ class MissionView:
         if now - self.static_wall >= STATIC_PERIOD:
             self.static_wall = now
             self._send_static()
-        if self.scene_dirty and now - self.scene_wall >= self.interval:
-            self.scene_wall, self.scene_dirty = now, False
-            self.scene.log(scene.scene_update(self._entities()), log_time=self.time_ns)
+        if (self.dirty or self.dirty_trail or self.deleted) and now - self.scene_wall >= self.interval:
+            self.scene_wall = now
+            update = scene.scene_update(self._entities(), self.deleted, self.time_ns)
+            self.dirty, self.dirty_trail, self.deleted = set(), set(), []
+            self.scene.log(update, log_time=self.time_ns)
         if self.broadcast_time is not None:
             self.broadcast_time(self.time_ns)
 
@@ -174,18 +180,19 @@ class MissionView:
         self.tf.log(scene.frame_transforms(transforms, self.time_ns), log_time=self.time_ns)
         for topic, cdr in self.latched.items():
             self.channels[topic].log(cdr, log_time=self.time_ns)
-        self.scene_dirty = True
+        self.dirty |= {"path", "hull", "fan", "avoidance"}  # the whole scene, for a client that joined
+        self.dirty_trail |= set(self.trail.chunks())
 
     def _entities(self) -> list[scene.SceneEntity]:
-        t = self.time_ns
-        entities = [scene.trail_entity(self.trail, t)]
-        if self.waypoints:
+        t, dirty = self.time_ns, self.dirty
+        entities = scene.trail_entities(self.trail, sorted(self.dirty_trail), t)
+        if "path" in dirty and self.waypoints:
             entities += scene.path_entities(self.waypoints, self.active_leg, t)
-        if self.hull is not None:
+        if "hull" in dirty and self.hull is not None:
             entities.append(scene.hull_entity(self.hull, t))
-        if self.fan is not None:
+        if "fan" in dirty and self.fan is not None:
             entities.append(self.fan)
-        if self.active_leg is not None and 1 <= self.active_leg < len(self.waypoints):
+        if "avoidance" in dirty and self.active_leg is not None and 1 <= self.active_leg < len(self.waypoints):
             start, end = self.waypoints[self.active_leg - 1], self.waypoints[self.active_leg]
             length = sum((b - a) ** 2 for a, b in zip(start, end, strict=True)) ** 0.5
             entities.append(scene.avoidance_entity(self.active_leg, length, self.along_track, *self.offset, t))
@@ -193,36 +200,43 @@ class MissionView:
 
     # -- what the pictures need of each topic --------------------------------------------------------------
     def _on_odometry(self, cdr: bytes, t_ns: int) -> None:
-        msg = deserialize_message(cdr, Odometry)
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        pose = decode(cdr, Odometry).pose.pose
+        p, q = pose.position, pose.orientation
         body = scene.body_transform((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
         self.tf.log(scene.frame_transforms([body], t_ns), log_time=t_ns)
-        if self.trail.add((p.x, p.y, p.z)):
-            self.scene_dirty = True
+        changed, dropped = self.trail.add((p.x, p.y, p.z))
+        self.dirty_trail |= changed
+        self.deleted += [f"trail/{n}" for n in dropped]
 
     def _on_path(self, cdr: bytes, _t_ns: int) -> None:
-        msg = deserialize_message(cdr, Path)
+        msg = decode(cdr, Path)
         self.waypoints = [(s.pose.position.x, s.pose.position.y, s.pose.position.z) for s in msg.poses]
         self.legs = scene.leg_transforms(self.waypoints)
         self.static_wall = -STATIC_PERIOD  # the new leg frames go out with the next flush
-        self.scene_dirty = True
+        self.dirty |= {"path", "avoidance"}
 
     def _on_path_error(self, cdr: bytes, _t_ns: int) -> None:
-        msg = deserialize_message(cdr, PoseStamped)
+        msg = decode(cdr, PoseStamped)
         leg = msg.header.frame_id.removeprefix("leg_")
-        self.active_leg = int(leg) if leg.isdigit() else None
+        active_leg = int(leg) if leg.isdigit() else None
+        if active_leg != self.active_leg:
+            self.active_leg = active_leg
+            self.dirty |= {"path", "avoidance"}
         self.along_track = msg.pose.position.x
-        self.scene_dirty = True
+        if any(self.offset):  # the bar abreast of the vehicle moves with it
+            self.dirty.add("avoidance")
 
     def _on_avoidance(self, cdr: bytes, _t_ns: int) -> None:
-        msg = deserialize_message(cdr, PointStamped)
-        self.offset = (msg.point.y, msg.point.z)
-        self.scene_dirty = True
+        point = decode(cdr, PointStamped).point
+        offset = (point.y, point.z)
+        if offset != self.offset:
+            self.offset = offset
+            self.dirty.add("avoidance")
 
     def _on_sonar(self, cdr: bytes, t_ns: int) -> None:
-        msg = deserialize_message(cdr, LaserScan)
+        msg = decode(cdr, LaserScan)
         self.fan = scene.fan_entity(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max, t_ns)
-        self.scene_dirty = True
+        self.dirty.add("fan")
 
     def _on_actuators(self, _cdr: bytes, t_ns: int) -> None:
         if self.fin_limit is not None:
@@ -231,11 +245,12 @@ class MissionView:
     def _on_diagnostics(self, cdr: bytes, _t_ns: int) -> None:
         if self.hull is not None and self.fin_limit is not None:
             return  # all the view reads of them
-        for status in deserialize_message(cdr, DiagnosticArray).status:
+        for status in decode(cdr, DiagnosticArray).status:
             values = {v.key: v.value for v in status.values}
             if status.name == interface.SIMULATOR_STATUS and self.hull is None:
                 self.hull = hull_from_values(values, "hull_")
-                self.scene_dirty = self.hull is not None
+                if self.hull is not None:
+                    self.dirty.add("hull")
             elif status.name == interface.CONTROLLER_STATUS and self.fin_limit is None:
                 limit = number(values.get("fin_limit", "nan"))
                 self.fin_limit = limit if limit == limit and limit > 0.0 else None
