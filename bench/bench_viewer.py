@@ -1,9 +1,10 @@
 """What the live view costs a lockstep run (issue 19: "no more than a few percent of its real-time factor").
 
 The paper mission, MPC+SMC, cut to BENCH_MAX_TIME simulated seconds (default 120), through auv-launch in
-lockstep, alternately without the view and with ``--view`` and a Foxglove client subscribed to every channel
-(test/foxglove_client.py, the protocol tests' client), BENCH_PAIRS times (default 5), side by side, so that the
-shared machine's load falls on both alike. Prints each run's loop real-time factor (the launcher's summary:
+lockstep, in turn without the view, with ``--view`` and nobody watching, and with ``--view`` and a Foxglove
+client subscribed to every channel (test/foxglove_client.py, the protocol tests' client, in this process: on
+the same two cores, as a browser on the same machine would be), BENCH_PAIRS rounds (default 5), side by side,
+so that the shared machine's load falls on all alike. Prints each run's loop real-time factor (the launcher's summary:
 simulated time over the wall time of the loop, start-up excluded), the medians and their ratio, and what the
 client received.
 
@@ -32,7 +33,7 @@ LOOP = re.compile(r"loop ([0-9.]+)× real time")
 CPU = re.compile(r"served (\d+) messages of the graph in ([0-9.]+) s wall, CPU ([0-9.]+) s")
 
 
-def run(bag: Path, max_time: str, view: bool) -> tuple[float, int, str]:
+def run(bag: Path, max_time: str, view: bool, client: bool = True) -> tuple[float, int, str]:
     """(the loop's real-time factor, messages the client received, the viewer's own account)."""
     port = free_port()
     command = [sys.executable, "-m", "auv_bringup.launch", "--scenario", str(ROOT / "config" / "scenarios" /
@@ -42,15 +43,15 @@ def run(bag: Path, max_time: str, view: bool) -> tuple[float, int, str]:
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     launcher = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     received: list[int] = []
-    client = None
-    if view:
+    watcher = None
+    if view and client:
         wait_until_serving(port, 60.0)
-        client = threading.Thread(target=lambda: received.append(len(collect(f"ws://127.0.0.1:{port}",
+        watcher = threading.Thread(target=lambda: received.append(len(collect(f"ws://127.0.0.1:{port}",
                                                                              600.0).messages)))
-        client.start()
+        watcher.start()
     out, err = launcher.communicate()
-    if client is not None:
-        client.join()
+    if watcher is not None:
+        watcher.join()
     match = LOOP.search(out)
     if launcher.returncode != 0 or not match:
         sys.exit(f"run failed ({launcher.returncode}): {err.strip()[-500:] or out.strip()}")
@@ -66,17 +67,21 @@ def main() -> None:
     max_time = os.environ.get("BENCH_MAX_TIME", "120")
     print(f"bench_viewer {datetime.date.today()}: paper mission, mpc_smc, lockstep, {max_time} s simulated, "
           f"{pairs} pairs side by side")
-    without, with_view = [], []
+    without, unwatched, watched = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(pairs):
             plain, _, _ = run(Path(tmp) / f"plain-{k}.mcap", max_time, view=False)
+            alone, _, alone_account = run(Path(tmp) / f"alone-{k}.mcap", max_time, view=True, client=False)
             viewed, messages, account = run(Path(tmp) / f"view-{k}.mcap", max_time, view=True)
             without.append(plain)
-            with_view.append(viewed)
-            print(f"  pair {k + 1}: without the view {plain:.1f}× real time, with --view and a client "
-                  f"{viewed:.1f}× ({messages} messages to the client{account})")
-    a, b = statistics.median(without), statistics.median(with_view)
-    print(f"median: without {a:.1f}×, with the view {b:.1f}×: the view keeps {b / a:.1%} of the real-time factor")
+            unwatched.append(alone)
+            watched.append(viewed)
+            print(f"  round {k + 1}: without the view {plain:.1f}× real time; with --view, nobody watching "
+                  f"{alone:.1f}×{alone_account}; with --view and a client {viewed:.1f}× ({messages} messages to "
+                  f"the client{account})")
+    a, b, c = statistics.median(without), statistics.median(unwatched), statistics.median(watched)
+    print(f"median: without {a:.1f}×; with the view {b:.1f}× ({b / a:.1%}) unwatched, {c:.1f}× ({c / a:.1%}) with "
+          "a client subscribed to every channel (in this process, on the same two cores)")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import foxglove
 import numpy as np
 import pytest
 import websockets
+from diagnostic_msgs.msg import DiagnosticStatus
 from foxglove.messages import FrameTransforms
 from foxglove_client import Capture, collect, connect_and_leave, decoder, free_port, wait_until_serving
 from nav_msgs.msg import Odometry
@@ -149,11 +150,18 @@ def _view_to_file(tmp_path: Path, feed) -> dict[str, list[tuple[int, bytes]]]:
 def test_the_view_sends_a_channel_at_most_publish_rate_times_a_second_the_latest_when_it_may(tmp_path):
     odometry_cdr = [serialize_message(odometry_message([0.02 * k] + [0.0] * 9, 20_000_000 * k)) for k in range(50)]
     contact = serialize_message(diagnostics_message(5, interface.CONTACT_STATUS, "contact", [("contacts", 1)]))
+    steps = [serialize_message(diagnostics_message(k, interface.GUIDANCE_STATUS, "", [("leg", 1)]))
+             for k in range(50)]
+    beats = [serialize_message(diagnostics_message(k, "heartbeat/sonar", "alive", ())) for k in range(50)]
+    warning = serialize_message(diagnostics_message(7, interface.GUIDANCE_STATUS, "qp failed", (),
+                                                    level=DiagnosticStatus.WARN))
 
     def feed(view: MissionView) -> None:
         for k, cdr in enumerate(odometry_cdr):  # 50 odometries within 0.049 s of wall time
-            view.on_message(interface.ODOMETRY, cdr, 100.0 + 0.001 * k)
-            view.on_message(interface.DIAGNOSTICS, contact, 100.0 + 0.001 * k)
+            for topic, message in ((interface.ODOMETRY, cdr), (interface.DIAGNOSTICS, contact),
+                                   (interface.DIAGNOSTICS, steps[k]), (interface.DIAGNOSTICS, beats[k])):
+                view.on_message(topic, message, 100.0 + 0.001 * k)
+        view.on_message(interface.DIAGNOSTICS, warning, 100.049)
         view.flush(100.05)   # too early: 0.1 s between two sends at 10 Hz
         view.flush(100.1)    # the latest one goes
         view.flush(100.3)    # nothing new to send
@@ -162,12 +170,31 @@ def test_the_view_sends_a_channel_at_most_publish_rate_times_a_second_the_latest
     odometries = sent[interface.ODOMETRY]
     assert [payload for _, payload in odometries] == [odometry_cdr[0], odometry_cdr[-1]]
     assert [t for t, _ in odometries] == [0, 49 * 20_000_000]           # logged at their stamps
-    assert len(sent[interface.DIAGNOSTICS]) == 50                         # statuses are never dropped
+    statuses = [payload for _, payload in sent[interface.DIAGNOSTICS]]
+    assert statuses.count(contact) == 50 and warning in statuses          # a contact, a warning: never dropped
+    assert [m for m in statuses if m in steps] == [steps[0], steps[-1]]   # a node's status: the latest, per name
+    assert [m for m in statuses if m in beats] == [beats[0], beats[-1]]
     tf = decoder({"encoding": "protobuf", "schemaName": "foxglove.FrameTransforms", "schema": base64.b64encode(
         FrameTransforms.get_schema().data).decode()})
     bodies = [t for _, payload in sent[TF_TOPIC] for t in tf(payload).transforms
               if t.child_frame_id == interface.BODY_FRAME]
     assert [t.translation.x for t in bodies] == [0.0, pytest.approx(0.98)]  # a frame for each odometry sent
+
+
+def test_a_malformed_or_non_finite_message_is_relayed_as_it_came_and_drawn_from_nothing(tmp_path):
+    good = serialize_message(odometry_message([1.0] + [0.0] * 9, 20_000_000))
+    nan = serialize_message(odometry_message([math.nan] + [0.0] * 9, 40_000_000))
+    views = []
+
+    def feed(view: MissionView) -> None:
+        views.append(view)
+        for k, cdr in enumerate((good, nan, good[:30], b"\x00\x01\x00\x00")):  # NaN, cut short, empty
+            view.on_message(interface.ODOMETRY, cdr, 100.0 + k)
+
+    sent = _view_to_file(tmp_path, feed)
+    assert len(sent[interface.ODOMETRY]) == 4                   # the graph's messages, as they came
+    assert len(sent[TF_TOPIC]) == 1 and views[0].trail.points == [(1.0, 0.0, 0.0)]
+    assert views[0].rejected == {interface.ODOMETRY: 3}
 
 
 # -- through the graph ---------------------------------------------------------------------------------------------

@@ -14,7 +14,8 @@ a Python callback for each of its thousands of messages a second would take CPU 
 on a small machine. The subscriptions belong to a second node, ``viewer_taps``, that no executor spins; a
 wall-clock timer of the ``viewer`` node takes what they hold ``publish_rate`` times a second. A loop topic's
 reader keeps only its latest sample (depth 1: the middleware drops the rest, before Python sees them); a
-status, a contact, the path and the obstacles are kept, up to :data:`KEEP`, and all handed on. At the end it
+status, a contact, the path and the obstacles are kept, up to :data:`KEEP`, and all handed on (the view
+throttles the statuses by name). At the end it
 logs what it served and the CPU time it took.
 """
 
@@ -28,7 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from auv_bringup.message_types import message_class
-from auv_bringup.viewer_view import LATCHED, RELAYED_TOPICS, UNTHROTTLED, MissionView, ViewerSettings, serve, view_url
+from auv_bringup.viewer_view import EVERY_ONE, LATCHED, RELAYED_TOPICS, MissionView, ViewerSettings, serve, view_url
 from auv_common import interface
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
@@ -50,7 +51,7 @@ def subscription_qos(topic: str) -> QoSProfile:
     if topic in LATCHED:
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=KEEP, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    return EVERY if topic in UNTHROTTLED else LATEST
+    return EVERY if topic in EVERY_ONE else LATEST
 
 
 def configure(settings: ViewerSettings) -> ViewerSettings:
@@ -94,8 +95,10 @@ class ViewerNode(Node):
         self.server.stop()
         usage = resource.getrusage(resource.RUSAGE_SELF)
         served = sum(self.view.sent.values())
+        rejected = "".join(f"; {count} on {topic} not drawn (malformed or non-finite)"
+                           for topic, count in sorted(self.view.rejected.items()))
         self.get_logger().info(f"served {served} messages of the graph in {time.monotonic() - self.started_wall:.1f} s "
-                               f"wall, CPU {usage.ru_utime + usage.ru_stime:.2f} s")
+                               f"wall, CPU {usage.ru_utime + usage.ru_stime:.2f} s{rejected}")
         self.taps.destroy_node()
         super().destroy_node()
 

@@ -11,7 +11,7 @@ and serves, on a foxglove-sdk context:
   world_ned -> leg_<k> for every leg of the path;
 - ``/viewer/scene`` (``foxglove.SceneUpdate``): the waypoint path and the active leg, the vehicle's trail,
   its hull, the sonar's fan and returns, the avoidance offset;
-- ``/viewer/fin_limit`` (JSON): ±δ_max, beside every actuator message, for the fin plots.
+- ``/viewer/fin_limit`` (JSON): ±δ_max, once known and then every :data:`STATIC_PERIOD`, for the fin plots.
 
 It never waits and never buffers: a channel sends about ``publish_rate`` messages per wall-clock second at
 most (at least :data:`SLACK` of a period apart), the latest one when it may (the rest are dropped; the SDK
@@ -25,11 +25,12 @@ latest simulation time seen.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import foxglove
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Odometry, Path
@@ -54,10 +55,13 @@ STATIC_PERIOD = 1.0  # s (wall): the static frames, the latched topics and the h
 # every topic the recorder records but /clock (the view's time, not a picture)
 RELAYED_TOPICS = {topic: type_name for topic, type_name in interface.RECORDED_TOPICS.items()
                   if topic != interface.CLOCK}
-# sent as they come: rare, and each one counts (a contact, a node's status, the path, a moving obstacle's place)
-UNTHROTTLED = frozenset({interface.PATH, interface.OBSTACLES, interface.DIAGNOSTICS, interface.CONTACT})
+# sent as they come: rare, and each one counts (a contact, the path, a moving obstacle's place); /diagnostics is
+# throttled per status name, but a status that is not OK, a contact's and "mission complete" are never held
+UNTHROTTLED = frozenset({interface.PATH, interface.OBSTACLES, interface.CONTACT})
+EVERY_ONE = frozenset(UNTHROTTLED | {interface.DIAGNOSTICS})  # the topics of which a reader must keep every sample
 LATCHED = (interface.PATH, interface.OBSTACLES)
 _STAMPED = frozenset(interface.RECORDED_TOPICS) - {interface.CLOCK, interface.DIAGNOSTICS}
+OK = DiagnosticStatus.OK
 FIN_LIMIT_SCHEMA = {"type": "object", "title": "fin limit",
                     "properties": {"upper": {"type": "number", "description": "δ_max, rad"},
                                    "lower": {"type": "number", "description": "−δ_max, rad"}}}
@@ -106,8 +110,9 @@ class MissionView:
         self.scene = SceneUpdateChannel(SCENE_TOPIC, context=context)
         self.fin_limit_channel = foxglove.Channel(FIN_LIMIT_TOPIC, schema=FIN_LIMIT_SCHEMA, context=context)
         self.time_ns = 0                                  # the latest simulation time seen
-        self.pending: dict[str, bytes] = {}               # topic -> the latest message not yet sent
-        self.sent_wall: dict[str, float] = {}             # topic -> when its channel last sent
+        self.pending: dict[str, tuple[str, bytes]] = {}   # key -> (topic, the latest message not yet sent)
+        self.sent_wall: dict[str, float] = {}             # key -> when it was last sent (key: a topic, or
+                                                          # /diagnostics#<status name>)
         self.latched: dict[str, bytes] = {}               # the latest path and obstacles, for late clients
         self.static_wall = -STATIC_PERIOD
         self.scene_wall = -1.0
@@ -124,6 +129,7 @@ class MissionView:
         self.fin_limit: float | None = None
         self.fan: scene.SceneEntity | None = None
         self.sent = dict.fromkeys(self.topics, 0)          # messages relayed per topic (diagnostics, tests)
+        self.rejected: dict[str, int] = {}                 # per topic: messages the pictures could not use
 
     # -- input ---------------------------------------------------------------------------------------------
     def on_message(self, topic: str, cdr: bytes, now: float) -> None:
@@ -136,19 +142,36 @@ class MissionView:
         if topic in UNTHROTTLED:
             self._send(topic, cdr)
             return
-        if now - self.sent_wall.get(topic, -1e9) >= self.interval:
-            self.pending.pop(topic, None)
-            self.sent_wall[topic] = now
+        key = topic
+        if topic == interface.DIAGNOSTICS:
+            key = self._status_key(cdr)
+            if key is None:
+                self._send(topic, cdr)
+                return
+        if now - self.sent_wall.get(key, -1e9) >= self.interval:
+            self.pending.pop(key, None)
+            self.sent_wall[key] = now
             self._send(topic, cdr)
         else:
-            self.pending[topic] = cdr
+            self.pending[key] = (topic, cdr)
+
+    def _status_key(self, cdr: bytes) -> str | None:
+        """The throttling key of a /diagnostics message (its first status's name); None for one never held."""
+        try:
+            statuses = decode(cdr, DiagnosticArray).status
+        except ValueError:
+            return None
+        if not statuses or any(s.level != OK or s.name == interface.CONTACT_STATUS
+                               or s.message == interface.MISSION_COMPLETE for s in statuses):
+            return None
+        return f"{interface.DIAGNOSTICS}#{statuses[0].name}"
 
     def flush(self, now: float) -> None:
         """Sends what is due: the held latest messages, the scene, and every STATIC_PERIOD the static part."""
-        for topic, cdr in list(self.pending.items()):
-            if now - self.sent_wall.get(topic, -1e9) >= self.interval:
-                del self.pending[topic]
-                self.sent_wall[topic] = now
+        for key, (topic, cdr) in list(self.pending.items()):
+            if now - self.sent_wall.get(key, -1e9) >= self.interval:
+                del self.pending[key]
+                self.sent_wall[key] = now
                 self._send(topic, cdr)
         if now - self.static_wall >= STATIC_PERIOD:
             self.static_wall = now
@@ -173,15 +196,23 @@ class MissionView:
             self.latched[topic] = cdr
         handler = self._HANDLERS.get(topic)
         if handler is not None:
-            handler(self, cdr, log_time)
+            try:
+                handler(self, cdr, log_time)
+            except (ValueError, IndexError, AttributeError):  # a short, foreign or non-finite message: relayed as
+                self.rejected[topic] = self.rejected.get(topic, 0) + 1  # it came, drawn from nothing
 
     def _send_static(self) -> None:
         transforms = [scene.ENU_TO_NED, scene.BODY_TO_SONAR, *self.legs]
         self.tf.log(scene.frame_transforms(transforms, self.time_ns), log_time=self.time_ns)
         for topic, cdr in self.latched.items():
             self.channels[topic].log(cdr, log_time=self.time_ns)
+        self._send_fin_limit()
         self.dirty |= {"path", "hull", "fan", "avoidance"}  # the whole scene, for a client that joined
         self.dirty_trail |= set(self.trail.chunks())
+
+    def _send_fin_limit(self) -> None:
+        if self.fin_limit is not None:
+            self.fin_limit_channel.log({"upper": self.fin_limit, "lower": -self.fin_limit}, log_time=self.time_ns)
 
     def _entities(self) -> list[scene.SceneEntity]:
         t, dirty = self.time_ns, self.dirty
@@ -202,6 +233,8 @@ class MissionView:
     def _on_odometry(self, cdr: bytes, t_ns: int) -> None:
         pose = decode(cdr, Odometry).pose.pose
         p, q = pose.position, pose.orientation
+        if not all(map(math.isfinite, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))):
+            raise ValueError("a non-finite pose")
         body = scene.body_transform((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
         self.tf.log(scene.frame_transforms([body], t_ns), log_time=t_ns)
         changed, dropped = self.trail.add((p.x, p.y, p.z))
@@ -238,10 +271,6 @@ class MissionView:
         self.fan = scene.fan_entity(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max, t_ns)
         self.dirty.add("fan")
 
-    def _on_actuators(self, _cdr: bytes, t_ns: int) -> None:
-        if self.fin_limit is not None:
-            self.fin_limit_channel.log({"upper": self.fin_limit, "lower": -self.fin_limit}, log_time=t_ns)
-
     def _on_diagnostics(self, cdr: bytes, _t_ns: int) -> None:
         if self.hull is not None and self.fin_limit is not None:
             return  # all the view reads of them
@@ -254,10 +283,11 @@ class MissionView:
             elif status.name == interface.CONTROLLER_STATUS and self.fin_limit is None:
                 limit = number(values.get("fin_limit", "nan"))
                 self.fin_limit = limit if limit == limit and limit > 0.0 else None
+                self._send_fin_limit()
 
     _HANDLERS: dict[str, Callable[[MissionView, bytes, int], None]] = {
         interface.ODOMETRY: _on_odometry, interface.PATH: _on_path, interface.PATH_ERROR: _on_path_error,
-        interface.AVOIDANCE: _on_avoidance, interface.SONAR: _on_sonar, interface.ACTUATORS: _on_actuators,
+        interface.AVOIDANCE: _on_avoidance, interface.SONAR: _on_sonar,
         interface.DIAGNOSTICS: _on_diagnostics}
 
 
