@@ -385,6 +385,49 @@ def test_a_replayed_bag_is_served_the_same_way(lockstep_run, tmp_path):
     assert decoded[interface.PATH] and decoded[interface.OBSTACLES] and decoded[SCENE_TOPIC]
 
 
+def test_a_bag_exported_with_its_view_opens_with_the_frames_and_a_whole_scene_in_every_message(lockstep_run,
+                                                                                                  tmp_path):
+    from mcap.reader import make_reader
+
+    bag, out = lockstep_run[5], tmp_path / "view.mcap"
+    command = [sys.executable, "-m", "auv_bringup.replay", str(bag), "--export-view", str(out)]
+    done = subprocess.run(command, env=_environment(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and f"to {out}" in done.stdout, done.stderr
+    channels = {c["topic"]: c for c in _file_channels(out)}
+    with BagReader(bag) as reader:
+        held = {m.topic for m in reader.messages([t for t in RELAYED_TOPICS if t in reader.channels()])}
+    assert set(channels) == held | {TF_TOPIC, SCENE_TOPIC, FIN_LIMIT_TOPIC}  # a file has the channels written to
+    with open(out, "rb") as stream:
+        messages = [(channel.topic, message) for _, channel, message in make_reader(stream).iter_messages()]
+    recorded = odometry(bag)
+    assert [m.data for topic, m in messages if topic == interface.ODOMETRY] == recorded  # every one, unchanged
+    capture = Capture(channels={k: c for k, c in enumerate(channels.values())},
+                      messages=[(topic, m.log_time, m.data) for topic, m in messages])
+    decoded = _decoded(capture)
+    assert _check_frames_and_pose(decoded, bag) == len(recorded)         # a body frame for every odometry
+    scenes = [update for _, update in decoded[SCENE_TOPIC]]
+    assert len(scenes) >= 40 and all({"path", "hull", "trail/0"} <= {e.id for e in u.entities} for u in scenes[1:])
+    for bad, line in (([str(bag)], "that is the bag itself"), (["x.mcap", "--view"], "not with --view or --loop")):
+        refused = subprocess.run([sys.executable, "-m", "auv_bringup.replay", str(bag), "--export-view", *bad],
+                                 env=_environment(), capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 2 and line in refused.stderr and len(refused.stderr.splitlines()) == 1
+
+
+def _file_channels(path: Path) -> list[dict]:
+    """An MCAP file's channels as the protocol advertises them (topic, encodings, schema as text or base64)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    out = []
+    for channel in summary.channels.values():
+        schema = summary.schemas[channel.schema_id]
+        text = schema.data.decode() if schema.encoding != "protobuf" else base64.b64encode(schema.data).decode()
+        out.append({"topic": channel.topic, "encoding": channel.message_encoding, "schemaName": schema.name,
+                    "schemaEncoding": schema.encoding, "schema": text})
+    return out
+
+
 def test_a_view_port_in_use_is_one_line_and_exit_2(tmp_path):
     import socket
 

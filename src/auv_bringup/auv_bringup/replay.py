@@ -1,6 +1,7 @@
 """``auv-replay``: publishes a recorded bag with its original timing, scaled, and /clock (docs/design.md §12).
 
     auv-replay BAG [--rate R] [--topics T ...] [--loop] [--no-clock] [--wait S] [--view [PORT]]
+    auv-replay BAG --export-view OUT.mcap
 
 Each message goes out as the CDR bytes it was recorded as (``Publisher.publish(bytes)``), on a publisher of
 the type its schema names and of the QoS its channel offered (``offered_qos_profiles``: reliability,
@@ -31,6 +32,10 @@ last messages come in a burst), never longer.
 ``--view [PORT]`` also serves what it plays to Foxglove (:class:`~auv_bringup.viewer_view.MissionView`, the live
 view's own code fed the bag's messages as they are published), so that a recorded mission looks as it did
 live; a port in use is one line and exit 2.
+
+``--export-view OUT.mcap`` plays nothing: it writes what ``--view`` would serve, every message at the bag's
+own rates, into a Foxglove-ready MCAP (the bag's topics, the frame tree, the scene), which Foxglove opens with
+the shipped layout, 3-D panel included.
 
 ``--loop`` plays the bag again and again (the clock jumps back at each start) until Ctrl-C.
 
@@ -69,6 +74,7 @@ ACK_TIMEOUT = 2.0     # s (wall): longest wait at the end for reliable subscribe
 CLOCK_RATE = 100.0    # Hz (wall): /clock ticks between messages
 DEFAULT_DEPTH = 100   # queue of a publisher whose recorded history is unknown (as the project's LOCKSTEP)
 PROG = "auv-replay"
+EXPORT_SCENE_PERIOD = 0.5  # s (simulated): --export-view writes the whole scene at most this often
 VIEW_PORT = 8765      # --view's default: Foxglove's, and the viewer node's (viewer_view.ViewerSettings.port)
 
 
@@ -229,11 +235,16 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--view", type=int, nargs="?", const=VIEW_PORT, metavar="PORT",
                         help=f"also serve the replay to Foxglove on PORT (default {VIEW_PORT}), as the live view does "
                              "(docs/design.md §16)")
+    parser.add_argument("--export-view", type=Path, metavar="OUT.mcap",
+                        help="play nothing: write the view of the bag (its topics, the frame tree, the scene) into "
+                             "OUT.mcap, which Foxglove opens with docs/foxglove/auv-pathfollow.json, 3-D panel and all")
     parser.add_argument("--wait", type=float, default=MATCH_TIMEOUT, metavar="S",
                         help=f"wait at most S wall seconds for subscribers before playing (default {MATCH_TIMEOUT:g})")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.rate) and args.rate > 0):
         parser.error(f"--rate {args.rate:g}: must be a positive number")
+    if args.export_view is not None and (args.view is not None or args.loop):
+        parser.error("--export-view plays nothing: not with --view or --loop")
     if args.view is not None and not 1 <= args.view <= 65535:
         parser.error(f"--view {args.view}: not a port number (1-65535)")
     if not (math.isfinite(args.wait) and args.wait >= 0):
@@ -278,6 +289,8 @@ def run(argv: list[str] | None = None) -> int:
         if not topics or reader.message_count == 0:
             print(f"{PROG}: {args.bag}: no messages to play", flush=True)
             return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
+        if args.export_view is not None:
+            return export_view(reader, topics, args.bag, args.export_view)
         fitted, log_times = fitted_queues(tracks, reader.messages(topics))
         # only a pass that ends needs the fitted queues (they let the last acknowledgements come at once); a
         # looping replay keeps the recorded depths: with a queue exactly one pass deep its writers run full
@@ -354,6 +367,36 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
             server.stop()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def export_view(reader: BagReader, topics: list[str], bag: Path, out: Path) -> int:
+    """--export-view: the bag's messages through MissionView into an MCAP file, in simulation time, unthrottled
+    at the bag's rates (``publish_rate`` per simulated second is above every topic's), the scene whole every
+    :data:`EXPORT_SCENE_PERIOD` (a viewer that seeks shows each topic's last message), written by the SDK."""
+    import foxglove
+
+    from auv_bringup.viewer_view import MissionView, ViewerSettings
+
+    if out.resolve() == bag.resolve():
+        raise ReplayError(f"--export-view {out}: that is the bag itself")
+    context = foxglove.Context()
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        writer = foxglove.open_mcap(out, allow_overwrite=True, context=context)
+    except (OSError, RuntimeError) as exc:
+        raise ReplayError(f"--export-view {out}: cannot write it ({str(exc).removeprefix('FoxgloveError: ')})") \
+            from None
+    view = MissionView(ViewerSettings(publish_rate=1000.0), context, complete_scene_period=EXPORT_SCENE_PERIOD)
+    count = 0
+    for message in reader.messages(sorted(set(topics) | {interface.CLOCK})):
+        seconds = message.log_time_ns * 1e-9  # the view's clock is the bag's: a period is simulated time here
+        view.on_message(message.topic, message.data, seconds)
+        view.flush(seconds)
+        count += 1
+    view.flush(math.inf)
+    writer.close()
+    print(f"{PROG}: wrote the view of {count} messages from {bag} to {out}", flush=True)
+    return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
 
 
 def _serve_view(port: int):

@@ -98,8 +98,12 @@ class MissionView:
 
     def __init__(self, settings: ViewerSettings, context: foxglove.Context,
                  topics: Mapping[str, str] = RELAYED_TOPICS, broadcast_time: Callable[[int], None] | None = None,
-                 ) -> None:
+                 complete_scene_period: float | None = None) -> None:
+        """``complete_scene_period``: send every scene whole, at most once a period (a file's: a viewer that
+        seeks shows a topic's last message, which must hold the whole scene); None: in parts, each when it
+        changed (a live view's)."""
         self.settings, self.broadcast_time = settings, broadcast_time
+        self.complete_scene_period = complete_scene_period
         self.context = context  # held: the SDK drops a context's channels with the last reference to it
         self.interval = SLACK / settings.publish_rate
         self.topics = dict(topics)
@@ -176,8 +180,11 @@ class MissionView:
         if now - self.static_wall >= STATIC_PERIOD:
             self.static_wall = now
             self._send_static()
-        if (self.dirty or self.dirty_trail or self.deleted) and now - self.scene_wall >= self.interval:
+        period = self.interval if self.complete_scene_period is None else self.complete_scene_period
+        if (self.dirty or self.dirty_trail or self.deleted) and now - self.scene_wall >= period:
             self.scene_wall = now
+            if self.complete_scene_period is not None:
+                self.dirty, self.dirty_trail = {"path", "hull", "fan", "avoidance"}, set(self.trail.chunks())
             update = scene.scene_update(self._entities(), self.deleted, self.time_ns)
             self.dirty, self.dirty_trail, self.deleted = set(), set(), []
             self.scene.log(update, log_time=self.time_ns)
