@@ -259,19 +259,25 @@ def paced_run(tmp_path_factory):
     connects as soon as the view serves and reads it until the run ends."""
     tmp_path = tmp_path_factory.mktemp("paced")
     port, bag = free_port(), tmp_path / "paced.mcap"
-    command = launch_command(PAPER_SCENARIO, "mpc_smc", bag, "--realtime", "1",
-                             "--max-time", "8", "--view", str(port))
-    launcher = subprocess.Popen(command, env=_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, start_new_session=True)
+    command = launch_command(PAPER_SCENARIO, "mpc_smc", bag, "--realtime", "1", "--max-time", "8", "--view",
+                             str(port))
+    return (*_watched(command, port, 90.0), bag)
+
+
+def _watched(command: list[str], port: int, seconds: float) -> tuple[int, str, str, Capture]:
+    """Runs ``command``, which serves a view on ``port``, and reads the view until the server closes (at most
+    ``seconds``); (exit code, stdout, stderr, what the client received). The process group is killed if left."""
+    process = subprocess.Popen(command, env=_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, start_new_session=True)
     try:
         wait_until_serving(port, 60.0)
-        capture = collect(f"ws://127.0.0.1:{port}", 90.0)
-        out, err = launcher.communicate(timeout=60)
+        capture = collect(f"ws://127.0.0.1:{port}", seconds)
+        out, err = process.communicate(timeout=60)
     finally:
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, 9)
-            launcher.wait()
-    return launcher.returncode, out, err, capture, bag
+        if process.poll() is None:
+            os.killpg(process.pid, 9)
+            process.wait()
+    return process.returncode, out, err, capture
 
 
 def test_a_paced_run_with_view_is_served_completely_and_decodes_with_its_advertised_schemas(paced_run):
@@ -367,18 +373,9 @@ def test_clients_that_come_and_go_do_not_disturb_a_lockstep_run(lockstep_run):
 def test_a_replayed_bag_is_served_the_same_way(lockstep_run, tmp_path):
     bag = lockstep_run[5]
     port = free_port()
-    replay = subprocess.Popen([sys.executable, "-m", "auv_bringup.replay", str(bag), "--rate", "8", "--view",
-                               str(port)], env=_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, start_new_session=True)
-    try:
-        wait_until_serving(port, 30.0)
-        capture = collect(f"ws://127.0.0.1:{port}", 60.0)
-        out, err = replay.communicate(timeout=30)
-    finally:
-        if replay.poll() is None:
-            os.killpg(replay.pid, 9)
-            replay.wait()
-    assert replay.returncode == 0 and f"serving the view on ws://127.0.0.1:{port}" in out, err
+    code, out, err, capture = _watched([sys.executable, "-m", "auv_bringup.replay", str(bag), "--rate", "8",
+                                        "--view", str(port)], port, 60.0)
+    assert code == 0 and f"serving the view on ws://127.0.0.1:{port}" in out, err
     assert capture.topics() == VIEW_TOPICS and capture.closed
     decoded = _decoded(capture)
     assert _check_frames_and_pose(decoded, bag) >= 10
