@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import websockets
 from diagnostic_msgs.msg import DiagnosticStatus
-from foxglove.messages import FrameTransforms
+from foxglove.messages import FrameTransforms, SceneUpdate
 from foxglove_client import Capture, collect, connect_and_leave, decoder, free_port, wait_until_serving
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
@@ -30,13 +30,13 @@ from auv_bringup.direct import run_direct
 from auv_bringup.scenario import load_scenario
 from auv_bringup.viewer_layout import LAYOUT_NAME, layout_text
 from auv_bringup.viewer_scene import (
-    BODY_TO_SONAR,
     ENU_ROOT,
     ENU_TO_NED,
-    SONAR_FRAME,
     Trail,
+    body_transform,
     fan_entity,
     leg_transforms,
+    sonar_transform,
 )
 from auv_bringup.viewer_view import (
     FIN_LIMIT_TOPIC,
@@ -47,6 +47,7 @@ from auv_bringup.viewer_view import (
     ViewerSettings,
 )
 from auv_common import interface
+from auv_common.geometry import quaternion_from_pitch_yaw
 from auv_common.messages import diagnostics_message, odometry_message
 from auv_guidance.path import Leg, path_errors
 
@@ -66,11 +67,23 @@ def rotation(q) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def _sdk_decoder(cls):
+    schema = cls.get_schema()
+    return decoder({"encoding": "protobuf", "schemaName": schema.name,
+                    "schema": base64.b64encode(schema.data).decode()})
+
+
+def _tf(payload: bytes):
+    return _sdk_decoder(FrameTransforms)(payload)
+
+
+def sdk_scene(payload: bytes):
+    return _sdk_decoder(SceneUpdate)(payload)
+
+
 def sdk_decoded(message):
     """A foxglove-sdk message as protobuf decodes it from its own schema (the SDK's objects hide their fields)."""
-    schema = type(message).get_schema()
-    return decoder({"encoding": "protobuf", "schemaName": schema.name,
-                    "schema": base64.b64encode(schema.data).decode()})(message.encode())
+    return _sdk_decoder(type(message))(message.encode())
 
 
 # -- geometry, no process ---------------------------------------------------------------------------------------
@@ -81,8 +94,20 @@ def test_the_enu_root_shows_north_as_y_east_as_x_and_depth_as_down():
     np.testing.assert_allclose(r @ [1, 0, 0], [0, 1, 0], atol=1e-15)   # north is ENU's y
     np.testing.assert_allclose(r @ [0, 1, 0], [1, 0, 0], atol=1e-15)   # east is ENU's x
     np.testing.assert_allclose(r @ [0, 0, 1], [0, 0, -1], atol=1e-15)  # depth is down
-    assert (BODY_TO_SONAR.parent, BODY_TO_SONAR.child, BODY_TO_SONAR.rotation) == (
-        interface.BODY_FRAME, SONAR_FRAME, (0.0, 0.0, 0.0, 1.0))
+
+
+
+def test_the_sonar_frame_is_the_body_levelled_so_the_fan_is_drawn_horizontal_where_it_was_cast():
+    """The scan is cast in the horizontal plane at the heading (auv_sonar.sonar): sonar_frd's x is the heading
+    in the horizontal, its z straight down, at any pitch; at zero pitch it is the body frame."""
+    for pitch, yaw in ((0.0, 0.3), (0.25, -2.0), (-0.4, 1.2)):
+        body = body_transform((1.0, 2.0, 3.0), quaternion_from_pitch_yaw(pitch, yaw))
+        sonar = sonar_transform(body.rotation)
+        assert (sonar.parent, sonar.child, sonar.translation) == (interface.BODY_FRAME, interface.SONAR_FRAME,
+                                                                  (0.0, 0.0, 0.0))
+        world = rotation(body.rotation) @ rotation(sonar.rotation)
+        np.testing.assert_allclose(world @ [1, 0, 0], [math.cos(yaw), math.sin(yaw), 0.0], atol=1e-12)
+        np.testing.assert_allclose(world @ [0, 0, 1], [0.0, 0.0, 1.0], atol=1e-12)
 
 
 def test_a_leg_frame_takes_the_guidances_path_errors_back_to_the_position():
@@ -121,7 +146,7 @@ def test_the_fan_draws_a_ray_to_each_return_and_its_outline_at_the_maximum_range
     ranges = [math.inf, 10.0, -math.inf, 20.0, math.inf]
     fan = sdk_decoded(fan_entity(ranges, -math.pi / 2, math.pi / 4, 100.0, 1_500_000_000))
     outline, rays = fan.lines
-    assert fan.frame_id == SONAR_FRAME and (fan.timestamp.seconds, fan.timestamp.nanos) == (1, 500_000_000)
+    assert fan.frame_id == interface.SONAR_FRAME and (fan.timestamp.seconds, fan.timestamp.nanos) == (1, 500_000_000)
     assert len(outline.points) == len(ranges) + 2
     assert all(math.hypot(p.x, p.y) == pytest.approx(100.0) for p in outline.points[1:-1])
     ends = [(round(p.x, 9), round(p.y, 9)) for p in rays.points[1::2]]
@@ -153,17 +178,18 @@ def test_the_view_sends_a_channel_at_most_publish_rate_times_a_second_the_latest
     steps = [serialize_message(diagnostics_message(k, interface.GUIDANCE_STATUS, "", [("leg", 1)]))
              for k in range(50)]
     beats = [serialize_message(diagnostics_message(k, "heartbeat/sonar", "alive", ())) for k in range(50)]
-    warning = serialize_message(diagnostics_message(7, interface.GUIDANCE_STATUS, "qp failed", (),
-                                                    level=DiagnosticStatus.WARN))
+    warnings = [serialize_message(diagnostics_message(k, interface.SIMULATOR_STATUS, "rejected commands", (),
+                                                      level=DiagnosticStatus.WARN)) for k in range(50)]
 
     def feed(view: MissionView) -> None:
         for k, cdr in enumerate(odometry_cdr):  # 50 odometries within 0.049 s of wall time
             for topic, message in ((interface.ODOMETRY, cdr), (interface.DIAGNOSTICS, contact),
-                                   (interface.DIAGNOSTICS, steps[k]), (interface.DIAGNOSTICS, beats[k])):
-                view.on_message(topic, message, 100.0 + 0.001 * k)
-        view.on_message(interface.DIAGNOSTICS, warning, 100.049)
-        view.flush(100.05)   # too early: 0.1 s between two sends at 10 Hz
-        view.flush(100.1)    # the latest one goes
+                                   (interface.DIAGNOSTICS, steps[k]), (interface.DIAGNOSTICS, beats[k]),
+                                   (interface.DIAGNOSTICS, warnings[k] if k >= 10 else None)):
+                if message is not None:
+                    view.on_message(topic, message, 100.0 + 0.001 * k)
+        view.flush(100.05)   # too early: 0.09 s (SLACK of the period) between two sends at 10 Hz
+        view.flush(100.09)   # the latest one goes: jitter of a tenth of a period does not skip a frame
         view.flush(100.3)    # nothing new to send
 
     sent = _view_to_file(tmp_path, feed)
@@ -171,12 +197,12 @@ def test_the_view_sends_a_channel_at_most_publish_rate_times_a_second_the_latest
     assert [payload for _, payload in odometries] == [odometry_cdr[0], odometry_cdr[-1]]
     assert [t for t, _ in odometries] == [0, 49 * 20_000_000]           # logged at their stamps
     statuses = [payload for _, payload in sent[interface.DIAGNOSTICS]]
-    assert statuses.count(contact) == 50 and warning in statuses          # a contact, a warning: never dropped
+    assert statuses.count(contact) == 50                                  # every contact
     assert [m for m in statuses if m in steps] == [steps[0], steps[-1]]   # a node's status: the latest, per name
     assert [m for m in statuses if m in beats] == [beats[0], beats[-1]]
-    tf = decoder({"encoding": "protobuf", "schemaName": "foxglove.FrameTransforms", "schema": base64.b64encode(
-        FrameTransforms.get_schema().data).decode()})
-    bodies = [t for _, payload in sent[TF_TOPIC] for t in tf(payload).transforms
+    # a status that turns to a warning is sent when it turns (after its OK step), then throttled like any other
+    assert [m for m in statuses if m in warnings] == [warnings[10], warnings[-1]]
+    bodies = [t for _, payload in sent[TF_TOPIC] for t in _tf(payload).transforms
               if t.child_frame_id == interface.BODY_FRAME]
     assert [t.translation.x for t in bodies] == [0.0, pytest.approx(0.98)]  # a frame for each odometry sent
 
@@ -188,13 +214,50 @@ def test_a_malformed_or_non_finite_message_is_relayed_as_it_came_and_drawn_from_
 
     def feed(view: MissionView) -> None:
         views.append(view)
-        for k, cdr in enumerate((good, nan, good[:30], b"\x00\x01\x00\x00")):  # NaN, cut short, empty
+        # NaN, cut short, empty, another encapsulation (rclpy raises RMWError, not ValueError, on it)
+        for k, cdr in enumerate((good, nan, good[:30], b"\x00\x01\x00\x00", b"\x00\x07" + bytes(60))):
             view.on_message(interface.ODOMETRY, cdr, 100.0 + k)
+        view.on_message(interface.DIAGNOSTICS, b"\x00\x07" + bytes(60), 106.0)
 
     sent = _view_to_file(tmp_path, feed)
-    assert len(sent[interface.ODOMETRY]) == 4                   # the graph's messages, as they came
-    assert len(sent[TF_TOPIC]) == 1 and views[0].trail.points == [(1.0, 0.0, 0.0)]
-    assert views[0].rejected == {interface.ODOMETRY: 3}
+    assert len(sent[interface.ODOMETRY]) == 5 and len(sent[interface.DIAGNOSTICS]) == 1  # relayed as they came
+    bodies = [t for _, p in sent[TF_TOPIC] for t in _tf(p).transforms if t.child_frame_id == interface.BODY_FRAME]
+    assert len(bodies) == 1 and views[0].trail.points == [(1.0, 0.0, 0.0)]
+    assert views[0].rejected == {interface.ODOMETRY: 4}
+
+
+def test_time_going_back_starts_the_view_afresh_and_a_whole_scene_holds_every_chunk_of_the_trail(tmp_path):
+    """A looping replay or a viewer left running into the next mission: the old trail is deleted, the clients
+    told to clear (on_restart); in a file (complete scenes) every scene message holds the whole trail."""
+    restarts = []
+
+    def odometry(t_s: float, north: float) -> bytes:
+        return serialize_message(odometry_message([north] + [0.0] * 9, round(t_s * 1e9)))
+
+    def feed(view: MissionView) -> None:
+        view.on_restart = lambda: restarts.append(view.time_ns)
+        for k in range(600):  # 600 m at 1 m/s, a point per metre: three chunks of 250
+            view.on_message(interface.ODOMETRY, odometry(float(k), float(k)), float(k))
+            view.flush(float(k))
+        view.on_message(interface.ODOMETRY, odometry(0.0, 0.0), 600.0)  # the next pass, from the start
+        view.flush(600.0)
+
+    context = foxglove.Context()
+    path = tmp_path / "view.mcap"
+    writer = foxglove.open_mcap(path, context=context)
+    feed(MissionView(ViewerSettings(publish_rate=1000.0, trail_spacing=1.0), context, complete_scene_period=0.5))
+    writer.close()
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        scenes = [sdk_scene(m.data) for _, c, m in make_reader(stream).iter_messages(log_time_order=False)
+                  if c.topic == SCENE_TOPIC]  # in the order written: the new pass's are logged at its time, 0
+    assert restarts == [0]
+    whole = [{e.id for e in u.entities if e.id.startswith("trail/")} for u in scenes[:-1]]
+    assert whole[-1] == {"trail/0", "trail/1", "trail/2"} and all(ids for ids in whole[1:])
+    last = scenes[-1]
+    assert {d.id for d in last.deletions} == {"trail/0", "trail/1", "trail/2"}  # the old pass's trail goes
+    assert [len(e.lines[0].points) if e.lines else 0 for e in last.entities if e.id.startswith("trail/")] == [0]
 
 
 # -- through the graph ---------------------------------------------------------------------------------------------
@@ -230,12 +293,13 @@ def _check_frames_and_pose(decoded: dict, bag: Path) -> int:
     with BagReader(bag) as reader:
         path_cdr = next(reader.messages([interface.PATH])).data
     legs = len(_path_waypoints(path_cdr)) - 1
-    for frame in [SONAR_FRAME] + [f"leg_{k}" for k in range(1, legs + 1)]:
+    for frame in [interface.SONAR_FRAME] + [interface.leg_frame(k) for k in range(1, legs + 1)]:
         chain = [frame]
         while chain[-1] in parents and len(chain) < 10:
             chain.append(parents[chain[-1]])
         assert chain[-1] == ENU_ROOT, (frame, chain)
-    assert parents[SONAR_FRAME] == interface.BODY_FRAME and parents[interface.BODY_FRAME] == interface.WORLD_FRAME
+    assert parents[interface.SONAR_FRAME] == interface.BODY_FRAME
+    assert parents[interface.BODY_FRAME] == interface.WORLD_FRAME
     recorded = _bag_odometry(bag)
     for t in bodies:
         pose = recorded[t.timestamp.seconds * 1_000_000_000 + t.timestamp.nanos].pose.pose
@@ -326,11 +390,13 @@ def _bag_schemas(reader: BagReader) -> dict[str, tuple[str, str]]:
 
 @pytest.fixture(scope="module")
 def lockstep_run(tmp_path_factory):
-    """A short mission (test_runtimes') in lockstep with --view, while one client watches and another connects
-    and disconnects again and again; and the same mission in the direct runtime."""
+    """A short mission (test_runtimes') in lockstep with --view, in the composed runtime (every node in one
+    process, the viewer in its own), while one client watches and another connects and disconnects again and
+    again; and the same mission in the direct runtime."""
     tmp_path = tmp_path_factory.mktemp("lockstep")
     scenario, port, bag = mission_file(tmp_path), free_port(), tmp_path / "viewed.mcap"
-    launcher = subprocess.Popen(launch_command(scenario, "mpc_smc", bag, "--view", str(port)), env=_environment(),
+    launcher = subprocess.Popen(launch_command(scenario, "mpc_smc", bag, "--view", str(port), "--runtime", "composed"),
+                                env=_environment(),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     visits: list[dict] = []
     stop = threading.Event()
@@ -366,8 +432,12 @@ def test_clients_that_come_and_go_do_not_disturb_a_lockstep_run(lockstep_run):
     assert odometry(bag) == odometry(direct)  # the run is the one without any viewer, to the bit
     decoded = _decoded(capture)
     assert _check_frames_and_pose(decoded, bag) >= 20
-    # in lockstep the view drops frames to keep up, and keeps the last
+    # in lockstep the view drops frames to keep up
     assert 0 < len(decoded[interface.ODOMETRY]) < len(odometry(bag))
+    # the sphere beside the second leg is avoided: the shifted target line is drawn in that leg's frame
+    drawn = [e for _, update in decoded[SCENE_TOPIC] for e in update.entities if e.id == "avoidance" and e.lines]
+    assert drawn and {e.frame_id for e in drawn} == {interface.leg_frame(2)}
+    assert all(abs(e.lines[0].points[0].y) > 0.1 for e in drawn)
 
 
 def test_a_replayed_bag_is_served_the_same_way(lockstep_run, tmp_path):

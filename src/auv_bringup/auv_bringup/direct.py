@@ -183,7 +183,7 @@ class _Collector:
             self.state = (emit.t_ns, np.array(received[1], dtype=float))
         elif topic == i.PATH_ERROR:
             self.errors = np.array(payload[:5], dtype=float)
-            self.leg = int(payload[5].removeprefix("leg_"))
+            self.leg = i.leg_of_frame(payload[5])
         elif topic == i.AVOIDANCE:
             self.cross_offset = float(payload[0])
         elif topic == i.SETPOINT:

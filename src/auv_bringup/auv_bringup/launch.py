@@ -72,7 +72,7 @@ from auv_bringup.launch_processes import (
     stop_all,
 )
 from auv_bringup.scenario import ScenarioError
-from auv_bringup.viewer_view import view_url
+from auv_bringup.viewer_view import port_argument, view_url
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
 from auv_common.interface import NANOSECONDS
@@ -106,7 +106,7 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                              "the launcher writes to <bag>.d/NODE.yaml (repeatable)")
     parser.add_argument("--external-timeout", type=float, default=EXTERNAL_WAIT, metavar="S",
                         help=f"wall seconds to wait for an external node to join (default {EXTERNAL_WAIT:g})")
-    parser.add_argument("--view", type=_port, nargs="?", const=0, metavar="PORT",
+    parser.add_argument("--view", type=port_argument, nargs="?", const=0, metavar="PORT",
                         help="serve the running graph to Foxglove on PORT (default: the viewer's port in the params "
                              "file, 8765): the viewer node, docs/design.md §16 (not with --runtime direct)")
     parser.add_argument("--runtime", choices=RUNTIMES, default="processes",
@@ -114,16 +114,6 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                              "process on one executor, over DDS; direct: the nodes' ports in one Python loop without "
                              "DDS, the same bag (docs/design.md §10)")
     return parser.parse_args(argv)
-
-
-def _port(text: str) -> int:
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 1 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"{port} is not a port number (1-65535)")
-    return port
 
 
 def run(argv: list[str] | None = None) -> int:

@@ -122,8 +122,12 @@ def check_view_port(viewer: dict[str, Any]) -> None:
 
     host, port = viewer["host"], viewer["port"]
     try:
-        with socket.create_server((host, port)):
+        family = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0][0]
+        with socket.create_server((host, port), family=family):
             pass
+    except socket.gaierror as exc:
+        raise LaunchError(EXIT_USAGE, f"--view: cannot serve the view on {host}:{port}: {exc.strerror} "
+                                      f"(viewer.host)") from None
     except OSError as exc:
         reason = os.strerror(exc.errno) if exc.errno else str(exc)
         raise LaunchError(EXIT_USAGE, f"--view: cannot serve the view on {host}:{port}: {reason} "
@@ -211,14 +215,11 @@ RECORDER_STOP_TIMEOUT = 15.0  # s (wall): more than the recorder's own drain lim
 def stop_all(processes: dict[str, NodeProcess]) -> None:
     """The loop first (simulator), then the other nodes, the recorder last so that it drains and closes.
     An external node is the user's: it is left running."""
-    order = [name for name in ("simulator", "sonar", "guidance", "controller") if name in processes]
-    for name in order:
+    order = [name for name in ("simulator", "sonar", "guidance", "controller", VIEWER[0]) if name in processes]
+    for name in order:  # the viewer (--view) with the loop: it is no part of it, and nothing waits for it
         processes[name].interrupt()
     for name in order:
         processes[name].stop(timeout=5.0)
-    if VIEWER[0] in processes:  # not in the loop: stopped with it, before the recorder drains
-        processes[VIEWER[0]].interrupt()
-        processes[VIEWER[0]].stop(timeout=5.0)
     if "recorder" in processes:
         time.sleep(0.2)
         processes["recorder"].stop(timeout=RECORDER_STOP_TIMEOUT)

@@ -65,6 +65,7 @@ from auv_bringup.bag_errors import BagError
 from auv_bringup.bag_qos import qos_from_yaml
 from auv_bringup.bag_reader import BagMessage, BagReader
 from auv_bringup.message_types import message_class
+from auv_bringup.viewer_view import port_argument
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
 
@@ -75,7 +76,6 @@ CLOCK_RATE = 100.0    # Hz (wall): /clock ticks between messages
 DEFAULT_DEPTH = 100   # queue of a publisher whose recorded history is unknown (as the project's LOCKSTEP)
 PROG = "auv-replay"
 EXPORT_SCENE_PERIOD = 0.5  # s (simulated): --export-view writes the whole scene at most this often
-VIEW_PORT = 8765      # --view's default: Foxglove's, and the viewer node's (viewer_view.ViewerSettings.port)
 
 
 class ReplayError(Exception):
@@ -232,9 +232,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--topics", nargs="+", metavar="T", help="play only these topics (default: all)")
     parser.add_argument("--loop", action="store_true", help="play again from the start until Ctrl-C")
     parser.add_argument("--no-clock", action="store_true", help="publish no /clock")
-    parser.add_argument("--view", type=int, nargs="?", const=VIEW_PORT, metavar="PORT",
-                        help=f"also serve the replay to Foxglove on PORT (default {VIEW_PORT}), as the live view does "
-                             "(docs/design.md §16)")
+    parser.add_argument("--view", type=port_argument, nargs="?", const=0, metavar="PORT",
+                        help="also serve the replay to Foxglove on PORT (default: the viewer's, 8765), as the live "
+                             "view does (docs/design.md §16)")
     parser.add_argument("--export-view", type=Path, metavar="OUT.mcap",
                         help="play nothing: write the view of the bag (its topics, the frame tree, the scene) into "
                              "OUT.mcap, which Foxglove opens with docs/foxglove/auv-pathfollow.json, 3-D panel and all")
@@ -245,8 +245,6 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
         parser.error(f"--rate {args.rate:g}: must be a positive number")
     if args.export_view is not None and (args.view is not None or args.loop):
         parser.error("--export-view plays nothing: not with --view or --loop")
-    if args.view is not None and not 1 <= args.view <= 65535:
-        parser.error(f"--view {args.view}: not a port number (1-65535)")
     if not (math.isfinite(args.wait) and args.wait >= 0):
         parser.error(f"--wait {args.wait:g}: must be a non-negative number of seconds")
     return args
@@ -388,28 +386,32 @@ def export_view(reader: BagReader, topics: list[str], bag: Path, out: Path) -> i
             from None
     view = MissionView(ViewerSettings(publish_rate=1000.0), context, complete_scene_period=EXPORT_SCENE_PERIOD)
     count = 0
-    for message in reader.messages(sorted(set(topics) | {interface.CLOCK})):
-        seconds = message.log_time_ns * 1e-9  # the view's clock is the bag's: a period is simulated time here
-        view.on_message(message.topic, message.data, seconds)
-        view.flush(seconds)
-        count += 1
-    view.flush(math.inf)
-    writer.close()
+    try:
+        for message in reader.messages(sorted(set(topics) | {interface.CLOCK})):
+            _check_signals()  # Ctrl-C: the file is finished with what was written (130)
+            seconds = message.log_time_ns * 1e-9  # the view's clock is the bag's: a period is simulated time
+            view.on_message(message.topic, message.data, seconds)
+            view.flush(seconds)
+            count += 1
+        view.flush(math.inf)
+    finally:
+        writer.close()
     print(f"{PROG}: wrote the view of {count} messages from {bag} to {out}", flush=True)
     return EXIT_BAD_INPUT if reader.truncated else EXIT_OK
 
 
 def _serve_view(port: int):
-    """(the MissionView, its server) for --view; ReplayError (one line) if the port cannot be listened on."""
-    from auv_bringup.viewer_view import MissionView, ViewerSettings, serve, view_url
+    """(the MissionView, its server) for --view (port 0: the viewer's default); ReplayError (one line) if the
+    port cannot be listened on."""
+    from auv_bringup.viewer_view import ViewerSettings, live_view, view_url
 
-    settings = ViewerSettings(port=port)
+    settings = ViewerSettings(port=port) if port else ViewerSettings()
     try:
-        context, server = serve(settings, PROG)
+        view, server = live_view(settings, PROG)
     except ConnectionError as exc:
         raise ReplayError(f"--view: {exc}") from None
     print(f"{PROG}: serving the view on {view_url(settings.host, server.port)}", flush=True)
-    return MissionView(settings, context, broadcast_time=server.broadcast_time), server
+    return view, server
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -71,7 +71,7 @@ def launch_parameters(bag: Path, node: str) -> dict[str, Any]:
         return {}
 
 
-def _real(values: Mapping[str, Any], key: str) -> float | None:
+def real_value(values: Mapping[str, Any], key: str) -> float | None:
     """The finite number under ``key`` (a recorded string or a params file's number); None if there is none."""
     value = values.get(key)
     if isinstance(value, str):
@@ -82,7 +82,7 @@ def _real(values: Mapping[str, Any], key: str) -> float | None:
 
 
 def _reals(values: Mapping[str, Any], *keys: str) -> tuple[float, ...] | None:
-    found = tuple(_real(values, key) for key in keys)
+    found = tuple(real_value(values, key) for key in keys)
     return None if None in found else found
 
 
@@ -114,9 +114,9 @@ def run_settings(bag: Path, recorded: StatusValues) -> dict[str, Any]:
     controller, simulator, guidance = (recorded.values[name] for name in STATUSES)
     params = {node: launch_parameters(bag, node) for node in ("controller", "simulator", "guidance")}
     assumed = []  # (what, the default assumed)
-    fin_limit = _real(controller, "fin_limit")
+    fin_limit = real_value(controller, "fin_limit")
     if fin_limit is None:
-        fin_limit = _real(params["controller"], "vehicle.fin_limit")
+        fin_limit = real_value(params["controller"], "vehicle.fin_limit")
     if fin_limit is None:
         fin_limit = Remus100().fin_limit
         assumed.append(("fin limit", fin_limit_text(fin_limit)))
@@ -130,9 +130,9 @@ def run_settings(bag: Path, recorded: StatusValues) -> dict[str, Any]:
         rate_bounds = DEFAULT_RATE_BOUNDS
         assumed.append(("MPC rate bounds", f"±{rate_bounds[0]:g} rad/s on q_d and ±{rate_bounds[1]:g} rad/s on "
                                            "r_d"))
-    safe_distance = _real(guidance, "safe_distance")
+    safe_distance = real_value(guidance, "safe_distance")
     if safe_distance is None:
-        safe_distance = _real(params["guidance"], "avoidance.safe_distance")
+        safe_distance = real_value(params["guidance"], "avoidance.safe_distance")
     digests = {node: values["vehicle_digest"] for node, values in (("controller", controller),
                                                                     ("simulator", simulator))
                if values.get("vehicle_digest")}

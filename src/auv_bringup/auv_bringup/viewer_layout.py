@@ -24,8 +24,9 @@ from auv_bringup.viewer_view import FIN_LIMIT_TOPIC, SCENE_TOPIC
 from auv_common import interface
 
 LAYOUT_NAME = "auv-pathfollow.json"
-# the JointState layouts of docs/design.md §10 (auv_common.interface): index of each joint in position[]
-STERN_PLANE, RUDDER = 1, 2
+# where each fin's angle is in /auv/actuators' position[] (the JointState layout of docs/design.md §10)
+STERN_PLANE = interface.ACTUATOR_JOINTS.index(interface.STERN_PLANE)
+RUDDER = interface.ACTUATOR_JOINTS.index(interface.RUDDER)
 
 
 def _series(value: str, label: str, color: str, dashed: bool = False) -> fl.PlotSeries:

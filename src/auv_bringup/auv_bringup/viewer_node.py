@@ -29,13 +29,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from auv_bringup.message_types import message_class
-from auv_bringup.viewer_view import EVERY_ONE, LATCHED, RELAYED_TOPICS, MissionView, ViewerSettings, serve, view_url
+from auv_bringup.viewer_view import EVERY_ONE, LATCHED, RELAYED_TOPICS, ViewerSettings, live_view, view_url
 from auv_common import interface
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 
 PARAMETER_GROUPS = ((ViewerSettings, ""),)
-KEEP = 200  # samples kept between two takes of a topic whose every message is handed on (UNTHROTTLED)
+KEEP = 200  # samples kept between two takes of a topic whose every message is handed on (EVERY_ONE)
 # the loop's topics: the latest only; a sample not taken is a frame dropped
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                     durability=DurabilityPolicy.VOLATILE)
@@ -66,10 +66,9 @@ class ViewerNode(Node):
         super().__init__("viewer")
         (self.settings,) = declare_dataclasses(self, *PARAMETER_GROUPS)
         try:
-            context, self.server = serve(self.settings, "auv-pathfollow")
+            self.view, self.server = live_view(self.settings, "auv-pathfollow")
         except ConnectionError as exc:
             raise ConfigurationError(f"parameter 'port': {exc}") from None
-        self.view = MissionView(self.settings, context, broadcast_time=self.server.broadcast_time)
         self.taps = Node("viewer_taps", context=self.context, start_parameter_services=False)
         topics = {interface.CLOCK: interface.RECORDED_TOPICS[interface.CLOCK], **RELAYED_TOPICS}
         self.readers = [(topic, self.taps.create_subscription(message_class(type_name), topic, _untaken,

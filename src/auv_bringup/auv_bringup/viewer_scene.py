@@ -3,7 +3,8 @@
 ROS-free: the geometry is the project's frames (§1) -- ``world_ned`` (NED), ``base_link_frd`` (FRD),
 ``sonar_frd`` (as the body), ``leg_<k>`` (the path frame {F} of leg k, origin p_k) -- put under one ENU
 root, ``world``, for viewers that assume ENU (Foxglove, RViz). The messages are Foxglove's own schemas
-(``foxglove.FrameTransforms``, ``foxglove.SceneUpdate``); there is no tf2_msgs wheel here.
+(``foxglove.FrameTransforms``, ``foxglove.SceneUpdate``); there is no tf2_msgs wheel here. The sonar's fan
+is horizontal (§5): ``sonar_frd`` is the body frame levelled, its pitch taken out.
 """
 
 from __future__ import annotations
@@ -32,11 +33,11 @@ from foxglove.messages import (
 )
 
 from auv_common import interface
-from auv_common.geometry import quaternion_from_pitch_yaw
+from auv_common.geometry import pitch_yaw_from_quaternion, quaternion_from_pitch_yaw
+from auv_guidance.path import Leg
 from auv_model.hull import HullSettings
 
 ENU_ROOT = "world"            # the viewers' ENU root frame
-SONAR_FRAME = "sonar_frd"     # the sonar's frame: the body's axes and origin (docs/design.md §1)
 HALF_SQRT2 = math.sqrt(0.5)
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
@@ -62,7 +63,6 @@ class Transform:
 # world (ENU) -> world_ned: x_enu = y_ned, y_enu = x_ned, z_enu = −z_ned, i.e. a half turn about the axis
 # (1, 1, 0)/√2 (roll π then yaw π/2, docs/design.md §10 "Viewers in ENU")
 ENU_TO_NED = Transform(ENU_ROOT, interface.WORLD_FRAME, rotation=(HALF_SQRT2, HALF_SQRT2, 0.0, 0.0))
-BODY_TO_SONAR = Transform(interface.BODY_FRAME, SONAR_FRAME)
 
 
 def body_transform(position: Sequence[float], orientation: Sequence[float]) -> Transform:
@@ -71,14 +71,19 @@ def body_transform(position: Sequence[float], orientation: Sequence[float]) -> T
                      tuple(map(float, orientation)))
 
 
+def sonar_transform(body_rotation: Sequence[float]) -> Transform:
+    """base_link_frd -> sonar_frd: the body levelled, R_y(−θ) (the scan is cast in the horizontal plane
+    through the vehicle, docs/design.md §5), so that the fan and its returns are drawn where they were cast."""
+    pitch, _ = pitch_yaw_from_quaternion(*body_rotation)
+    return Transform(interface.BODY_FRAME, interface.SONAR_FRAME, rotation=quaternion_from_pitch_yaw(-pitch, 0.0))
+
+
 def leg_transform(index: int, start: Sequence[float], end: Sequence[float]) -> Transform:
     """world_ned -> leg_<index>: origin p_k, x along the leg, y to its right, z down (docs/design.md §3):
-    the rotation R_IFᵀ = R_z(ψ_F) R_y(θ_F) with ψ_F = atan2(Δη, Δξ), θ_F = atan2(−Δζ, √(Δξ² + Δη²))."""
-    dn, de, dd = (float(b) - float(a) for a, b in zip(start, end, strict=True))
-    path_yaw = math.atan2(de, dn)
-    path_pitch = math.atan2(-dd, math.hypot(dn, de))
-    return Transform(interface.WORLD_FRAME, f"leg_{index}", tuple(map(float, start)),
-                     quaternion_from_pitch_yaw(path_pitch, path_yaw))
+    the rotation R_IFᵀ = R_z(ψ_F) R_y(θ_F) of the guidance's own leg (auv_guidance.path.Leg, eq. (5))."""
+    leg = Leg.between(index, start, end)
+    return Transform(interface.WORLD_FRAME, interface.leg_frame(index), tuple(map(float, start)),
+                     quaternion_from_pitch_yaw(leg.path_pitch, leg.path_yaw))
 
 
 def leg_transforms(waypoints: Sequence[Sequence[float]]) -> list[Transform]:
@@ -133,9 +138,10 @@ class Trail:
             if self.points else range(0)
 
     def chunk(self, n: int) -> list[tuple[float, float, float]]:
-        """Chunk n's points, and the next chunk's first one (the line goes on without a gap)."""
+        """Chunk n's points, and the next chunk's first one (the line goes on without a gap); none for a
+        chunk dropped or not begun."""
         start = n * self.CHUNK - self.first
-        return self.points[max(start, 0):start + self.CHUNK + 1]
+        return self.points[start:start + self.CHUNK + 1] if 0 <= start < len(self.points) else []
 
 
 def _point(p: Sequence[float]) -> Point3:
@@ -196,7 +202,7 @@ def hull_entity(hull: HullSettings, t_ns: int) -> SceneEntity:
 def fan_entity(ranges: Sequence[float], angle_min: float, angle_increment: float, range_max: float,
                t_ns: int) -> SceneEntity:
     """The sonar's fan in sonar_frd: its outline at the maximum range, faint, and a red ray to each return
-    (a beam at +inf saw nothing; one at −inf saw something closer than its minimum range, drawn to the origin)."""
+    (a beam at +inf saw nothing; one at −inf, something closer than its minimum range: no ray either)."""
     angles = [angle_min + k * angle_increment for k in range(len(ranges))]
     outline = [(0.0, 0.0, 0.0)] + [(range_max * math.cos(a), range_max * math.sin(a), 0.0) for a in angles] \
         + [(0.0, 0.0, 0.0)]
@@ -207,7 +213,7 @@ def fan_entity(ranges: Sequence[float], angle_min: float, angle_increment: float
     lines = [_line(outline, FAN_COLOR, 1.0)]
     if rays:
         lines.append(_line(rays, RETURN_COLOR, 2.0, LinePrimitiveLineType.LineList))
-    return SceneEntity(timestamp=timestamp(t_ns), frame_id=SONAR_FRAME, id="sonar_fan", lines=lines)
+    return SceneEntity(timestamp=timestamp(t_ns), frame_id=interface.SONAR_FRAME, id="sonar_fan", lines=lines)
 
 
 def avoidance_entity(leg: int, leg_length: float, along_track: float, cross_offset: float, vertical_offset: float,
@@ -220,7 +226,7 @@ def avoidance_entity(leg: int, leg_length: float, along_track: float, cross_offs
         lines = [_line([(0.0, cross_offset, vertical_offset), (leg_length, cross_offset, vertical_offset)],
                        OFFSET_COLOR, 2.0),
                  _line([(x, 0.0, 0.0), (x, cross_offset, vertical_offset)], OFFSET_COLOR, 4.0)]
-    return SceneEntity(timestamp=timestamp(t_ns), frame_id=f"leg_{leg}", id="avoidance", lines=lines)
+    return SceneEntity(timestamp=timestamp(t_ns), frame_id=interface.leg_frame(leg), id="avoidance", lines=lines)
 
 
 def scene_update(entities: Sequence[SceneEntity], deleted: Sequence[str] = (), t_ns: int = 0) -> SceneUpdate:

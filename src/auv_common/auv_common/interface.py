@@ -59,6 +59,18 @@ RECORDED_TOPICS = {
 WORLD_FRAME = "world_ned"
 BODY_FRAME = "base_link_frd"
 SONAR_FRAME = "sonar_frd"
+LEG_FRAME_PREFIX = "leg_"  # the path frame {F} of leg k is "leg_<k>" (k 1-based; docs/design.md §1)
+
+
+def leg_frame(leg: int) -> str:
+    """The frame id of leg ``leg``'s path frame."""
+    return f"{LEG_FRAME_PREFIX}{leg}"
+
+
+def leg_of_frame(frame_id: str) -> int | None:
+    """The leg whose path frame ``frame_id`` is; None if it is not a leg's."""
+    number = frame_id.removeprefix(LEG_FRAME_PREFIX)
+    return int(number) if frame_id.startswith(LEG_FRAME_PREFIX) and number.isdigit() else None
 
 # /auv/actuators joint names and where each value lives in the JointState
 PROPELLER = "propeller"      # velocity: n_p, rad/s

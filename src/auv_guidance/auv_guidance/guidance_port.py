@@ -165,7 +165,7 @@ class GuidancePort:
         if out.complete:
             return [Log("info", f"{interface.MISSION_COMPLETE} at t = {t_ns / NANOSECONDS:.2f} s"),
                     self.diagnostics(out, t_ns)]
-        frame = f"leg_{out.leg}"
+        frame = interface.leg_frame(out.leg)
         e = out.errors
         actions: list[Action] = [
             Emit(interface.SETPOINT, t_ns, (out.surge_speed, out.pitch_rate, out.yaw_rate, out.pitch_rate_rate,
