@@ -368,6 +368,11 @@ def live_view(settings: ViewerSettings, name: str) -> tuple[MissionView, object]
 
 
 def view_url(host: str, port: int) -> str:
+    """Where a client connects: on every interface (0.0.0.0, ::), by this machine's name."""
+    if host in ("0.0.0.0", "::"):
+        import socket
+
+        host = socket.gethostname()
     return f"ws://[{host}]:{port}" if ":" in host else f"ws://{host}:{port}"
 
 
