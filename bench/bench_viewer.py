@@ -66,7 +66,7 @@ def main() -> None:
     pairs = int(os.environ.get("BENCH_PAIRS", "5"))
     max_time = os.environ.get("BENCH_MAX_TIME", "120")
     print(f"bench_viewer {datetime.date.today()}: paper mission, mpc_smc, lockstep, {max_time} s simulated, "
-          f"{pairs} pairs side by side")
+          f"{pairs} rounds side by side")
     without, unwatched, watched = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(pairs):

@@ -52,8 +52,8 @@ class Endpoints:
 
 # the launcher's own monitor (auv_bringup.launch_monitor.Monitor): progress, completion, heartbeats
 MONITOR = Endpoints(subscribes=frozenset({i.CLOCK, i.DIAGNOSTICS}))
-# the viewer (auv_bringup.viewer_node): every recorded topic, and its heartbeat
-VIEWER_ENDPOINTS = Endpoints(frozenset({i.DIAGNOSTICS}), frozenset(i.RECORDED_TOPICS))
+# the viewer (auv_bringup.viewer_node): every recorded topic but /clock, and its heartbeat
+VIEWER_ENDPOINTS = Endpoints(frozenset({i.DIAGNOSTICS}), frozenset(i.RECORDED_TOPICS) - {i.CLOCK})
 
 
 def _pid(params: Mapping[str, Mapping]) -> bool:

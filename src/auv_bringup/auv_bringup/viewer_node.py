@@ -2,7 +2,7 @@
 
     ros2 run auv_bringup viewer --ros-args -p port:=8765      (or: auv-launch ... --view [PORT])
 
-It subscribes, ``raw=True``, to every topic the recorder records and hands the messages to
+It subscribes, ``raw=True``, to every topic the recorder records but /clock and hands the messages to
 :class:`~auv_bringup.viewer_view.MissionView`, which relays them and draws the frame tree and the scene, on a
 foxglove-sdk server (``foxglove.sdk.v1``). It is no part of the loop: nobody waits for it, it waits for
 nobody, and it reads the loop's topics best effort, so that it never asks a writer to send a sample again;
@@ -30,7 +30,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from auv_bringup.message_types import message_class
 from auv_bringup.viewer_view import EVERY_ONE, LATCHED, RELAYED_TOPICS, ViewerSettings, live_view, view_url
-from auv_common import interface
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 
@@ -70,10 +69,11 @@ class ViewerNode(Node):
         except ConnectionError as exc:
             raise ConfigurationError(f"parameter 'port': {exc}") from None
         self.taps = Node("viewer_taps", context=self.context, start_parameter_services=False)
-        topics = {interface.CLOCK: interface.RECORDED_TOPICS[interface.CLOCK], **RELAYED_TOPICS}
+        # not /clock: the odometry's stamps are the view's time, and a reader costs the middleware a delivery
+        # of every sample, taken or not (in lockstep, thousands a second)
         self.readers = [(topic, self.taps.create_subscription(message_class(type_name), topic, _untaken,
                                                               subscription_qos(topic), raw=True))
-                        for topic, type_name in topics.items()]
+                        for topic, type_name in RELAYED_TOPICS.items()]
         self.started_wall = time.monotonic()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / self.settings.publish_rate, self.poll, clock=wall)
