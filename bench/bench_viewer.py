@@ -3,10 +3,10 @@
 The paper mission, MPC+SMC, cut to BENCH_MAX_TIME simulated seconds (default 120), through auv-launch in
 lockstep, in turn without the view, with ``--view`` and nobody watching, and with ``--view`` and a Foxglove
 client subscribed to every channel (test/foxglove_client.py, the protocol tests' client, in this process: on
-the same two cores, as a browser on the same machine would be), BENCH_PAIRS rounds (default 5), side by side,
-so that the shared machine's load falls on all alike. Prints each run's loop real-time factor (the launcher's summary:
-simulated time over the wall time of the loop, start-up excluded), the medians and their ratio, and what the
-client received.
+the same two cores, as a browser on the same machine would be), BENCH_ROUNDS rounds (default 6), side by side,
+each round in another order, so that the shared machine's load falls on all alike. Prints each run's loop
+real-time factor (the launcher's summary: simulated time over the wall time of the loop, start-up excluded),
+the medians and their ratios, and what the client received.
 
     python bench/bench_viewer.py
 """
@@ -63,16 +63,21 @@ def run(bag: Path, max_time: str, view: bool, client: bool = True) -> tuple[floa
 
 
 def main() -> None:
-    pairs = int(os.environ.get("BENCH_PAIRS", "5"))
+    rounds = int(os.environ.get("BENCH_ROUNDS", "6"))
     max_time = os.environ.get("BENCH_MAX_TIME", "120")
     print(f"bench_viewer {datetime.date.today()}: paper mission, mpc_smc, lockstep, {max_time} s simulated, "
-          f"{pairs} rounds side by side")
+          f"{rounds} rounds side by side")
     without, unwatched, watched = [], [], []
+    variants = [("plain", False, False), ("alone", True, False), ("view", True, True)]
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(pairs):
-            plain, _, _ = run(Path(tmp) / f"plain-{k}.mcap", max_time, view=False)
-            alone, _, alone_account = run(Path(tmp) / f"alone-{k}.mcap", max_time, view=True, client=False)
-            viewed, messages, account = run(Path(tmp) / f"view-{k}.mcap", max_time, view=True)
+        for k in range(rounds):
+            results = {}
+            # each round in another order: the shared machine's load drifts, and a fixed order would put the
+            # drift on one variant
+            for name, view, client in variants[k % 3:] + variants[:k % 3]:
+                results[name] = run(Path(tmp) / f"{name}-{k}.mcap", max_time, view=view, client=client)
+            (plain, _, _), (alone, _, alone_account), (viewed, messages, account) = (
+                results["plain"], results["alone"], results["view"])
             without.append(plain)
             unwatched.append(alone)
             watched.append(viewed)
