@@ -4,10 +4,11 @@
 
 It subscribes, ``raw=True``, to every topic the recorder records but /clock and hands the messages to
 :class:`~auv_bringup.viewer_view.MissionView`, which relays them and draws the frame tree and the scene, on a
-foxglove-sdk server (``foxglove.sdk.v1``). It is no part of the loop: nobody waits for it, it waits for
-nobody, and it reads the loop's topics best effort, so that it never asks a writer to send a sample again;
-the path and the obstacles it reads as they are published, reliable and transient local, to have them
-whenever it joins. A port already in use is one line and exit 2.
+foxglove-sdk server (``foxglove.sdk.v1``). It is no part of the loop: once time has started nobody waits
+for it (the launcher waits for it to be wired before the start), it waits for nobody, and it reads the
+loop's topics best effort, so that it never asks a writer to send a sample again; the path and the
+obstacles it reads as they are published, reliable and transient local, to have them whenever it joins. A
+port already in use is one line and exit 2.
 
 It does not take a callback per message: in lockstep the graph runs many times faster than real time, and
 a Python callback for each of its thousands of messages a second would take CPU from the loop's processes
@@ -15,8 +16,7 @@ on a small machine. The subscriptions belong to a second node, ``viewer_taps``, 
 wall-clock timer of the ``viewer`` node takes what they hold ``publish_rate`` times a second. A loop topic's
 reader keeps only its latest sample (depth 1: the middleware drops the rest, before Python sees them); a
 status, a contact, the path and the obstacles are kept, up to :data:`KEEP`, and all handed on (the view
-throttles the statuses by name). At the end it
-logs what it served and the CPU time it took.
+throttles the statuses by name). At the end it logs what it served and the CPU time it took.
 """
 
 from __future__ import annotations
