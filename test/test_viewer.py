@@ -443,7 +443,7 @@ def test_clients_that_come_and_go_do_not_disturb_a_lockstep_run(lockstep_run):
 def test_a_replayed_bag_is_served_the_same_way(lockstep_run, tmp_path):
     bag = lockstep_run[5]
     port = free_port()
-    code, out, err, capture = _watched([sys.executable, "-m", "auv_bringup.replay", str(bag), "--rate", "8",
+    code, out, err, capture = _watched([sys.executable, "-m", "auv_bringup.replay", str(bag), "--rate", "16",
                                         "--view", str(port)], port, 60.0)
     assert code == 0 and f"serving the view on ws://127.0.0.1:{port}" in out, err
     assert capture.topics() == VIEW_TOPICS and capture.closed
