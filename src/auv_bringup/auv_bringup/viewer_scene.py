@@ -92,14 +92,15 @@ def leg_transforms(waypoints: Sequence[Sequence[float]]) -> list[Transform]:
 
 
 def timestamp(t_ns: int) -> Timestamp:
-    return Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
+    sec, nsec = divmod(t_ns, interface.NANOSECONDS)
+    return Timestamp(sec=sec, nsec=nsec)
 
 
 def frame_transforms(transforms: Sequence[Transform], t_ns: int) -> FrameTransforms:
     stamp = timestamp(t_ns)
     return FrameTransforms(transforms=[
         FrameTransform(timestamp=stamp, parent_frame_id=t.parent, child_frame_id=t.child,
-                       translation=Vector3(x=t.translation[0], y=t.translation[1], z=t.translation[2]),
+                       translation=_vector(t.translation),
                        rotation=Quaternion(x=t.rotation[0], y=t.rotation[1], z=t.rotation[2], w=t.rotation[3]))
         for t in transforms])
 
@@ -185,9 +186,7 @@ def trail_entities(trail: Trail, chunks: Iterable[int], t_ns: int) -> list[Scene
 def hull_entity(hull: HullSettings, t_ns: int) -> SceneEntity:
     """The hull as the contact check sees it (a capsule, docs/design.md §2), frame-locked to base_link_frd:
     a cylinder along body x between the hemispheres' centres, and the two hemispheres."""
-    radius = hull.radius
-    bow = hull.nose_ahead_of_origin - radius
-    stern = hull.nose_ahead_of_origin - hull.length + radius
+    bow, stern = hull.end_centres
     along_x = Quaternion(x=0.0, y=HALF_SQRT2, z=0.0, w=HALF_SQRT2)  # the cylinder's axis (its z) onto body x
     body = CylinderPrimitive(pose=Pose(position=Vector3(x=0.5 * (bow + stern), y=0.0, z=0.0), orientation=along_x),
                              size=Vector3(x=hull.diameter, y=hull.diameter, z=bow - stern), bottom_scale=1.0,

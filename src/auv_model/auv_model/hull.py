@@ -51,11 +51,15 @@ class HullSettings:
     def radius(self) -> float:
         return 0.5 * self.diameter
 
+    @property
+    def end_centres(self) -> tuple[float, float]:
+        """Body x (m, forward positive) of the bow's and the stern's hemisphere centres."""
+        return self.nose_ahead_of_origin - self.radius, self.nose_ahead_of_origin - self.length + self.radius
+
     def axis_offsets(self) -> np.ndarray:
         """Positions along body x (m, forward positive) of the sampled axis, from the bow's to the stern's
         hemisphere centre."""
-        bow = self.nose_ahead_of_origin - self.radius
-        stern = self.nose_ahead_of_origin - self.length + self.radius
+        bow, stern = self.end_centres
         count = max(2, math.ceil((bow - stern) / AXIS_SAMPLE_SPACING) + 1)
         return np.linspace(bow, stern, count)
 
