@@ -38,14 +38,8 @@ from auv_bringup.viewer_scene import (
     leg_transforms,
     sonar_transform,
 )
-from auv_bringup.viewer_view import (
-    FIN_LIMIT_TOPIC,
-    RELAYED_TOPICS,
-    SCENE_TOPIC,
-    TF_TOPIC,
-    MissionView,
-    ViewerSettings,
-)
+from auv_bringup.viewer_settings import FIN_LIMIT_TOPIC, RELAYED_TOPICS, SCENE_TOPIC, TF_TOPIC, ViewerSettings
+from auv_bringup.viewer_view import MissionView
 from auv_common import interface
 from auv_common.geometry import quaternion_from_pitch_yaw
 from auv_common.messages import diagnostics_message, odometry_message

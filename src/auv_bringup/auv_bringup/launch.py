@@ -72,7 +72,7 @@ from auv_bringup.launch_processes import (
     stop_all,
 )
 from auv_bringup.scenario import ScenarioError
-from auv_bringup.viewer_view import port_argument, view_url
+from auv_bringup.viewer_settings import port_argument, view_url
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
 from auv_common.interface import NANOSECONDS

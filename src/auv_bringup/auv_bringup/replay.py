@@ -65,7 +65,7 @@ from auv_bringup.bag_errors import BagError
 from auv_bringup.bag_qos import qos_from_yaml
 from auv_bringup.bag_reader import BagMessage, BagReader
 from auv_bringup.message_types import message_class
-from auv_bringup.viewer_view import port_argument
+from auv_bringup.viewer_settings import port_argument
 from auv_common import interface
 from auv_common.ament import ensure_own_prefix
 
@@ -373,7 +373,8 @@ def export_view(reader: BagReader, topics: list[str], bag: Path, out: Path) -> i
     :data:`EXPORT_SCENE_PERIOD` (a viewer that seeks shows each topic's last message), written by the SDK."""
     import foxglove
 
-    from auv_bringup.viewer_view import MissionView, ViewerSettings
+    from auv_bringup.viewer_settings import ViewerSettings
+    from auv_bringup.viewer_view import MissionView
 
     if out.resolve() == bag.resolve():
         raise ReplayError(f"--export-view {out}: that is the bag itself")
@@ -403,7 +404,8 @@ def export_view(reader: BagReader, topics: list[str], bag: Path, out: Path) -> i
 def _serve_view(port: int):
     """(the MissionView, its server) for --view (port 0: the viewer's default); ReplayError (one line) if the
     port cannot be listened on."""
-    from auv_bringup.viewer_view import ViewerSettings, live_view, view_url
+    from auv_bringup.viewer_settings import ViewerSettings, view_url
+    from auv_bringup.viewer_view import live_view
 
     settings = ViewerSettings(port=port) if port else ViewerSettings()
     try:

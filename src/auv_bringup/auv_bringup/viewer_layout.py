@@ -20,7 +20,7 @@ from pathlib import Path
 import foxglove.layouts as fl
 
 from auv_bringup.viewer_scene import ENU_ROOT
-from auv_bringup.viewer_view import FIN_LIMIT_TOPIC, SCENE_TOPIC
+from auv_bringup.viewer_settings import FIN_LIMIT_TOPIC, SCENE_TOPIC
 from auv_common import interface
 
 LAYOUT_NAME = "auv-pathfollow.json"

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from auv_bringup.message_types import message_class
-from auv_bringup.viewer_view import EVERY_ONE, LATCHED, RELAYED_TOPICS, ViewerSettings, live_view, view_url
+from auv_bringup.viewer_settings import EVERY_ONE, LATCHED, RELAYED_TOPICS, ViewerSettings, view_url
 from auv_common.node_main import main_for
 from auv_common.parameters import ConfigurationError, declare_dataclasses
 
@@ -64,6 +64,8 @@ class ViewerNode(Node):
     def __init__(self) -> None:
         super().__init__("viewer")
         (self.settings,) = declare_dataclasses(self, *PARAMETER_GROUPS)
+        from auv_bringup.viewer_view import live_view  # foxglove: here, not where auv-launch reads the parameters
+
         try:
             self.view, self.server = live_view(self.settings, "auv-pathfollow")
         except ConnectionError as exc:

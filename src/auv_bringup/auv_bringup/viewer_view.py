@@ -28,8 +28,7 @@ looping replay, a viewer left running into the next mission) starts the view afr
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import foxglove
 from diagnostic_msgs.msg import DiagnosticArray
@@ -43,52 +42,28 @@ from auv_bringup.bag_definitions import message_definition
 from auv_bringup.cdr import decode
 from auv_bringup.message_types import stamp_ns
 from auv_bringup.report_settings import hull_from_values, real_value
+from auv_bringup.viewer_settings import (
+    FIN_LIMIT_TOPIC,
+    LATCHED,
+    RELAYED_TOPICS,
+    SCENE_TOPIC,
+    TF_TOPIC,
+    UNTHROTTLED,
+    ViewerSettings,
+)
 from auv_common import interface
-from auv_common.fields import spec, validate
 from auv_model.hull import HullSettings
 
-TF_TOPIC = "/tf"
-SCENE_TOPIC = "/viewer/scene"
-FIN_LIMIT_TOPIC = "/viewer/fin_limit"
 # a channel sends again once SLACK of its period has passed: a poll a little early (timer jitter) must not
 # skip a frame, which it would with exactly one period between sends
 SLACK = 0.9
 STATIC_PERIOD = 1.0   # s (wall): the static frames, the latched topics and the fin limit, again for late clients
 RESTART_BACK = 1_000_000_000  # ns: time going back by more than this is a new mission (or a replay's new pass)
-# every topic the recorder records but /clock (the view's time, not a picture)
-RELAYED_TOPICS = {topic: type_name for topic, type_name in interface.RECORDED_TOPICS.items()
-                  if topic != interface.CLOCK}
-# sent as they come: rare, and each one counts (a contact, the path, a moving obstacle's place); /diagnostics is
-# throttled per status name (:meth:`MissionView._status_key`)
-UNTHROTTLED = frozenset({interface.PATH, interface.OBSTACLES, interface.CONTACT})
-EVERY_ONE = frozenset(UNTHROTTLED | {interface.DIAGNOSTICS})  # the topics of which a reader must keep every sample
-LATCHED = (interface.PATH, interface.OBSTACLES)
 SCENE_PARTS = frozenset({"path", "hull", "fan", "avoidance"})
 _STAMPED = frozenset(interface.RECORDED_TOPICS) - {interface.CLOCK, interface.DIAGNOSTICS}
 FIN_LIMIT_SCHEMA = {"type": "object", "title": "fin limit",
                     "properties": {"upper": {"type": "number", "description": "δ_max, rad"},
                                    "lower": {"type": "number", "description": "−δ_max, rad"}}}
-
-
-@dataclass(frozen=True)
-class ViewerSettings:
-    """The viewer node's parameters: where it serves, and how much it sends."""
-
-    host: str = spec("127.0.0.1", "", "", "address the Foxglove WebSocket server listens on (0.0.0.0: every "
-                     "interface)")
-    port: int = spec(8765, "", "", "TCP port of the Foxglove WebSocket server (Foxglove's default)", minimum=1,
-                     maximum=65535)
-    publish_rate: float = spec(30.0, "", "Hz", "most messages a channel sends per wall-clock second; the rest are "
-                               "dropped (the view never slows the loop)", minimum=1.0, maximum=1000.0)
-    trail_spacing: float = spec(0.5, "", "m", "distance between the points of the vehicle's trail",
-                                minimum=0.01, maximum=100.0)
-    trail_length: int = spec(20000, "", "", "points of the trail kept (the oldest go first)", minimum=2,
-                             maximum=1_000_000)
-
-    def __post_init__(self) -> None:
-        validate(self)
-        if not self.host.strip():
-            raise ValueError("'host' is empty")
 
 
 def relay_schema(type_name: str) -> foxglove.Schema:
@@ -100,8 +75,8 @@ class MissionView:
     """The channels of the view on ``context``, and what it remembers of the mission to draw it."""
 
     def __init__(self, settings: ViewerSettings, context: foxglove.Context,
-                 topics: Mapping[str, str] = RELAYED_TOPICS, broadcast_time: Callable[[int], None] | None = None,
-                 complete_scene_period: float | None = None, on_restart: Callable[[], None] | None = None) -> None:
+                 broadcast_time: Callable[[int], None] | None = None, complete_scene_period: float | None = None,
+                 on_restart: Callable[[], None] | None = None) -> None:
         """``complete_scene_period``: send every scene whole, at most once a period (a file's: a viewer that
         seeks shows a topic's last message, which must hold the whole scene); None: in parts, each when it
         changed (a live view's). ``on_restart``: called when time goes back (the server's clear_session)."""
@@ -109,10 +84,9 @@ class MissionView:
         self.complete_scene_period = complete_scene_period
         self.context = context  # held: the SDK drops a context's channels with the last reference to it
         self.interval = SLACK / settings.publish_rate
-        self.topics = dict(topics)
         self.channels = {topic: foxglove.Channel(topic, schema=relay_schema(type_name), message_encoding="cdr",
                                                  context=context)
-                         for topic, type_name in self.topics.items()}
+                         for topic, type_name in RELAYED_TOPICS.items()}
         self.tf = FrameTransformsChannel(TF_TOPIC, context=context)
         self.scene = SceneUpdateChannel(SCENE_TOPIC, context=context)
         self.fin_limit_channel = foxglove.Channel(FIN_LIMIT_TOPIC, schema=FIN_LIMIT_SCHEMA, context=context)
@@ -122,10 +96,9 @@ class MissionView:
         self.hull: HullSettings | None = None
         self.fin_limit: float | None = None
         self.joined = False  # a client subscribed to the scene: send it whole (set from the server's thread)
-        self.sent = dict.fromkeys(self.topics, 0)          # messages relayed per topic (diagnostics, tests)
+        self.sent = dict.fromkeys(RELAYED_TOPICS, 0)          # messages relayed per topic (diagnostics, tests)
         self.rejected: dict[str, int] = {}                 # per topic: messages the pictures could not use
         self.static_wall = -math.inf
-        self.time_ns = 0
         self._start_mission()
 
     def _start_mission(self) -> None:
@@ -144,7 +117,6 @@ class MissionView:
         self.offset = (0.0, 0.0)
         self.trail = scene.Trail(self.settings.trail_spacing, self.settings.trail_length)
         self.fan: scene.SceneEntity | None = None
-        self.pitch = 0.0
 
     def _restart(self, t_ns: int) -> None:
         old_trail = [f"trail/{n}" for n in self.trail.chunks()]
@@ -225,7 +197,7 @@ class MissionView:
 
     # -- output --------------------------------------------------------------------------------------------
     def _send(self, topic: str, cdr: bytes) -> None:
-        stamp = stamp_ns(cdr, self.topics[topic]) if topic in _STAMPED else 0
+        stamp = stamp_ns(cdr, RELAYED_TOPICS[topic]) if topic in _STAMPED else 0
         if topic == interface.ODOMETRY:  # the loop's time, as /clock: the one that may go back (a new mission)
             self._advance(stamp)
         elif stamp > self.time_ns:  # a latched message stamped 0 that comes late is no new mission
@@ -365,25 +337,3 @@ def live_view(settings: ViewerSettings, name: str) -> tuple[MissionView, object]
     view = MissionView(settings, context, broadcast_time=server.broadcast_time, on_restart=server.clear_session)
     listener.view = view
     return view, server
-
-
-def view_url(host: str, port: int) -> str:
-    """Where a client connects: on every interface (0.0.0.0, ::), by this machine's name."""
-    if host in ("0.0.0.0", "::"):
-        import socket
-
-        host = socket.gethostname()
-    return f"ws://[{host}]:{port}" if ":" in host else f"ws://{host}:{port}"
-
-
-def port_argument(text: str) -> int:
-    """``--view PORT``'s type (argparse): a TCP port number."""
-    import argparse
-
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 1 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"{port} is not a port number (1-65535)")
-    return port
