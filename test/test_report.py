@@ -642,6 +642,19 @@ def test_a_clearance_below_the_safe_distance_is_a_verdict(tmp_path):
     assert "**clearance 4.0 m < safe distance 5.0 m**" in row and "**yes**" in row
 
 
+def test_the_clearance_verdict_says_when_the_hull_went_inside_though_the_centre_stayed_out():
+    """A new user's obstacle just after a turn (2026-12-22): the hull touched, but the centre of buoyancy's clearance,
+    0.483 m, read as if the vehicle had passed beside it."""
+    from auv_bringup.report_verdicts import clearance_verdict
+
+    touched = {"min_obstacle_clearance_m": 0.4833, "safe_distance_m": 2.0, "min_hull_clearance_m": -0.01558}
+    assert clearance_verdict(touched) == ("**clearance 0.483 m < safe distance 2.0 m** (of the centre of buoyancy: "
+                                          "the hull went 0.0156 m inside)")
+    passed = dict(touched, min_hull_clearance_m=0.388)
+    assert clearance_verdict(passed) == "**clearance 0.483 m < safe distance 2.0 m**"
+    assert clearance_verdict(dict(touched, safe_distance_m=None)).endswith("the hull went 0.0156 m inside)")
+
+
 @pytest.mark.parametrize("recording", ["marker", "status only"])
 def test_a_contact_is_a_collision_verdict_at_the_top_of_the_report_and_in_metrics_json(tmp_path, recording):
     contact = (40.0, 2, (0.0, 0.1, 5.0), 0.02)

@@ -103,17 +103,22 @@ def collision_verdict(r: dict) -> str:
 
 
 def clearance_verdict(r: dict) -> str:
+    """The centre of buoyancy's least clearance against the safe distance (the paper's y_es is measured from
+    it); when the hull went inside an obstacle, which the centre's clearance does not show, that too."""
     clearance, safe = r.get("min_obstacle_clearance_m"), r.get("safe_distance_m")
     if clearance is None:
         return "no obstacles"
+    hull = r.get("min_hull_clearance_m")
+    touched = (f" (of the centre of buoyancy: the hull went {_metres(-hull)} m inside)"
+               if hull is not None and hull < 0.0 else "")
     if safe is None:
-        return f"clearance {_metres(clearance)} m (safe distance not recorded)"
+        return f"clearance {_metres(clearance)} m (safe distance not recorded){touched}"
     ours, theirs = _metres(clearance), _metres(safe)
     if ours == theirs:  # 1.9996 against 2.0: enough digits to tell them apart
         ours, theirs = f"{clearance:.6g}", f"{safe:.6g}"
     if clearance < safe:
-        return f"**clearance {ours} m < safe distance {theirs} m**"
-    return f"clearance {ours} m ≥ safe distance {theirs} m"
+        return f"**clearance {ours} m < safe distance {theirs} m**{touched}"
+    return f"clearance {ours} m ≥ safe distance {theirs} m{touched}"
 
 
 def safety_line(name: str, r: dict) -> str:
