@@ -82,7 +82,8 @@ def test_the_launchers_nodes_get_the_short_heartbeat_and_a_users_own_profile_is_
     # a profile of the user's, under either name, is theirs
     for variable in dds_profile.VARIABLES:
         monkeypatch.setenv(variable, "/theirs.xml")
-        assert node_environment(tmp_path / "other") == dict(os.environ)
+        # (and the launcher's pid, with which its nodes end: auv_common.node_main.end_with_launcher)
+        assert node_environment(tmp_path / "other") == dict(os.environ) | {"AUV_LAUNCHER_PID": str(os.getpid())}
         monkeypatch.delenv(variable)
 
 

@@ -169,6 +169,8 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     pubs[interface.PATH].publish(path)  # before the recorder exists: transient local brings it late
     diagnostics: list[DiagnosticArray] = []
     statuses = node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics.append, qos.DIAGNOSTICS)
+    beats: list[DiagnosticArray] = []
+    heard = node.create_subscription(DiagnosticArray, interface.HEARTBEAT, beats.append, qos.HEARTBEAT)
     recorder = processes.start(recorder_command(bag, "use_sim_time:=false"))  # as the launcher starts it
 
     def matched() -> bool:
@@ -208,15 +210,18 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
 
     # ready once every recorded topic has a publisher
     others = [node.create_publisher(message_class(TYPES[topic]), topic, qos.TOPIC_QOS[topic])
-              for topic in TYPES if topic not in streamed and topic != interface.DIAGNOSTICS]
+              for topic in TYPES if topic not in streamed and topic not in (interface.DIAGNOSTICS, interface.HEARTBEAT)]
     assert others
     assert ros_node.spin_until(lambda: any(s["ready"] == "True" and s[interface.ODOMETRY] == str(steps + 1)
                                            for s in recorder_status(diagnostics)),
                                10.0), recorder_status(diagnostics)[-1]
     # and a heartbeat of the recorder's after the last /clock (one comes every 0.5 s), which it logs at that time
-    seen = len(diagnostics)
-    assert ros_node.spin_until(lambda: any(status.name.startswith(interface.HEARTBEAT_PREFIX)
-                                           for msg in diagnostics[seen:] for status in msg.status), 10.0)
+    seen = len(beats)
+    assert ros_node.spin_until(lambda: any(status.name == interface.HEARTBEAT_PREFIX + "recorder"
+                                           for msg in beats[seen:] for status in msg.status), 10.0)
+    # it says how far it has recorded: the last /clock
+    answered = {kv.key: kv.value for kv in beats[-1].status[0].values}[interface.HEARTBEAT_ANSWERED]
+    assert int(answered) == start + (steps - 1) * STEP_NS
 
     os.killpg(recorder.pid, signal.SIGINT)
     assert recorder.wait(timeout=15.0) == 0, processes.output(recorder)
@@ -235,8 +240,7 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     # the test waited for it to be ready) at the last: the bag spans [first /clock, last /clock], and so do its
     # statistics and chunk indexes
     assert got[interface.PATH][0].log_time_ns == start and got[interface.ODOMETRY][0].log_time_ns == start
-    heartbeats = [m.log_time_ns for m in got[interface.DIAGNOSTICS]
-                  if deserialize_message(m.data, DiagnosticArray).status[0].name.startswith(interface.HEARTBEAT_PREFIX)]
+    heartbeats = [m.log_time_ns for m in got[interface.HEARTBEAT]]
     assert heartbeats[0] == start and heartbeats[-1] == end, heartbeats
     assert checked_time_range(bag) == (start, end)
     # the others: the simulation time when they arrived, i.e. the /clock published just before them (and
@@ -271,6 +275,7 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
     # the bag does, 1.18 s of simulation at 2x -- a heartbeat logged at its wall-clock stamp would keep it
     # waiting for decades
     node.destroy_subscription(statuses)  # auv-replay waits for one subscriber per topic: let there be one
+    node.destroy_subscription(heard)
     listener = Listener(node, (interface.CLOCK, interface.DIAGNOSTICS))
     proc = replay(processes, ros_node, bag, "--rate", "2", "--topics", interface.CLOCK, interface.DIAGNOSTICS)
     assert proc.returncode == 0, processes.output(proc)
@@ -357,7 +362,7 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_com
     with BagReader(tmp_path / "clockless.mcap") as reader:
         assert not reader.truncated, reader.problem
         held = list(reader.messages())
-    assert len(held) >= 3 and {m.topic for m in held} == {interface.DIAGNOSTICS}, held
+    assert len(held) >= 3 and {m.topic for m in held} == {interface.DIAGNOSTICS, interface.HEARTBEAT}, held
     assert {m.log_time_ns for m in held} == {0} and checked_time_range(tmp_path / "clockless.mcap") == (0, 0)
 
 

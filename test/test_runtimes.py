@@ -144,7 +144,8 @@ def test_run_directs_record_gives_the_metrics_the_bag_gives(runs, method):
 def test_every_message_the_graph_recorded_is_decoded_as_rclpy_reads_it_and_encoded_as_the_middleware_wrote_it(runs):
     """auv_bringup.cdr, which the direct runtime writes with and auv-report reads with, on real middleware CDR:
     the graph's MPC+SMC bag, every topic: the same values as rclpy's; the middleware's bytes exactly but for
-    /diagnostics, whose padding can carry a buffer's old bytes, and where every other byte is the same."""
+    /diagnostics and the heartbeats, whose padding can carry a buffer's old bytes, and where every other byte is
+    the same."""
     from padding_oracle import zero_padding
     from test_cdr import assert_same_values
 
@@ -167,5 +168,6 @@ def test_every_message_the_graph_recorded_is_decoded_as_rclpy_reads_it_and_encod
             exact[topic] = exact.get(topic, 0) + (written == data)
             count[topic] = count.get(topic, 0) + 1
     assert count[interface.ODOMETRY] > 1000 and count[interface.SONAR] > 50, count
-    assert {topic: n for topic, n in exact.items() if topic != interface.DIAGNOSTICS} \
-        == {topic: n for topic, n in count.items() if topic != interface.DIAGNOSTICS}
+    statuses = (interface.DIAGNOSTICS, interface.HEARTBEAT)  # DiagnosticArrays both
+    assert {topic: n for topic, n in exact.items() if topic not in statuses} \
+        == {topic: n for topic, n in count.items() if topic not in statuses}

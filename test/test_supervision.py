@@ -1,5 +1,7 @@
-"""Liveness (issue 8): every node's heartbeat keeps its wall-clock period whatever the loop does, and stops
-while the process is stopped -- which is how the launcher tells a stuck node from one waiting for input.
+"""Liveness (issues 8, 27): every node's heartbeat keeps its wall-clock period whatever the loop does, and stops
+while the process is stopped -- which is how the launcher tells a stuck node from one waiting for input; the
+launcher's monitor hears the heartbeats however busy another subscription is, and counts a node that answers
+lockstep steps as alive.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_
             if status.name.startswith(interface.HEARTBEAT_PREFIX) and name in heard and status.message == "alive":
                 heard[name].append(time.monotonic())
 
-    ros_node.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    ros_node.node.create_subscription(DiagnosticArray, interface.HEARTBEAT, on_diagnostics, qos.HEARTBEAT)
     overrides = {"recorder": [f"output:={tmp_path / 'bag.mcap'}"],
                  "guidance": ["waypoints:=[0.0, 0.0, 5.0, 100.0, 0.0, 5.0]"],
                  "simulator": ["startup_timeout:=600.0", "wait_for_start:=true"]}  # so that time never starts
@@ -132,7 +134,7 @@ def test_a_malformed_clock_is_counted_and_ignored_by_the_launchers_monitor(domai
     from auv_bringup.launch_monitor import Monitor
 
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
-    monitor = Monitor()
+    monitor = Monitor(answer_topics=[interface.CLOCK])  # /clock is followed for an external simulator
     try:
         on_clock = monitor._stamper(interface.CLOCK)
         for data in (b"", b"\x00\x01\x00\x00", b"\x00\x07" + bytes(60)):
@@ -151,5 +153,85 @@ def test_a_malformed_clock_is_counted_and_ignored_by_the_launchers_monitor(domai
         while p.time_s == 0.0 and time.monotonic() < deadline:
             monitor.spin(0.05)
         assert p.time_s == 0.02 and p.malformed == {interface.CLOCK: 4}
+    finally:
+        monitor.close()
+
+
+def test_the_monitor_serves_every_subscription_while_others_are_never_empty(domain_id, monkeypatch, ros_node):
+    """Issue 27's false "no heartbeat": a launcher short of CPU fell behind the 500 /clock ticks a second it then
+    followed, and its executor -- handed a new timeout on every spin_once -- started a new wait each time and
+    served only the first ready subscription, /clock, so that it took no heartbeat for 15 s while the graph ran.
+    Here two topics the monitor follows (an external sonar's scans, an external guidance's setpoints) are flooded
+    far beyond what their callbacks, slowed on purpose, can take: each is served, and every heartbeat comes
+    through within a second."""
+    from geometry_msgs.msg import TwistStamped
+    from sensor_msgs.msg import LaserScan
+
+    from auv_bringup.launch_monitor import Monitor
+    from auv_common.messages import heartbeat_message
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    monitor = Monitor(answer_topics=[interface.SONAR, interface.SETPOINT])
+    try:
+        served = {interface.SONAR: 0, interface.SETPOINT: 0}
+
+        def slowed(topic: str):
+            stamper = monitor._stamper(topic)
+
+            def on_message(data: bytes) -> None:  # a launcher with a sliver of a core
+                time.sleep(0.002)
+                served[topic] += 1
+                stamper(data)
+            return on_message
+
+        for subscription in list(monitor.node.subscriptions):
+            if subscription.topic_name in served:
+                subscription.callback = slowed(subscription.topic_name)
+        floods = {topic: ros_node.node.create_publisher(kind, topic, qos.LOCKSTEP)
+                  for topic, kind in ((interface.SONAR, LaserScan), (interface.SETPOINT, TwistStamped))}
+        beats = ros_node.node.create_publisher(DiagnosticArray, interface.HEARTBEAT, qos.HEARTBEAT)
+        assert ros_node.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in (*floods.values(), beats)),
+                                   30.0)
+        for publisher in floods.values():
+            message = publisher.msg_type()
+            for k in range(1500):  # 3 s of the slowed callback each: far more than the 2 s below take
+                message.header.stamp.nanosec = k * 100_000
+                publisher.publish(message)
+        heard = []
+        for k in range(4):
+            beats.publish(heartbeat_message("guidance", time.time_ns(), ((interface.HEARTBEAT_ANSWERED, k),)))
+            deadline = time.monotonic() + 0.5
+            while monitor.progress.stamps.get("guidance") != k and time.monotonic() < deadline:
+                monitor.spin(0.05)
+            heard.append(monitor.progress.stamps.get("guidance"))
+        assert heard == list(range(4)), heard
+        for _ in range(10):  # as supervise() spins it
+            monitor.spin(0.05)
+        assert all(count > 50 for count in served.values()), served  # both floods, not the first one alone
+    finally:
+        monitor.close()
+
+
+def test_a_node_whose_step_the_loop_moves_past_is_alive_whatever_became_of_its_heartbeat(domain_id, monkeypatch):
+    """In lockstep the simulator steps only on the controller's command, and past a guidance step only with its
+    setpoint, past a scan step only with the scan: the simulator's time moving past such a step is the node's
+    answer, a sign of life as good as its heartbeat. A recorder (no part of the loop) gets no such credit."""
+    from auv_bringup.launch_monitor import Monitor
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    step, period, scan = 20_000_000, 100_000_000, 500_000_000
+    monitor = Monitor(answer_periods={"simulator": step, "controller": step, "guidance": period, "sonar": scan})
+    try:
+        since = time.monotonic() - 100.0  # every node silent since then
+        names = ["simulator", "controller", "guidance", "sonar", "recorder"]
+        monitor._on_heartbeat("simulator", {interface.HEARTBEAT_ANSWERED: str(420_000_000)})
+        monitor._advance(440_000_000, time.monotonic())  # 0.42 -> 0.44 s: a step, no guidance step in between
+        silent = {name for name in names if monitor.silent_node([name], since, 10.0)}
+        assert silent == {"guidance", "sonar", "recorder"}
+        monitor._advance(520_000_000, time.monotonic())  # past the guidance steps 0.5 s and the scan at 0.5 s
+        assert monitor.silent_node(names[:4], since, 10.0) is None
+        assert monitor.silent_node(["recorder"], since, 10.0)[0] == "recorder"
+        monitor._advance(500_000_000, time.monotonic() + 50.0)  # time going back is no progress and no answer
+        assert monitor.progress.time_s == 0.52
     finally:
         monitor.close()

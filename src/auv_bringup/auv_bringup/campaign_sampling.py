@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from auv_bringup.campaign_config import Campaign
-from auv_bringup.scenario import Scenario, parse_scenario
+from auv_bringup.scenario import Scenario, obstacle_document, parse_scenario
 
 PLACEMENT_TRIES = 200     # draws of one obstacle's place before the sample gets one obstacle fewer
 CLEAR_OF_WAYPOINTS = 3.0  # m: an obstacle's surface at least this far from every waypoint (it must stay reachable)
@@ -52,8 +52,7 @@ def _scenario_document(base: Scenario) -> dict:
         "safe_distance": base.safe_distance, "max_time": base.max_time,
         "start": {"position": list(base.start_position), "pitch": base.start_pitch, "yaw": base.start_yaw},
         "waypoints": [list(p) for p in base.waypoints],
-        "obstacles": [{"center": list(o.center), "radius": o.radius}
-                      | ({"velocity": list(o.velocity)} if any(o.velocity) else {}) for o in base.obstacles],
+        "obstacles": [obstacle_document(o) for o in base.obstacles],
     }
     if base.uncertainty:
         doc["uncertainty"] = [{"start": w.start, "end": w.end, "scale": w.scale} for w in base.uncertainty]

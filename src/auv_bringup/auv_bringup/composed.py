@@ -31,6 +31,7 @@ from auv_common.node_main import (
     EXIT_CONFIGURATION,
     EXIT_OK,
     NodeExit,
+    end_with_launcher,
     make_executor,
     spin_until_exit,
     start_heartbeat,
@@ -71,7 +72,7 @@ def run(args: list[str]) -> int:
             except ConfigurationError as exc:
                 print(f"composed: {name}: configuration error: {exc}", file=sys.stderr)
                 return EXIT_CONFIGURATION
-            start_heartbeat(nodes[name])
+            nodes[name].beat = start_heartbeat(nodes[name])
         if signals:
             nodes["recorder"].request_stop()
         executor = make_executor()
@@ -109,6 +110,7 @@ def _log_end(node, ended: NodeExit) -> None:
 
 def main() -> None:
     ensure_own_prefix()
+    end_with_launcher()
     sys.exit(run(sys.argv))
 
 

@@ -132,12 +132,12 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
                 "stability_capped_steps": float(counts.capped if counts else 0),
                 "stability_constraint_max": float(counts.maximum) if counts and math.isfinite(counts.maximum) else 0.0}
     record = collector.record()
+    world = scenario.world()
     record.update({
         "waypoints": np.array(scenario.waypoints, dtype=float).reshape(-1, 3),
-        "obstacles": [("sphere", np.array(o.center, dtype=float), np.full(3, 2.0 * o.radius))
-                      for o in scenario.obstacles],
-        "obstacle_velocities": np.array([o.velocity for o in scenario.obstacles], dtype=float).reshape(-1, 3)
-        if any(any(o.velocity) for o in scenario.obstacles) else np.zeros((0, 3)),
+        "obstacles": [(kind, np.array(centre, dtype=float), np.array(size, dtype=float))
+                      for kind, centre, size in world.outlines()],
+        "obstacle_velocities": world.velocities if world.moving else np.zeros((0, 3)),
         "counters": counters, "safe_distance": settings["guidance"][4].safe_distance,
         "fin_limit": controller.vehicle.fin_limit, "hull": sim.contacts.capsule.hull,
         "rate_bounds": (guidance.mpc.settings.max_pitch_rate, guidance.mpc.settings.max_yaw_rate)

@@ -50,10 +50,36 @@ class Endpoints:
     subscribes: frozenset[str] = frozenset()
 
 
-# the launcher's own monitor (auv_bringup.launch_monitor.Monitor): progress, completion, heartbeats
-MONITOR = Endpoints(subscribes=frozenset({i.CLOCK, i.DIAGNOSTICS}))
-# the viewer (auv_bringup.viewer_node): every recorded topic but /clock, and its heartbeat
-VIEWER_ENDPOINTS = Endpoints(frozenset({i.DIAGNOSTICS}), frozenset(i.RECORDED_TOPICS) - {i.CLOCK})
+# the viewer (auv_bringup.viewer_node): every recorded topic but /clock and the heartbeats, and its heartbeat
+VIEWER_ENDPOINTS = Endpoints(frozenset({i.HEARTBEAT}), frozenset(i.RECORDED_TOPICS) - {i.CLOCK, i.HEARTBEAT})
+# the topic on which each node in the loop answers a step: how the launcher follows a node that sends none of
+# our heartbeats (an external one)
+ANSWER_TOPICS = {"sonar": i.SONAR, "guidance": i.SETPOINT, "controller": i.ACTUATORS}
+
+
+def monitor_endpoints(params: Mapping[str, Mapping], external: Iterable[str] = ()) -> Endpoints:
+    """What the launcher's own monitor (auv_bringup.launch_monitor.Monitor) subscribes to: the heartbeats, which
+    tell it everything of the nodes it started (docs/design.md §10, "Supervision"); for a node of the user's,
+    which need not send them, what it answers on (:func:`monitor_answer_topics`), and /diagnostics for an
+    external guidance's "mission complete" and an external node's heartbeat by the old contract."""
+    external = set(external)
+    if not external:
+        return Endpoints(subscribes=frozenset({i.HEARTBEAT}))
+    return Endpoints(subscribes=frozenset({i.HEARTBEAT, i.DIAGNOSTICS, *monitor_answer_topics(params, external)}))
+
+
+def monitor_answer_topics(params: Mapping[str, Mapping], external: Iterable[str]) -> list[str]:
+    """The loop topics the monitor follows the stamps of, for the external nodes: each one's answer (a guidance
+    step's setpoint, a scan the guidance waits for, a command), and /clock for an external simulator; the
+    controller's commands also when the simulator is external (how far the loop got)."""
+    external = set(external)
+    topics = [ANSWER_TOPICS[node] for node in ("sonar", "guidance") if node in external
+              and (node != "sonar" or _use_sonar(params))]
+    if external & {"controller", "simulator"}:
+        topics.append(ANSWER_TOPICS["controller"])
+    if "simulator" in external:
+        topics.append(i.CLOCK)
+    return topics
 
 
 def _pid(params: Mapping[str, Mapping]) -> bool:
@@ -76,19 +102,19 @@ def node_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
 
 def _own_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
     if node == "recorder":  # /clock is its time base, subscribed whether or not it is recorded
-        return Endpoints(frozenset({i.DIAGNOSTICS}),
+        return Endpoints(frozenset({i.DIAGNOSTICS, i.HEARTBEAT}),
                          frozenset({i.CLOCK, *params["recorder"]["topics"]}))
     if node == "sonar":
-        return Endpoints(frozenset({i.SONAR, i.OBSTACLES, i.DIAGNOSTICS}), frozenset({i.ODOMETRY}))
+        return Endpoints(frozenset({i.SONAR, i.OBSTACLES, i.DIAGNOSTICS, i.HEARTBEAT}), frozenset({i.ODOMETRY}))
     if node == "guidance":
         return Endpoints(frozenset({i.SETPOINT, i.PATH_ERROR, i.AVOIDANCE, i.ATTITUDE_REFERENCE, i.DIAGNOSTICS,
-                                    i.PATH}),
+                                    i.PATH, i.HEARTBEAT}),
                          frozenset({i.ODOMETRY} | ({i.SONAR} if _use_sonar(params) else set())))
     if node == "controller":
-        return Endpoints(frozenset({i.ACTUATORS, i.ACTUATORS_COMMANDED, i.DIAGNOSTICS}),
+        return Endpoints(frozenset({i.ACTUATORS, i.ACTUATORS_COMMANDED, i.DIAGNOSTICS, i.HEARTBEAT}),
                          frozenset({i.ODOMETRY, i.SETPOINT} | ({i.ATTITUDE_REFERENCE} if _pid(params) else set())))
     if node == "simulator":
-        return Endpoints(frozenset({i.CLOCK, i.ODOMETRY, i.DIAGNOSTICS, i.CONTACT, i.CURRENT}),
+        return Endpoints(frozenset({i.CLOCK, i.ODOMETRY, i.DIAGNOSTICS, i.CONTACT, i.CURRENT, i.HEARTBEAT}),
                          frozenset({i.ACTUATORS}))
     raise KeyError(node)
 
@@ -121,14 +147,10 @@ def expected_endpoints(params: Mapping[str, Mapping], external: Iterable[str] = 
     external = set(external)
     counts: dict[str, list[int]] = {}
     every = [node_endpoints(n, params) if n not in external else loop_endpoints(n, params) for n in NODE_NAMES]
-    for endpoints in every + [MONITOR] + ([VIEWER_ENDPOINTS] if view else []):
+    for endpoints in every + [monitor_endpoints(params, external)] + ([VIEWER_ENDPOINTS] if view else []):
         for topic in endpoints.publishes:
             counts.setdefault(topic, [0, 0])[0] += 1
         for topic in endpoints.subscribes:
             counts.setdefault(topic, [0, 0])[1] += 1
     return {topic: (p, s) for topic, (p, s) in sorted(counts.items())}
 
-
-# the topic on which each node in the loop answers a step: how the launcher tells, for a node that
-# publishes none of our diagnostics (an external one), how far it has answered
-ANSWER_TOPICS = {"sonar": i.SONAR, "guidance": i.SETPOINT, "controller": i.ACTUATORS}

@@ -37,10 +37,13 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
+from auv_bringup import graph
 from auv_bringup.bag_errors import BagError
 from auv_bringup.bag_reader import BagReader
 from auv_bringup.graph import NODE_NAMES
@@ -57,12 +60,18 @@ from auv_bringup.launch_config import (
 from auv_bringup.launch_errors import (
     EXIT_COLLISION,
     EXIT_FAILURE,
-    EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
     LaunchError,
 )
-from auv_bringup.launch_monitor import Monitor, answer_keys, supervise, wait_for_endpoints, wait_for_nodes
+from auv_bringup.launch_monitor import (
+    Monitor,
+    answer_keys,
+    answer_periods,
+    supervise,
+    wait_for_endpoints,
+    wait_for_nodes,
+)
 from auv_bringup.launch_processes import (
     check_view_port,
     composed_processes,
@@ -71,6 +80,7 @@ from auv_bringup.launch_processes import (
     prepare_output,
     stop_all,
 )
+from auv_bringup.launch_signals import Interrupted, Interrupts, exit_code
 from auv_bringup.scenario import ScenarioError
 from auv_bringup.viewer_settings import port_argument, view_url
 from auv_common import interface
@@ -116,14 +126,16 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def run(argv: list[str] | None = None) -> int:
+def run(argv: list[str] | None = None, interrupts: Interrupts | None = None) -> int:
+    """One run of the command line; ``interrupts``: the stop signals' handlers (main() installs them first)."""
     args = _arguments(argv)
+    interrupts = interrupts or Interrupts()
     ensure_own_prefix()  # the nodes are found in, and inherit, the ament index of this tool's own prefix
     if args.view is not None and args.runtime == "direct":
         raise LaunchError(EXIT_USAGE, "--view needs the graph's transport: use --runtime processes or composed")
     plan = plan_run(args)  # nothing is written or started before this
     if args.runtime == "direct":
-        return run_direct(plan, args)
+        return run_direct(plan, args, interrupts)
     if plan.view:
         check_view_port(plan.params["viewer"])
     bag, work = plan.bag, plan.bag.with_suffix(".d")
@@ -149,8 +161,9 @@ def run(argv: list[str] | None = None) -> int:
     answers = answer_keys(plan)
     tty = sys.stderr.isatty()
     started_wall = time.monotonic()
-    monitor = Monitor(answer_topics=[key for key in answers.values() if key.startswith("/")])
-    interrupted = False
+    monitor = Monitor(answer_topics=graph.monitor_answer_topics(plan.params, plan.external),
+                      external=bool(plan.external), answer_periods=answer_periods(plan))
+    interrupted: Interrupted | None = None
     outcome = collision = None
     try:
         # all at once; time starts when every endpoint of the loop is discovered (/auv/start), so that no
@@ -167,23 +180,28 @@ def run(argv: list[str] | None = None) -> int:
         monitor.spin(0.2)  # discovery seen here is a few packets ahead of matching elsewhere
         monitor.start_time()
         outcome, collision = supervise(plan, monitor, processes, answers, args.stall_timeout, started_wall, tty)
-        if outcome == interface.MISSION_COMPLETE:
-            monitor.spin(COMPLETION_GRACE)
-    except KeyboardInterrupt:
-        interrupted = True
+        # the answers to the last step reach the recorder before their nodes stop: at "mission complete" the
+        # simulator is idle, at max-time and on a collision it has waited for its own messages, not for them
+        monitor.spin(COMPLETION_GRACE)
+    except Interrupted as exc:
+        interrupted = exc
     finally:
+        interrupts.stopping()  # a further signal now waits: the stop below is bounded
         if tty:
             sys.stderr.write("\n")
         stop_all(processes)
         monitor.close()
     wall = time.monotonic() - started_wall
-    if interrupted:
-        raise LaunchError(EXIT_INTERRUPTED, f"interrupted at t = {monitor.progress.time_s:.2f} s; bag kept: {bag}")
     p = monitor.progress
     label = _label(plan)
     lacking, recorded = read_bag_after_run(bag, round(p.time_s * NANOSECONDS), plan)
+    if interrupted is not None:
+        kept = f"bag kept: {bag}" + (f", but {lacking}" if lacking else "")
+        raise LaunchError(exit_code(interrupted.signum), f"{label}: interrupted by {interrupted.name} at "
+                                                         f"t = {p.time_s:.2f} s; every node stopped; {kept}")
     if lacking:
-        raise LaunchError(EXIT_FAILURE, f"{label}: {collision or outcome}, but {lacking}; bag kept: {bag}")
+        what = collision or (outcome if outcome == interface.MISSION_COMPLETE else plan.max_time_outcome()[1])
+        raise LaunchError(EXIT_FAILURE, f"{label}: {what}, but {lacking}; bag kept: {bag}")
     if len(recorded) > len(p.contacts):
         p.contacts = recorded
     if collision is not None:  # a failed mission: one line, the bag kept
@@ -192,8 +210,9 @@ def run(argv: list[str] | None = None) -> int:
     loop_wall = max(1e-9, p.progress_wall - (p.first_step_wall or p.progress_wall))
     malformed = "".join(f"; {count} malformed message{'s' if count > 1 else ''} on {topic} ignored"
                         for topic, count in sorted(p.malformed.items()))
-    _print_summary(label, outcome, p.time_s, p.contacts, wall, startup, loop_wall, bag, malformed)
-    return EXIT_COLLISION if p.contacts else EXIT_OK
+    code, what = (EXIT_OK, outcome) if outcome == interface.MISSION_COMPLETE else plan.max_time_outcome()
+    _print_summary(label, what, p.time_s, p.contacts, wall, startup, loop_wall, bag, malformed)
+    return EXIT_COLLISION if p.contacts else code
 
 
 def read_bag_after_run(bag: Path, end_ns: int, plan) -> tuple[str | None, list[str]]:
@@ -254,8 +273,9 @@ def _label(plan) -> str:
                                                     if plan.external else "")
 
 
-def run_direct(plan, args: argparse.Namespace) -> int:
-    """--runtime direct: the ports in one loop (auv_bringup.runtime_direct), the same bag and summary line."""
+def run_direct(plan, args: argparse.Namespace, interrupts: Interrupts) -> int:
+    """--runtime direct: the ports in one loop (auv_bringup.runtime_direct), the same bag, summary line and exit
+    codes as the graph's."""
     from auv_bringup.direct import settings_of
     from auv_bringup.runtime_direct import DirectRun
 
@@ -264,28 +284,46 @@ def run_direct(plan, args: argparse.Namespace) -> int:
             raise LaunchError(EXIT_USAGE, f"{flag} needs a transport: use --runtime processes")
     started_wall = time.monotonic()
     prepare_output(plan.bag)
-    run = DirectRun(settings_of(plan.params), plan.bag, tuple(plan.params["recorder"]["topics"]),
-                    log=lambda line: print(line, file=sys.stderr, flush=True))
+    label = _label(plan)
+    try:  # the bag is open before the kernels warm up: interrupted then, it is finished with no message
+        run = DirectRun(settings_of(plan.params), plan.bag, tuple(plan.params["recorder"]["topics"]),
+                        log=lambda line: print(line, file=sys.stderr, flush=True))
+    except Interrupted as exc:
+        raise LaunchError(exit_code(exc.signum), f"{label}: interrupted by {exc.name} before the first step; "
+                                                 f"bag kept: {plan.bag}") from None
     startup = time.monotonic() - started_wall
-    outcome = run.run()
+    with interrupts.deferred(run.interrupt):  # the loop stops at its next message, never inside a record
+        outcome = run.run()
+    interrupts.stopping()
     wall = time.monotonic() - started_wall
     t_s = outcome.time_ns / NANOSECONDS
-    label = _label(plan)
+    if outcome.interrupted is not None:
+        name = signal.Signals(outcome.interrupted).name
+        raise LaunchError(exit_code(outcome.interrupted), f"{label}: interrupted by {name} at t = {t_s:.2f} s; "
+                                                          f"bag kept: {plan.bag}")
     if outcome.code == EXIT_COLLISION:  # stopped at the first contact
         raise LaunchError(EXIT_COLLISION, f"{label}: {outcome.text}; bag kept: {plan.bag}")
     if outcome.code != EXIT_OK:
         raise LaunchError(outcome.code, f"{label}: simulator: {outcome.text}; bag kept: {plan.bag}")
-    what = interface.MISSION_COMPLETE if outcome.complete else f"max-time {plan.max_time:g} s reached"
+    code, what = (EXIT_OK, interface.MISSION_COMPLETE) if outcome.complete else plan.max_time_outcome()
     _print_summary(label, what, t_s, outcome.contacts, wall, startup, outcome.wall, plan.bag)
-    return EXIT_COLLISION if outcome.contacts else EXIT_OK
+    return EXIT_COLLISION if outcome.contacts else code
 
 
 def main(argv: list[str] | None = None) -> None:
+    interrupts = Interrupts()
+    if threading.current_thread() is threading.main_thread():  # (a test may call main() from another thread)
+        interrupts.install()
     try:
-        code = run(argv)
+        code = run(argv, interrupts)
     except (ScenarioError, LaunchError) as exc:
         print(f"auv-launch: {exc}", file=sys.stderr)
         code = getattr(exc, "code", EXIT_USAGE)
+    except Interrupted as exc:  # before any node started: nothing to stop, no bag begun
+        print(f"auv-launch: interrupted by {exc.name} before the start", file=sys.stderr)
+        code = exit_code(exc.signum)
+    finally:
+        interrupts.restore()
     sys.exit(code)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import importlib
 import math
 from collections.abc import Iterable
@@ -20,11 +21,12 @@ import yaml
 
 from auv_bringup import graph
 from auv_bringup.graph import ALL_NODE_NAMES, ALL_NODES
-from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
+from auv_bringup.launch_errors import EXIT_NOT_COMPLETED, EXIT_OK, EXIT_USAGE, LaunchError
 from auv_bringup.scenario import Scenario, load_scenario, load_yaml
 from auv_common import interface
 from auv_common.interface import HEARTBEAT_PERIOD
 from auv_common.settings import ConfigurationError, flatten_parameters, parameter_values, settings_from_values
+from auv_model.world import WorldParameters
 
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
 
@@ -107,13 +109,11 @@ def node_parameters(scenario: Scenario, base: dict, vehicle: dict, method: str, 
         "current_sigma": float(scenario.current.sigma), "current_seed": int(scenario.current.seed),
         "realtime_rate": float(realtime), "max_time": float(max_time), "wait_for_start": True,
     })
-    obstacles = {"sphere_centers": _floats(v for o in scenario.obstacles for v in o.center),
-                 "sphere_radii": _floats(o.radius for o in scenario.obstacles),
-                 # none moving: none listed, so that a still scenario gives the nodes what it always gave them
-                 "sphere_velocities": _floats(v for o in scenario.obstacles for v in o.velocity)
-                 if any(any(o.velocity) for o in scenario.obstacles) else []}
+    # one world, from the scenario, for the sonar's casts and the simulator's contact check (a kind's velocities
+    # are listed only when one of it moves, so that a still scenario gives the nodes what it always gave them)
+    obstacles = dataclasses.asdict(WorldParameters.from_world(scenario.world()))
     params["sonar"].update(obstacles)
-    sim.update(obstacles)  # the ground truth of the simulator's contact check: the same obstacles
+    sim.update(copy.deepcopy(obstacles))
     guidance = params["guidance"]
     guidance.update({"method": law, "surge_speed": scenario.surge_speed,
                      "acceptance_radius": scenario.acceptance_radius,
@@ -171,11 +171,11 @@ class Sources:
 
 _RCLPY_OWN = ("use_sim_time",)  # rclpy's own parameters: never what a node's settings refuse
 # the parameters node_parameters() takes from the scenario
+_WORLD_KEYS = tuple(f.name for f in dataclasses.fields(WorldParameters))
 _SCENARIO_KEYS = {"simulator": ("initial_position", "initial_pitch", "initial_yaw", "uncertainty_start",
-                                "uncertainty_end", "uncertainty_scale", "max_time", "sphere_centers",
-                                "sphere_radii", "sphere_velocities", "current_velocity", "current_time_constant",
-                                "current_sigma", "current_seed"),
-                  "sonar": ("sphere_centers", "sphere_radii", "sphere_velocities"),
+                                "uncertainty_end", "uncertainty_scale", "max_time", "current_velocity",
+                                "current_time_constant", "current_sigma", "current_seed", *_WORLD_KEYS),
+                  "sonar": _WORLD_KEYS,
                   "guidance": ("surge_speed", "acceptance_radius", "waypoints", "avoidance.safe_distance")}
 
 
@@ -212,6 +212,8 @@ def check_graph(params: dict[str, dict], sources: Sources, external: Iterable[st
     if params["simulator"].get("use_sim_time"):  # rclpy's own parameter: absent, it is rclpy's false
         raise LaunchError(EXIT_USAGE, f"{sources.of('simulator', 'use_sim_time', True)}: simulator.use_sim_time must "
                                       f"be false: the simulator is the source of {interface.CLOCK}")
+    if not {"sonar", "simulator"} & set(external):
+        _check_one_world(params, sources)
     # values two nodes must agree on: the launcher copies neither, it says which differ
     guidance, controller_params = params["guidance"], params["controller"]
     pairs = [("period", "guidance_period")]
@@ -231,6 +233,34 @@ def check_graph(params: dict[str, dict], sources: Sources, external: Iterable[st
         raise LaunchError(EXIT_USAGE, f"{found}: controller.method 'pid' needs guidance.method 'los': the PID "
                                       f"follows the LOS law's {interface.ATTITUDE_REFERENCE}, which the "
                                       f"'{law}' law does not publish")
+
+
+def _describe(world) -> str:
+    counts = [(len(world.spheres), "sphere"), (len(world.cylinders), "cylinder"), (len(world.boxes), "box")]
+    return ", ".join(f"{n} {kind}{'es' if kind == 'box' and n > 1 else 's' if n > 1 else ''}"
+                     for n, kind in counts if n) or "no obstacle"
+
+
+def _check_one_world(params: dict[str, dict], sources: Sources) -> None:
+    """The sonar sees and the simulator checks contact against one world: the scenario's. A world given to one
+    of them only (a --set, a params file's section) would have the vehicle hit an obstacle it never saw, or
+    avoid one it cannot hit, and the tools disagree (auv-launch "mission complete", auv-report COLLISION):
+    refused, naming what differs and where it came from. Compared by the worlds' digests, as the vehicle's."""
+    worlds = {}
+    for node in ("sonar", "simulator"):
+        values = {key: params[node].get(key, []) for key in _WORLD_KEYS}
+        worlds[node] = WorldParameters(**values).world()
+    if worlds["sonar"].digest() == worlds["simulator"].digest():
+        return
+    differing = [key for key in _WORLD_KEYS if params["sonar"].get(key) != params["simulator"].get(key)]
+    found = " + ".join(dict.fromkeys(sources.of(node, key, params[node].get(key))
+                                     for key in differing for node in ("sonar", "simulator")))
+    sonar, simulator = worlds["sonar"], worlds["simulator"]
+    raise LaunchError(EXIT_USAGE, f"{found}: the sonar's obstacles ({_describe(sonar)}, digest {sonar.digest()}) "
+                                  f"are not the simulator's ({_describe(simulator)}, digest {simulator.digest()}; "
+                                  f"{', '.join(differing)} differ): the vehicle would meet obstacles it cannot see "
+                                  f"or avoid ones it cannot hit. Give every obstacle in the scenario (obstacles:), "
+                                  f"from which both nodes take it")
 
 
 def wire_simulator(params: dict[str, dict], expected: dict[str, tuple[int, int]], user_set: Iterable[str],
@@ -335,11 +365,38 @@ class Plan:
     external: frozenset[str]               # nodes the user starts (--external)
     expected: dict[str, tuple[int, int]]   # the wired graph: graph.expected_endpoints
     view: bool = False                     # --view: the viewer node too (docs/design.md §16)
+    partial: bool = False                  # --max-time shorter than the scenario's: a partial run asked for
+
+    def max_time_outcome(self) -> tuple[int, str]:
+        """The exit code and the words of a run that reached its max-time (launch_errors): a partial run the
+        user asked for (0), or a mission not completed in its time (4)."""
+        if self.partial:
+            return EXIT_OK, (f"max-time {self.max_time:g} s reached (--max-time, shorter than the scenario's "
+                             f"{self.scenario.max_time:g} s: a partial run)")
+        return EXIT_NOT_COMPLETED, f"max-time {self.max_time:g} s reached before the last waypoint: not completed"
+
+
+def _check_files_exist(args: argparse.Namespace) -> None:
+    """One line for every input file that is not there, before any is read: run from another directory, the
+    cwd-relative defaults of --params and --vehicle are both missing, and a user should not learn it one file at
+    a time."""
+    flags = (("--scenario", args.scenario), ("--params", args.params), ("--vehicle", args.vehicle),
+             *(("--set-file", path) for path in args.set_file))
+    missing = [f"{flag} {path}" for flag, path in flags if not Path(path).exists()]
+    if missing:
+        defaults = [flag for flag, path in flags[1:3] if Path(path) == {"--params": DEFAULT_PARAMS,
+                                                                      "--vehicle": DEFAULT_VEHICLE}[flag]
+                    and not Path(path).exists()]
+        hint = (f" (the default{'s' if len(defaults) > 1 else ''} of {' and '.join(defaults)}, relative to the "
+                f"working directory {Path.cwd()}: run from the repository root or give {' and '.join(defaults)})"
+                if defaults else "")
+        raise LaunchError(EXIT_USAGE, f"{', '.join(missing)}: cannot read: no such file{hint}")
 
 
 def plan_run(args: argparse.Namespace) -> Plan:
     """Every check of the command line, the scenario and the parameters; LaunchError or ScenarioError (one
     line, exit 2) on the first that fails."""
+    _check_files_exist(args)
     scenario = load_scenario(args.scenario)
     base = load_params(args.params)
     vehicle = load_vehicle(args.vehicle)
@@ -375,4 +432,5 @@ def plan_run(args: argparse.Namespace) -> Plan:
     expected = graph.expected_endpoints(params, external, view)
     wire_simulator(params, expected, {name for node, name, _ in overrides if node == "simulator"},
                    external_wait=args.external_timeout if external else 0.0)
-    return Plan(scenario, args.method, params, bag, max_time, external, expected, view)
+    partial = args.max_time is not None and args.max_time < scenario.max_time
+    return Plan(scenario, args.method, params, bag, max_time, external, expected, view, partial)

@@ -1,10 +1,21 @@
 """auv-launch's supervision: its own view of the graph (:class:`Monitor`, an rclpy node), the waits for the
-graph to come up, and :func:`supervise`, which watches a run until it ends or a node stops answering.
+graph to come up, and :func:`supervise`, which watches a run until it ends or a node stops answering
+(docs/design.md §10, "Supervision").
 
-A node that exits, or whose heartbeat (interface.HEARTBEAT_PREFIX) has been silent for ``--stall-timeout``
-wall seconds, or a loop that has made no progress for as long, ends the run with one line naming the node
-(LaunchError, exit 1). An external node is judged by the loop's progress, its presence in the graph and,
-if it sends one, its heartbeat.
+The monitor reads the nodes' heartbeats (interface.HEARTBEAT), on a topic and a writer of their own, two a
+second per node: each says the node is alive and how far it has answered the loop, the simulator's its time and
+its contacts, the guidance's whether the mission is complete. So the launcher takes no message per step: it
+cannot fall behind the loop however fast the loop runs or however little CPU the launcher gets. (It used to
+follow /clock and every /diagnostics status; under load it fell behind, and its executor, handed a new timeout
+on every spin, served only the first ready subscription, /clock, so that it heard no heartbeat at all for
+15 s and stopped a healthy graph as dead.) A node the user starts (``--external``) need not send our
+heartbeats: it is followed on the topic it answers on, and an external guidance's "mission complete" on
+/diagnostics.
+
+A node is alive while its heartbeat comes or, in lockstep, while the loop moves past a step it must answer
+(a node that answers steps is alive, whatever became of its heartbeats). A node that exits is named at once;
+one that is alive by neither sign for ``--stall-timeout`` wall seconds (stopped, hung, stuck in a callback), or
+a loop that has made no progress for as long, ends the run with one line naming the node (LaunchError, exit 1).
 """
 
 from __future__ import annotations
@@ -23,7 +34,9 @@ from auv_bringup.launch_processes import NodeProcess
 from auv_common import interface
 from auv_common.interface import NANOSECONDS
 
+MAX_TIME_REACHED = "max-time reached"  # supervise()'s outcome when the simulator ends the run at its max_time
 PRESENCE_PERIOD = 0.5  # s (wall): how often the graph is looked at for an external node
+SPIN_STEP = 0.05  # s (wall): every spin_once waits at most this long, always the same (see Monitor.spin)
 
 # the CDR encapsulation header's representation identifier -> byte order: plain CDR, big or little endian
 _CDR_BYTE_ORDER = {b"\x00\x00": ">", b"\x00\x01": "<"}
@@ -46,34 +59,51 @@ def cdr_stamp(data: bytes) -> int | None:
 
 @dataclass
 class Progress:
-    stamps: dict = field(default_factory=dict)        # topic -> last stamp (ns)
-    progress_wall: float = field(default_factory=time.monotonic)
+    # key -> the last stamp (ns) it has answered: a node's name (from its heartbeat), a loop topic an external node
+    # answers on, interface.CLOCK the simulation time
+    stamps: dict = field(default_factory=dict)
+    progress_wall: float = field(default_factory=time.monotonic)  # wall time simulation time last moved forward
     time_s: float = 0.0
     leg: str = "?"
     legs: str = "?"
     to_go: float = math.nan
     complete: bool = False
     messages: int = 0
-    first_step_wall: float | None = None              # wall time of the first /clock
+    first_step_wall: float | None = None              # wall time of the first step
     heard: dict = field(default_factory=dict)         # node name -> wall time of its last heartbeat
+    answering: dict = field(default_factory=dict)     # node name -> wall time the loop last moved past its step
     contacts: list = field(default_factory=list)      # the simulator's contact lines, in order
     malformed: dict = field(default_factory=dict)     # topic -> messages ignored as no stamped CDR (cdr_stamp)
 
 
-MONITOR_DIAGNOSTICS_DEPTH = 2000
+def _number(values: dict, key: str, default: float) -> float:
+    try:
+        value = float(values.get(key, default))
+    except ValueError:
+        return default
+    return value if math.isfinite(value) else default
+
+
+def _wall(values: dict, key: str, now: float) -> float:
+    """A node's monotonic wall time from its heartbeat, if it is one it can have (not ahead of ``now``, nor an hour
+    behind), else ``now``."""
+    wall = _number(values, key, math.nan)
+    return wall if now - 3600.0 < wall <= now else now
 
 
 class Monitor:
     """An rclpy node in the launcher: progress, completion and which node stopped answering."""
 
-    def __init__(self, answer_topics: Iterable[str] = ()) -> None:
-        """``answer_topics``: loop topics to follow the stamps of, for the nodes that publish none of our
-        diagnostics (external ones; graph.ANSWER_TOPICS)."""
+    def __init__(self, answer_topics: Iterable[str] = (), external: bool = False,
+                 answer_periods: dict[str, int] | None = None) -> None:
+        """``answer_topics``: loop topics to follow the stamps of, for the nodes that send none of our heartbeats
+        (external ones: graph.monitor_answer_topics), /clock among them for an external simulator; ``external``:
+        also read /diagnostics (an external guidance's "mission complete", an external node's heartbeat);
+        ``answer_periods``: in lockstep, node -> the period (ns) of the steps it answers, so that the loop moving
+        past such a step counts as the node's answer (None: real time, where the loop does not wait)."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile
-        from rosgraph_msgs.msg import Clock
 
         from auv_bringup.message_types import message_class
         from auv_common import qos
@@ -85,20 +115,32 @@ class Monitor:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.progress = Progress()
+        self.answer_periods = dict(answer_periods or {})
         self._start_pub = None
-        # one per-step topic only (each subscription costs its writer a delivery per step): /clock, which only
-        # the simulator publishes -- a foreign publisher's odometry, stamped ahead, moved the run's end as the
-        # launcher saw it, and its bag check then asked for steps that never were. Which node answered which
-        # step comes from the diagnostics the sonar and the guidance publish per step.
-        self.node.create_subscription(Clock, interface.CLOCK, self._stamper(interface.CLOCK), qos.CLOCK, raw=True)
-        # deeper than its writers (50): at the composed runtime's rate, a launcher held up for a moment dropped
-        # the oldest statuses from a 50-deep queue, a contact's among them (the run then said no contact)
-        diagnostics = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=MONITOR_DIAGNOSTICS_DEPTH,
-                                 reliability=qos.DIAGNOSTICS.reliability, durability=qos.DIAGNOSTICS.durability)
-        self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, diagnostics)
+        self.node.create_subscription(DiagnosticArray, interface.HEARTBEAT, self._on_heartbeats, qos.HEARTBEAT)
+        if external:
+            self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics,
+                                          qos.DIAGNOSTICS)
         for topic in answer_topics:
             self.node.create_subscription(message_class(interface.RECORDED_TOPICS[topic]), topic,
                                           self._stamper(topic), qos.TOPIC_QOS[topic], raw=True)
+
+    # -- what the monitor reads -------------------------------------------------------------------------------
+    def _advance(self, t_ns: int, wall: float) -> None:
+        """Simulation time has reached ``t_ns`` (if that is forward): progress, and every node whose step the loop
+        moved past has answered it."""
+        p = self.progress
+        last = p.stamps.get(interface.CLOCK, -1)
+        if t_ns <= last:  # progress is time moving forward: a stamp seen before is not progress
+            return
+        p.stamps[interface.CLOCK] = t_ns
+        p.progress_wall, p.time_s = wall, t_ns / NANOSECONDS
+        if p.first_step_wall is None:
+            p.first_step_wall = wall
+        if last >= 0:
+            for node, period in self.answer_periods.items():
+                if -(-last // period) * period < t_ns:  # a multiple of its period in [last, t_ns)
+                    p.answering[node] = wall
 
     def _stamper(self, topic: str):
         def on_message(data: bytes) -> None:
@@ -107,34 +149,53 @@ class Monitor:
             if t is None:  # counted and ignored: a callback that raised would only print a traceback
                 p.malformed[topic] = p.malformed.get(topic, 0) + 1
                 return
-            # progress is time moving forward: a stamp seen before (or a foreign publisher's) is not progress
-            if topic == self.interface.CLOCK and t > p.stamps.get(topic, -1):
-                p.progress_wall = time.monotonic()
-                p.time_s = t / NANOSECONDS
-                if p.first_step_wall is None:
-                    p.first_step_wall = p.progress_wall
-                p.stamps[topic] = t
-            elif topic != self.interface.CLOCK:
+            if topic == self.interface.CLOCK:  # an external simulator's (ours says its time in its heartbeat)
+                self._advance(t, time.monotonic())
+            else:
                 p.stamps[topic] = max(t, p.stamps.get(topic, -1))
             p.messages += 1
         return on_message
 
+    def _on_heartbeats(self, msg) -> None:
+        for status in msg.status:
+            if status.name.startswith(self.interface.HEARTBEAT_PREFIX):
+                self._on_heartbeat(status.name[len(self.interface.HEARTBEAT_PREFIX):],
+                                   {kv.key: kv.value for kv in status.values})
+
+    def _on_heartbeat(self, node: str, values: dict) -> None:
+        now = time.monotonic()
+        p = self.progress
+        p.heard[node] = now
+        answered = int(_number(values, interface.HEARTBEAT_ANSWERED, -1))
+        p.stamps[node] = max(answered, p.stamps.get(node, -1))
+        if node == "simulator":
+            if answered >= 0:
+                # its own wall times of the steps (time.monotonic is the machine's, the same in every process),
+                # which the 0.5 s between heartbeats would blur; a value it cannot be is not taken
+                self._advance(answered, _wall(values, "stepped_wall", now))
+                if p.first_step_wall is not None:
+                    p.first_step_wall = min(p.first_step_wall, _wall(values, "started_wall", now))
+            if values.get("contact") and values["contact"] not in p.contacts:
+                p.contacts.append(values["contact"])
+        elif node == "guidance":
+            p.leg, p.legs = values.get("leg", p.leg), values.get("legs", p.legs)
+            p.to_go = _number(values, "distance_to_go", p.to_go)
+            if values.get("complete") == "True":
+                p.complete = True
+
     def _on_diagnostics(self, msg) -> None:
+        """/diagnostics, read only with an external node: an external guidance's "mission complete" and progress,
+        an external node's heartbeat status (the contract of the README's --external)."""
         stamp = msg.header.stamp.sec * NANOSECONDS + msg.header.stamp.nanosec
         for status in msg.status:
             if status.name.startswith(self.interface.HEARTBEAT_PREFIX):
                 self.progress.heard[status.name[len(self.interface.HEARTBEAT_PREFIX):]] = time.monotonic()
-                continue
-            self.progress.stamps[status.name] = max(stamp, self.progress.stamps.get(status.name, -1))
-            if status.name == interface.CONTACT_STATUS and status.message not in self.progress.contacts:
-                self.progress.contacts.append(status.message)
-            if status.name == interface.GUIDANCE_STATUS:
+            elif status.name == interface.GUIDANCE_STATUS:
                 values = {kv.key: kv.value for kv in status.values}
                 self.progress.leg, self.progress.legs = values.get("leg", "?"), values.get("legs", "?")
-                try:
-                    self.progress.to_go = float(values.get("distance_to_go", "nan"))
-                except ValueError:
-                    pass
+                self.progress.to_go = _number(values, "distance_to_go", self.progress.to_go)
+                self.progress.stamps[interface.GUIDANCE_STATUS] = max(
+                    stamp, self.progress.stamps.get(interface.GUIDANCE_STATUS, -1))
                 if status.message == interface.MISSION_COMPLETE:
                     self.progress.complete = True
 
@@ -152,26 +213,30 @@ class Monitor:
         return set(self.node.get_node_names())
 
     def spin(self, seconds: float) -> None:
+        """Serve what comes for ``seconds``. Every spin_once gets the same timeout: rclpy's executor starts a new
+        wait, and serves only the first ready entity of it, whenever its arguments change -- handed the time left,
+        it never reached the second of two busy subscriptions."""
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, deadline - time.monotonic())))
+            self.executor.spin_once(timeout_sec=SPIN_STEP)
 
     def silent_node(self, names: Iterable[str], since_wall: float, timeout: float) -> tuple[str, float] | None:
-        """The node whose heartbeat is the oldest, and for how long it has been silent, if longer than ``timeout``.
-
-        A node not heard at all counts from ``since_wall``.
-        """
+        """The node with the oldest sign of life -- its heartbeat, or the loop moving past a step it answers --
+        and for how long it has shown none, if longer than ``timeout``. A node not heard at all counts from
+        ``since_wall``."""
         now = time.monotonic()
-        silence = {name: now - self.progress.heard.get(name, since_wall) for name in names}
+        p = self.progress
+        silence = {name: now - max(p.heard.get(name, since_wall), p.answering.get(name, since_wall))
+                   for name in names}
         name = max(silence, key=silence.__getitem__)
         return (name, silence[name]) if silence[name] > timeout else None
 
     def stalled_node(self, guidance_period_ns: int, scan_period_ns: int, answers: dict[str, str]) -> str:
-        """The node whose answer for the current step is missing (its heartbeat says it is alive).
+        """The node whose answer for the current step is missing (it is alive by its heartbeat).
 
-        ``answers``: node -> the key of ``progress.stamps`` that says how far it has answered (its
-        diagnostics status, or the topic it answers on); no "sonar" when the guidance does not wait for
-        scans, "controller" only when its commands are followed (an external simulator or controller).
+        ``answers``: node -> the key of ``progress.stamps`` that says how far it has answered (its name, from its
+        heartbeat, or for an external node the topic it answers on); no "sonar" when the guidance does not wait
+        for scans.
         """
         s = self.progress.stamps
         t = s.get(self.interface.CLOCK, -1)
@@ -180,7 +245,7 @@ class Monitor:
             return "sonar"
         if s.get(answers["guidance"], -1) < due:
             return "guidance"
-        if "controller" in answers and s.get(answers["controller"], -1) >= t:
+        if s.get(answers["controller"], -1) >= t:
             return "simulator"  # the command for the latest odometry is out: the next odometry is missing
         return "controller"  # the simulator waits for the controller's answer on every step
 
@@ -193,17 +258,32 @@ class Monitor:
 
 
 def answer_keys(plan: Plan) -> dict[str, str]:
-    """node -> where the monitor reads how far it has answered the loop (see Monitor.stalled_node): its
-    diagnostics status, or for an external node, which need not publish ours, the topic it answers on."""
-    keys = {"guidance": interface.GUIDANCE_STATUS}
+    """node -> where the monitor reads how far it has answered the loop (see Monitor.stalled_node): its name (its
+    heartbeat's stamp), or for an external node, which need not send ours, the topic it answers on (for an
+    external guidance its setpoints, also its "mission complete" status on /diagnostics)."""
+    keys = {"guidance": "guidance", "controller": "controller"}
     if plan.params["guidance"]["use_sonar"]:
-        keys["sonar"] = interface.SONAR_STATUS
+        keys["sonar"] = "sonar"
     for node in list(keys):
         if node in plan.external:
             keys[node] = graph.ANSWER_TOPICS[node]
-    if plan.external & {"controller", "simulator"}:
+    if "simulator" in plan.external:
         keys["controller"] = graph.ANSWER_TOPICS["controller"]
     return keys
+
+
+def answer_periods(plan: Plan) -> dict[str, int]:
+    """node -> the period (ns) of the lockstep steps it answers, which the loop cannot pass unanswered: every
+    step for the simulator and the controller, the guidance's period, the scan period when the guidance waits
+    for scans; none in real time (the loop runs on without its answers)."""
+    if plan.params["simulator"]["realtime_rate"]:
+        return {}
+    step = round(plan.params["simulator"]["step_period"] * NANOSECONDS)
+    periods = {"simulator": step, "controller": step,
+               "guidance": round(plan.params["guidance"]["period"] * NANOSECONDS)}
+    if plan.params["guidance"]["use_sonar"]:
+        periods["sonar"] = round(plan.params["sonar"]["scan_period"] * NANOSECONDS)
+    return periods
 
 
 def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], answers: dict[str, str],
@@ -228,7 +308,7 @@ def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], a
             return interface.MISSION_COMPLETE, None
         sim_code = simulator.exit_code() if simulator is not None else None
         if sim_code == 0 or (simulator is None and p.time_s >= plan.max_time):
-            return f"max-time {plan.max_time:g} s reached", None
+            return MAX_TIME_REACHED, None
         if sim_code == EXIT_COLLISION:
             line = simulator.last_line()
             return None, (line[line.find("collision with"):] if "collision with" in line else

@@ -21,6 +21,7 @@ from auv_bringup import dds_profile
 from auv_bringup.graph import NODES, VIEWER
 from auv_bringup.launch_config import Plan
 from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
+from auv_common import interface
 from auv_common.ament import executable_path
 
 
@@ -108,9 +109,10 @@ def _probe_writable(path: Path) -> None:
 
 def node_environment(work: Path) -> dict[str, str]:
     """The environment of the nodes: the launcher's, with ``work``/fastdds.xml (auv_bringup.dds_profile) as the
-    Fast DDS profile file unless the user has one."""
+    Fast DDS profile file unless the user has one, and the launcher's pid (interface.LAUNCHER_PID), with which
+    every node it starts ends (auv_common.node_main.end_with_launcher)."""
     try:
-        return dds_profile.environment(work)
+        return dds_profile.environment(work) | {interface.LAUNCHER_PID: str(os.getpid())}  # they end with it
     except OSError as exc:
         raise LaunchError(EXIT_USAGE, f"cannot write {work / dds_profile.FILE_NAME}: {exc.strerror}") from None
 

@@ -323,6 +323,11 @@ class RecorderNode(Node):
     def on_flush(self) -> None:
         self.writer.flush_chunk()
 
+    def heartbeat_values(self) -> tuple[tuple[str, object], ...]:
+        """What the node's heartbeat carries (docs/design.md §10): the latest /clock received (-1: none yet)."""
+        latest = self.log_times.clock.latest
+        return ((interface.HEARTBEAT_ANSWERED, -1 if latest is None else latest),)
+
     def unmatched_topics(self) -> list[str]:
         return [topic for topic, sub in self.subscriptions_by_topic.items() if sub.get_publisher_count() < 1]
 

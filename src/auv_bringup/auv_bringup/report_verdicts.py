@@ -39,13 +39,13 @@ def scenario_mismatch(waypoints: np.ndarray, obstacles: Sequence[tuple[str, np.n
         worst = int(np.argmax(np.max(np.abs(waypoints - expected), axis=1)))
         off = float(np.linalg.norm(waypoints[worst] - expected[worst]))
         reasons.append(f"waypoint {worst + 1} is {_metres(off)} m from the paper's")
-    if len(obstacles) != len(paper.obstacles):
-        reasons.append(f"{len(obstacles)} obstacle{'' if len(obstacles) == 1 else 's'}, the paper's "
-                       f"{len(paper.obstacles)}")
+    outlines = paper.world().outlines()
+    if len(obstacles) != len(outlines):
+        reasons.append(f"{len(obstacles)} obstacle{'' if len(obstacles) == 1 else 's'}, the paper's {len(outlines)}")
     else:
-        for number, ((shape, centre, size), theirs) in enumerate(zip(obstacles, paper.obstacles, strict=True), start=1):
-            same = shape == "sphere" and np.all(np.abs(np.asarray(centre) - theirs.center) <= SCENARIO_TOLERANCE) \
-                and abs(0.5 * float(size[0]) - theirs.radius) <= SCENARIO_TOLERANCE
+        for number, ((shape, centre, size), theirs) in enumerate(zip(obstacles, outlines, strict=True), start=1):
+            same = shape == theirs[0] and np.all(np.abs(np.asarray(centre) - theirs[1]) <= SCENARIO_TOLERANCE) \
+                and np.all(np.abs(np.asarray(size) - theirs[2]) <= 2 * SCENARIO_TOLERANCE)
             if not same:
                 reasons.append(f"obstacle {number} is not the paper's")
                 break

@@ -7,9 +7,12 @@ written to the bag the recorder would write (same schemas, QoS metadata and log 
 handed -- deserialized where the wire rounds it (ROUNDED_ON_THE_WIRE) -- to the ports that subscribe to the
 topic, which get it in the order it was emitted. A port's answer goes to the back of the queue, so the loop is
 the graph's with every message delivered at once; since each port waits for exactly the input a step needs,
-the order in which a topic's subscribers are served cannot change a result. The run ends when the simulator
-stops (max-time, a collision with ``contact_action: stop``), or when nothing is left to deliver: after the
-guidance's "mission complete" the controller waits for a setpoint that never comes, as in the graph.
+the order in which a topic's subscribers are served cannot change a result. The run ends when nothing is left
+to deliver: after the guidance's "mission complete" the controller waits for a setpoint that never comes, and
+after the simulator's stop (max-time, a collision with ``contact_action: stop``) the other ports still answer
+its last state, as the graph's nodes do while the launcher lets the recorder drain -- so that a bag of every
+outcome holds what the graph's holds (the controller's answer to the contact step, which the report's hull
+clearance is measured on). A stop signal (:meth:`DirectRun.interrupt`) ends it at the next message.
 
 What it does not carry: wall-clock rules (no timeouts can fire: every input comes at once), heartbeats, the
 recorder's own status, real-time pacing (refused: --realtime needs a transport).
@@ -50,6 +53,7 @@ class DirectOutcome:
     contacts: list[str] = field(default_factory=list)  # the contact lines, in order
     messages: int = 0         # messages emitted
     wall: float = 0.0         # s, the loop's wall time
+    interrupted: int | None = None  # the stop signal that ended the run, if one did
 
 
 def build_ports(settings: dict[str, tuple], solver: Any = None, now: float | None = None) -> dict[str, Any]:
@@ -97,20 +101,30 @@ class DirectRun:
         (the recorder's ``topics``); ``observer(emit, received)`` sees every message, with (stamp, value) as the
         subscribing ports read it (None for a topic no port reads): auv_bringup.direct's record."""
         self.ports = build_ports(settings, solver)
-        self.ports["simulator"].simulation.warm_up()  # start-up, not the loop's first step
-        self.ports["guidance"].guidance.warm_up()
         self.subs = subscriptions(self.ports)
         self.topics = tuple(topics or interface.RECORDED_TOPICS)
         self.log = log or (lambda line: print(line, file=sys.stderr))
         self.observer = observer
         self.writer = None
+        self.stop_signal: int | None = None
         if bag is not None:
             from auv_bringup.bag_writer import BagWriter
 
             self.writer = BagWriter(bag)
             for topic in self.topics:
                 self.writer.add_topic(topic, interface.RECORDED_TOPICS[topic], qos.TOPIC_QOS[topic])
+        try:  # start-up, not the loop's first step; the bag is open already, and finished if this is interrupted
+            self.ports["simulator"].simulation.warm_up()
+            self.ports["guidance"].guidance.warm_up()
+        except BaseException:
+            if self.writer is not None:
+                self.writer.close()
+            raise
         self._throttle = LogThrottle()
+
+    def interrupt(self, signum: int) -> None:
+        """A stop signal: the loop ends at its next message (from a signal handler: it only sets a flag)."""
+        self.stop_signal = signum
 
     def run(self) -> DirectOutcome:
         started = time.monotonic()
@@ -128,8 +142,12 @@ class DirectRun:
         recorded = set(self.topics) if self.writer is not None else set()
         outcome = DirectOutcome(EXIT_OK, "", 0, False)
         clock_ns = 0
+        stopped = False
         try:
             while queue:
+                if self.stop_signal is not None:
+                    outcome.interrupted = self.stop_signal
+                    break
                 node, action = queue.popleft()
                 if isinstance(action, Emit):
                     outcome.messages += 1
@@ -161,11 +179,11 @@ class DirectRun:
                             queue.extend((subscriber, a) for a in handler(t_ns, value, now))
                 elif isinstance(action, Log):
                     self._log(node, action)
-                elif isinstance(action, Stop):
+                elif isinstance(action, Stop) and not stopped:  # the simulator's: no step follows; its last
+                    stopped = True                                 # state is still answered
                     outcome.code, outcome.text = action.code, action.text
-                    break
             else:
-                if not outcome.complete:
+                if not outcome.complete and not stopped:
                     outcome.code = EXIT_FAILURE
                     outcome.text = f"the loop stalled at t = {clock_ns / interface.NANOSECONDS:.2f} s: no port answered"
         finally:

@@ -14,11 +14,15 @@ from typing import Any
 
 import yaml
 
+from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder
+
 REQUIRED = ("name", "surge_speed", "acceptance_radius", "safe_distance", "max_time", "start", "waypoints")
 OPTIONAL = ("obstacles", "uncertainty", "current")
 START_KEYS = ("position", "pitch", "yaw")
-OBSTACLE_KEYS = ("center", "radius")
-OBSTACLE_OPTIONAL = ("velocity",)
+# each obstacle's shape and its keys (required, optional); ``shape`` may be left out for a sphere, the paper's
+OBSTACLE_SHAPES = {"sphere": (("center", "radius"), ("shape", "velocity")),
+                   "cylinder": (("shape", "center", "radius", "top", "bottom"), ("velocity",)),
+                   "box": (("shape", "center", "size"), ("velocity",))}
 MAX_OBSTACLE_SPEED = 5.0  # m/s per axis: faster than the vehicle can ever avoid, and surely a typing error
 WINDOW_KEYS = ("start", "end", "scale")
 CURRENT_KEYS = ("velocity",)
@@ -46,13 +50,9 @@ class ScenarioError(ValueError):
     """A scenario that cannot run; the message names the file and the key."""
 
 
-@dataclass(frozen=True)
-class Obstacle:
-    """A sphere: ``center`` its position at t = 0 (world_ned, m), moving at the constant ``velocity`` (m/s)."""
-
-    center: tuple[float, float, float]
-    radius: float
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+# An obstacle of a scenario is one of the world's shapes (auv_model.world): a Sphere, a VerticalCylinder or an
+# axis-aligned Box, each at its place at t = 0 and with its constant velocity (still: 0).
+Obstacle = Sphere | VerticalCylinder | Box
 
 
 @dataclass(frozen=True)
@@ -84,9 +84,32 @@ class Scenario:
     start_pitch: float
     start_yaw: float
     waypoints: tuple[tuple[float, float, float], ...]
-    obstacles: tuple[Obstacle, ...]
-    uncertainty: tuple[Window, ...]
+    obstacles: tuple[Obstacle, ...]   # numbered as every tool numbers them: the spheres, then the cylinders,
+    uncertainty: tuple[Window, ...]   # then the boxes, each kind in the file's order (world_of)
     current: Current = Current()  # still water unless the scenario has a current
+
+    def world(self) -> ObstacleWorld:
+        """The obstacles as the sonar and the simulator hold them (one world for both: docs/design.md §12)."""
+        return world_of(self.obstacles)
+
+
+def world_of(obstacles: tuple[Obstacle, ...] | list[Obstacle]) -> ObstacleWorld:
+    """The world of these obstacles: its numbering is the spheres, the cylinders, then the boxes."""
+    return ObstacleWorld(tuple(o for o in obstacles if isinstance(o, Sphere)),
+                         tuple(o for o in obstacles if isinstance(o, VerticalCylinder)),
+                         tuple(o for o in obstacles if isinstance(o, Box)))
+
+
+def obstacle_document(o: Obstacle) -> dict[str, Any]:
+    """An obstacle as a scenario file writes it (what :func:`parse_scenario` reads back to the same obstacle)."""
+    moving = {"velocity": list(o.velocity)} if any(o.velocity) else {}
+    if isinstance(o, Sphere):
+        return {"center": list(o.center), "radius": o.radius} | moving
+    if isinstance(o, VerticalCylinder):
+        return {"shape": "cylinder", "center": list(o.center), "radius": o.radius, "top": o.top,
+                "bottom": o.bottom} | moving
+    return {"shape": "box", "center": [(lo + up) / 2 for lo, up in zip(o.lower, o.upper, strict=True)],
+            "size": [up - lo for lo, up in zip(o.lower, o.upper, strict=True)]} | moving
 
 
 class _Checker:
@@ -109,10 +132,11 @@ class _Checker:
             raise self.fail(key, f"must be at least {minimum:g}, got {value:g}")
         return value
 
-    def point(self, key: str, value: Any) -> tuple[float, float, float]:
-        if not isinstance(value, (list, tuple)) or len(value) != 3:
-            raise self.fail(key, f"must be a list of 3 numbers [ξ, η, ζ], got {value!r}")
-        return tuple(self.number(f"{key}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
+    def point(self, key: str, value: Any, names: str = "ξ, η, ζ") -> tuple[float, ...]:
+        count = len(names.split(", "))
+        if not isinstance(value, (list, tuple)) or len(value) != count:
+            raise self.fail(key, f"must be a list of {count} numbers [{names}], got {value!r}")
+        return tuple(self.number(f"{key}[{i}]", v) for i, v in enumerate(value))
 
     def mapping(self, key: str, value: Any, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict:
         if not isinstance(value, dict):
@@ -162,17 +186,15 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
             raise c.fail("acceptance_radius", f"{radius:g} m is not shorter than leg {i + 1} "
                                               f"(waypoints[{i}] → waypoints[{i + 1}], {length:.2f} m)")
 
-    obstacles = []
-    for i, raw in enumerate(c.sequence("obstacles", top.get("obstacles", []))):
-        o = c.mapping(f"obstacles[{i}]", raw, OBSTACLE_KEYS, OBSTACLE_OPTIONAL)
-        obstacle = Obstacle(c.point(f"obstacles[{i}].center", o["center"]),
-                            c.number(f"obstacles[{i}].radius", o["radius"], positive=True),
-                            _obstacle_velocity(c, f"obstacles[{i}].velocity", o.get("velocity")))
-        if math.dist(obstacle.center, position) <= obstacle.radius:
-            raise c.fail(f"obstacles[{i}]", "contains the start position")
-        if _hull_clearance_at_start(obstacle, position, pitch, yaw) <= 0.0:
-            raise c.fail(f"obstacles[{i}]", "overlaps the vehicle's hull at the start")
-        obstacles.append(obstacle)
+    if position[2] < 0.0:
+        raise c.fail("start.position[2]", f"a depth above the surface ({position[2]:g} m; ζ is positive down)")
+    for i, p in enumerate(waypoints):
+        if p[2] < 0.0:
+            raise c.fail(f"waypoints[{i}][2]", f"a depth above the surface ({p[2]:g} m; ζ is positive down)")
+
+    obstacles = [_obstacle(c, f"obstacles[{i}]", raw, position, pitch, yaw, safe)
+                 for i, raw in enumerate(c.sequence("obstacles", top.get("obstacles", [])))]
+    obstacles.sort(key=lambda o: (Sphere, VerticalCylinder, Box).index(type(o)))  # the numbering: world_of
 
     windows = []
     for i, raw in enumerate(c.sequence("uncertainty", top.get("uncertainty", []))):
@@ -190,6 +212,53 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
                     tuple(obstacles), tuple(windows), _current(c, top.get("current")))
 
 
+def _obstacle(c: _Checker, key: str, raw: Any, position: tuple[float, ...], pitch: float, yaw: float,
+              safe_distance: float) -> Obstacle:
+    """One obstacle of the scenario (OBSTACLE_SHAPES), checked: its shape's keys and sizes, its velocity, and its
+    place against the vehicle at the start (not containing it, not overlapping the hull, not within the safe
+    distance of it: no avoidance could keep that, and a run that starts there is a scenario error)."""
+    shape = raw.get("shape", "sphere") if isinstance(raw, dict) else None
+    if isinstance(raw, dict) and shape not in OBSTACLE_SHAPES:
+        raise c.fail(f"{key}.shape", f"must be one of {', '.join(OBSTACLE_SHAPES)}, got {shape!r}")
+    required, optional = OBSTACLE_SHAPES[shape or "sphere"]
+    o = c.mapping(key, raw, required, optional)
+    velocity = _obstacle_velocity(c, f"{key}.velocity", o.get("velocity"))
+    try:
+        if shape == "cylinder":
+            axis = c.point(f"{key}.center", o["center"], "ξ, η")
+            top = c.number(f"{key}.top", o["top"])
+            bottom = c.number(f"{key}.bottom", o["bottom"])
+            if not top < bottom:
+                raise c.fail(f"{key}.bottom", f"must be deeper than top ({top:g} m), got {bottom:g}")
+            obstacle: Obstacle = VerticalCylinder(axis, c.number(f"{key}.radius", o["radius"], positive=True), top,
+                                                  bottom, velocity)
+        elif shape == "box":
+            centre = c.point(f"{key}.center", o["center"])
+            size = c.point(f"{key}.size", o["size"], "along ξ, along η, along ζ")
+            for i, extent in enumerate(size):
+                if extent <= 0.0:
+                    raise c.fail(f"{key}.size[{i}]", f"must be positive, got {extent:g}")
+            obstacle = Box(tuple(m - e / 2 for m, e in zip(centre, size, strict=True)),
+                           tuple(m + e / 2 for m, e in zip(centre, size, strict=True)), velocity)
+        else:
+            obstacle = Sphere(c.point(f"{key}.center", o["center"]),
+                              c.number(f"{key}.radius", o["radius"], positive=True), velocity)
+    except ValueError as exc:  # the world's own checks (every one is made above: a safety net)
+        if isinstance(exc, ScenarioError):
+            raise
+        raise c.fail(key, str(exc)) from None
+    world = world_of([obstacle])
+    if world.distance_to_surface(position) <= 0.0:
+        raise c.fail(key, "contains the start position")
+    clearance = _hull_clearance_at_start(world, position, pitch, yaw)
+    if clearance <= 0.0:
+        raise c.fail(key, "overlaps the vehicle's hull at the start")
+    if clearance < safe_distance:
+        raise c.fail(key, f"is {clearance:.2f} m from the vehicle's hull at the start, inside the safe distance "
+                          f"({safe_distance:g} m): no avoidance can keep it; start farther away")
+    return obstacle
+
+
 def _obstacle_velocity(c: _Checker, key: str, raw: Any) -> tuple[float, float, float]:
     """An obstacle's ``velocity``: 3 numbers (m/s, world_ned), each within ±MAX_OBSTACLE_SPEED; absent: still."""
     if raw is None:
@@ -201,13 +270,11 @@ def _obstacle_velocity(c: _Checker, key: str, raw: Any) -> tuple[float, float, f
     return velocity
 
 
-def _hull_clearance_at_start(obstacle: Obstacle, position: tuple[float, float, float], pitch: float,
-                             yaw: float) -> float:
-    """The default hull's clearance (m) to the obstacle at t = 0 (the REMUS 100 capsule of auv_model.hull)."""
+def _hull_clearance_at_start(world: ObstacleWorld, position: tuple[float, ...], pitch: float, yaw: float) -> float:
+    """The default hull's clearance (m) to the world at t = 0 (the REMUS 100 capsule of auv_model.hull)."""
     from auv_model.hull import hull_clearance
-    from auv_model.world import ObstacleWorld, Sphere
 
-    return hull_clearance(ObstacleWorld((Sphere(obstacle.center, obstacle.radius),)), position, pitch, yaw)
+    return hull_clearance(world, position, pitch, yaw)
 
 
 def _current(c: _Checker, raw: Any) -> Current:

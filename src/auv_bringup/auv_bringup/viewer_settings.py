@@ -14,9 +14,10 @@ from auv_common.fields import spec, validate
 TF_TOPIC = "/tf"
 SCENE_TOPIC = "/viewer/scene"
 FIN_LIMIT_TOPIC = "/viewer/fin_limit"
-# every topic the recorder records but /clock (the view's time, not a picture)
+# every topic the recorder records but /clock (the view's time, not a picture) and the heartbeats (the
+# launcher's, not a viewer's)
 RELAYED_TOPICS = {topic: type_name for topic, type_name in interface.RECORDED_TOPICS.items()
-                  if topic != interface.CLOCK}
+                  if topic not in (interface.CLOCK, interface.HEARTBEAT)}
 # sent as they come: rare, and each one counts (a contact, the path, a moving obstacle's place); /diagnostics is
 # throttled per status name (:meth:`MissionView._status_key`)
 UNTHROTTLED = frozenset({interface.PATH, interface.OBSTACLES, interface.CONTACT})

@@ -21,10 +21,14 @@ DIAGNOSTICS = "/diagnostics"
 CONTACT = "/auv/contact"  # visualization_msgs/Marker from the simulator when the hull touches an obstacle
 CURRENT = "/auv/current"  # geometry_msgs/Vector3Stamped from the simulator: the water's velocity (world_ned)
 START = "/auv/start"  # std_msgs/Empty from the launcher (transient local): the graph is wired, time may start
+# Liveness (docs/design.md §10): every node publishes, on its wall clock, a DiagnosticArray on its own topic with
+# one status named HEARTBEAT_PREFIX + its node name, whatever the loop is doing, carrying how far the node has
+# answered the loop (HEARTBEAT_ANSWERED) and the state the launcher follows; a node that is stopped, hung or
+# busy in one callback falls silent. Its own topic and writer: the per-step /diagnostics cannot crowd it out.
+HEARTBEAT = "/auv/heartbeat"
 
-# Liveness: every node publishes, on its wall clock, a /diagnostics status named HEARTBEAT_PREFIX + its node
-# name, whatever the loop is doing; a node that is stopped, hung or busy in one callback falls silent.
 HEARTBEAT_PREFIX = "heartbeat/"
+HEARTBEAT_ANSWERED = "answered_ns"  # the stamp (ns of simulation time) of the last step the node answered; -1: none
 # The simulator's /diagnostics status on each contact (values contacts, obstacle, time, penetration).
 CONTACT_STATUS = "auv_sim/contact"
 # Each node's own /diagnostics status: its state, counters and the values a report needs from the run.
@@ -35,6 +39,8 @@ CONTROLLER_STATUS = "auv_control/controller"
 RECORDER_STATUS = "auv_bringup/recorder"
 MISSION_COMPLETE = "mission complete"  # the guidance's status message once the last waypoint is accepted
 HEARTBEAT_PERIOD = 0.5  # s (wall)
+# the environment variable in which auv-launch gives the processes it starts its own pid: they end with it
+LAUNCHER_PID = "AUV_LAUNCHER_PID"
 
 # What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): docs/design.md §10's
 # topics plus the LOS references and the unsaturated command, which the report needs.
@@ -53,6 +59,7 @@ RECORDED_TOPICS = {
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     CONTACT: "visualization_msgs/msg/Marker",
     CURRENT: "geometry_msgs/msg/Vector3Stamped",
+    HEARTBEAT: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 # frames (REP 103 suffixes: NED world, FRD body)

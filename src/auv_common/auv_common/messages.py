@@ -120,9 +120,10 @@ def diagnostics_message(
     return msg
 
 
-def heartbeat_message(node_name: str, t_ns: int) -> DiagnosticArray:
-    """The liveness status of node ``node_name`` (see interface.HEARTBEAT_PREFIX), stamped with its clock."""
-    return diagnostics_message(t_ns, HEARTBEAT_PREFIX + node_name, "alive", ())
+def heartbeat_message(node_name: str, t_ns: int, values: Iterable[tuple[str, object]] = ()) -> DiagnosticArray:
+    """The liveness status of node ``node_name`` on interface.HEARTBEAT, stamped with its wall clock; ``values``:
+    how far it has answered the loop and the state the launcher follows (the node's port says which)."""
+    return diagnostics_message(t_ns, HEARTBEAT_PREFIX + node_name, "alive", values)
 
 
 def laser_scan_message(ranges: Sequence[float], t_ns: int, angle_increment: float, range_min: float,
@@ -293,12 +294,7 @@ def obstacle_markers(world, t_ns: int = 0) -> MarkerArray:
         markers.append(m)
         return m
 
-    for s in world.spheres:
-        marker(Marker.SPHERE, s.center, [2 * s.radius] * 3)
-    for c in world.cylinders:
-        top, bottom = max(c.top, -1e3), min(c.bottom, 1e3)  # draw unbounded cylinders 2 km tall
-        marker(Marker.CYLINDER, (*c.center, 0.5 * (top + bottom)), (2 * c.radius, 2 * c.radius, bottom - top))
-    for b in world.boxes:
-        marker(Marker.CUBE, [(lo + up) / 2 for lo, up in zip(b.lower, b.upper, strict=True)],
-               [up - lo for lo, up in zip(b.lower, b.upper, strict=True)])
+    shapes = {"sphere": Marker.SPHERE, "cylinder": Marker.CYLINDER, "cube": Marker.CUBE}
+    for kind, centre, size in world.outlines():
+        marker(shapes[kind], centre, size)
     return MarkerArray(markers=markers)

@@ -1,7 +1,14 @@
 """The executable tier: start one node, spin it, exit with a meaningful code (as the ros2/examples nodes do).
 
-Every node gets a heartbeat here (interface.HEARTBEAT_PREFIX): a /diagnostics status on a steady wall-clock
-timer, so that a supervisor can tell a node that is stopped or hung from one that is waiting for its input.
+Every node gets a heartbeat here (interface.HEARTBEAT): a status on its own topic, on a steady wall-clock timer,
+carrying how far the node has answered the loop (its port's ``heartbeat_values()``), so that a supervisor can
+tell a node that is stopped or hung from one that is waiting for its input, and follow the run from these
+alone (docs/design.md §10, "Supervision").
+
+A node started by auv-launch (the environment names the launcher's pid, interface.LAUNCHER_PID) ends with it: it
+asks the kernel for SIGTERM when its parent dies (Linux's parent-death signal), and every heartbeat checks that
+its parent is still the launcher -- so that no node goes on flying a mission and writing a bag after a
+launcher killed with SIGKILL.
 
 Exit codes: 0 on a clean stop (finished, SIGINT/SIGTERM), 1 on a run-time failure the node detected
 (for example a lockstep peer that stopped answering), 2 on a configuration error, 3 when the simulator's
@@ -21,7 +28,10 @@ callback error with a traceback.
 
 from __future__ import annotations
 
+import ctypes
 import itertools
+import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -55,6 +65,7 @@ __all__ = ["EXIT_COLLISION", "EXIT_CONFIGURATION", "EXIT_FAILURE", "EXIT_OK", "N
            "main_for", "make_executor", "run_node", "spin_until_exit", "start_heartbeat", "unreadable_params_file"]
 
 SPIN_TIMEOUT = 0.1  # s (wall): the longest single spin; the EventsExecutor must never spin without a timeout
+_PR_SET_PDEATHSIG = 1  # prctl(2)
 
 
 def make_executor(context=None) -> Executor:
@@ -108,7 +119,19 @@ class PortNode(Node):
                 self.stop(action)
 
     def stop(self, action: Stop) -> None:
+        self.beat_final()
         end_node(self, action.code, action.text)
+
+    def beat_final(self) -> None:
+        """One heartbeat now, with the state the node ends in (what the launcher reads of the run's end)."""
+        beat = getattr(self, "beat", None)
+        if beat is not None:
+            beat()
+
+    def heartbeat_values(self) -> tuple[tuple[str, object], ...]:
+        """What the heartbeat carries: the port's ``heartbeat_values()``."""
+        port = getattr(self, "port", None)
+        return port.heartbeat_values() if port is not None else ()
 
     def _log(self, action: Log) -> None:
         if action.throttle and not self.__dict__.setdefault("_throttle", LogThrottle()).allows(action.throttle,
@@ -141,17 +164,50 @@ def unreadable_params_file(args: list[str]) -> str | None:
     return None
 
 
-def start_heartbeat(node: Node) -> None:
-    """Publish the node's heartbeat every HEARTBEAT_PERIOD wall seconds (on its own /diagnostics publisher)."""
-    publisher = next((p for p in node.publishers if p.topic_name == interface.DIAGNOSTICS), None)
-    if publisher is None:
-        publisher = node.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos.DIAGNOSTICS)
+def launcher_pid() -> int | None:
+    """The pid of the auv-launch that started this process (interface.LAUNCHER_PID), None if none did."""
+    value = os.environ.get(interface.LAUNCHER_PID, "")
+    return int(value) if value.isdigit() else None
+
+
+def end_with_launcher() -> None:
+    """Started by auv-launch: ask for SIGTERM (a graceful stop: the recorder finishes its bag) when the parent
+    process dies, on Linux; a launcher already gone by now ends this process at once. Elsewhere the heartbeat's
+    check (:func:`start_heartbeat`) alone applies."""
+    parent = launcher_pid()
+    if parent is None:
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the heartbeat watches the parent
+        pass
+    if os.getppid() != parent:  # it died before the request was in place
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def start_heartbeat(node: Node) -> Callable[[], None]:
+    """Publish the node's heartbeat every HEARTBEAT_PERIOD wall seconds on interface.HEARTBEAT, with the node's
+    ``heartbeat_values()`` (how far it has answered the loop, and the state the launcher follows); returns the
+    function that beats once more at once (a node that ends beats its final state).
+
+    Under auv-launch, a beat that finds the launcher gone ends the node (docs/design.md §10)."""
+    publisher = node.create_publisher(DiagnosticArray, interface.HEARTBEAT, qos.HEARTBEAT)
     name = node.get_name()
+    values = getattr(node, "heartbeat_values", tuple)
+    parent = launcher_pid()
 
     def beat() -> None:
-        publisher.publish(heartbeat_message(name, node.get_clock().now().nanoseconds))
+        publisher.publish(heartbeat_message(name, node.get_clock().now().nanoseconds, values()))
 
-    node.create_timer(interface.HEARTBEAT_PERIOD, beat, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    def beat_and_watch() -> None:
+        if parent is not None and os.getppid() != parent:
+            end_node(node, EXIT_FAILURE, f"auv-launch (pid {parent}) has gone: stopping")
+            return
+        beat()
+
+    node.heartbeat_publisher = publisher
+    node.create_timer(interface.HEARTBEAT_PERIOD, beat_and_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    return beat
 
 
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None,
@@ -169,10 +225,11 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         reason = str(exc).split(", at /")[0].replace("failed to initialize rcl: ", "")
         print(f"{name}: cannot start: {reason}", file=sys.stderr)
         return EXIT_CONFIGURATION
+    end_with_launcher()
     node = None
     try:
         node = factory()
-        start_heartbeat(node)
+        node.beat = start_heartbeat(node)
         executor = executor_factory()
         executor.add_node(node)
         ended = spin_until_exit(executor, [node])

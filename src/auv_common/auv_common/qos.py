@@ -29,6 +29,11 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
+# The heartbeats (interface.HEARTBEAT): reliable, on a writer of their own. Two a second per node; a reader that
+# falls behind for 5 s still gets every one, and a lost one is followed by the next, which says the same and more.
+HEARTBEAT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
 # The profile each topic's publisher uses (what a recorder subscribes with and a bag offers on replay).
 TOPIC_QOS = {
     interface.CLOCK: CLOCK,
@@ -45,4 +50,5 @@ TOPIC_QOS = {
     interface.DIAGNOSTICS: DIAGNOSTICS,
     interface.CONTACT: LOCKSTEP,  # rare events, none may be lost; a late joiner gets the ones it missed
     interface.CURRENT: LOCKSTEP,  # the truth current, one per step when there is a current: for analysis
+    interface.HEARTBEAT: HEARTBEAT,
 }

@@ -130,6 +130,7 @@ class ControllerPort:
 
         self.odometry: deque[tuple[int, tuple[float, ...]]] = deque()  # waiting to be answered, in order
         self.last_odometry_ns = -1
+        self.answered_ns = -1  # the stamp of the last command sent (the heartbeat's)
         self.waiting_since: float | None = None  # wall time the head of the queue began to wait
         self.setpoints: StampedInput[Setpoint] = StampedInput(self.guidance_period_ns)
         self.references: StampedInput[AttitudeReference] = StampedInput(self.guidance_period_ns)
@@ -262,8 +263,13 @@ class ControllerPort:
             self.event = True
         return actions + self.commands(out, t_ns, state[SURGE])
 
+    def heartbeat_values(self) -> tuple[tuple[str, object], ...]:
+        """What the node's heartbeat carries (docs/design.md §10): the stamp of the last command."""
+        return ((interface.HEARTBEAT_ANSWERED, self.answered_ns),)
+
     def commands(self, out: ControlOutput, t_ns: int, surge: float) -> list[Action]:
         """The commanded and the applied command of ``out``, then the /diagnostics if one is due."""
+        self.answered_ns = t_ns
         vehicle = self.controller.vehicle
         actions: list[Action] = [
             Emit(topic, t_ns, (command.propeller_speed, command.stern_plane, command.rudder,

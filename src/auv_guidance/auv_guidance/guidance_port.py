@@ -84,6 +84,8 @@ class GuidancePort:
         # the command; a replay or a real-time run whose scans fall MAX_PENDING_STEPS steps behind)
         self.counters = {"rejected_odometry": 0, "rejected_scans": 0, "scan_timeouts": 0, "skipped_steps": 0}
         self.step_ms = 0.0
+        self.answered_ns = -1  # the stamp of the last step (the heartbeat's)
+        self.last_output: GuidanceOutput | None = None
 
     def initial(self) -> list[Action]:
         """What the node publishes once it is built: the path (latched), stamped 0."""
@@ -155,10 +157,19 @@ class GuidancePort:
             started = time.perf_counter()
             out = self.guidance.step(state, scan, t_ns / NANOSECONDS)
             self.step_ms = (time.perf_counter() - started) * 1e3
+            self.answered_ns, self.last_output = t_ns, out
             actions += self.step_actions(out, t_ns)
             if out.complete:
                 self.pending.clear()
         return actions
+
+    def heartbeat_values(self) -> tuple[tuple[str, object], ...]:
+        """What the node's heartbeat carries (docs/design.md §10): the stamp of the last step, whether it completed
+        the mission, and the progress the launcher shows (leg, legs, distance to go)."""
+        out, path = self.last_output, self.guidance.path
+        return ((interface.HEARTBEAT_ANSWERED, self.answered_ns), ("complete", path.complete),
+                ("leg", out.leg if out is not None else 1), ("legs", len(path.legs)),
+                ("distance_to_go", float(_distance_to_go(self.guidance, out)) if out is not None else math.nan))
 
     def step_actions(self, out: GuidanceOutput, t_ns: int) -> list[Action]:
         """What one step emits, stamped with its odometry's time."""

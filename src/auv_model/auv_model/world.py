@@ -122,6 +122,29 @@ class ObstacleWorld:
         """Each obstacle's velocity (len(self) × 3, m/s), in the order spheres, cylinders, boxes."""
         return self._arrays["velocities"].copy()
 
+    def outlines(self) -> list[tuple[str, tuple[float, float, float], tuple[float, float, float]]]:
+        """(kind, centre, size) of each obstacle in the order of their numbers, as /auv/obstacles draws them and
+        auv-report reads them back: "sphere" (size: its diameter thrice), "cylinder" (2r, 2r, height; centred
+        at mid-depth, an unbounded one drawn 2 km tall), "cube" (its extents)."""
+        result = [("sphere", tuple(s.center), (2.0 * s.radius,) * 3) for s in self.spheres]
+        for c in self.cylinders:
+            top, bottom = max(c.top, -1e3), min(c.bottom, 1e3)
+            result.append(("cylinder", (*c.center, 0.5 * (top + bottom)), (2.0 * c.radius, 2.0 * c.radius,
+                                                                           bottom - top)))
+        for b in self.boxes:
+            result.append(("cube", tuple((lo + up) / 2 for lo, up in zip(b.lower, b.upper, strict=True)),
+                           tuple(up - lo for lo, up in zip(b.lower, b.upper, strict=True))))
+        return result
+
+    def digest(self) -> str:
+        """A short digest of the obstacles (shapes, places at t = 0, sizes, velocities, in their order): two nodes
+        that hold the same world report the same digest, as the vehicle model's (docs/design.md §12)."""
+        import hashlib
+
+        a = self._arrays
+        text = ";".join(f"{name}:{np.asarray(a[name], dtype=float).round(9).tolist()}" for name in sorted(a))
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
     def at(self, time: float) -> ObstacleWorld:
         """The world as it stands at ``time`` (s): every obstacle moved by velocity · time, the velocities kept;
         the world itself when nothing moves."""

@@ -57,7 +57,7 @@ class SimulatorNode(PortNode):
         self.pace_timer = None
         if self.port.realtime:
             self.pace_timer = self.create_timer(settings.step_period / loop.realtime_rate,
-                                                lambda: self.carry_out(self.port.on_pace()), clock=wall,
+                                                lambda: self.carry_out(self.port.on_pace(time.monotonic())), clock=wall,
                                                 autostart=False)
         mode = f"real time × {loop.realtime_rate:g}" if self.pace_timer else "lockstep"
         self.get_logger().info(f"REMUS 100 simulator ready ({mode}, step {settings.step_period:g} s)")
@@ -83,10 +83,12 @@ class SimulatorNode(PortNode):
     def stop(self, action: Stop) -> None:
         """End the node; at max-time or on a collision once the last messages are acknowledged (the run's last
         state and its contact must not be lost with the process). A failure ends it at once."""
+        self.beat_final()  # the last step and the contacts, for the launcher
         if action.code in (EXIT_OK, EXIT_COLLISION):
             deadline = time.monotonic() + FINAL_ACK_TIMEOUT
-            unacknowledged = [publisher.topic_name
-                              for publisher in (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub)
+            final = (self.clock_pub, self.odom_pub, self.diag_pub, self.contact_pub,
+                     getattr(self, "heartbeat_publisher", self.diag_pub))
+            unacknowledged = [publisher.topic_name for publisher in final
                               if not publisher.wait_for_all_acked(
                                   Duration(seconds=max(0.0, deadline - time.monotonic())))]
             if unacknowledged:

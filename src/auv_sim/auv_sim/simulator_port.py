@@ -99,6 +99,7 @@ class SimulatorPort:
         self.stale_commands = 0
         self.last_command_wall = now
         self.created_wall = now
+        self.started_wall = self.stepped_wall = None  # wall time (monotonic) of the first and the latest step
 
     # -- inputs -----------------------------------------------------------------------------------------
     def on_start(self) -> None:
@@ -118,12 +119,15 @@ class SimulatorPort:
         if not self.started or t_ns != self.simulation.time_ns:
             self.stale_commands += 1  # not the answer to this step: it does not take it, nor stop the timeout
             return []
-        self.last_command_wall = now
+        self.last_command_wall = self.stepped_wall = now
         return self.advance(Actuators(*command))
 
-    def on_pace(self) -> list[Action]:
+    def on_pace(self, now: float | None = None) -> list[Action]:
         """A real-time tick: integrate one step with the held command."""
-        return [] if self.finished else self.advance(None)
+        if self.finished:
+            return []
+        self.stepped_wall = now
+        return self.advance(None)
 
     def on_watchdog(self, now: float, graph: GraphCounts) -> list[Action]:
         """Before the start: start once the graph is matched (or give up after ``startup_timeout``); after it:
@@ -154,7 +158,7 @@ class SimulatorPort:
             (f"an {interface.ACTUATORS} publisher", graph.command_publishers >= 1))
         if all(ok for _, ok in conditions):
             self.started = True
-            self.last_command_wall = now
+            self.last_command_wall = self.started_wall = self.stepped_wall = now
             return self.state_actions()
         if now - self.created_wall > loop.startup_timeout:
             missing = [what for what, ok in conditions if not ok]
@@ -193,6 +197,17 @@ class SimulatorPort:
         if contacts and self.loop.contact_action == "stop":
             actions.append(Stop(EXIT_COLLISION, contacts[0].describe()))
         return actions
+
+    def heartbeat_values(self) -> tuple[tuple[str, object], ...]:
+        """What the node's heartbeat carries (docs/design.md §10): the time of the last step published (-1 before
+        the start) and the wall times (monotonic, s) of the first and the latest, and the contacts so far with the
+        first one's line."""
+        sim = self.simulation
+        contacts = sim.contacts.contacts
+        walls = tuple((key, wall) for key, wall in (("started_wall", self.started_wall),
+                                                     ("stepped_wall", self.stepped_wall)) if wall is not None)
+        return ((interface.HEARTBEAT_ANSWERED, sim.time_ns if self.started else -1), *walls,
+                ("contacts", len(contacts)), ("contact", contacts[0].describe() if contacts else ""))
 
     def contact_diagnostics(self, contact: Contact) -> Emit:
         sim = self.simulation

@@ -38,6 +38,7 @@ class SonarPort:
         self.sonar, self.world = configure(settings, world)
         self.schedule = ScanSchedule(round(settings.scan_period * NANOSECONDS))
         self.scans = 0
+        self.answered_ns = -1  # the stamp of the last scan (the heartbeat's)
         self.rejected_odometry = 0
         self.scan_time_ms = 0.0
 
@@ -60,9 +61,14 @@ class SonarPort:
         scan = Emit(interface.SONAR, t_ns, (ranges, s.beam_spacing, s.range_min, s.range_max, s.scan_period))
         self.scan_time_ms = (time.perf_counter() - started) * 1e3
         self.scans += 1
+        self.answered_ns = t_ns
         # moving obstacles: their markers where the scan found them, for viewers and for the report's clearance
         moved = [Emit(interface.OBSTACLES, t_ns, world)] if self.world.moving else []
         return [scan, *moved, self.diagnostics(t_ns)]
+
+    def heartbeat_values(self) -> tuple[tuple[str, object], ...]:
+        """What the node's heartbeat carries (docs/design.md §10): the stamp of the last scan."""
+        return ((interface.HEARTBEAT_ANSWERED, self.answered_ns),)
 
     def diagnostics(self, t_ns: int) -> Emit:
         return Emit(interface.DIAGNOSTICS, t_ns, Status(interface.SONAR_STATUS, "scanning", (
