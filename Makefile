@@ -69,6 +69,8 @@ run: setup
 		runs/paper-mpc_smc_plain.mcap runs/paper-mpc_smc_as_written.mcap runs/paper-mpc_smc_damped.mcap \
 		--out runs/report --publish docs/report --readme README.md \
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	echo "make run: the report is in runs/report/, and republished in the tracked docs/report/ and README.md's results"; \
+	echo "          block (git diff shows what changed: the guidance's wall-clock step times, nothing else on a rerun)"; \
 	exit $$status
 
 # Beyond the paper (issue 17), through the node graph: the paper's path in a 0.3 m/s cross current with each

@@ -33,6 +33,22 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["PATH"] = f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"
 
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """This process's DDS participants (the tests' own nodes, the launcher's monitor run in-process) with the
+    profile auv-launch gives its nodes: Fast DDS reads it when the process makes its first participant, so one
+    is made here. Its 0.5 s announcements let a node started by a test discover a long-lived test node at once:
+    with the default 3 s, one auv-replay in three began to play before it had matched the test's subscriber."""
+    import rclpy
+
+    with dds_profile.for_this_process():
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=101)
+        rclpy.create_node("profile_loader", context=context).destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 # Property tests explore the same examples on every run, so that CI is reproducible.
 hypothesis_settings.register_profile("auv", derandomize=True, deadline=None)
 hypothesis_settings.load_profile("auv")

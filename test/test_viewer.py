@@ -423,6 +423,9 @@ def test_clients_that_come_and_go_do_not_disturb_a_lockstep_run(lockstep_run):
     code, out, err, capture, visits, bag, direct = lockstep_run
     assert code == 0 and "mission complete" in out, err[-2000:]
     assert len(visits) >= 20 and all(v["op"] == "serverInfo" for v in visits)
+    # a client that leaves is no error of the viewer's (16 lines of an AttributeError each time, before)
+    viewer_log = (bag.with_suffix(".d") / "logs" / "viewer.log").read_text()
+    assert "Error" not in viewer_log and "Traceback" not in viewer_log, viewer_log[-2000:]
     assert odometry(bag) == odometry(direct)  # the run is the one without any viewer, to the bit
     decoded = _decoded(capture)
     assert _check_frames_and_pose(decoded, bag) >= 20

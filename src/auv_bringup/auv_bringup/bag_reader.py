@@ -25,7 +25,7 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Header, Schema
+from mcap.records import Channel, Chunk, Header, Metadata, Schema
 
 from auv_bringup.bag_errors import BagError
 
@@ -127,6 +127,7 @@ class BagReader:
         self._channels: dict[int, Channel] = {}
         self._blocks: list[_Block] = []
         self._counts: dict[int, tuple[int, int]] = {}  # channel id -> (messages, latest log time)
+        self.metadata: dict[str, dict[str, str]] = {}  # the metadata records, by name (the last of a name)
         try:
             self._scan()
         except BaseException:
@@ -171,10 +172,10 @@ class BagReader:
                 return None
 
     def _read_body(self, opcode: int, offset: int, length: int) -> bytes:
-        wanted = (Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK, Opcode.MESSAGE)
+        wanted = (Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK, Opcode.MESSAGE, Opcode.METADATA)
         if opcode in wanted:
             return self._file.read(length)
-        self._file.seek(offset + length)  # indexes, statistics, attachments, metadata: not needed here
+        self._file.seek(offset + length)  # indexes, statistics, attachments: not needed here
         return b""
 
     def _scan_record(self, opcode: int, body: bytes, offset: int, length: int) -> None:
@@ -183,6 +184,9 @@ class BagReader:
             self.profile, self.library = header.profile, header.library
         elif self._register(opcode, body):
             pass
+        elif opcode == Opcode.METADATA:
+            record = Metadata.read(_stream(body))
+            self.metadata[record.name] = dict(record.metadata)
         elif opcode == Opcode.MESSAGE:
             channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(body)
             self._count(channel_id, log_time)

@@ -124,6 +124,12 @@ class BagWriter:
         if self._file.tell() != before:  # the writer only touches the file when it completes a chunk
             self._sync()
 
+    def add_metadata(self, name: str, values: dict[str, str]) -> None:
+        """An MCAP metadata record (``name``, string keys and values), indexed in the summary."""
+        self._check_open()
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in values.items()})
+        self._sync()
+
     def flush_chunk(self) -> None:
         """Closes the chunk in progress (if it holds a message) and hands everything to the OS."""
         self._check_open()

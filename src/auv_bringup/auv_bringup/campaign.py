@@ -45,6 +45,9 @@ def run_task(sample: Sample, path: str, method: str, params: str, time_limit: fl
                            "launch_sets": " ".join(sample.set_arguments()), **sample.drawn}
     started = time.monotonic()
     try:
+        from auv_common.ament import ensure_own_prefix
+
+        ensure_own_prefix()  # a worker started by hand need not have the ament index: the bags' schemas are in it
         from auv_bringup.direct import run_direct
         from auv_bringup.report_metrics import metrics, run_facts
 
@@ -188,7 +191,7 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
                 progress.update(row)
         progress.close()
         rows = [done[(s.index, m)] for s in samples for m in campaign.methods]
-        if not keep_bags and todo:
+        if not keep_bags:  # (a resumed campaign too: a bag missing or unfinished is made again)
             _keep_worst_bags(client, rows, samples, paths, params, campaign, bag_dir, keep_worst, vehicle)
     finally:
         if own:
@@ -198,10 +201,30 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
     return rows
 
 
+def bag_problem(path: Path) -> str | None:
+    """Why the bag at ``path`` is not one to link (missing, unreadable, unfinished, without a step), or None."""
+    from auv_bringup.bag_errors import BagError
+    from auv_bringup.bag_reader import BagReader
+
+    if not path.exists():
+        return "not written"
+    try:
+        with BagReader(path) as reader:
+            if reader.truncated:
+                return reader.problem
+            if not reader.topic_counts():
+                return "it holds no message"
+    except BagError as exc:
+        return str(exc)
+    return None
+
+
 def _keep_worst_bags(client, rows: list[dict], samples: Sequence[Sample], paths: dict, params: Path,
                      campaign: Campaign, bag_dir: Path, keep: int, vehicle: str) -> None:
     """Rerun, with a bag, the worst samples of each method (least hull clearance) and every failure that was
-    not a timeout: the bags a reader opens first."""
+    not a timeout: the bags a reader opens first. A bag already there and whole (a resumed campaign) is kept.
+    Each chosen row gets ``bag`` (its path in the campaign's directory) or ``bag_error`` (why there is none: a
+    rerun that failed, a bag that could not be written): campaign.md says which, never a link to nothing."""
     by_index = {s.index: s for s in samples}
     chosen = set()
     if keep <= 0:
@@ -211,10 +234,25 @@ def _keep_worst_bags(client, rows: list[dict], samples: Sequence[Sample], paths:
               and isinstance(r.get("min_hull_clearance_m"), (int, float))]
         chosen |= {(r["sample"], method) for r in sorted(ok, key=lambda r: r["min_hull_clearance_m"])[:keep]}
         chosen |= {(r["sample"], method) for r in rows if r["method"] == method and r["status"] == "failed"}
-    futures = [client.submit(run_task, by_index[i], str(paths[i]), m, str(params), campaign.time_limit, str(bag_dir),
-                             vehicle, key=f"bag-{i}-{m}", pure=False) for i, m in sorted(chosen)]
-    for future in futures:
-        future.result()
+    by_key = {(r["sample"], r["method"]): r for r in rows}
+    path_of = {(i, m): bag_dir / f"{by_index[i].name}-{m}.mcap" for i, m in chosen}
+    rerun = sorted(key for key in chosen if bag_problem(path_of[key]) is not None)
+    if rerun:
+        bag_dir.mkdir(parents=True, exist_ok=True)
+    futures = {key: client.submit(run_task, by_index[key[0]], str(paths[key[0]]), key[1], str(params),
+                                  campaign.time_limit, str(bag_dir), vehicle, key=f"bag-{key[0]}-{key[1]}",
+                                  pure=False) for key in rerun}
+    for key in sorted(chosen):
+        row, problem = by_key[key], None
+        if key in futures:
+            again = futures[key].result()
+            problem = bag_problem(path_of[key])
+            if again["status"] != "ok" and again.get("error") and row["status"] == "ok":
+                problem = f"the rerun with a bag {again['status']}: {again['error']}"
+        if problem is None:
+            row["bag"] = str(path_of[key].relative_to(bag_dir.parent))
+        else:
+            row["bag_error"] = problem
 
 
 def write_table(rows: Iterable[dict], path: Path) -> list[str]:
@@ -249,7 +287,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from auv_bringup.launch_config import DEFAULT_PARAMS
+    from auv_common.ament import ensure_own_prefix
 
+    ensure_own_prefix()  # the bags' schemas come from the ament index of this tool's own prefix, as for the others
     try:
         args = parse_args(argv)
     except SystemExit as exc:
@@ -278,9 +318,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     write_table(rows, args.out / RESULTS_TABLE)
     write_campaign_report(campaign, rows, args.out, params)
     failed = sum(r["status"] != "ok" for r in rows)
+    unwritten = [r for r in rows if r.get("bag_error")]
     print(f"auv-campaign: {campaign.name}: {len(rows)} missions ({campaign.samples} samples × "
           f"{len(campaign.methods)} methods), {failed} failed -> {args.out / RESULTS_TABLE}, "
           f"{args.out / 'campaign.md'}")
+    if unwritten:
+        print(f"auv-campaign: {len(unwritten)} bag{'s' if len(unwritten) > 1 else ''} of the worst missions could "
+              f"not be written, the first: {unwritten[0]['bag_error']} (campaign.md lists them)", file=sys.stderr)
     return EXIT_OK
 
 

@@ -122,9 +122,9 @@ def _figures(campaign: Campaign, rows: Sequence[dict], out: Path) -> list[str]:
     return names
 
 
-def campaign_markdown(campaign: Campaign, rows: Sequence[dict], params: Path, figures: Sequence[str] = (),
-                      out: Path | None = None) -> str:
-    """campaign.md; ``out``: the campaign's directory, to name the bags kept of the worst samples."""
+def campaign_markdown(campaign: Campaign, rows: Sequence[dict], params: Path, figures: Sequence[str] = ()) -> str:
+    """campaign.md; a row of the worst samples names its bag (``bag``, kept by auv_bringup.campaign) or why it
+    has none (``bag_error``)."""
     methods = campaign.methods
     lines = [f"# Campaign `{campaign.name}`", "",
              f"{campaign.samples} samples drawn from `{campaign.base_file.name}` (seed {campaign.seed}) × "
@@ -164,8 +164,8 @@ def campaign_markdown(campaign: Campaign, rows: Sequence[dict], params: Path, fi
             what = (f"hull clearance {r['min_hull_clearance_m']:.2f} m" if r["status"] == "ok"
                     else f"{r['status']}: {r.get('error', '')}")
             command = " ".join(_replay(r, params, m))
-            bag = f"bags/sample-{int(r['sample']):04d}-{m}.mcap"
-            kept = f" (its bag: `{bag}`)" if out is not None and (out / bag).exists() else ""
+            kept = (f" (its bag: `{r['bag']}`)" if r.get("bag") else
+                    f" (**no bag**: {r['bag_error']})" if r.get("bag_error") else "")
             lines.append(f"- {m}, sample {r['sample']}: {what}{kept}  \n  `{command}`")
     if figures:
         lines += ["", "## Figures", ""] + [f"![{name}]({name}.png)" for name in figures]
@@ -187,5 +187,5 @@ def write_campaign_report(campaign: Campaign, rows: Sequence[dict], out: Path, p
                           figures: bool = True) -> Path:
     names = _figures(campaign, rows, out) if figures else []
     path = out / "campaign.md"
-    path.write_text(campaign_markdown(campaign, rows, params, names, out), encoding="utf-8")
+    path.write_text(campaign_markdown(campaign, rows, params, names), encoding="utf-8")
     return path

@@ -12,8 +12,9 @@ where every publisher is in this process and the executor takes the messages in 
 
 The process ends with the first node that ends -- the simulator at max-time (0) or on a collision (3), a
 node that fails (1) -- after the recorder has drained and finished its bag; that node's line is its last
-log line, and a failure is also printed as ``composed: node 'NAME' ended: …``. SIGINT and SIGTERM ask the
-recorder for its graceful stop, which then ends the process with 0; a second signal ends it at once.
+log line, and a failure is also printed as ``composed: node 'NAME' ended: …``. SIGINT and SIGTERM halt the
+simulator at the step it is on (the other nodes answer it) and ask the recorder for its graceful stop, which
+then ends the process with 0; a second signal ends it at once.
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ def run(args: list[str]) -> int:
 
     def on_signal(signum: int, _frame: object) -> None:
         signals.append(signum)
+        if "simulator" in nodes:  # the loop stops at the step it is on (the others answer it), as the launcher
+            nodes["simulator"].port.halt()  # stops the simulator first; then the recorder drains
         if "recorder" in nodes:
             nodes["recorder"].request_stop()  # a second request stops it at once
 
@@ -74,6 +77,7 @@ def run(args: list[str]) -> int:
                 return EXIT_CONFIGURATION
             nodes[name].beat = start_heartbeat(nodes[name])
         if signals:
+            nodes["simulator"].port.halt()
             nodes["recorder"].request_stop()
         executor = make_executor()
         for node in nodes.values():

@@ -21,9 +21,24 @@ from collections.abc import Iterator, MutableMapping
 from pathlib import Path
 
 HEARTBEAT_PERIOD_NS = 100_000_000
+# the participant's periodic announcement (Fast DDS: 3 s): a participant whose first announcements were missed is
+# discovered at the next one. Measured here (2026-12-24): an auv-replay of a 2 s bag into a subscriber of another
+# process matched it within 0.3 s in 7 of 10 runs, and in the other 3 only after 1.4-2.7 s or not before the bag
+# had played (its --wait is 2 s): a subscriber then lost some or all of the bag. With both participants
+# announcing every 0.5 s, 12 of 12 matched within 0.8 s.
+ANNOUNCEMENT_PERIOD_NS = 500_000_000
 PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
 <!-- written by auv-launch / auv-replay (auv_bringup.dds_profile) -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="auv_pathfollow_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement><sec>0</sec><nanosec>{ANNOUNCEMENT_PERIOD_NS}</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
   <data_writer profile_name="auv_pathfollow_writer" is_default_profile="true">
     <times>
       <heartbeatPeriod><sec>0</sec><nanosec>{HEARTBEAT_PERIOD_NS}</nanosec></heartbeatPeriod>

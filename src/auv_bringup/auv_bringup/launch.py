@@ -41,11 +41,13 @@ import signal
 import sys
 import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from auv_bringup import graph
 from auv_bringup.bag_errors import BagError
 from auv_bringup.bag_reader import BagReader
+from auv_bringup.bag_steps import RECORDING_METADATA, describe, recording_summary
 from auv_bringup.graph import NODE_NAMES
 from auv_bringup.launch_config import (
     COMPLETION_GRACE,
@@ -194,16 +196,18 @@ def run(argv: list[str] | None = None, interrupts: Interrupts | None = None) -> 
     wall = time.monotonic() - started_wall
     p = monitor.progress
     label = _label(plan)
-    lacking, recorded = read_bag_after_run(bag, round(p.time_s * NANOSECONDS), plan)
-    if interrupted is not None:
-        kept = f"bag kept: {bag}" + (f", but {lacking}" if lacking else "")
+    check = read_bag_after_run(bag, round(p.time_s * NANOSECONDS), plan)
+    if interrupted is not None:  # its time: the last step recorded (the monitor hears of it twice a second)
+        at = max(p.time_s, check.end_ns / NANOSECONDS)
+        kept = f"bag kept: {bag}" + (f", but {check.lacking}" if check.lacking else f" ({describe(check.steps)})"
+                                     if check.steps else "")
         raise LaunchError(exit_code(interrupted.signum), f"{label}: interrupted by {interrupted.name} at "
-                                                         f"t = {p.time_s:.2f} s; every node stopped; {kept}")
-    if lacking:
+                                                         f"t = {at:.2f} s; every node stopped; {kept}")
+    if check.lacking:
         what = collision or (outcome if outcome == interface.MISSION_COMPLETE else plan.max_time_outcome()[1])
-        raise LaunchError(EXIT_FAILURE, f"{label}: {what}, but {lacking}; bag kept: {bag}")
-    if len(recorded) > len(p.contacts):
-        p.contacts = recorded
+        raise LaunchError(EXIT_FAILURE, f"{label}: {what}, but {check.lacking}; bag kept: {bag}")
+    if len(check.contacts) > len(p.contacts):
+        p.contacts = check.contacts
     if collision is not None:  # a failed mission: one line, the bag kept
         raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
     startup = (p.first_step_wall or time.monotonic()) - started_wall
@@ -211,21 +215,35 @@ def run(argv: list[str] | None = None, interrupts: Interrupts | None = None) -> 
     malformed = "".join(f"; {count} malformed message{'s' if count > 1 else ''} on {topic} ignored"
                         for topic, count in sorted(p.malformed.items()))
     code, what = (EXIT_OK, outcome) if outcome == interface.MISSION_COMPLETE else plan.max_time_outcome()
-    _print_summary(label, what, p.time_s, p.contacts, wall, startup, loop_wall, bag, malformed)
+    _print_summary(label, what, p.time_s, p.contacts, wall, startup, loop_wall, bag, malformed, check.steps)
     return EXIT_COLLISION if p.contacts else code
 
 
-def read_bag_after_run(bag: Path, end_ns: int, plan) -> tuple[str | None, list[str]]:
+@dataclass
+class BagCheck:
+    """What auv-launch reads of a run's bag once the run is over."""
+
+    lacking: str | None = None              # what it lacks, in words (bag_lacks_part), or None
+    contacts: list[str] = field(default_factory=list)  # its contact lines, in order
+    steps: dict[str, int] | None = None     # its own count of its steps (auv_bringup.bag_steps), if it has one
+    end_ns: int = 0                         # its last /clock
+
+
+def read_bag_after_run(bag: Path, end_ns: int, plan) -> BagCheck:
     """The bag of a run that ended at ``end_ns``, read once: what it lacks (:func:`bag_lacks_part`; a bag that
-    cannot be read lacks everything), and the contact lines it holds (every one, on a reliable, deep topic:
-    they count should the monitor have missed a status of one)."""
+    cannot be read lacks everything), the contact lines it holds (every one, on a reliable, deep topic: they
+    count should the monitor have missed a status of one), and the recorder's own count of the steps."""
     try:
         with BagReader(bag) as reader:
-            lacking = bag_lacks_part(reader, end_ns, plan)
-            recorded = bag_contacts(reader) if interface.CONTACT in plan.params["recorder"]["topics"] else []
+            check = BagCheck(bag_lacks_part(reader, end_ns, plan),
+                             bag_contacts(reader) if interface.CONTACT in plan.params["recorder"]["topics"] else [],
+                             recording_summary(reader.metadata),
+                             reader.topic_counts().get(interface.CLOCK, (0, 0))[1])
     except BagError as exc:
-        return str(exc), []
-    return lacking, recorded
+        return BagCheck(str(exc))
+    if check.lacking and check.steps is not None and check.steps["missing_steps"]:
+        check.lacking += f" (the recorder counts {describe(check.steps)})"
+    return check
 
 
 def bag_lacks_part(reader: BagReader, end_ns: int, plan) -> str | None:
@@ -260,12 +278,14 @@ def bag_contacts(reader: BagReader) -> list[str]:
 
 
 def _print_summary(label: str, outcome: str, t_s: float, contacts: list[str], wall: float, startup: float,
-                   loop_wall: float, bag: Path, extra: str = "") -> None:
-    """The run's one summary line, the same in every runtime."""
+                   loop_wall: float, bag: Path, extra: str = "", steps: dict[str, int] | None = None) -> None:
+    """The run's one summary line, the same in every runtime; ``steps``: the bag's own count of its steps."""
     counted = (f"; {len(contacts)} contact{'s' if len(contacts) > 1 else ''}, the first: {contacts[0]}"
                if contacts else "")
+    recorded = f" ({describe(steps)})" if steps else ""
     print(f"auv-launch: {label}: {outcome} at t = {t_s:.2f} s{counted}; {wall:.1f} s wall "
-          f"(graph start-up {startup:.1f} s, loop {t_s / max(loop_wall, 1e-9):.1f}× real time){extra}; bag {bag}")
+          f"(graph start-up {startup:.1f} s, loop {t_s / max(loop_wall, 1e-9):.1f}× real time){extra}; "
+          f"bag {bag}{recorded}")
 
 
 def _label(plan) -> str:
@@ -306,7 +326,8 @@ def run_direct(plan, args: argparse.Namespace, interrupts: Interrupts) -> int:
     if outcome.code != EXIT_OK:
         raise LaunchError(outcome.code, f"{label}: simulator: {outcome.text}; bag kept: {plan.bag}")
     code, what = (EXIT_OK, interface.MISSION_COMPLETE) if outcome.complete else plan.max_time_outcome()
-    _print_summary(label, what, t_s, outcome.contacts, wall, startup, outcome.wall, plan.bag)
+    _print_summary(label, what, t_s, outcome.contacts, wall, startup, outcome.wall, plan.bag, "",
+                   recording_summary({RECORDING_METADATA: outcome.recording}))
     return EXIT_COLLISION if outcome.contacts else code
 
 

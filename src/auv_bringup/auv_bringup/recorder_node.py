@@ -49,6 +49,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 
 from auv_bringup.bag_errors import BagError
+from auv_bringup.bag_steps import RECORDING_METADATA, StepLedger
 from auv_bringup.bag_writer import BagWriter
 from auv_bringup.message_types import message_class, stamp_ns
 from auv_common import interface, qos
@@ -248,6 +249,7 @@ class RecorderNode(Node):
 
         self.counts = dict.fromkeys(topics, 0)
         self.log_times = LogTimes()
+        self.ledger = StepLedger(odometry_recorded=interface.ODOMETRY in topics)  # the bag's own count of its steps
         self.last_message_wall = time.monotonic()
         self.stop_requested_wall: float | None = None
         self.record_clock = interface.CLOCK in topics
@@ -272,7 +274,9 @@ class RecorderNode(Node):
     # subscription (up to BATCH), which spares the executor's per-message overhead when the graph runs fast
 
     def on_clock(self, cdr: bytes, info: dict) -> None:
-        self._write(self.log_times.on_clock(info.get("received_timestamp", 0), stamp_ns(cdr, _CLOCK_TYPE), cdr))
+        t_ns = stamp_ns(cdr, _CLOCK_TYPE)
+        self._write(self.log_times.on_clock(info.get("received_timestamp", 0), t_ns, cdr))
+        self.ledger.on_clock(t_ns)
         if self.record_clock:
             self.counts[interface.CLOCK] += 1
             self.last_message_wall = time.monotonic()
@@ -295,11 +299,14 @@ class RecorderNode(Node):
         counts = self.counts
         log_times = self.log_times
         type_name = interface.RECORDED_TOPICS[topic] if topic in SIMULATION_STAMPED else None
+        on_step = self.ledger.on_odometry if topic == interface.ODOMETRY else None
 
         def record(cdr: bytes, info: dict) -> None:
             if not self.in_order:
                 self._drain_clock()
             stamp = stamp_ns(cdr, type_name) if type_name else 0
+            if on_step is not None:
+                on_step(stamp)
             for _, data, t_ns in log_times.on_message(topic, cdr, info.get("received_timestamp", 0), stamp):
                 write(topic, data, t_ns, t_ns)
             counts[topic] += 1
@@ -366,6 +373,7 @@ class RecorderNode(Node):
         if writer is not None:
             if getattr(self, "log_times", None) is not None:  # what is held: at the last simulation time
                 self._write(self.log_times.finish())
+                writer.add_metadata(RECORDING_METADATA, self.ledger.summary())
             writer.close()
         super().destroy_node()
 

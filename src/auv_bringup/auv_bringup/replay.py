@@ -331,6 +331,11 @@ def _play(reader: BagReader, tracks: list[Track], log_times: int, args: argparse
         while time.monotonic() < deadline and any(pub.get_subscription_count() < 1 for pub in everyone):
             _check_signals()
             time.sleep(0.02)
+        alone = [pub.topic_name for pub in everyone if pub.get_subscription_count() < 1]
+        if alone and len(alone) < len(everyone):  # (a replay into nobody, for a viewer, is one the user chose)
+            print(f"{PROG}: no subscriber of {', '.join(alone)} within --wait {args.wait:g} s: playing them all the "
+                  f"same (a subscriber that matches later gets only what its topic keeps)", file=sys.stderr,
+                  flush=True)
 
         def publish(message: BagMessage) -> None:
             _check_signals()

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from auv_bringup.bag_steps import RECORDING_METADATA, StepLedger
 from auv_bringup.cdr import decode, encode
 from auv_common import interface, qos, wire
 from auv_common.port import EXIT_FAILURE, EXIT_OK, Action, Emit, Log, LogThrottle, Status, Stop
@@ -54,6 +55,7 @@ class DirectOutcome:
     messages: int = 0         # messages emitted
     wall: float = 0.0         # s, the loop's wall time
     interrupted: int | None = None  # the stop signal that ended the run, if one did
+    recording: dict[str, str] = field(default_factory=dict)  # the bag's own count of its steps (bag_steps)
 
 
 def build_ports(settings: dict[str, tuple], solver: Any = None, now: float | None = None) -> dict[str, Any]:
@@ -143,6 +145,8 @@ class DirectRun:
         outcome = DirectOutcome(EXIT_OK, "", 0, False)
         clock_ns = 0
         stopped = False
+        ledger = StepLedger(odometry_recorded=interface.ODOMETRY in recorded)  # the bag's count, as the recorder's
+        stepped = {interface.CLOCK: ledger.on_clock, interface.ODOMETRY: ledger.on_odometry}
         try:
             while queue:
                 if self.stop_signal is not None:
@@ -166,6 +170,8 @@ class DirectRun:
                         if topic in recorded:
                             data = encode(msg)
                             self.writer.write(topic, data, clock_ns, clock_ns)
+                            if topic in stepped:
+                                stepped[topic](action.t_ns)
                         if handlers:
                             if topic in ROUNDED_ON_THE_WIRE:
                                 msg = decode(data or encode(msg), type(msg))
@@ -188,6 +194,8 @@ class DirectRun:
                     outcome.text = f"the loop stalled at t = {clock_ns / interface.NANOSECONDS:.2f} s: no port answered"
         finally:
             if self.writer is not None:
+                outcome.recording = ledger.summary()
+                self.writer.add_metadata(RECORDING_METADATA, outcome.recording)
                 self.writer.close()
         outcome.time_ns = clock_ns
         outcome.wall = time.monotonic() - started

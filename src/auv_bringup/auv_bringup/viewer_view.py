@@ -315,6 +315,10 @@ class JoinListener:
         if self.view is not None and getattr(channel, "topic", None) == SCENE_TOPIC:
             self.view.joined = True
 
+    def on_unsubscribe(self, _client: object, _channel: object) -> None:
+        """Nothing to do; but the server calls it for every channel of a client that leaves, and logged an
+        AttributeError for each (16 lines per disconnect) while the listener lacked it."""
+
 
 def serve(settings: ViewerSettings, name: str, listener: JoinListener | None = None) -> tuple[foxglove.Context,
                                                                                               object]:

@@ -42,6 +42,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from auv_common import interface, qos, wire
@@ -62,7 +63,8 @@ from auv_common.port import (
 )
 
 __all__ = ["EXIT_COLLISION", "EXIT_CONFIGURATION", "EXIT_FAILURE", "EXIT_OK", "NodeExit", "PortNode", "end_node",
-           "main_for", "make_executor", "run_node", "spin_until_exit", "start_heartbeat", "unreadable_params_file"]
+           "StopSignals", "main_for", "make_executor", "run_node", "spin_until_exit", "start_heartbeat",
+           "unreadable_params_file"]
 
 SPIN_TIMEOUT = 0.1  # s (wall): the longest single spin; the EventsExecutor must never spin without a timeout
 _PR_SET_PDEATHSIG = 1  # prctl(2)
@@ -86,14 +88,41 @@ def end_node(node: Node, code: int, text: str) -> None:
         future.set_result(node.ended)
 
 
-def spin_until_exit(executor: Executor, nodes: Iterable[Node]) -> NodeExit | None:
-    """Spin until a node ends (:func:`end_node`): its NodeExit; None when the context is shut down."""
+class StopSignals:
+    """SIGINT and SIGTERM as a request to stop, honoured between callbacks, never inside one.
+
+    rclpy's own handlers shut the context down wherever the main thread is: a callback running then (the
+    simulator stepping, the guidance solving its QP) failed its publish with a traceback in the node's log,
+    whenever a launcher stopped a running loop (an interrupted run, a node that failed). These only note the
+    signal; :func:`spin_until_exit` ends the spin at its next turn (SPIN_TIMEOUT at most). A second signal
+    raises KeyboardInterrupt at once: the node is stopping anyway.
+    """
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def install(self) -> StopSignals:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._on_signal)
+        return self
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+
+def spin_until_exit(executor: Executor, nodes: Iterable[Node], stop: StopSignals | None = None) -> NodeExit | None:
+    """Spin until a node ends (:func:`end_node`): its NodeExit; a stop signal (``stop``) ends the spin with a
+    NodeExit of code 0; None when the context is shut down."""
     done = Future()
     for node in nodes:
         node.exit_future = done
     while not done.done():
         if not executor.context.ok():
             return None
+        if stop is not None and stop.signum is not None:
+            return NodeExit(EXIT_OK, f"stopped by {signal.Signals(stop.signum).name}")
         executor.spin_until_future_complete(done, timeout_sec=SPIN_TIMEOUT)
     return done.result()
 
@@ -220,11 +249,12 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         print(f"{name}: {problem}", file=sys.stderr)
         return EXIT_CONFIGURATION
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rclpy raises RCLError for an unreadable params file or bad --ros-args
         reason = str(exc).split(", at /")[0].replace("failed to initialize rcl: ", "")
         print(f"{name}: cannot start: {reason}", file=sys.stderr)
         return EXIT_CONFIGURATION
+    stop = StopSignals().install()  # (a factory may put its own in place: the recorder drains first)
     end_with_launcher()
     node = None
     try:
@@ -232,7 +262,7 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         node.beat = start_heartbeat(node)
         executor = executor_factory()
         executor.add_node(node)
-        ended = spin_until_exit(executor, [node])
+        ended = spin_until_exit(executor, [node], stop)
         if ended is None:
             return EXIT_OK
         raise ended

@@ -143,6 +143,10 @@ class SimulatorPort:
             return self._finishing([Stop(EXIT_FAILURE, text)])
         return []
 
+    def halt(self) -> None:
+        """No further step: the run is being stopped from outside (a stop signal to a process of every node)."""
+        self.finished = True
+
     def _finishing(self, actions: list[Action]) -> list[Action]:
         self.finished = any(isinstance(a, Stop) for a in actions)
         return actions
