@@ -677,3 +677,25 @@ def test_a_writer_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_compl
     assert positions == [float(k) for k in range(len(odometry))]
     clock = [m.log_time_ns for m in got if m.topic == interface.CLOCK]  # a chunk may end between the two
     assert clock in ([k * STEP_NS for k in range(len(odometry))], [k * STEP_NS for k in range(len(odometry) + 1)])
+
+
+def test_the_step_ledger_counts_what_a_recording_lacks():
+    """auv_bringup.bag_steps: the steps from the first /clock to the last, and which lack their /clock or their
+    odometry, as the recorder and the direct runtime keep them in a bag's metadata."""
+    from auv_bringup.bag_steps import StepLedger, describe, recording_summary
+
+    ledger = StepLedger()
+    for k in (0, 1, 2, 4, 5):           # the tick of step 3 lost
+        ledger.on_clock(k * STEP_NS)
+    for k in (0, 1, 3, 4, 5):           # the odometry of step 2 lost
+        ledger.on_odometry(k * STEP_NS)
+    ledger.on_odometry(-7)              # before time started: no step of the run
+    summary = recording_summary({"auv_pathfollow.recording": ledger.summary()})
+    assert summary == {"step_ns": STEP_NS, "first_ns": 0, "last_ns": 5 * STEP_NS, "steps": 6, "missing_clock": 1,
+                       "missing_odometry": 1, "missing_steps": 2}
+    assert describe(summary) == "6 steps, 2 missing (no /clock: 1, no odometry: 1)"
+    clock_only = StepLedger(odometry_recorded=False)
+    for k in range(3):
+        clock_only.on_clock(k * STEP_NS)
+    assert clock_only.summary()["missing_odometry"] == "-1" and clock_only.summary()["missing_steps"] == "0"
+    assert StepLedger().summary()["steps"] == "0" and recording_summary({}) is None

@@ -25,7 +25,7 @@ from auv_bringup.campaign import (
     write_table,
 )
 from auv_bringup.campaign_config import CampaignError, load_campaign, parse_campaign
-from auv_bringup.campaign_report import sign_test, wilson_interval, write_campaign_report
+from auv_bringup.campaign_report import campaign_markdown, sign_test, wilson_interval, write_campaign_report
 from auv_bringup.campaign_sampling import draw_sample, write_sample
 from auv_bringup.scenario import load_scenario
 
@@ -155,6 +155,44 @@ def test_a_campaign_runs_every_sample_and_method_on_dask_and_resume_runs_nothing
              for m in campaign.methods}
     assert sorted(p.name for p in (out / "bags").iterdir()) == sorted(
         f"sample-{k:04d}-{m}.mcap" for m, k in worst.items())
+    kept = {(r["sample"], r["method"]): r.get("bag") for r in rows if "bag" in r}
+    assert kept == {(k, m): f"bags/sample-{k:04d}-{m}.mcap" for m, k in worst.items()}
+
+
+def test_a_worst_bag_that_cannot_be_written_is_said_in_the_report_never_linked(campaign_run, tmp_path, monkeypatch):
+    """auv-campaign without the ament index once left 78-byte bags and linked each as "its bag". A rerun whose
+    bag cannot be written (here its writer refuses) is named in the row and in campaign.md; a bag already whole
+    (a resumed campaign) is kept, not made again."""
+    from distributed import Client, LocalCluster
+
+    from auv_bringup import bag_writer
+    from auv_bringup.bag_errors import BagError
+    from auv_bringup.campaign import _keep_worst_bags, bag_problem
+
+    campaign, out, rows, *_ = campaign_run
+    samples = [draw_sample(campaign, k) for k in range(campaign.samples)]
+    paths = {s.index: write_sample(s, tmp_path / "samples", PARAMS_FILE) for s in samples}
+    fresh = [{key: value for key, value in r.items() if key not in ("bag", "bag_error")} for r in rows]
+    vehicle = str(Path(__file__).resolve().parents[1] / "config" / "vehicle" / "remus100.yaml")
+
+    def refuses(self, path, *args, **kwargs):
+        raise BagError(f"{path}: cannot write (a test's refusal)")
+
+    monkeypatch.setattr(bag_writer.BagWriter, "__init__", refuses)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        _keep_worst_bags(client, fresh, samples, paths, PARAMS_FILE, campaign, tmp_path / "bags", 1, vehicle)
+        failed = [r for r in fresh if "bag_error" in r]
+        assert failed and all("a test's refusal" in r["bag_error"] for r in failed), fresh
+        assert not any("bag" in r for r in fresh)
+        report = campaign_markdown(campaign, fresh, PARAMS_FILE)
+        assert "(**no bag**: the rerun with a bag failed: BagError: " in report and "its bag:" not in report
+        # the first campaign's whole bags are kept as they are, without a rerun (the writer would refuse)
+        again = [{key: value for key, value in r.items() if key not in ("bag", "bag_error")} for r in rows]
+        _keep_worst_bags(client, again, samples, paths, PARAMS_FILE, campaign, out / "bags", 1, vehicle)
+        assert [r.get("bag") for r in again] == [r.get("bag") for r in rows]
+        assert not any("bag_error" in r for r in again)
+    assert bag_problem(tmp_path / "absent.mcap") == "not written"
 
 
 def test_the_table_and_the_report_hold_every_row_rates_comparisons_and_replay_commands(campaign_run, tmp_path):

@@ -10,6 +10,7 @@ import os
 import random
 import signal
 import subprocess
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -28,6 +29,7 @@ from rosgraph_msgs.msg import Clock
 from auv_bringup.bag_definitions import message_definition
 from auv_bringup.bag_qos import qos_to_yaml
 from auv_bringup.bag_reader import BagReader
+from auv_bringup.bag_steps import recording_summary
 from auv_bringup.bag_writer import BagWriter
 from auv_bringup.message_types import message_class, stamp_ns
 from auv_bringup.replay import ACK_TIMEOUT
@@ -230,6 +232,11 @@ def test_recorder_records_what_is_published_in_simulation_time_and_finishes_the_
         assert not reader.truncated, reader.problem
         assert reader.channels() == {topic: (TYPES[topic], qos_to_yaml(qos.TOPIC_QOS[topic])) for topic in TYPES}
         got = by_topic(reader.messages())
+        # the bag's own count of its steps: every step from the first /clock to the last, none missing (the
+        # odometry stamped 3 s, before time started, is no step of the run)
+        assert recording_summary(reader.metadata) == {
+            "step_ns": STEP_NS, "first_ns": start, "last_ns": start + (steps - 1) * STEP_NS, "steps": steps,
+            "missing_clock": 0, "missing_odometry": 0, "missing_steps": 0}
     for topic in streamed:
         assert [m.data for m in got[topic]] == sent[topic], topic  # every message, the bytes of the wire, in order
     assert all(m.log_time_ns == m.publish_time_ns for ms in got.values() for m in ms)
@@ -327,9 +334,12 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_com
     topics = f"topics:=[{interface.CLOCK}, {interface.ODOMETRY}]"
     killed = processes.start(recorder_command(tmp_path / "killed.mcap", topics), name="recorder-killed")
     terminated = processes.start(recorder_command(tmp_path / "terminated.mcap", topics), name="recorder-terminated")
-    # and one alone on a domain of its own, where no /clock ever comes: it records its own heartbeats
+    # and one alone on a domain of its own, where no /clock ever comes: it records its own heartbeats; and one
+    # killed before time starts
     clockless = processes.start(["env", f"ROS_DOMAIN_ID={next_domain_id()}",
                                  *recorder_command(tmp_path / "clockless.mcap")], name="recorder-clockless")
+    early = processes.start(["env", f"ROS_DOMAIN_ID={next_domain_id()}",
+                             *recorder_command(tmp_path / "early.mcap")], name="recorder-early")
     assert ros_node.spin_until(lambda: odom.get_subscription_count() >= 2 and clock.get_subscription_count() >= 2,
                                20.0), processes.output(killed) + processes.output(terminated)
     # 10 Hz for 2.5 s: ~20 kB, less than one chunk -- only the once-a-second flush puts it on disk
@@ -342,7 +352,9 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_com
     os.killpg(killed.pid, signal.SIGKILL)
     os.killpg(terminated.pid, signal.SIGTERM)
     os.killpg(clockless.pid, signal.SIGTERM)
+    os.killpg(early.pid, signal.SIGKILL)
     killed.wait(timeout=5.0)
+    early.wait(timeout=5.0)
     assert terminated.wait(timeout=10.0) == 0, processes.output(terminated)
     assert clockless.wait(timeout=10.0) == 0, processes.output(clockless)
 
@@ -364,6 +376,13 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_readable_up_to_its_last_com
         held = list(reader.messages())
     assert len(held) >= 3 and {m.topic for m in held} == {interface.DIAGNOSTICS, interface.HEARTBEAT}, held
     assert {m.log_time_ns for m in held} == {0} and checked_time_range(tmp_path / "clockless.mcap") == (0, 0)
+    # killed before time started: a bag every tool opens and calls truncated, holding no message (what it held
+    # waited for the first /clock in memory)
+    with BagReader(tmp_path / "early.mcap") as reader:
+        assert reader.truncated and reader.message_count == 0 and "truncated" in reader.problem
+    report = subprocess.run([sys.executable, "-m", "auv_bringup.report", str(tmp_path / "early.mcap"), "--out",
+                             str(tmp_path / "report")], capture_output=True, text=True, timeout=60)
+    assert report.returncode == 2 and len(report.stderr.strip().splitlines()) == 1, report.stderr
 
 
 # ------------------------------------------------------------------------------------------------------------

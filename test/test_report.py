@@ -111,7 +111,7 @@ def synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
                         contacts=None, contact_statuses=(), steps: int = STEPS, switch_time: float = 25.0,
                         drop_commands=(), fin_limit: float | None = FIN_LIMIT,
                         hull: HullSettings | None = HULL, rate_bounds: tuple | None = RATE_BOUNDS,
-                        digests=("c0ffee", "c0ffee")) -> None:
+                        digests=("c0ffee", "c0ffee"), recording: dict | None = None) -> None:
     """``corrupted``: every 97th step also carries non-finite odometry, commands, setpoints, path errors and
     avoidance offsets with the same stamps, as a foreign publisher on the graph would leave them in a bag.
 
@@ -122,7 +122,8 @@ def synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
     ``drop_commands``: steps whose commands the bag lacks (a recorder that fell behind);
     ``fin_limit``, ``hull``, ``rate_bounds``: what the controller, the simulator and the guidance report on
     /diagnostics (None: not reported, as by the nodes before they did; the applied angles are saturated at
-    ``fin_limit`` or the default), with ``digests``, the controller's and the simulator's vehicle digest."""
+    ``fin_limit`` or the default), with ``digests``, the controller's and the simulator's vehicle digest;
+    ``recording``: the bag's own count of its steps (auv_bringup.bag_steps; None: none, as before issue 27)."""
     topics = {interface.ODOMETRY: qos.LOCKSTEP, interface.ACTUATORS: qos.LOCKSTEP,
               interface.ACTUATORS_COMMANDED: qos.LOCKSTEP, interface.PATH_ERROR: qos.LOCKSTEP,
               interface.AVOIDANCE: qos.LOCKSTEP, interface.SETPOINT: qos.LOCKSTEP, interface.PATH: qos.LATCHED,
@@ -190,6 +191,8 @@ def synthetic_bag(path: Path, complete: bool = True, corrupted: bool = False, *,
                 put(interface.SETPOINT, setpoint_message(nan, 0.0, 0.0, 0.0, 0.0, t_ns), t_ns)
                 put(interface.PATH_ERROR, path_error_message(0.0, nan, 0.0, 0.0, 0.0, t_ns, "leg_1"), t_ns)
                 put(interface.AVOIDANCE, avoidance_message(-math.inf, 0.0, t_ns, "leg_1"), t_ns)
+        if recording is not None:
+            bag.add_metadata("auv_pathfollow.recording", recording)
         if complete:
             end_ns = steps * STEP_NS
             put(interface.DIAGNOSTICS, diagnostics_message(end_ns, "auv_guidance/guidance", "mission complete", [
@@ -815,6 +818,20 @@ def test_a_bag_with_holes_in_its_command_stream_gets_a_notice(tmp_path):
     write_synthetic_bag(path, safe_distance=2.0, drop_commands=range(500, 510))
     _, notice = load_mission(path)
     assert notice is not None and "10 controller step(s) missing" in notice
+
+
+def test_the_recorders_own_count_of_missing_steps_is_in_the_reports_notice(tmp_path):
+    """A bag says itself what it lacks (its metadata, written by the recorder): the report repeats it; a bag whose
+    count is whole adds nothing to the notice."""
+    counted = {"step_ns": "20000000", "first_ns": "0", "last_ns": "59980000000", "steps": "3000",
+               "missing_clock": "3", "missing_odometry": "2", "missing_steps": "4"}
+    for missing, expected in ((counted, "the recorder counts 3000 steps, 4 missing (no /clock: 3, no odometry: 2)"),
+                              ({**counted, "missing_clock": "0", "missing_odometry": "0", "missing_steps": "0"},
+                               None)):
+        path = tmp_path / f"counted-{missing['missing_steps']}.mcap"
+        write_synthetic_bag(path, safe_distance=2.0, recording=missing)
+        _, notice = load_mission(path)
+        assert (notice is None) if expected is None else (expected in notice), notice
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -36,30 +36,47 @@ MISSION = {
 }
 
 
-def mission_file(tmp_path: Path) -> Path:
-    path = tmp_path / "runtimes.yaml"
-    path.write_text(yaml.safe_dump(MISSION))
+# A collided mission with every shape a scenario takes (issue 27): without the sonar the vehicle flies into the box
+# beside its second leg; the cylinder and the sphere are passed. The collision ends each run at its contact step.
+COLLIDING = {
+    **{key: MISSION[key] for key in ("surge_speed", "acceptance_radius", "safe_distance", "max_time", "start")},
+    "name": "colliding", "start": {"position": [0.0, 0.0, 1.0], "pitch": 0.0, "yaw": 0.0},
+    "waypoints": [[6, 0, 1], [12, 4, 1], [40, 4, 1]],
+    "obstacles": [{"shape": "box", "center": [26, 4.5, 1], "size": [2, 3, 4]},
+                  {"shape": "cylinder", "center": [20, -4], "radius": 1.5, "top": 0, "bottom": 10},
+                  {"center": [34, 9, 1], "radius": 1.5}],
+}
+COLLIDING_METHOD = "los_smc"
+BLIND = ("--set", "guidance.use_sonar=false")
+
+
+def mission_file(tmp_path: Path, mission: dict = MISSION) -> Path:
+    path = tmp_path / f"{mission['name']}.yaml"
+    path.write_text(yaml.safe_dump(mission))
     return path
 
 
-def launch_runtime(scenario: Path, method: str, runtime: str, bag: Path) -> subprocess.CompletedProcess:
+def launch_runtime(scenario: Path, method: str, runtime: str, bag: Path, *extra: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return subprocess.run(launch_command(scenario, method, bag, "--runtime", runtime), env=env, capture_output=True,
-                          text=True, timeout=600)
+    return subprocess.run(launch_command(scenario, method, bag, "--runtime", runtime, *extra), env=env,
+                          capture_output=True, text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[tuple[str, str], tuple[subprocess.CompletedProcess, Path]]:
-    """The mission once per (method, runtime), one at a time (the other test worker has the other core)."""
+    """The mission once per (method, runtime), and the colliding one per runtime ("colliding", runtime), one at a
+    time (the other test worker has the other core)."""
     tmp_path = tmp_path_factory.mktemp("runtimes")
-    scenario = mission_file(tmp_path)
+    scenario, colliding = mission_file(tmp_path), mission_file(tmp_path, COLLIDING)
     cases = [(method, runtime) for method in METHODS for runtime in RUNTIMES]
 
     def run(case: tuple[str, str]):
         bag = tmp_path / f"{case[0]}-{case[1]}.mcap"
+        if case[0] == "colliding":
+            return launch_runtime(colliding, COLLIDING_METHOD, case[1], bag, *BLIND), bag
         return launch_runtime(scenario, *case, bag), bag
 
-    return {case: run(case) for case in cases}
+    return {case: run(case) for case in cases + [("colliding", runtime) for runtime in RUNTIMES]}
 
 
 def odometry(bag: Path) -> list[bytes]:
@@ -80,23 +97,49 @@ def test_every_runtime_completes_the_mission_and_says_so_in_the_same_summary_lin
         assert "graph start-up" in summary and "× real time" in summary and str(bag) in summary, summary
 
 
-@pytest.mark.parametrize("method", METHODS)
+def test_a_collision_ends_every_runtime_at_its_contact_step_with_exit_3_and_the_same_line(runs):
+    lines = set()
+    for runtime in RUNTIMES:
+        result, bag = runs["colliding", runtime]
+        assert result.returncode == 3, (runtime, result.stderr[-3000:])
+        line = result.stderr.strip().splitlines()[-1]
+        assert line.startswith("auv-launch: colliding los_smc: collision with obstacle 3 at t = "), line  # the box
+        lines.add(line.removesuffix(f"; bag kept: {bag}"))
+    assert len(lines) == 1, lines
+
+
+@pytest.mark.parametrize("method", [*METHODS, "colliding"])
 def test_the_three_runtimes_give_the_same_odometry_bytes_message_for_message(runs, method):
-    """The direct loop delivers every message at once; the graph's runs may stop a step or two later (the
-    launcher stops them when it reads "mission complete"): each graph run's odometry is the direct run's, from
-    t = 0 through the step that completed the mission, byte for byte."""
+    """The direct loop delivers every message at once, and the graph runs to the same last step: each graph
+    run's odometry is the direct run's, from t = 0 through the step that completed the mission (or collided),
+    byte for byte, not a step more or less."""
     direct = odometry(runs[method, "direct"][1])
     stamps = [ns_from_stamp(deserialize_message(data, Odometry).header.stamp) for data in direct]
     assert len(direct) > 1000 and stamps == [k * STEP_NS for k in range(len(direct))]
     for runtime in ("processes", "composed"):
         graph = odometry(runs[method, runtime][1])
-        assert len(direct) - 5 <= len(graph) <= len(direct), (runtime, len(graph), len(direct))
+        assert len(graph) == len(direct), (runtime, len(graph), len(direct))
         first_difference = next((k for k, (a, b) in enumerate(zip(graph, direct, strict=False)) if a != b), None)
         assert first_difference is None, (runtime, "first different odometry at t =",
                                           first_difference * STEP_NS / 1e9 if first_difference is not None else 0)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", [*METHODS, "colliding"])
+def test_every_runtime_records_the_same_messages_of_every_simulation_stamped_topic(runs, method):
+    """Not only the odometry: every topic the loop stamps in simulation time holds as many messages in each
+    runtime's bag -- the answers to the last step included (before, the direct runtime's bag of a collision
+    lacked the controller's answer to the contact step, and its hull clearance read positive)."""
+    from auv_bringup.recorder_node import SIMULATION_STAMPED
+
+    counts = {}
+    for runtime in RUNTIMES:
+        with BagReader(runs[method, runtime][1]) as reader:
+            counts[runtime] = {topic: n for topic, (n, _) in reader.topic_counts().items()
+                               if topic in SIMULATION_STAMPED}
+    assert counts["processes"] == counts["direct"] == counts["composed"], counts
+
+
+@pytest.mark.parametrize("method", [*METHODS, "colliding"])
 def test_the_three_runtimes_give_the_same_metrics_apart_from_wall_clock_figures(runs, method):
     from auv_bringup.report_data import load_mission
     from auv_bringup.report_metrics import metrics
@@ -107,6 +150,8 @@ def test_the_three_runtimes_give_the_same_metrics_apart_from_wall_clock_figures(
         for name, value in results["direct"].items():
             if not name.startswith("guidance_step_ms"):  # wall time
                 assert results[runtime][name] == value, (runtime, name)
+    if method == "colliding":  # the hull went inside the box, and the report says so in every runtime
+        assert results["direct"]["min_hull_clearance_m"] < 0.0, results["direct"]["min_hull_clearance_m"]
 
 
 def test_the_direct_runtime_refuses_what_needs_a_transport_in_one_line(tmp_path):

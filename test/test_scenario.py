@@ -283,3 +283,93 @@ def test_a_moving_obstacle_reaches_the_sonar_and_the_simulator_and_still_ones_li
         assert world.world().moving and world.world().at(10.0).spheres[0].center == (72.0, -35.0, 28.0)
     for world in worlds(paper()):  # the paper's scenario: the parameters it always gave the nodes
         assert world.sphere_velocities == [] and not world.world().moving
+
+
+# -- every shape of obstacle, one world (issue 27) --------------------------------------------------------------
+BOX = {"shape": "box", "center": [72.0, 20.0, 28.0], "size": [4.0, 6.0, 8.0]}
+CYLINDER = {"shape": "cylinder", "center": [40.0, -10.0], "radius": 2.0, "top": 0.0, "bottom": 60.0}
+SHAPES_BAD = [
+    ("unknown shape", {**BOX, "shape": "cone"}, "obstacles[0].shape: must be one of sphere, cylinder, box"),
+    ("cylinder without a top", {k: v for k, v in CYLINDER.items() if k != "top"}, "obstacles[0].top: missing"),
+    ("cylinder axis of three numbers", {**CYLINDER, "center": [40.0, -10.0, 5.0]},
+     "obstacles[0].center: must be a list of 2 numbers [ξ, η]"),
+    ("cylinder bottom above its top", {**CYLINDER, "top": 30.0, "bottom": 20.0},
+     "obstacles[0].bottom: must be deeper than top (30 m), got 20"),
+    ("cylinder of zero radius", {**CYLINDER, "radius": 0.0}, "obstacles[0].radius: must be positive"),
+    ("box without a size", {k: v for k, v in BOX.items() if k != "size"}, "obstacles[0].size: missing"),
+    ("box flat along ζ", {**BOX, "size": [4.0, 6.0, 0.0]}, "obstacles[0].size[2]: must be positive"),
+    ("box with a radius", {**BOX, "radius": 3.0}, "obstacles[0].radius: unknown key"),
+    ("sphere with a top", {"center": [72.0, 0.0, 28.0], "radius": 5.0, "top": 0.0}, "obstacles[0].top: unknown key"),
+    ("box containing the start", {**BOX, "center": [0.0, 0.0, 0.0]}, "obstacles[0]: contains the start position"),
+    ("cylinder across the hull", {**CYLINDER, "center": [0.3, 0.5], "radius": 0.45},
+     "obstacles[0]: overlaps the vehicle's hull at the start"),
+    # the nose is 0.611 m ahead of the origin, the capsule's end centre 0.5155 m (radius 0.0955 m): this sphere's
+    # surface is 0.80 m ahead of the nose, where a vehicle starting from rest cannot turn away
+    ("sphere 0.8 m ahead of the nose", {"center": [2.411, 0.0, 0.0], "radius": 1.0},
+     "obstacles[0]: is 0.80 m from the vehicle's hull at the start, inside the safe distance (2 m)"),
+    ("moving box within the safe distance", {**BOX, "center": [3.0, 0.0, 0.0], "size": [2.0, 2.0, 2.0],
+                                             "velocity": [0.5, 0.0, 0.0]}, "inside the safe distance"),
+]
+
+
+@pytest.mark.parametrize("case, obstacle, message", SHAPES_BAD, ids=[case for case, _, _ in SHAPES_BAD])
+def test_a_bad_cylinder_or_box_is_rejected_naming_the_key(case, obstacle, message):
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        parse_scenario({**paper(), "obstacles": [obstacle]}, "paper.yaml")
+
+
+@pytest.mark.parametrize("case, key, value, message", [
+    ("start above the surface", "start", {"position": [0.0, 0.0, -1.0], "pitch": 0.0, "yaw": 0.0},
+     "start.position[2]: a depth above the surface (-1 m"),
+    ("waypoint above the surface", "waypoints.3", [-50, -30, -0.5], "waypoints[3][2]: a depth above the surface"),
+])
+def test_a_place_above_the_water_is_rejected(case, key, value, message):
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        parse_scenario(mutate(key, value), "paper.yaml")
+
+
+def test_spheres_cylinders_and_boxes_are_numbered_by_kind_and_reach_both_nodes_as_one_world():
+    """The file lists a box, a sphere, a cylinder, a sphere; every tool numbers them spheres, then cylinders,
+    then boxes (the order of the world's arrays, of /auv/obstacles and of the contact lines), and the sonar and
+    the simulator get the same world (the same digest), written back to a scenario file as it was read."""
+    from auv_bringup.direct import node_settings
+    from auv_bringup.scenario import obstacle_document
+    from auv_model.world import Box, Sphere, VerticalCylinder, WorldParameters
+
+    second = {"center": [136.0, 0.0, 28.0], "radius": 5.0}
+    data = {**paper(), "obstacles": [BOX, paper()["obstacles"][0], CYLINDER, second]}
+    scenario = parse_scenario(data, "mixed.yaml")
+    assert [type(o) for o in scenario.obstacles] == [Sphere, Sphere, VerticalCylinder, Box]
+    assert scenario.obstacles[1].center == (136.0, 0.0, 28.0)
+    box = scenario.obstacles[3]
+    assert box.lower == (70.0, 17.0, 24.0) and box.upper == (74.0, 23.0, 32.0)
+    assert parse_scenario({**data, "obstacles": [obstacle_document(o) for o in scenario.obstacles]},
+                          "again.yaml") == scenario
+    settings = node_settings(scenario, "los_smc", PARAMS_FILE)
+    worlds = [next(group for group in settings[node] if isinstance(group, WorldParameters)).world()
+              for node in ("sonar", "simulator")]
+    assert worlds[0] == worlds[1] == scenario.world() and worlds[0].digest() == worlds[1].digest()
+    assert [kind for kind, _, _ in worlds[0].outlines()] == ["sphere", "sphere", "cylinder", "cube"]
+    assert worlds[0].digest() != parse_scenario(paper(), "paper.yaml").world().digest()
+
+
+@pytest.mark.parametrize("sets, named", [
+    (["sonar.box_lower_corners=[70.0, 17.0, 24.0]", "sonar.box_upper_corners=[74.0, 23.0, 32.0]"],
+     "sonar.box_lower_corners"),
+    (["simulator.sphere_radii=[5.0, 4.0]"], "simulator.sphere_radii"),
+])
+def test_a_world_given_to_one_node_only_is_refused_before_the_start(tmp_path, sets, named):
+    """A box given to the sonar only (or a sphere the simulator holds smaller) would have the vehicle meet an
+    obstacle it never saw, or avoid one it cannot hit; before, auv-launch said "mission complete" while
+    auv-report said COLLISION. Refused in one line naming where the values came from; the same --set on both
+    nodes runs."""
+    args = ["--scenario", str(PAPER_SCENARIO), "--params", str(PARAMS_FILE), "--bag", str(tmp_path / "w.mcap"),
+            "--runtime", "direct", "--max-time", "0.1"]
+    result = launch_in_process(*args, *[item for text in sets for item in ("--set", text)])
+    assert result.returncode == 2, result.stderr
+    line = result.stderr.strip()
+    assert "\n" not in line and f"--set {named}" in line and "are not the simulator's" in line, line
+    assert "digest" in line and "Give every obstacle in the scenario" in line, line
+    both = [item for text in sets for node in ("sonar", "simulator")
+            for item in ("--set", f"{node}.{text.split('.', 1)[1]}")]
+    assert launch_in_process(*args, *both).returncode == 0

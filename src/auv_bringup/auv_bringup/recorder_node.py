@@ -137,8 +137,10 @@ class ReceptionClock:
 
 # Topics whose header stamp is, by the interface contract, the simulation time the message answers (the lockstep
 # loop, its diagnostics-free outputs, the contact marker): a message of these cannot have been sent before its
-# stamp. /diagnostics is not among them (a heartbeat is stamped with its node's wall clock), nor /clock.
-SIMULATION_STAMPED = frozenset(interface.RECORDED_TOPICS) - {interface.CLOCK, interface.DIAGNOSTICS}
+# stamp. /diagnostics is not among them (the recorder's own status is stamped with its last /clock, not with the
+# step it answers), nor the heartbeats (stamped with their node's wall clock), nor /clock.
+SIMULATION_STAMPED = frozenset(interface.RECORDED_TOPICS) - {interface.CLOCK, interface.DIAGNOSTICS,
+                                                             interface.HEARTBEAT}
 
 
 class LogTimes:

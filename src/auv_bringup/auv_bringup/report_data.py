@@ -19,6 +19,7 @@ import numpy as np
 
 from auv_bringup.bag_errors import BagError
 from auv_bringup.bag_reader import BagReader
+from auv_bringup.bag_steps import describe, recording_summary
 from auv_bringup.report_settings import StatusValues, number, run_settings
 from auv_common import interface
 from auv_common.interface import NANOSECONDS
@@ -273,6 +274,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
             except (MessageError, _NotFinite):
                 decode.failures += 1
         truncated = reader.truncated
+        recording = recording_summary(reader.metadata)  # the recorder's own count of the steps it wrote
         contacts_recorded = interface.CONTACT in channels or bool(contact_statuses)
         skipped = (f"{path}: {decode.failures} message(s) skipped (not decodable or not finite)"
                    if decode.failures else None)
@@ -281,6 +283,9 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
     if missing:  # never silently: metrics over a grid with holes are not the mission's
         text = (f"{path}: {missing} controller step(s) missing between the first and the last (the recorder fell "
                 "behind)")
+        notice = f"{notice}; {text}" if notice else text
+    if recording is not None and recording["missing_steps"]:
+        text = f"{path}: the recorder counts {describe(recording)} in its bag"
         notice = f"{notice}; {text}" if notice else text
 
     if not odometry:
