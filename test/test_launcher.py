@@ -412,7 +412,7 @@ def test_a_bag_that_lacks_part_of_the_run_is_named_in_one_line(tmp_path):
     from auv_bringup.launch import read_bag_after_run
 
     def bag_lacks_part(path, end_ns, plan):
-        return read_bag_after_run(path, end_ns, plan)[0]
+        return read_bag_after_run(path, end_ns, plan).lacking
     from auv_common import qos
 
     step = 20_000_000
@@ -464,7 +464,7 @@ def test_the_contacts_a_bag_holds_are_read_back_in_order(tmp_path):
                                    "recorder": {"topics": [interface.CONTACT]}})
 
     def bag_contacts(path):
-        return read_bag_after_run(path, 0, plan)[1]
+        return read_bag_after_run(path, 0, plan).contacts
     from auv_common import qos
 
     path = tmp_path / "contacts.mcap"

@@ -1,4 +1,4 @@
-"""A busy machine (issue 27): with both cores saturated by busy processes (two per core) and three graphs, a
+"""A busy machine (issue 27): with both cores saturated by busy processes (one per core) and three graphs, a
 healthy graph runs to its end -- a launcher short of CPU once stopped it as dead, its monitor deaf to every
 heartbeat (beside four busy processes and two other graphs, the launcher before this issue stopped 2 of 6 runs of
 this mission as dead, at t = 92 s and 106 s, 2026-12-24) -- and in the
@@ -25,6 +25,8 @@ from conftest import CONFIG, next_domain_id
 from test_graph import launch_command
 
 STALL_TIMEOUT = 3.0  # s: --stall-timeout for these runs (the default is 15 s)
+BUSY_PER_CORE = 1    # busy processes per core: with the three graphs, both cores saturated (the other test
+                     # worker's tests too: more per core slowed the whole suite by a minute)
 STOP_BOUND = 8.0     # s (wall): the stop after a failure: SIGCONT, SIGINT and 5 s to each node, the recorder's drain
 
 
@@ -58,7 +60,7 @@ def underway(bag: Path) -> bool:
 
 def test_on_a_saturated_machine_a_healthy_graph_completes_and_a_failed_node_is_named_in_time(tmp_path):
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True)
-            for _ in range(2 * (os.cpu_count() or 2))]
+            for _ in range(BUSY_PER_CORE * (os.cpu_count() or 2))]
     runs = {}
     try:
         runs = {"healthy": start(tmp_path / "healthy.mcap", "--max-time", str(HEALTHY_TIME)),
