@@ -191,7 +191,9 @@ class NodeInProcess:
             self.shared.interrupt()
 
     def stop(self, timeout: float) -> None:
-        self.shared.stop(timeout)
+        # the process holds the recorder too: it is given the recorder's time to drain and finish the bag (a
+        # composed process still draining under load was SIGKILLed after 5 s, its bag left unfinished)
+        self.shared.stop(max(timeout, RECORDER_STOP_TIMEOUT))
 
 
 def composed_processes(plan: Plan, work: Path) -> dict[str, NodeInProcess]:
