@@ -1,0 +1,99 @@
+"""The vehicle's track predicted for a lateral penalty and a speed, and its clearance to the remembered obstacles
+(docs/avoidance.md, "The predictive rule").
+
+A kinematic model of the guided vehicle in the horizontal plane, world_ned, integrated by Euler steps of ``dt``:
+
+    ȳ_e = y_e − y_ed,                  ψ_ed = −atan(ȳ_e / Δ)                      the LOS law (11) on the moved path
+    r_d = ψ_ed' + k (ψ_ed − ψ_e),      ψ_ed' = −Δ ẏ_e / (Δ² + ȳ_e²)              its backstepping (14), θ = θ_F
+    r' = (sat(r_d, ±r_max) − r) / T_r,  ψ' = r                                    the yaw loop, a first-order lag
+    u' = (u_d − u) / T_u,               (ξ', η') = u (cos ψ, sin ψ) + v_c          surge, and the water's drift
+
+on the legs of the path from the active one on, each switched as the guidance switches them (its end within the
+acceptance radius, or its length passed), with the same penalty y_ed on every leg. For every candidate
+(y_ed, u_d) it returns the least distance between the predicted position and the remembered obstacle points,
+each where it will be at that time (a moving contact's points carried on at its velocity). The guidance's own
+laws differ in detail (the MPC's is a QP): the model's parameters stand for each method's closed loop, and the
+rule that uses it asks for a margin beyond the safe distance.
+
+Compiled with numba: a planning call is candidates × steps × points.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from auv_common.jit import njit
+
+# the columns of the legs array: start (ξ, η), end (ξ, η), ψ_F, horizontal length
+LEG_START_N, LEG_START_E, LEG_END_N, LEG_END_E, LEG_YAW, LEG_LENGTH = range(6)
+
+
+@njit(cache=True)
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, leg: int, acceptance: float,
+                       offsets: np.ndarray, speeds: np.ndarray, model: np.ndarray, points: np.ndarray,
+                       velocities: np.ndarray, dt: float, steps: int) -> np.ndarray:
+    """For each candidate c (``offsets[c]`` = y_ed, m; ``speeds[c]`` = u_d, m/s): (least distance to any point, m;
+    the time it is reached, s; the along-track progress made, m).
+
+    ``state`` = (ξ, η, ψ, u, r); ``drift`` = the water's velocity over ground (ξ, η), m/s; ``legs`` (K × 6, the
+    LEG_* columns), ``leg`` the active one's row; ``model`` = (Δ, k, r_max at 1 m/s, T_r, T_u); ``points`` (N × 2)
+    at t = 0, moving on at ``velocities`` (N × 2)."""
+    lookahead, gain, rate_per_speed, rate_lag, speed_lag = model[0], model[1], model[2], model[3], model[4]
+    count = offsets.shape[0]
+    out = np.empty((count, 3))
+    legs_count = legs.shape[0]
+    for c in range(count):
+        north, east, yaw, surge, rate = state[0], state[1], state[2], state[3], state[4]
+        active = leg
+        least = np.inf
+        least_at = 0.0
+        progress = 0.0
+        for k in range(steps):
+            t = k * dt
+            # the leg switch, as the guidance makes it
+            while active < legs_count - 1:
+                to_end_n = legs[active, LEG_END_N] - north
+                to_end_e = legs[active, LEG_END_E] - east
+                path_yaw = legs[active, LEG_YAW]
+                along_left = to_end_n * math.cos(path_yaw) + to_end_e * math.sin(path_yaw)
+                if to_end_n * to_end_n + to_end_e * to_end_e <= acceptance * acceptance or along_left <= 0.0:
+                    active += 1
+                else:
+                    break
+            path_yaw = legs[active, LEG_YAW]
+            cos_f, sin_f = math.cos(path_yaw), math.sin(path_yaw)
+            cross = -(north - legs[active, LEG_START_N]) * sin_f + (east - legs[active, LEG_START_E]) * cos_f
+            error = cross - offsets[c]
+            yaw_error = _wrap(yaw - path_yaw)
+            cross_rate = surge * math.sin(yaw_error) + (-drift[0] * sin_f + drift[1] * cos_f)
+            reference = -math.atan(error / lookahead)
+            reference_rate = -lookahead * cross_rate / (lookahead * lookahead + error * error)
+            commanded = reference_rate + gain * _wrap(reference - yaw_error)
+            limit = rate_per_speed * max(surge, 0.05)
+            commanded = min(max(commanded, -limit), limit)
+            rate += (commanded - rate) * dt / rate_lag
+            surge += (speeds[c] - surge) * dt / speed_lag
+            yaw += rate * dt
+            step_n = surge * math.cos(yaw) + drift[0]
+            step_e = surge * math.sin(yaw) + drift[1]
+            north += step_n * dt
+            east += step_e * dt
+            progress += (step_n * cos_f + step_e * sin_f) * dt
+            for i in range(points.shape[0]):
+                dn = north - (points[i, 0] + velocities[i, 0] * t)
+                de = east - (points[i, 1] + velocities[i, 1] * t)
+                distance = math.sqrt(dn * dn + de * de)
+                if distance < least:
+                    least = distance
+                    least_at = t
+        out[c, 0] = least
+        out[c, 1] = least_at
+        out[c, 2] = progress
+    return out
