@@ -12,7 +12,8 @@ to deliver: after the guidance's "mission complete" the controller waits for a s
 after the simulator's stop (max-time, a collision with ``contact_action: stop``) the other ports still answer
 its last state, as the graph's nodes do while the launcher lets the recorder drain -- so that a bag of every
 outcome holds what the graph's holds (the controller's answer to the contact step, which the report's hull
-clearance is measured on). A stop signal (:meth:`DirectRun.interrupt`) ends it at the next message.
+clearance is measured on). A stop signal (:meth:`DirectRun.interrupt`) halts the simulator: no step follows the
+one under way, which the other ports still answer.
 
 What it does not carry: wall-clock rules (no timeouts can fire: every input comes at once), heartbeats, the
 recorder's own status, real-time pacing (refused: --realtime needs a transport).
@@ -125,7 +126,7 @@ class DirectRun:
         self._throttle = LogThrottle()
 
     def interrupt(self, signum: int) -> None:
-        """A stop signal: the loop ends at its next message (from a signal handler: it only sets a flag)."""
+        """A stop signal: no step after the one under way (from a signal handler: it only sets a flag)."""
         self.stop_signal = signum
 
     def run(self) -> DirectOutcome:
@@ -149,9 +150,11 @@ class DirectRun:
         stepped = {interface.CLOCK: ledger.on_clock, interface.ODOMETRY: ledger.on_odometry}
         try:
             while queue:
-                if self.stop_signal is not None:
+                if self.stop_signal is not None and outcome.interrupted is None:
+                    # no step after this one (as the composed runtime halts its simulator); the other ports still
+                    # answer the last state, so that the bag ends with a whole step
                     outcome.interrupted = self.stop_signal
-                    break
+                    simulator.halt()
                 node, action = queue.popleft()
                 if isinstance(action, Emit):
                     outcome.messages += 1
@@ -189,7 +192,7 @@ class DirectRun:
                     stopped = True                                 # state is still answered
                     outcome.code, outcome.text = action.code, action.text
             else:
-                if not outcome.complete and not stopped:
+                if not outcome.complete and not stopped and outcome.interrupted is None:
                     outcome.code = EXIT_FAILURE
                     outcome.text = f"the loop stalled at t = {clock_ns / interface.NANOSECONDS:.2f} s: no port answered"
         finally:
