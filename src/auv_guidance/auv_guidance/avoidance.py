@@ -75,6 +75,8 @@ SWEEP_SAMPLES = 9          # times at which a moving contact's crossing is sampl
 CIRCLE_POINTS = 36         # points on the fitted circle that stand for a moving contact
 MIN_CLOSING_SPEED = 0.05   # m/s: a contact that the vehicle closes on more slowly is judged where it is now
 
+RULES = ("predictive", "paper")  # avoidance.rule: auv_guidance.predictive_avoidance, or this module's latch
+
 RIGHT = 1   # pass with the vehicle to the right of the obstacle: y_ed = max y_ec + y_es
 LEFT = -1   # pass with the vehicle to the left of the obstacle:  y_ed = min y_ec − y_es
 
@@ -103,9 +105,24 @@ class AvoidanceSettings:
                                 minimum=0.5, maximum=600.0)
     motion_horizon: float = spec(60.0, "", "s", "a moving contact is predicted at most this far ahead",
                                  minimum=0.0, maximum=3600.0)
+    rule: str = spec("paper", "", "", "how the penalty is chosen: 'predictive' (from the vehicle's predicted "
+                     "track, docs/avoidance.md) or 'paper' (the paper's Steps 3-5, held until the obstacle is passed)")
+    prediction_margin: float = spec(0.4, "", "m", "predictive rule: predicted clearance asked beyond the safe "
+                                    "distance (the prediction's error, the hull's half-width)", minimum=0.0,
+                                    maximum=100.0)
+    prediction_horizon: float = spec(50.0, "", "s", "predictive rule: how far ahead the track is predicted",
+                                     minimum=1.0, maximum=600.0)
+    prediction_step: float = spec(0.25, "", "s", "predictive rule: time step of the prediction", minimum=0.01,
+                                  maximum=5.0)
+    slow_factor: float = spec(0.6, "", "", "predictive rule: the speed tried, as a fraction of u_d, when no penalty "
+                              "keeps the clearance at full speed", minimum=0.1, maximum=1.0)
+    infeasible_clearance: float = spec(0.2, "", "m", "predictive rule: a predicted clearance below this with every "
+                                       "candidate is an infeasible avoidance, reported", minimum=0.0, maximum=100.0)
 
     def __post_init__(self) -> None:
         validate(self)
+        if self.rule not in RULES:
+            raise ValueError(f"'rule' = {self.rule!r} is not one of {', '.join(RULES)}")
 
 
 def _steps_3_to_5(offsets: np.ndarray, safe_distance: float) -> tuple[float, int]:

@@ -18,8 +18,17 @@ from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance
 from auv_guidance.los import LosCommand, LosGains, LosIntegrals, los_law
 from auv_guidance.mpc import BoxQpSolver, ModelPredictiveGuidance, MpcSettings
 from auv_guidance.path import PathErrors, WaypointPath, path_errors
+from auv_guidance.predictive_avoidance import PlanContext, PredictiveAvoidance, ResponseModel
 
 METHODS = ("los", "mpc")
+# The MPC's closed loop (paper tuning, Table 2) as a linear feedback r_d = k_y ȳ_e + k_ψ ψ_e + k_r r, fitted by
+# least squares to the MPC+SMC runs of the new user's square at 1 m/s (9650 guidance steps, 2026-12-24): its
+# predicted track kept within 0.35 m RMS of the run's over 20 s windows (0.85 m at the 90th percentile of each
+# window's worst), where the unconstrained MPC's own gain, which the stability constraint changes, was 0.77 m.
+# k_y scales with the speed, as the model's A[0, 3] = T u does.
+MPC_RESPONSE = (-0.0167, -0.1205, 0.43)  # at u = 1 m/s
+MPC_RESPONSE_LAG = 1.0   # s: the reference lag T2 it plans with, which the SMC is given
+LOS_RESPONSE_LAG = 0.7   # s: r following the LOS law's r_d (fitted likewise: 0.11 m RMS, 0.28 m p90 over 20 s)
 
 
 @dataclass(frozen=True)
@@ -78,9 +87,14 @@ class Guidance:
         self.settings = settings
         self.path = WaypointPath(settings.waypoint_array(), settings.acceptance_radius)
         self.los_gains = los_gains or LosGains()
-        self.avoidance = ObstacleAvoidance(avoidance or AvoidanceSettings())
+        avoidance = avoidance or AvoidanceSettings()
+        self.predictive = avoidance.rule == "predictive"
+        self.avoidance = PredictiveAvoidance(avoidance) if self.predictive else ObstacleAvoidance(avoidance)
         self.mpc = ((mpc or ModelPredictiveGuidance(mpc_settings, settings.period, solver))
                     if settings.method == "mpc" else None)
+        self.response = response_model(settings, self.los_gains, self.mpc)
+        self.legs = leg_array(self.path)
+        self.drift = DriftEstimate(settings.period)
         self.cross_offset = 0.0
         self.fallbacks = 0
         # the integral LOS of the LOS law (LosGains.integral), reset at every leg switch (docs/design.md §4.1)
@@ -131,13 +145,20 @@ class Guidance:
         """
         north, east, down, pitch, yaw, surge, sway, heave, q, r = (float(v) for v in state)
         switched = self.path.update((north, east, down))
+        if self.predictive:
+            self.drift.update(yaw, sway, r)
         if (scan is not None or switched) and not self.path.complete:
             # at a leg switch the latch goes (its side belongs to the old leg) and the remembered obstacles
             # are judged at once against the new leg, scan or not
             leg = self.path.leg
+            extra = {}
+            if self.predictive:
+                extra["context"] = PlanContext(self.legs, self.path.active, self.settings.acceptance_radius, yaw,
+                                               surge, r, self.settings.surge_speed, self.drift.velocity,
+                                               self.response)
             self.cross_offset = self.avoidance.update(scan[0] if scan else None, scan[1] if scan else (),
                                                       north, east, yaw, leg.index, leg.start[0], leg.start[1],
-                                                      leg.path_yaw, time, self.settings.surge_speed)
+                                                      leg.path_yaw, time, self.settings.surge_speed, **extra)
         leg = self.path.leg
         errors = path_errors(leg, (north, east, down), pitch, yaw)
         vertical_offset = self.avoidance.vertical_offset
@@ -147,7 +168,8 @@ class Guidance:
         else:
             los = self._integral_los(errors, vertical_offset, switched, pitch, leg.path_pitch, surge, sway, heave,
                                      q, r)
-        common = dict(surge_speed=self.settings.surge_speed, errors=errors, cross_offset=self.cross_offset,
+        surge_speed = self.settings.surge_speed * (self.avoidance.speed_factor if self.predictive else 1.0)
+        common = dict(surge_speed=surge_speed, errors=errors, cross_offset=self.cross_offset,
                       vertical_offset=vertical_offset, leg=leg.index, leg_switched=switched,
                       complete=self.path.complete, path_pitch=leg.path_pitch, path_yaw=leg.path_yaw, los=los)
         if self.mpc is None:
@@ -171,3 +193,46 @@ class Guidance:
                               pitch_rate_rate=float(rates[0]), yaw_rate_rate=float(rates[1]),
                               qp_status=result.stability_status, stability_value=result.stability_value,
                               multiplier=result.multiplier, qp_solves=result.solves, **common)
+
+
+def response_model(settings: GuidanceSettings, los: LosGains, mpc: ModelPredictiveGuidance | None) -> ResponseModel:
+    """How the vehicle guided by this method turns, for the predictive rule's prediction."""
+    if mpc is None:
+        return ResponseModel("los", los.yaw_lookahead, los.yaw_gain, rate_lag=LOS_RESPONSE_LAG)
+    k_y, k_psi, k_r = MPC_RESPONSE
+    return ResponseModel("linear", linear_gains=(k_y * settings.surge_speed, k_psi, k_r),
+                         max_turn_rate=mpc.settings.max_yaw_rate, rate_lag=MPC_RESPONSE_LAG)
+
+
+def leg_array(path: WaypointPath) -> np.ndarray:
+    """The legs as auv_guidance.track_prediction takes them: start ξ, η, end ξ, η, ψ_F, horizontal length."""
+    rows = []
+    for leg in path.legs:
+        start, end = leg.start_point, leg.end_point
+        rows.append((start[0], start[1], end[0], end[1], leg.path_yaw, math.hypot(end[0] - start[0],
+                                                                                    end[1] - start[1])))
+    return np.array(rows, dtype=float)
+
+
+class DriftEstimate:
+    """The water's velocity over ground in the horizontal plane (ξ, η), from the measured sway over ground: the
+    vehicle moves through the water along its heading, so the sway the odometry measures (over ground) is the
+    current's component across the heading. Each guidance step outside a turn (|r| < TURN_RATE) moves the estimate
+    along that component by period / TIME_CONSTANT; as the heading changes, every component is observed."""
+
+    TIME_CONSTANT = 10.0  # s
+    TURN_RATE = 0.03      # rad/s: in a turn the hull's own sway is not the water's
+
+    def __init__(self, period: float) -> None:
+        self.gain = min(1.0, period / self.TIME_CONSTANT)
+        self.estimate = np.zeros(2)
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        return float(self.estimate[0]), float(self.estimate[1])
+
+    def update(self, yaw: float, sway: float, yaw_rate: float) -> None:
+        if abs(yaw_rate) >= self.TURN_RATE or not math.isfinite(sway):
+            return
+        across = np.array([-math.sin(yaw), math.cos(yaw)])
+        self.estimate += self.gain * (sway - float(self.estimate @ across)) * across

@@ -8,6 +8,7 @@ A kinematic model of the guided vehicle in the horizontal plane, world_ned, inte
     r' = (sat(r_d, ±r_max) − r) / T_r,  ψ' = r                                    the yaw loop, a first-order lag
     u' = (u_d − u) / T_u,               (ξ', η') = u (cos ψ, sin ψ) + v_c          surge, and the water's drift
 
+or, for a law given as a linear feedback (the MPC's closed loop, fitted), r_d = k_y ȳ_e + k_ψ ψ_e + k_r r,
 on the legs of the path from the active one on, each switched as the guidance switches them (its end within the
 acceptance radius, or its length passed), with the same penalty y_ed on every leg. For every candidate
 (y_ed, u_d) it returns the least distance between the predicted position and the remembered obstacle points,
@@ -43,9 +44,12 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
     the time it is reached, s; the along-track progress made, m).
 
     ``state`` = (ξ, η, ψ, u, r); ``drift`` = the water's velocity over ground (ξ, η), m/s; ``legs`` (K × 6, the
-    LEG_* columns), ``leg`` the active one's row; ``model`` = (Δ, k, r_max at 1 m/s, T_r, T_u); ``points`` (N × 2)
+    LEG_* columns), ``leg`` the active one's row; ``model`` = (Δ, k, r_max at 1 m/s, T_r, T_u, law, k_y, k_ψ, k_r)
+    with law 0 the LOS law, 1 the linear feedback (predictive_avoidance.ResponseModel.array); ``points`` (N × 2)
     at t = 0, moving on at ``velocities`` (N × 2)."""
     lookahead, gain, rate_per_speed, rate_lag, speed_lag = model[0], model[1], model[2], model[3], model[4]
+    linear = model[5] > 0.5
+    k_y, k_psi, k_r = model[6], model[7], model[8]
     count = offsets.shape[0]
     out = np.empty((count, 3))
     legs_count = legs.shape[0]
@@ -72,10 +76,13 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             cross = -(north - legs[active, LEG_START_N]) * sin_f + (east - legs[active, LEG_START_E]) * cos_f
             error = cross - offsets[c]
             yaw_error = _wrap(yaw - path_yaw)
-            cross_rate = surge * math.sin(yaw_error) + (-drift[0] * sin_f + drift[1] * cos_f)
-            reference = -math.atan(error / lookahead)
-            reference_rate = -lookahead * cross_rate / (lookahead * lookahead + error * error)
-            commanded = reference_rate + gain * _wrap(reference - yaw_error)
+            if linear:
+                commanded = k_y * error + k_psi * yaw_error + k_r * rate
+            else:
+                cross_rate = surge * math.sin(yaw_error) + (-drift[0] * sin_f + drift[1] * cos_f)
+                reference = -math.atan(error / lookahead)
+                reference_rate = -lookahead * cross_rate / (lookahead * lookahead + error * error)
+                commanded = reference_rate + gain * _wrap(reference - yaw_error)
             limit = rate_per_speed * max(surge, 0.05)
             commanded = min(max(commanded, -limit), limit)
             rate += (commanded - rate) * dt / rate_lag

@@ -1,0 +1,186 @@
+"""The predictive avoidance rule (docs/avoidance.md, "The predictive rule"): the lateral penalty y_ed and the
+speed u_d chosen from the vehicle's predicted track, so that the clearance is kept where the vehicle will be,
+not where the path is.
+
+The paper's Steps 3–5 (auv_guidance.avoidance, rule ``paper``) move the path by the obstacle's offset plus the
+safe distance and leave it to the law to get there; after a turn, between two obstacles in a row, on the way
+back from one, the vehicle is not where the moved path is, and passes closer than the safe distance, or through.
+This rule keeps the same memory of the sonar's returns (remembered, moving contacts estimated; from the sonar
+alone) and, at every scan, predicts the vehicle's track (auv_guidance.track_prediction: the guided vehicle's
+closed loop, the legs to come and their switches, the water's drift) for candidate penalties, each the same on
+every leg ahead, and for a lower speed; it takes the smallest penalty whose predicted track keeps
+``safe_distance`` + ``prediction_margin`` from every remembered obstacle, staying on the side it chose while
+that side stays clear. When no candidate keeps the clearance at full speed it slows down; when none keeps the
+vehicle off the obstacles even so, the mission is infeasible as it stands: the rule says so (``infeasible``,
+with the predicted clearance) and keeps the best it has, never a silent pass through an obstacle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, _Frame
+from auv_guidance.track_prediction import predict_clearances
+
+LAWS = ("los", "linear")
+
+# the candidate penalties (m), each the same on every leg ahead; the previous one is always a candidate too
+CANDIDATE_OFFSETS = np.array([0.0] + [sign * value for value in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0,
+                                                                   12.0, 14.0, 17.0, 20.0, 25.0)
+                                      for sign in (1.0, -1.0)])
+PLANNING_CELL = 0.25  # m: the remembered points are thinned to one per cell of this size for the prediction
+
+
+@dataclass(frozen=True)
+class ResponseModel:
+    """How the guided vehicle turns, for the prediction (auv_guidance.track_prediction): the method's law and the
+    closed loop's lags. ``law`` 'los': r_d from the LOS law (11), (14) with look-ahead Δ = ``lookahead`` and gain
+    k = ``gain``; 'linear': r_d = k_y ȳ_e + k_ψ ψ_e + k_r r (``linear_gains``), the MPC's closed loop as a linear
+    feedback fitted to its runs (docs/avoidance.md says how)."""
+
+    law: str = "los"
+    lookahead: float = 10.0            # Δψ, m
+    gain: float = 0.2                  # k_r, 1/s
+    linear_gains: tuple[float, float, float] = (-0.0167, -0.1205, 0.43)
+    max_turn_rate: float = 0.2         # r_max at 1 m/s, rad/s (scaled with the speed: a turning radius of ~5 m)
+    rate_lag: float = 0.7              # T_r, s: r following r_d
+    speed_lag: float = 3.0             # T_u, s: u following u_d
+
+    def array(self) -> np.ndarray:
+        law = 0.0 if self.law == "los" else 1.0
+        return np.array([self.lookahead, self.gain, self.max_turn_rate, self.rate_lag, self.speed_lag, law,
+                         *self.linear_gains], dtype=float)
+
+
+@dataclass(frozen=True)
+class PlanContext:
+    """What the rule needs of the guidance at a scan: the path ahead, the vehicle, the water."""
+
+    legs: np.ndarray                   # (K × 6) start ξ, η, end ξ, η, ψ_F, horizontal length of every leg
+    leg_row: int                       # the active leg's row in ``legs``
+    acceptance_radius: float           # R_k, m
+    yaw: float                         # ψ, rad
+    surge: float                       # u, m/s (over ground)
+    yaw_rate: float                    # r, rad/s
+    surge_speed: float                 # u_d, m/s, the mission's
+    drift: tuple[float, float]         # the water's velocity over ground (ξ, η), m/s, as estimated
+    model: ResponseModel
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The choice of one scan, and why."""
+
+    cross_offset: float      # y_ed, m
+    speed_factor: float      # u_d as a fraction of the mission's
+    clearance: float         # m, the chosen candidate's predicted least clearance (inf: nothing near)
+    feasible: bool           # it keeps safe_distance + prediction_margin
+    infeasible: bool         # no candidate keeps even infeasible_clearance
+
+
+class PredictiveAvoidance(ObstacleAvoidance):
+    """The paper's memory of the sonar's returns, with the penalty and the speed chosen from the predicted track."""
+
+    def __init__(self, settings: AvoidanceSettings | None = None) -> None:
+        super().__init__(settings)
+        self.speed_factor = 1.0
+        self.plan: Plan | None = None
+        self.infeasible_scans = 0     # scans at which no candidate kept the vehicle off the obstacles
+        self.slowed_scans = 0
+
+    def update(self, ranges, beam_angles, north: float, east: float, yaw: float, leg_index: int,
+               leg_start_north: float, leg_start_east: float, path_yaw: float, time: float | None = None,
+               speed: float = 0.0, context: PlanContext | None = None) -> float:
+        if leg_index != self._leg_index:
+            self._leg_index = leg_index
+        if ranges is not None:
+            self._remember(ranges, beam_angles, north, east, yaw, time)
+        frame = _Frame(north, east, np.array([leg_start_north, leg_start_east]),
+                       np.array([math.cos(path_yaw), math.sin(path_yaw)]),
+                       np.array([-math.sin(path_yaw), math.cos(path_yaw)]), time, speed)
+        self._forget(frame)
+        if context is None:
+            raise ValueError("the predictive rule needs the plan context (the path, the vehicle, the water)")
+        self.plan = self._choose(frame, context)
+        latched = self.plan.cross_offset != 0.0
+        if latched and self._penalty == 0.0:
+            self._latches += 1
+        elif not latched and self._penalty != 0.0:
+            self._releases += 1
+        self._penalty = self.plan.cross_offset
+        self._side = int(np.sign(self._penalty))
+        self.speed_factor = self.plan.speed_factor
+        self.infeasible_scans += self.plan.infeasible
+        self.slowed_scans += self.plan.speed_factor < 1.0
+        return self._penalty
+
+    @property
+    def latched(self) -> bool:
+        return self._penalty != 0.0
+
+    def _obstacle_points(self, frame: _Frame, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Every remembered point within ``reach`` of the vehicle where it is now, thinned to PLANNING_CELL, and
+        its velocity (a moving contact's, else 0)."""
+        points, velocities = [], []
+        for track in self._tracks:
+            now = track.now(frame.time)
+            near = frame.range_to(now) <= reach
+            if not np.any(near):
+                continue
+            chosen = now[near]
+            cells = np.unique(np.floor(chosen / PLANNING_CELL).astype(np.int64), axis=0, return_index=True)[1]
+            chosen = chosen[np.sort(cells)]
+            points.append(chosen)
+            velocity = track.velocity if track.moving and frame.time is not None else np.zeros(2)
+            velocities.append(np.broadcast_to(velocity, chosen.shape))
+        if not points:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        return np.ascontiguousarray(np.concatenate(points)), np.ascontiguousarray(np.concatenate(velocities))
+
+    def _choose(self, frame: _Frame, context: PlanContext) -> Plan:
+        p = self.settings
+        u_d = context.surge_speed
+        reach = u_d * p.prediction_horizon + 20.0
+        points, velocities = self._obstacle_points(frame, reach)
+        if not len(points):
+            return Plan(0.0, 1.0, math.inf, True, False)
+        target = self.settings.safe_distance + p.prediction_margin
+        offsets = np.unique(np.append(CANDIDATE_OFFSETS, self._penalty))
+        state = np.array([frame.north, frame.east, context.yaw, context.surge, context.yaw_rate])
+        drift = np.array(context.drift, dtype=float)
+        steps = int(round(p.prediction_horizon / p.prediction_step))
+        model = context.model.array()
+        for factor in (1.0, p.slow_factor):
+            speeds = np.full(len(offsets), u_d * factor)
+            result = predict_clearances(state, drift, context.legs, context.leg_row, context.acceptance_radius,
+                                        offsets, speeds, model, points, velocities, p.prediction_step, steps)
+            clearance = result[:, 0]
+            feasible = clearance >= target
+            if np.any(feasible):
+                return Plan(self._preferred(offsets, feasible, clearance), factor,
+                            float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
+        # none keeps the clearance even slowly: the candidate that keeps the most, slowly, on the side chosen
+        best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
+        self._chosen = float(offsets[best])
+        return Plan(self._chosen, p.slow_factor, float(clearance[best]), False,
+                    bool(clearance.max() < p.infeasible_clearance))
+
+    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, clearance: np.ndarray) -> float:
+        """Of the feasible candidates: the smallest penalty, on the side already chosen while one there is feasible
+        (no flip across the obstacle's front), the previous one kept while it is as small as any (no chatter)."""
+        side = self._side
+        same_side = feasible & ((np.sign(offsets) == side) | (offsets == 0.0)) if side != 0 else feasible
+        pool = same_side if np.any(same_side) else feasible
+        candidates = offsets[pool]
+        smallest = float(np.min(np.abs(candidates)))
+        if abs(self._penalty) <= smallest + 1e-9 and np.any(candidates == self._penalty):
+            choice = self._penalty
+        else:
+            choice = float(candidates[np.argmin(np.abs(candidates) + 1e-6 * np.abs(candidates - self._penalty))])
+        self._chosen = choice
+        return choice
+
+    _chosen: float = 0.0
