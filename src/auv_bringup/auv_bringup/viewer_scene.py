@@ -199,9 +199,10 @@ def hull_entity(hull: HullSettings, t_ns: int) -> SceneEntity:
 
 
 def fan_entity(ranges: Sequence[float], angle_min: float, angle_increment: float, range_max: float,
-               t_ns: int) -> SceneEntity:
-    """The sonar's fan in sonar_frd: its outline at the maximum range, faint, and a red ray to each return
-    (a beam at +inf saw nothing; one at −inf, something closer than its minimum range: no ray either)."""
+               t_ns: int, frame: str = interface.SONAR_FRAME) -> SceneEntity:
+    """The sonar's fan in its scan's frame (sonar_frd, the body levelled, for a level fan; base_link_frd for one
+    fixed to the hull): its outline at the maximum range, faint, and a red ray to each return (a beam at +inf saw
+    nothing; one at −inf, something closer than its minimum range: no ray either)."""
     angles = [angle_min + k * angle_increment for k in range(len(ranges))]
     outline = [(0.0, 0.0, 0.0)] + [(range_max * math.cos(a), range_max * math.sin(a), 0.0) for a in angles] \
         + [(0.0, 0.0, 0.0)]
@@ -212,7 +213,7 @@ def fan_entity(ranges: Sequence[float], angle_min: float, angle_increment: float
     lines = [_line(outline, FAN_COLOR, 1.0)]
     if rays:
         lines.append(_line(rays, RETURN_COLOR, 2.0, LinePrimitiveLineType.LineList))
-    return SceneEntity(timestamp=timestamp(t_ns), frame_id=interface.SONAR_FRAME, id="sonar_fan", lines=lines)
+    return SceneEntity(timestamp=timestamp(t_ns), frame_id=frame, id="sonar_fan", lines=lines)
 
 
 def avoidance_entity(leg: int, leg_length: float, along_track: float, cross_offset: float, vertical_offset: float,

@@ -281,7 +281,8 @@ class MissionView:
 
     def _on_sonar(self, cdr: bytes, t_ns: int) -> None:
         msg = decode(cdr, LaserScan)
-        self.fan = scene.fan_entity(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max, t_ns)
+        self.fan = scene.fan_entity(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_max, t_ns,
+                                    msg.header.frame_id or interface.SONAR_FRAME)
         self.dirty.add("fan")
 
     def _on_diagnostics(self, cdr: bytes, _t_ns: int) -> None:

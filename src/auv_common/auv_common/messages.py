@@ -127,15 +127,16 @@ def heartbeat_message(node_name: str, t_ns: int, values: Iterable[tuple[str, obj
 
 
 def laser_scan_message(ranges: Sequence[float], t_ns: int, angle_increment: float, range_min: float,
-                       range_max: float, scan_period: float) -> LaserScan:
-    """/auv/sonar: the fan symmetric about the bow in sonar_frd, +inf for no return (REP 117).
+                       range_max: float, scan_period: float, frame: str = SONAR_FRAME) -> LaserScan:
+    """/auv/sonar: the fan symmetric about the bow in ``frame`` -- sonar_frd (the body levelled) for a level fan,
+    base_link_frd for one fixed to the hull, which pitches with it -- +inf for no return (REP 117).
 
     ``intensities`` carries 1.0 for a return and 0.0 for none, so that the message has no empty
     trailing sequence.
     """
     msg = LaserScan()
     msg.header.stamp = stamp_from_ns(t_ns)
-    msg.header.frame_id = SONAR_FRAME
+    msg.header.frame_id = frame
     half = 0.5 * angle_increment * (len(ranges) - 1)
     msg.angle_min, msg.angle_max, msg.angle_increment = -half, half, angle_increment
     msg.time_increment = 0.0
@@ -149,8 +150,10 @@ def laser_scan_message(ranges: Sequence[float], t_ns: int, angle_increment: floa
 MIN_SCAN_TIME, MAX_SCAN_TIME = 1e-3, 60.0  # s: the scan periods a sonar scan may announce
 
 
-def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float, float]:
-    """(ranges, angle_min, angle_increment, scan_time); MessageError for a NaN range (±inf are valid, REP 117),
+def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float, float, bool]:
+    """(ranges, angle_min, angle_increment, scan_time, pitched): ``pitched`` when the fan is the body's
+    (frame base_link_frd: it pitches with the hull), not the body levelled. MessageError for a NaN range (±inf are
+    valid, REP 117),
     non-finite angles or a scan_time outside [MIN_SCAN_TIME, MAX_SCAN_TIME] (the guidance schedules its
     waits for scans by it: an absurd period would make it stop waiting, or wait on every step)."""
     if any(math.isnan(r) for r in msg.ranges):
@@ -160,7 +163,7 @@ def ranges_from_laser_scan(msg: LaserScan) -> tuple[list[float], float, float, f
     if not (MIN_SCAN_TIME <= msg.scan_time <= MAX_SCAN_TIME):  # also NaN
         raise MessageError(f"sonar scan_time {msg.scan_time} is not a period in "
                            f"[{MIN_SCAN_TIME:g}, {MAX_SCAN_TIME:g}] s")
-    return list(msg.ranges), msg.angle_min, msg.angle_increment, msg.scan_time
+    return list(msg.ranges), msg.angle_min, msg.angle_increment, msg.scan_time, msg.header.frame_id == BODY_FRAME
 
 
 def setpoint_message(surge: float, pitch_rate: float, yaw_rate: float, pitch_rate_rate: float,

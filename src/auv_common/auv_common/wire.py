@@ -60,8 +60,8 @@ def _actuators(t_ns: int, p: tuple) -> JointState:
 
 
 def _sonar(t_ns: int, p: tuple) -> LaserScan:
-    ranges, angle_increment, range_min, range_max, scan_period = p
-    return m.laser_scan_message(ranges, t_ns, angle_increment, range_min, range_max, scan_period)
+    ranges, angle_increment, range_min, range_max, scan_period, frame = p
+    return m.laser_scan_message(ranges, t_ns, angle_increment, range_min, range_max, scan_period, frame)
 
 
 def _path_error(t_ns: int, p: tuple) -> PoseStamped:

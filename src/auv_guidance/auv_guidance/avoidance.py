@@ -54,6 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_common.fields import spec, validate
+from auv_common.geometry import fan_directions
 
 # A hit counts as ahead only beyond this along-track distance (m): the ±90° beams point abeam, where
 # cos(±π/2) ≈ 6e-17 would otherwise put their hits ahead of or behind the vehicle by rounding alone.
@@ -371,7 +372,7 @@ class ObstacleAvoidance:
     def update(self, ranges: Sequence[float] | np.ndarray | None, beam_angles: Sequence[float] | np.ndarray,
                north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float,
-               time: float | None = None, speed: float = 0.0) -> float:
+               time: float | None = None, speed: float = 0.0, pitch: float | None = None) -> float:
         """Process one scan (None: none) and return the lateral penalty y_ed (m).
 
         ``ranges`` ρ_c (m): +inf no return, −inf a hit closer than the sonar's minimum range (taken as a
@@ -380,13 +381,14 @@ class ObstacleAvoidance:
         starts at (ξ_k, η_k) = (``leg_start_north``, ``leg_start_east``) with horizontal direction ψ_F =
         ``path_yaw``. A change of ``leg_index`` drops the latch (not the remembered obstacles) first.
         ``time`` (s) of the scan and the vehicle's ``speed`` along the leg (m/s, u_d) let moving contacts be
-        followed; without a time every obstacle is taken as still.
+        followed; without a time every obstacle is taken as still. ``pitch`` (rad): the scan's fan is fixed to the
+        hull and was pitched so (None: a level fan, in the horizontal plane).
         """
         if leg_index != self._leg_index:
             self._drop_latch()
             self._leg_index = leg_index
         if ranges is not None:
-            self._remember(ranges, beam_angles, north, east, yaw, time)
+            self._remember(ranges, beam_angles, north, east, yaw, time, pitch)
         frame = _Frame(north, east, np.array([leg_start_north, leg_start_east]),
                        np.array([math.cos(path_yaw), math.sin(path_yaw)]),
                        np.array([-math.sin(path_yaw), math.cos(path_yaw)]), time, speed)
@@ -402,8 +404,9 @@ class ObstacleAvoidance:
 
     # -- memory -------------------------------------------------------------------------------------------
     def _remember(self, ranges: Sequence[float] | np.ndarray, beam_angles: Sequence[float] | np.ndarray,
-                  north: float, east: float, yaw: float, time: float | None) -> None:
-        """Step 1 for every beam; each run joins the remembered obstacle it touches, or becomes a new one."""
+                  north: float, east: float, yaw: float, time: float | None, pitch: float | None = None) -> None:
+        """Step 1 for every beam; each run joins the remembered obstacle it touches, or becomes a new one. A pitched
+        fan's hit lies ρ along its beam, its horizontal place ρ times the beam's horizontal part."""
         rho = np.array(ranges, dtype=float)
         angles = np.asarray(beam_angles, dtype=float)
         if rho.shape != angles.shape or rho.ndim != 1:
@@ -411,8 +414,12 @@ class ObstacleAvoidance:
         rho[np.isneginf(rho)] = _CONTACT_RANGE
         rho[~np.isfinite(rho)] = np.nan             # no return: NaN carries through the arithmetic silently
         spacing = abs(float(angles[1] - angles[0])) if angles.size > 1 else 0.0     # Δψ_b
-        headings = yaw + angles                                                      # ψ_c
-        points = np.column_stack((north + rho * np.cos(headings), east + rho * np.sin(headings)))  # Step 1
+        if pitch:
+            horizontal = fan_directions(yaw, pitch, angles)[:, :2]
+            points = np.column_stack((north + rho * horizontal[:, 0], east + rho * horizontal[:, 1]))
+        else:
+            headings = yaw + angles                                                  # ψ_c
+            points = np.column_stack((north + rho * np.cos(headings), east + rho * np.sin(headings)))  # Step 1
         margins = 0.5 * rho * spacing if self.settings.resolution_margin else np.zeros_like(rho)
         gate = self.settings.association_gate
         seen: dict[_Track, list[np.ndarray]] = {}    # this scan's beams of each obstacle

@@ -139,9 +139,10 @@ class Guidance:
              time: float | None = None) -> GuidanceOutput:
         """The setpoint for the measured state [ξ, η, ζ, θ, ψ, u, v, w, q, r] at ``time`` (s).
 
-        ``scan`` = (ranges, beam angles relative to the heading) when a sonar scan was taken at this
-        state; the penalty y_ed is updated from it (after any leg switch, and at a switch without a scan
-        too) and held between updates. Without a ``time`` the avoidance takes every contact as still.
+        ``scan`` = (ranges, beam angles relative to the heading[, pitched]) when a sonar scan was taken at this
+        state (pitched: the fan is fixed to the hull, and its beams are pitched with the vehicle); the penalty
+        y_ed is updated from it (after any leg switch, and at a switch without a scan too) and held between
+        updates. Without a ``time`` the avoidance takes every contact as still.
         """
         north, east, down, pitch, yaw, surge, sway, heave, q, r = (float(v) for v in state)
         switched = self.path.update((north, east, down))
@@ -156,6 +157,8 @@ class Guidance:
                 extra["context"] = PlanContext(self.legs, self.path.active, self.settings.acceptance_radius, yaw,
                                                surge, r, self.settings.surge_speed, self.drift.velocity,
                                                self.response)
+            if scan is not None and len(scan) > 2 and scan[2]:  # a fan fixed to the hull: pitched as it is
+                extra["pitch"] = pitch
             self.cross_offset = self.avoidance.update(scan[0] if scan else None, scan[1] if scan else (),
                                                       north, east, yaw, leg.index, leg.start[0], leg.start[1],
                                                       leg.path_yaw, time, self.settings.surge_speed, **extra)
@@ -205,12 +208,13 @@ def response_model(settings: GuidanceSettings, los: LosGains, mpc: ModelPredicti
 
 
 def leg_array(path: WaypointPath) -> np.ndarray:
-    """The legs as auv_guidance.track_prediction takes them: start ξ, η, end ξ, η, ψ_F, horizontal length."""
+    """The legs as auv_guidance.track_prediction takes them: start ξ, η, end ξ, η, ψ_F, horizontal length,
+    cos θ_F."""
     rows = []
     for leg in path.legs:
         start, end = leg.start_point, leg.end_point
-        rows.append((start[0], start[1], end[0], end[1], leg.path_yaw, math.hypot(end[0] - start[0],
-                                                                                    end[1] - start[1])))
+        rows.append((start[0], start[1], end[0], end[1], leg.path_yaw,
+                     math.hypot(end[0] - start[0], end[1] - start[1]), math.cos(leg.path_pitch)))
     return np.array(rows, dtype=float)
 
 

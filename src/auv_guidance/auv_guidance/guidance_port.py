@@ -60,7 +60,8 @@ def configure(inputs: SonarInput, settings: GuidanceSettings, los: LosGains, mpc
         raise ConfigurationError(str(exc)) from None
 
 
-Scan = tuple[Sequence[float], float, float, float]  # (ranges, angle_min, angle_increment, scan_time)
+# (ranges, angle_min, angle_increment, scan_time, pitched: the fan is the body's and pitches with it)
+Scan = tuple[Sequence[float], float, float, float, bool]
 
 
 class GuidancePort:
@@ -79,7 +80,7 @@ class GuidancePort:
         # guidance steps waiting for their scan, in stamp order (one at most in lockstep), and the newest scans
         self.pending: deque[tuple[int, Sequence[float]]] = deque()
         self.pending_since = now  # wall time the head of the queue began to wait
-        self.scans: deque[tuple[int, list[float], list[float]]] = deque(maxlen=MAX_PENDING_STEPS)
+        self.scans: deque[tuple[int, list[float], list[float], bool]] = deque(maxlen=MAX_PENDING_STEPS)
         # skipped_steps: guidance steps dropped from a full queue (never in lockstep, where the simulator waits for
         # the command; a replay or a real-time run whose scans fall MAX_PENDING_STEPS steps behind)
         self.counters = {"rejected_odometry": 0, "rejected_scans": 0, "scan_timeouts": 0, "skipped_steps": 0}
@@ -119,9 +120,9 @@ class GuidancePort:
         if isinstance(scan, Exception):
             self.counters["rejected_scans"] += 1
             return [Log("warn", f"ignored sonar scan at t = {t_ns / NANOSECONDS:.2f} s: {scan}", "rejected_scans")]
-        ranges, angle_min, increment, scan_time = scan
+        ranges, angle_min, increment, scan_time, pitched = scan
         angles = [angle_min + i * increment for i in range(len(ranges))]
-        self.scans.append((t_ns, ranges, angles))
+        self.scans.append((t_ns, ranges, angles, pitched))
         self.scan_period_ns = max(1, round(scan_time * 1e6)) * 1000  # scan_time is float32
         return self.try_step(now)
 
@@ -149,8 +150,8 @@ class GuidancePort:
                 if not fresh and not force:
                     break  # wait for the scan that is due at this step
                 if fresh:
-                    scan_t, ranges, angles = fresh[-1]
-                    scan = (ranges, angles)
+                    scan_t, ranges, angles, pitched = fresh[-1]
+                    scan = (ranges, angles, pitched)
                     self.next_scan_ns = (scan_t // self.scan_period_ns + 1) * self.scan_period_ns
             self.pending.popleft()
             self.pending_since, force = now, False

@@ -31,7 +31,7 @@ LAWS = ("los", "linear")
 CANDIDATE_OFFSETS = np.array([0.0] + [sign * value for value in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0,
                                                                    12.0, 14.0, 17.0, 20.0, 25.0)
                                       for sign in (1.0, -1.0)])
-PLANNING_CELL = 0.25  # m: the remembered points are thinned to one per cell of this size for the prediction
+PLANNING_CELL = 0.4  # m: the remembered points are thinned to one per cell of this size for the prediction
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class ResponseModel:
 class PlanContext:
     """What the rule needs of the guidance at a scan: the path ahead, the vehicle, the water."""
 
-    legs: np.ndarray                   # (K × 6) start ξ, η, end ξ, η, ψ_F, horizontal length of every leg
+    legs: np.ndarray                   # (K × 7) start ξ, η, end ξ, η, ψ_F, horizontal length, cos θ_F of each leg
     leg_row: int                       # the active leg's row in ``legs``
     acceptance_radius: float           # R_k, m
     yaw: float                         # ψ, rad
@@ -93,11 +93,11 @@ class PredictiveAvoidance(ObstacleAvoidance):
 
     def update(self, ranges, beam_angles, north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float, time: float | None = None,
-               speed: float = 0.0, context: PlanContext | None = None) -> float:
+               speed: float = 0.0, pitch: float | None = None, context: PlanContext | None = None) -> float:
         if leg_index != self._leg_index:
             self._leg_index = leg_index
         if ranges is not None:
-            self._remember(ranges, beam_angles, north, east, yaw, time)
+            self._remember(ranges, beam_angles, north, east, yaw, time, pitch)
         frame = _Frame(north, east, np.array([leg_start_north, leg_start_east]),
                        np.array([math.cos(path_yaw), math.sin(path_yaw)]),
                        np.array([-math.sin(path_yaw), math.cos(path_yaw)]), time, speed)
@@ -148,16 +148,30 @@ class PredictiveAvoidance(ObstacleAvoidance):
         if not len(points):
             return Plan(0.0, 1.0, math.inf, True, False)
         target = self.settings.safe_distance + p.prediction_margin
-        offsets = np.unique(np.append(CANDIDATE_OFFSETS, self._penalty))
         state = np.array([frame.north, frame.east, context.yaw, context.surge, context.yaw_rate])
         drift = np.array(context.drift, dtype=float)
         steps = int(round(p.prediction_horizon / p.prediction_step))
         model = context.model.array()
-        for factor in (1.0, p.slow_factor):
+
+        def clearances(offsets: np.ndarray, factor: float) -> np.ndarray:
             speeds = np.full(len(offsets), u_d * factor)
-            result = predict_clearances(state, drift, context.legs, context.leg_row, context.acceptance_radius,
-                                        offsets, speeds, model, points, velocities, p.prediction_step, steps)
-            clearance = result[:, 0]
+            return predict_clearances(state, drift, context.legs, context.leg_row, context.acceptance_radius,
+                                      offsets, speeds, model, points, velocities, p.prediction_step, steps)[:, 0]
+
+        # first the penalty in force and the smaller ones on its side, down to none (the way back): while one of
+        # them keeps the clearance at full speed, no other can be preferred, and the rest need not be predicted
+        held = self._penalty
+        back = CANDIDATE_OFFSETS[(np.sign(CANDIDATE_OFFSETS) == np.sign(held)) & (np.abs(CANDIDATE_OFFSETS)
+                                                                                  < abs(held))]
+        offsets = np.unique(np.concatenate(([0.0, held], back)))
+        clearance = clearances(offsets, 1.0)
+        feasible = clearance >= target
+        if self.speed_factor == 1.0 and np.any(feasible):
+            return Plan(self._preferred(offsets, feasible, clearance), 1.0,
+                        float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
+        offsets = np.unique(np.append(CANDIDATE_OFFSETS, held))
+        for factor in (1.0, p.slow_factor):
+            clearance = clearances(offsets, factor)
             feasible = clearance >= target
             if np.any(feasible):
                 return Plan(self._preferred(offsets, feasible, clearance), factor,

@@ -27,8 +27,9 @@ import numpy as np
 
 from auv_common.jit import njit
 
-# the columns of the legs array: start (ξ, η), end (ξ, η), ψ_F, horizontal length
-LEG_START_N, LEG_START_E, LEG_END_N, LEG_END_E, LEG_YAW, LEG_LENGTH = range(6)
+# the columns of the legs array: start (ξ, η), end (ξ, η), ψ_F, horizontal length, cos θ_F (on an inclined leg
+# the vehicle's speed along its axis is partly vertical: its horizontal part is u cos θ_F)
+LEG_START_N, LEG_START_E, LEG_END_N, LEG_END_E, LEG_YAW, LEG_LENGTH, LEG_COS_PITCH = range(7)
 
 
 @njit(cache=True)
@@ -43,7 +44,7 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
     """For each candidate c (``offsets[c]`` = y_ed, m; ``speeds[c]`` = u_d, m/s): (least distance to any point, m;
     the time it is reached, s; the along-track progress made, m).
 
-    ``state`` = (ξ, η, ψ, u, r); ``drift`` = the water's velocity over ground (ξ, η), m/s; ``legs`` (K × 6, the
+    ``state`` = (ξ, η, ψ, u, r); ``drift`` = the water's velocity over ground (ξ, η), m/s; ``legs`` (K × 7, the
     LEG_* columns), ``leg`` the active one's row; ``model`` = (Δ, k, r_max at 1 m/s, T_r, T_u, law, k_y, k_ψ, k_r)
     with law 0 the LOS law, 1 the linear feedback (predictive_avoidance.ResponseModel.array); ``points`` (N × 2)
     at t = 0, moving on at ``velocities`` (N × 2)."""
@@ -79,7 +80,8 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             if linear:
                 commanded = k_y * error + k_psi * yaw_error + k_r * rate
             else:
-                cross_rate = surge * math.sin(yaw_error) + (-drift[0] * sin_f + drift[1] * cos_f)
+                cross_rate = (surge * legs[active, LEG_COS_PITCH] * math.sin(yaw_error)
+                              - drift[0] * sin_f + drift[1] * cos_f)
                 reference = -math.atan(error / lookahead)
                 reference_rate = -lookahead * cross_rate / (lookahead * lookahead + error * error)
                 commanded = reference_rate + gain * _wrap(reference - yaw_error)
@@ -88,19 +90,20 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             rate += (commanded - rate) * dt / rate_lag
             surge += (speeds[c] - surge) * dt / speed_lag
             yaw += rate * dt
-            step_n = surge * math.cos(yaw) + drift[0]
-            step_e = surge * math.sin(yaw) + drift[1]
+            horizontal = surge * legs[active, LEG_COS_PITCH]
+            step_n = horizontal * math.cos(yaw) + drift[0]
+            step_e = horizontal * math.sin(yaw) + drift[1]
             north += step_n * dt
             east += step_e * dt
             progress += (step_n * cos_f + step_e * sin_f) * dt
             for i in range(points.shape[0]):
                 dn = north - (points[i, 0] + velocities[i, 0] * t)
                 de = east - (points[i, 1] + velocities[i, 1] * t)
-                distance = math.sqrt(dn * dn + de * de)
-                if distance < least:
-                    least = distance
+                squared = dn * dn + de * de
+                if squared < least:
+                    least = squared
                     least_at = t
-        out[c, 0] = least
+        out[c, 0] = math.sqrt(least)
         out[c, 1] = least_at
         out[c, 2] = progress
     return out

@@ -160,6 +160,16 @@ class ObstacleWorld:
                                    c.bottom + c.velocity[2] * time, c.velocity) for c in self.cylinders),
             tuple(Box(moved(b.lower, b.velocity), moved(b.upper, b.velocity), b.velocity) for b in self.boxes))
 
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The obstacles' arrays (read-only views): sphere_centers, sphere_radii, cylinder_centers, cylinder_radii,
+        cylinder_top, cylinder_bottom, box_lower, box_upper, velocities -- at t = 0 (see :meth:`at`)."""
+        views = {}
+        for name, array in self._arrays.items():
+            view = array.view()
+            view.flags.writeable = False
+            views[name] = view
+        return views
+
     def circles_at_depth(self, depth: float) -> tuple[np.ndarray, np.ndarray]:
         """Centres (n × 2) and radii of every sphere and cylinder slice at ``depth`` (at t = 0: see :meth:`at`)."""
         a = self._arrays

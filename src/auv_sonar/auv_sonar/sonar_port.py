@@ -53,12 +53,14 @@ class SonarPort:
                     self.diagnostics(t_ns)]
         if not self.schedule.due(t_ns):
             return []
-        north, east, depth, _, yaw, *_ = state
+        north, east, depth, pitch, yaw, *_ = state
         started = time.perf_counter()
         world = self.world.at(t_ns / NANOSECONDS)
-        ranges = self.sonar.scan(world, north, east, depth, yaw)
+        ranges = self.sonar.scan(world, north, east, depth, yaw, pitch)
         s = self.sonar.settings
-        scan = Emit(interface.SONAR, t_ns, (ranges, s.beam_spacing, s.range_min, s.range_max, s.scan_period))
+        # the fan's frame: the body's when it is fixed to the hull (it pitches with it), the body levelled else
+        frame = interface.BODY_FRAME if s.mount == "body" else interface.SONAR_FRAME
+        scan = Emit(interface.SONAR, t_ns, (ranges, s.beam_spacing, s.range_min, s.range_max, s.scan_period, frame))
         self.scan_time_ms = (time.perf_counter() - started) * 1e3
         self.scans += 1
         self.answered_ns = t_ns
