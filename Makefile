@@ -44,12 +44,15 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 	NUMBA_OPT=1 $(PY) -c 'from auv_guidance.mpc import ModelPredictiveGuidance; ModelPredictiveGuidance().warm_up()'
 	touch $@
 
-# the paper scenario through the node graph, one bag per method, and three variants of MPC+SMC: without the
-# reference lag (the paper's plain variant), with the SMC's (35) as written, without our anti-windup (it shows
-# the wind-up the default avoids), and with the MPC tuned to capture a leg without overshoot
-# (config/sets/mpc_damped.yaml); kept on this host unless the caller chose otherwise
+# the paper scenario through the node graph with the paper's avoidance (config/sets/paper_rule.yaml), one bag per
+# method, and three variants of MPC+SMC: without the reference lag (the paper's plain variant), with the SMC's (35)
+# as written, without our anti-windup (it shows the wind-up the default avoids), and with the MPC tuned to capture
+# a leg without overshoot (config/sets/mpc_damped.yaml); then the same mission with the default, predictive
+# avoidance (issue 28), one bag per method, reported beside the paper rule's; kept on this host unless the caller
+# chose otherwise
 LAUNCH := $(RUN_ENV) ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} $(VENV)/bin/auv-launch \
 	--scenario config/scenarios/paper.yaml --params config/params.yaml
+PAPER := $(LAUNCH) --set-file config/sets/paper_rule.yaml
 
 # A run that fails (a collision: exit 3; a dead node: exit 1) still has its bag reported; make run then
 # fails with the first failing run's exit code.
@@ -57,20 +60,29 @@ run: setup
 	@mkdir -p runs
 	status=0; \
 	for method in los_pid los_smc mpc_smc; do \
-		$(LAUNCH) --method $$method --bag runs/paper-$$method.mcap || { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+		$(PAPER) --method $$method --bag runs/paper-$$method.mcap || { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
 	done; \
-	$(LAUNCH) --method mpc_smc --set controller.reference_lag=false --bag runs/paper-mpc_smc_plain.mcap \
+	$(PAPER) --method mpc_smc --set controller.reference_lag=false --bag runs/paper-mpc_smc_plain.mcap \
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
-	$(LAUNCH) --method mpc_smc --set controller.smc.conditional_integration=false \
+	$(PAPER) --method mpc_smc --set controller.smc.conditional_integration=false \
 		--bag runs/paper-mpc_smc_as_written.mcap || { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
-	$(LAUNCH) --method mpc_smc --set-file config/sets/mpc_damped.yaml --bag runs/paper-mpc_smc_damped.mcap \
+	$(PAPER) --method mpc_smc --set-file config/sets/mpc_damped.yaml --bag runs/paper-mpc_smc_damped.mcap \
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	for method in los_pid los_smc mpc_smc; do \
+		$(LAUNCH) --method $$method --bag runs/predictive/paper-$$method-predictive.mcap \
+			|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	done; \
 	$(RUN_ENV) $(VENV)/bin/auv-report runs/paper-los_pid.mcap runs/paper-los_smc.mcap runs/paper-mpc_smc.mcap \
 		runs/paper-mpc_smc_plain.mcap runs/paper-mpc_smc_as_written.mcap runs/paper-mpc_smc_damped.mcap \
 		--out runs/report --publish docs/report --readme README.md \
 		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
-	echo "make run: the report is in runs/report/, and republished in the tracked docs/report/ and README.md's results"; \
-	echo "          block (git diff shows what changed: the guidance's wall-clock step times, nothing else on a rerun)"; \
+	$(RUN_ENV) $(VENV)/bin/auv-report runs/paper-los_pid.mcap runs/paper-los_smc.mcap runs/paper-mpc_smc.mcap \
+		runs/predictive/paper-los_pid-predictive.mcap runs/predictive/paper-los_smc-predictive.mcap \
+		runs/predictive/paper-mpc_smc-predictive.mcap --out runs/report/predictive --publish docs/report/predictive \
+		|| { code=$$?; [ $$status -ne 0 ] || status=$$code; }; \
+	echo "make run: the report is in runs/report/ (the paper's rule) and runs/report/predictive/ (the default rule"; \
+	echo "          beside it), republished in the tracked docs/report/ and README.md's results block (git diff shows"; \
+	echo "          what changed: the guidance's wall-clock step times, nothing else on a rerun)"; \
 	exit $$status
 
 # Beyond the paper (issue 17), through the node graph: the paper's path in a 0.3 m/s cross current with each

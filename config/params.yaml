@@ -61,6 +61,7 @@ sonar:
     range_noise: 0.0  # σ, m, standard deviation of Gaussian range noise (0: off)
     dropout_probability: 0.0  # probability that a returning beam reads no return
     seed: 0  # seed of the noise and dropout generator
+    mount: body  # 'body': the fan is fixed to the hull and pitches with it (a forward-looking sonar in the nose); 'level': it stays in the horizontal plane at the vehicle's depth (config/sets/paper_rule.yaml)
     sphere_centers: []  # m, ξ, η, ζ of each sphere, concatenated
     sphere_radii: []  # r, m, radius of each sphere
     cylinder_centers: []  # m, ξ, η of each vertical cylinder's axis, concatenated
@@ -115,6 +116,13 @@ guidance:
       moving_speed: 0.1  # m/s, an obstacle whose speed fitted from the scans is at least this is a moving contact, judged where it will be when the vehicle is abreast of it
       motion_window: 4.0  # s, the scans of the last this many seconds give a contact's velocity
       motion_horizon: 60.0  # s, a moving contact is predicted at most this far ahead
+      rule: predictive  # how the penalty is chosen: 'predictive' (from the vehicle's predicted track, docs/avoidance.md) or 'paper' (the paper's Steps 3-5, held until the obstacle is passed; config/sets/paper_rule.yaml)
+      clearance_margin: 0.4  # m, predictive rule: predicted clearance asked beyond the safe distance (the prediction's error, the hull's half-width)
+      track_horizon: 50.0  # s, predictive rule: how far ahead the track is predicted
+      track_step: 0.25  # s, predictive rule: time step of the prediction
+      slow_factor: 0.6  # predictive rule: the speed tried, as a fraction of u_d, when no penalty keeps the clearance at full speed
+      infeasible_clearance: 0.2  # m, predictive rule: a predicted clearance below this with every candidate is an infeasible avoidance, reported
+      mpc_response: [-0.0167, -0.1205, 0.43]  # predictive rule: the MPC's closed loop as r_d = k_y ȳ_e + k_ψ ψ_e + k_r r at 1 m/s (k_y scales with u_d), fitted to runs of the MPC as tuned (docs/avoidance.md): [k_y (rad/s/m), k_ψ (1/s), k_r]
 
 controller:
   ros__parameters:

@@ -27,6 +27,14 @@ CONFIG = REPO / "config"
 PARAMS_FILE = CONFIG / "params.yaml"
 VEHICLE_FILE = CONFIG / "vehicle" / "remus100.yaml"  # the simulator's and the controller's second params file
 PAPER_SCENARIO = CONFIG / "scenarios" / "paper.yaml"
+PAPER_RULE_SET = CONFIG / "sets" / "paper_rule.yaml"  # the paper's avoidance and a level sonar (issue 28)
+
+
+def paper_rule() -> list[tuple[str, str, object]]:
+    """The overrides of config/sets/paper_rule.yaml, (node, parameter, value) as --set-file applies them."""
+    from auv_bringup.launch_config import load_parameter_set
+
+    return [entry[:3] for entry in load_parameter_set(PAPER_RULE_SET)]
 
 # The ament index of the venv (docs/design.md §13) and localhost-only discovery, for this process and its children.
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)

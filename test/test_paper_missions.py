@@ -1,4 +1,5 @@
-"""The paper mission once per method end to end in the direct runtime -- the nodes' own ports, the bag the
+"""The paper mission once per method, with the paper's avoidance rule (config/sets/paper_rule.yaml: the default is
+the predictive rule, issue 28), end to end in the direct runtime -- the nodes' own ports, the bag the
 launcher's ``--runtime direct`` writes, auv-report's own metrics and claims -- and MPC+SMC once more with a
 tenth of its QP solves failing (issues 6, 8, 13, 15). test_runtimes holds the three runtimes to the same
 odometry bytes and runs the launcher in each; make run and bench/bench_runtimes.py run the paper mission
@@ -33,7 +34,7 @@ from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.scenario import load_scenario
 from auv_model.world import ObstacleWorld, Sphere
 
-from conftest import PAPER_SCENARIO, PARAMS_FILE
+from conftest import PAPER_SCENARIO, PARAMS_FILE, paper_rule
 from test_graph import assert_bag_spans_its_mission, guidance_status, odometry_track
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")
@@ -48,7 +49,7 @@ def paper_mission(tmp_path: Path | None, method: str, qp_failures: tuple[float, 
 
     bag = None if tmp_path is None else tmp_path / f"paper-{method}.mcap"
     solver = daqp_failing(*qp_failures) if qp_failures else None
-    return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, solver=solver, bag=bag), bag
+    return run_direct(load_scenario(PAPER_SCENARIO), method, PARAMS_FILE, paper_rule(), solver=solver, bag=bag), bag
 
 
 @pytest.fixture(scope="module")

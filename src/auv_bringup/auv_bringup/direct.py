@@ -21,6 +21,7 @@ import numpy as np
 
 from auv_bringup.scenario import Scenario
 from auv_common.interface import NANOSECONDS
+from auv_common.port import EXIT_INFEASIBLE
 from auv_model.state import PITCH, POSITION, SURGE, YAW
 
 
@@ -38,6 +39,7 @@ class DirectResult:
     min_hull_clearance: float             # m, the hull capsule's smallest clearance to any obstacle
     latches: int                          # avoidance episodes begun
     record: dict = field(repr=False, default_factory=dict)  # what mission_data() needs, on the controller's grid
+    infeasible: str | None = None         # the guidance's line if its avoidance ended the mission (exit 5)
 
     @property
     def collided(self) -> bool:
@@ -61,7 +63,8 @@ class DirectResult:
             contacts=[Contact(c.time_ns / NANOSECONDS, c.obstacle, np.array(c.point), c.penetration)
                       for c in self.contacts],
             safe_distance=r["safe_distance"], fin_limit=r["fin_limit"], hull=r["hull"], rate_bounds=r["rate_bounds"],
-            vehicle_digests=r["vehicle_digests"], current=r["current"])
+            vehicle_digests=r["vehicle_digests"], current=r["current"], avoidance_rule=r["avoidance_rule"],
+            infeasible=self.infeasible)
 
 
 def node_settings(scenario: Scenario, method: str, params: dict | Path | None = None,
@@ -139,6 +142,7 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
                       for kind, centre, size in world.outlines()],
         "obstacle_velocities": world.velocities if world.moving else np.zeros((0, 3)),
         "counters": counters, "safe_distance": settings["guidance"][4].safe_distance,
+        "avoidance_rule": settings["guidance"][4].rule,
         "fin_limit": controller.vehicle.fin_limit, "hull": sim.contacts.capsule.hull,
         "rate_bounds": (guidance.mpc.settings.max_pitch_rate, guidance.mpc.settings.max_yaw_rate)
         if guidance.mpc is not None else None,
@@ -146,7 +150,8 @@ def run_direct(scenario: Scenario, method: str = "mpc_smc", params: dict | Path 
     })
     return DirectResult(
         completed=outcome.complete, end_time=sim.time_ns / NANOSECONDS, contacts=list(sim.contacts.contacts),
-        min_hull_clearance=sim.contacts.clearance, latches=guidance.avoidance.latches, record=record)
+        min_hull_clearance=sim.contacts.clearance, latches=guidance.avoidance.latches, record=record,
+        infeasible=outcome.text if outcome.code == EXIT_INFEASIBLE else None)
 
 
 class _Collector:
@@ -201,7 +206,7 @@ class _Collector:
             self.currents.append(self.water)
         elif topic == i.DIAGNOSTICS and payload.name == i.GUIDANCE_STATUS:
             values = dict(payload.values)
-            if payload.message != i.MISSION_COMPLETE:
+            if payload.message != i.MISSION_COMPLETE and "step_ms" in values:  # (not the infeasible's last status)
                 self.step_ms.append(float(values["step_ms"]))
                 self.stability.append((emit.t_ns / NANOSECONDS, float(values["stability_value"])))
 

@@ -62,11 +62,13 @@ from auv_bringup.launch_config import (
 from auv_bringup.launch_errors import (
     EXIT_COLLISION,
     EXIT_FAILURE,
+    EXIT_INFEASIBLE,
     EXIT_OK,
     EXIT_USAGE,
     LaunchError,
 )
 from auv_bringup.launch_monitor import (
+    INFEASIBLE,
     Monitor,
     answer_keys,
     answer_periods,
@@ -209,7 +211,8 @@ def run(argv: list[str] | None = None, interrupts: Interrupts | None = None) -> 
     if len(check.contacts) > len(p.contacts):
         p.contacts = check.contacts
     if collision is not None:  # a failed mission: one line, the bag kept
-        raise LaunchError(EXIT_COLLISION, f"{label}: {collision}; bag kept: {bag}")
+        code = EXIT_INFEASIBLE if outcome == INFEASIBLE else EXIT_COLLISION
+        raise LaunchError(code, f"{label}: {collision}; bag kept: {bag}")
     startup = (p.first_step_wall or time.monotonic()) - started_wall
     loop_wall = max(1e-9, p.progress_wall - (p.first_step_wall or p.progress_wall))
     malformed = "".join(f"; {count} malformed message{'s' if count > 1 else ''} on {topic} ignored"
@@ -321,8 +324,8 @@ def run_direct(plan, args: argparse.Namespace, interrupts: Interrupts) -> int:
         name = signal.Signals(outcome.interrupted).name
         raise LaunchError(exit_code(outcome.interrupted), f"{label}: interrupted by {name} at t = {t_s:.2f} s; "
                                                           f"bag kept: {plan.bag}")
-    if outcome.code == EXIT_COLLISION:  # stopped at the first contact
-        raise LaunchError(EXIT_COLLISION, f"{label}: {outcome.text}; bag kept: {plan.bag}")
+    if outcome.code in (EXIT_COLLISION, EXIT_INFEASIBLE):  # stopped at the first contact; or the guidance stopped
+        raise LaunchError(outcome.code, f"{label}: {outcome.text}; bag kept: {plan.bag}")
     if outcome.code != EXIT_OK:
         raise LaunchError(outcome.code, f"{label}: simulator: {outcome.text}; bag kept: {plan.bag}")
     code, what = (EXIT_OK, interface.MISSION_COMPLETE) if outcome.complete else plan.max_time_outcome()

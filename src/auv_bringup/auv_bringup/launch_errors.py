@@ -10,12 +10,14 @@ One code per outcome, the same in every runtime (docs/design.md §12 has the tab
 - 3: a collision: the hull touched an obstacle;
 - 4: not completed: the run reached its max-time (the scenario's ``max_time``, or a ``--max-time`` not shorter)
   before the last waypoint;
+- 5: infeasible: the avoidance found no track that keeps the vehicle off an obstacle (it ends the mission before
+  the contact, with one line saying why: an obstacle seen too late to turn away from);
 - 128 + N: interrupted by signal N: 130 SIGINT (Ctrl-C), 143 SIGTERM, 129 SIGHUP.
 """
 
 from __future__ import annotations
 
-EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_COLLISION, EXIT_NOT_COMPLETED = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_COLLISION, EXIT_NOT_COMPLETED, EXIT_INFEASIBLE = 0, 1, 2, 3, 4, 5
 EXIT_INTERRUPTED = 130  # SIGINT's; every stop signal N gives 128 + N (auv_bringup.launch_signals)
 
 

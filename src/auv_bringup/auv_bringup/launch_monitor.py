@@ -29,12 +29,20 @@ from dataclasses import dataclass, field
 
 from auv_bringup import graph
 from auv_bringup.launch_config import HEARTBEAT_LATE, Plan
-from auv_bringup.launch_errors import EXIT_COLLISION, EXIT_FAILURE, EXIT_OK, EXIT_USAGE, LaunchError
+from auv_bringup.launch_errors import (
+    EXIT_COLLISION,
+    EXIT_FAILURE,
+    EXIT_INFEASIBLE,
+    EXIT_OK,
+    EXIT_USAGE,
+    LaunchError,
+)
 from auv_bringup.launch_processes import NodeProcess
 from auv_common import interface
 from auv_common.interface import NANOSECONDS
 
 MAX_TIME_REACHED = "max-time reached"  # supervise()'s outcome when the simulator ends the run at its max_time
+INFEASIBLE = "avoidance infeasible"  # supervise()'s outcome when the guidance ends the run: it cannot avoid
 PRESENCE_PERIOD = 0.5  # s (wall): how often the graph is looked at for an external node
 SPIN_STEP = 0.05  # s (wall): every spin_once waits at most this long, always the same (see Monitor.spin)
 
@@ -313,6 +321,11 @@ def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], a
             line = simulator.last_line()
             return None, (line[line.find("collision with"):] if "collision with" in line else
                           p.contacts[0] if p.contacts else "collision with an obstacle")
+        guidance = processes.get("guidance")
+        if guidance is not None and guidance.exit_code() == EXIT_INFEASIBLE:  # its avoidance said it cannot
+            line = guidance.last_line()
+            return INFEASIBLE, (line[line.find("avoidance infeasible"):] if "avoidance infeasible" in line else
+                                "avoidance infeasible")
         for name, proc in processes.items():
             code = proc.exit_code()
             if code is not None and not (name == "simulator" and code in (0, EXIT_COLLISION)):

@@ -72,6 +72,8 @@ class MissionData:
     hull: HullSettings = field(default_factory=HullSettings)  # the capsule of the simulator's contact check
     rate_bounds: tuple[float, float] | None = None  # rad/s, the MPC's bounds on q_d, r_d; None: none (LOS)
     vehicle_digests: dict[str, str] = field(default_factory=dict)  # {"controller" | "simulator": digest}
+    avoidance_rule: str = "paper"          # the guidance's avoidance.rule (a bag from before issue 28: the paper's)
+    infeasible: str | None = None          # why the guidance ended the mission, its avoidance infeasible (exit 5)
     current: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (N, 3) m/s, world_ned; none: still water
     # (len(obstacles), 3) m/s, world_ned, each obstacle's velocity (``obstacles`` then hold the positions at t = 0),
     # from the first and last of the markers the sonar stamps with each scan; empty: all still
@@ -214,6 +216,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         steps, stability, counters = [], [], {}
         contacts: list[Contact] = []
         contact_statuses: dict[tuple[float, int], float | None] = {}  # (time, obstacle) -> penetration
+        infeasible = None  # the guidance's line, if its avoidance ended the mission (docs/avoidance.md)
         statuses = StatusValues()
         topics = [topic for topic in NEEDED_TYPES if topic in channels]
         for topic, type_name, data, _, _ in reader.messages(topics):
@@ -267,6 +270,9 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
                             steps.append(number(values["step_ms"]))
                         if "stability_value" in values:
                             stability.append((t_ns, (number(values["stability_value"]),)))
+                        if values.get("avoidance_infeasible") == "True":  # the guidance ended the mission
+                            infeasible = status.message
+                            continue
                         counters = {key: number(values[key]) for key in values}
                         if (status.message == interface.MISSION_COMPLETE or values.get("complete") == "True") \
                                 and completion_ns is None:
@@ -327,6 +333,7 @@ def load_mission(path: str | Path, name: str | None = None) -> tuple[MissionData
         truncated=truncated,
         contacts=_merge_contacts(contacts, contact_statuses) if contacts_recorded else None,
         current=_hold(current_t, current_v, grid, fill=0.0),  # no /auv/current message: still water
+        infeasible=infeasible,
         **run_settings(path, statuses),
     )
     return data, notice

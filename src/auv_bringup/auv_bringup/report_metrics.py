@@ -204,10 +204,10 @@ def metrics(data: MissionData, fin_limit: float | None = None, settling_time: fl
 
 
 # the facts every run is judged by beside its metrics (in metrics.json, not in the metrics table)
-FACTS = ("scenario", "scenario_note", "safe_distance_m", "collision", "contacts", "first_contact_obstacle",
-         "first_contact_time_s", "first_contact_penetration_m", "min_clearance_time_s", "min_clearance_obstacle",
-         "min_hull_clearance_obstacle",
-         "clearance_below_safe_distance", "no_tracking_window")
+FACTS = ("scenario", "scenario_note", "avoidance_rule", "infeasible", "safe_distance_m", "collision", "contacts",
+         "first_contact_obstacle", "first_contact_time_s", "first_contact_penetration_m", "min_clearance_time_s",
+         "min_clearance_obstacle", "min_hull_clearance_obstacle", "clearance_below_safe_distance",
+         "no_tracking_window")
 
 
 def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
@@ -223,6 +223,10 @@ def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
         speeds = np.linalg.norm(data.current, axis=1) if data.current.size else np.zeros(0)
         mismatch = scenario_mismatch(data.waypoints, data.obstacles, data.safe_distance, paper,
                                      float(np.nanmax(speeds)) if speeds.size else 0.0)
+        if data.avoidance_rule != "paper":  # the paper's claims are its rule's: another rule's run is reported beside
+            rule = (f"the {data.avoidance_rule} avoidance rule, not the paper's Steps 3-5 "
+                    "(config/sets/paper_rule.yaml)")
+            mismatch = f"{mismatch}; {rule}" if mismatch else rule
     inside = in_mission(data)
     distances, hull = mission_clearances(data, inside)
     velocities = data.obstacle_velocities
@@ -251,6 +255,8 @@ def run_facts(data: MissionData, paper=None, paper_note: str | None = None,
     return {
         "scenario": "paper" if mismatch is None else "other",
         "scenario_note": mismatch,
+        "avoidance_rule": data.avoidance_rule,
+        "infeasible": data.infeasible,
         "safe_distance_m": safe,
         "collision": bool(contacts) or (least is not None and least < 0.0) or hull_least < 0.0,
         "min_hull_clearance_obstacle": hull_obstacle,

@@ -30,7 +30,7 @@ DEFAULT_RATE_BOUNDS = (0.15, 0.2)  # rad/s: MpcSettings' max_pitch_rate, max_yaw
 HULL_KEYS = ("length", "diameter", "nose_ahead_of_origin")
 # the statuses the settings come from, and their values that are text, not numbers
 STATUSES = (interface.CONTROLLER_STATUS, interface.SIMULATOR_STATUS, interface.GUIDANCE_STATUS)
-TEXT_VALUES = ("vehicle_digest", "method")
+TEXT_VALUES = ("vehicle_digest", "method", "avoidance_rule")
 
 
 def number(text: str) -> float:
@@ -110,7 +110,7 @@ def _rate_bounds(status: Mapping[str, str], params: Mapping[str, Any]) -> tuple[
 def run_settings(bag: Path, recorded: StatusValues) -> dict[str, Any]:
     """The settings of the run recorded in ``bag`` (the keyword arguments of
     :class:`~auv_bringup.report_data.MissionData` of the same names): ``fin_limit``, ``hull``,
-    ``rate_bounds``, ``safe_distance``, ``vehicle_digests`` and the ``warnings`` about them."""
+    ``rate_bounds``, ``safe_distance``, ``vehicle_digests``, ``avoidance_rule`` and the ``warnings`` about them."""
     controller, simulator, guidance = (recorded.values[name] for name in STATUSES)
     params = {node: launch_parameters(bag, node) for node in ("controller", "simulator", "guidance")}
     assumed = []  # (what, the default assumed)
@@ -133,6 +133,8 @@ def run_settings(bag: Path, recorded: StatusValues) -> dict[str, Any]:
     safe_distance = real_value(guidance, "safe_distance")
     if safe_distance is None:
         safe_distance = real_value(params["guidance"], "avoidance.safe_distance")
+    # which avoidance rule chose the penalty: the guidance says so since issue 28; a bag from before used the paper's
+    rule = guidance.get("avoidance_rule") or params["guidance"].get("avoidance.rule") or "paper"
     digests = {node: values["vehicle_digest"] for node, values in (("controller", controller),
                                                                     ("simulator", simulator))
                if values.get("vehicle_digest")}
@@ -146,4 +148,4 @@ def run_settings(bag: Path, recorded: StatusValues) -> dict[str, Any]:
         warnings.append(f"{bag}: the controller's vehicle (digest {digests['controller']}) is not the simulator's "
                         f"({digests['simulator']}): the controllers' nominal model was not the plant")
     return {"fin_limit": fin_limit, "hull": hull, "rate_bounds": rate_bounds, "safe_distance": safe_distance,
-            "vehicle_digests": digests, "warnings": tuple(warnings)}
+            "vehicle_digests": digests, "avoidance_rule": str(rule), "warnings": tuple(warnings)}

@@ -130,6 +130,8 @@ def completed_verdict(r: dict) -> str:
     if r.get("completed"):
         return f"**yes**, at t = {r['mission_time_s']:.1f} s"
     end = r.get("mission_time_s")
+    if r.get("infeasible"):
+        return f"**no**: {r['infeasible']}"
     text = "**no**: the last waypoint was never accepted" + (f" (the bag ends at t = {end:.1f} s" if end else "")
     if end and r.get("truncated"):
         text += ", truncated"
@@ -145,12 +147,15 @@ def saturation_verdict(r: dict) -> str:
     return f"**saturates**: {100 * rate:.3g} % of the steps"
 
 
-GENERAL_COLUMNS = ("run", "completed", "collision", "clearance", "rudder saturation (commanded beyond ±δ_max)")
+GENERAL_COLUMNS = ("run", "avoidance rule", "completed", "collision", "clearance",
+                   "rudder saturation (commanded beyond ±δ_max)")
 
 
 def general_verdicts(name: str, r: dict) -> tuple[str, ...]:
     """The cells of a run's row in the general-verdicts table (:data:`GENERAL_COLUMNS`)."""
-    return (f"`{name}`", completed_verdict(r), collision_verdict(r), clearance_verdict(r), saturation_verdict(r))
+    rule = r.get("avoidance_rule") or "paper"
+    return (f"`{name}`", "the paper's Steps 3–5" if rule == "paper" else rule, completed_verdict(r),
+            collision_verdict(r), clearance_verdict(r), saturation_verdict(r))
 
 
 def tracking_note(settling_time: float) -> str:

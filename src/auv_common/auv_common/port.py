@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 EXIT_OK, EXIT_FAILURE, EXIT_CONFIGURATION, EXIT_COLLISION = 0, 1, 2, 3
+EXIT_INFEASIBLE = 5  # the guidance: its avoidance cannot keep the vehicle off an obstacle (a mission, not a fault)
 
 THROTTLE_PERIOD = 1.0  # s (wall): a Log with a throttle kind is shown at most this often per kind
 

@@ -106,24 +106,29 @@ class AvoidanceSettings:
                                 minimum=0.5, maximum=600.0)
     motion_horizon: float = spec(60.0, "", "s", "a moving contact is predicted at most this far ahead",
                                  minimum=0.0, maximum=3600.0)
-    rule: str = spec("paper", "", "", "how the penalty is chosen: 'predictive' (from the vehicle's predicted "
+    rule: str = spec("predictive", "", "", "how the penalty is chosen: 'predictive' (from the vehicle's predicted "
                      "track, docs/avoidance.md) or 'paper' (the paper's Steps 3-5, held until the obstacle is passed)")
-    prediction_margin: float = spec(0.4, "", "m", "predictive rule: predicted clearance asked beyond the safe "
+    clearance_margin: float = spec(0.4, "", "m", "predictive rule: predicted clearance asked beyond the safe "
                                     "distance (the prediction's error, the hull's half-width)", minimum=0.0,
                                     maximum=100.0)
-    prediction_horizon: float = spec(50.0, "", "s", "predictive rule: how far ahead the track is predicted",
+    track_horizon: float = spec(50.0, "", "s", "predictive rule: how far ahead the track is predicted",
                                      minimum=1.0, maximum=600.0)
-    prediction_step: float = spec(0.25, "", "s", "predictive rule: time step of the prediction", minimum=0.01,
+    track_step: float = spec(0.25, "", "s", "predictive rule: time step of the prediction", minimum=0.01,
                                   maximum=5.0)
     slow_factor: float = spec(0.6, "", "", "predictive rule: the speed tried, as a fraction of u_d, when no penalty "
                               "keeps the clearance at full speed", minimum=0.1, maximum=1.0)
     infeasible_clearance: float = spec(0.2, "", "m", "predictive rule: a predicted clearance below this with every "
                                        "candidate is an infeasible avoidance, reported", minimum=0.0, maximum=100.0)
+    mpc_response: list[float] = spec([-0.0167, -0.1205, 0.43], "", "", "predictive rule: the MPC's closed loop as "
+                                     "r_d = k_y ȳ_e + k_ψ ψ_e + k_r r at 1 m/s (k_y scales with u_d), fitted to runs "
+                                     "of the MPC as tuned (docs/avoidance.md): [k_y (rad/s/m), k_ψ (1/s), k_r]")
 
     def __post_init__(self) -> None:
         validate(self)
         if self.rule not in RULES:
             raise ValueError(f"'rule' = {self.rule!r} is not one of {', '.join(RULES)}")
+        if len(self.mpc_response) != 3:
+            raise ValueError(f"'mpc_response' needs 3 values [k_y, k_ψ, k_r], got {len(self.mpc_response)}")
 
 
 def _steps_3_to_5(offsets: np.ndarray, safe_distance: float) -> tuple[float, int]:
@@ -210,6 +215,7 @@ class _Track:
         self.velocity = np.zeros(2)                               # (ξ̇, η̇) m/s, fitted
         self.moving = False
         self.seen_at = 0.0                                        # s, when ``points`` stood there (moving only)
+        self.first_range = math.inf                               # m, its range when first seen
 
     def add(self, points: np.ndarray, margins: np.ndarray) -> None:
         for (north, east), margin in zip(points, margins, strict=True):
@@ -428,6 +434,7 @@ class ObstacleAvoidance:
             if not touched:
                 self._numbers += 1
                 touched = [_Track(self._numbers)]
+                touched[0].first_range = float(np.nanmin(rho[run]))  # how far away it was first seen
                 self._tracks.append(touched[0])
             keep = touched[0]
             for other in touched[1:]:        # the run joins two remembered obstacles: they are one

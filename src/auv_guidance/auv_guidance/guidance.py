@@ -21,14 +21,11 @@ from auv_guidance.path import PathErrors, WaypointPath, path_errors
 from auv_guidance.predictive_avoidance import PlanContext, PredictiveAvoidance, ResponseModel
 
 METHODS = ("los", "mpc")
-# The MPC's closed loop (paper tuning, Table 2) as a linear feedback r_d = k_y ȳ_e + k_ψ ψ_e + k_r r, fitted by
-# least squares to the MPC+SMC runs of the new user's square at 1 m/s (9650 guidance steps, 2026-12-24): its
-# predicted track kept within 0.35 m RMS of the run's over 20 s windows (0.85 m at the 90th percentile of each
-# window's worst), where the unconstrained MPC's own gain, which the stability constraint changes, was 0.77 m.
-# k_y scales with the speed, as the model's A[0, 3] = T u does.
-MPC_RESPONSE = (-0.0167, -0.1205, 0.43)  # at u = 1 m/s
-MPC_RESPONSE_LAG = 1.0   # s: the reference lag T2 it plans with, which the SMC is given
-LOS_RESPONSE_LAG = 0.7   # s: r following the LOS law's r_d (fitted likewise: 0.11 m RMS, 0.28 m p90 over 20 s)
+# The yaw loop's lag that the prediction models (auv_guidance.track_prediction), fitted to runs of the new user's
+# square (2026-12-24, docs/avoidance.md): r follows the LOS law's r_d with 0.7 s (the predicted track within
+# 0.11 m RMS of the run's over 20 s windows); the MPC's, whose closed loop is avoidance.mpc_response, with its
+# reference lag T2 (0.35 m RMS).
+LOS_RESPONSE_LAG = 0.7   # s
 
 
 @dataclass(frozen=True)
@@ -92,7 +89,7 @@ class Guidance:
         self.avoidance = PredictiveAvoidance(avoidance) if self.predictive else ObstacleAvoidance(avoidance)
         self.mpc = ((mpc or ModelPredictiveGuidance(mpc_settings, settings.period, solver))
                     if settings.method == "mpc" else None)
-        self.response = response_model(settings, self.los_gains, self.mpc)
+        self.response = response_model(settings, self.los_gains, self.mpc, avoidance)
         self.legs = leg_array(self.path)
         self.drift = DriftEstimate(settings.period)
         self.cross_offset = 0.0
@@ -198,13 +195,16 @@ class Guidance:
                               multiplier=result.multiplier, qp_solves=result.solves, **common)
 
 
-def response_model(settings: GuidanceSettings, los: LosGains, mpc: ModelPredictiveGuidance | None) -> ResponseModel:
-    """How the vehicle guided by this method turns, for the predictive rule's prediction."""
+def response_model(settings: GuidanceSettings, los: LosGains, mpc: ModelPredictiveGuidance | None,
+                   avoidance: AvoidanceSettings) -> ResponseModel:
+    """How the vehicle guided by this method turns, for the predictive rule's prediction: the LOS law itself, or
+    the MPC's closed loop as its fitted linear feedback (``avoidance.mpc_response``, k_y scaled with u_d as the
+    model's A[0, 3] = T u is), through its reference lag T2."""
     if mpc is None:
         return ResponseModel("los", los.yaw_lookahead, los.yaw_gain, rate_lag=LOS_RESPONSE_LAG)
-    k_y, k_psi, k_r = MPC_RESPONSE
+    k_y, k_psi, k_r = avoidance.mpc_response
     return ResponseModel("linear", linear_gains=(k_y * settings.surge_speed, k_psi, k_r),
-                         max_turn_rate=mpc.settings.max_yaw_rate, rate_lag=MPC_RESPONSE_LAG)
+                         max_turn_rate=mpc.settings.max_yaw_rate, rate_lag=mpc.settings.yaw_lag)
 
 
 def leg_array(path: WaypointPath) -> np.ndarray:

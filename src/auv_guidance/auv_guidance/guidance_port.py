@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from auv_common import interface
 from auv_common.fields import spec
 from auv_common.interface import NANOSECONDS
-from auv_common.port import OK, WARN, Action, Emit, Log, Status
+from auv_common.port import ERROR, EXIT_INFEASIBLE, OK, WARN, Action, Emit, Log, Status, Stop
 from auv_common.settings import ConfigurationError
 from auv_guidance.avoidance import AvoidanceSettings
 from auv_guidance.guidance import Guidance, GuidanceOutput, GuidanceSettings
@@ -85,6 +85,7 @@ class GuidancePort:
         # the command; a replay or a real-time run whose scans fall MAX_PENDING_STEPS steps behind)
         self.counters = {"rejected_odometry": 0, "rejected_scans": 0, "scan_timeouts": 0, "skipped_steps": 0}
         self.step_ms = 0.0
+        self.finished = False  # the avoidance was declared infeasible: the node answers no more
         self.answered_ns = -1  # the stamp of the last step (the heartbeat's)
         self.last_output: GuidanceOutput | None = None
 
@@ -95,7 +96,7 @@ class GuidancePort:
     # -- inputs -----------------------------------------------------------------------------------------
     def on_odometry(self, t_ns: int, state: Sequence[float] | Exception, now: float) -> list[Action]:
         """An odometry stamped ``t_ns``: a guidance step when it falls on the period (and the mission goes on)."""
-        if t_ns % self.period_ns or self.guidance.path.complete:
+        if t_ns % self.period_ns or self.guidance.path.complete or self.finished:
             return []
         if isinstance(state, Exception):
             self.counters["rejected_odometry"] += 1
@@ -162,6 +163,16 @@ class GuidancePort:
             actions += self.step_actions(out, t_ns)
             if out.complete:
                 self.pending.clear()
+            reason = getattr(self.guidance.avoidance, "infeasible", None)
+            if reason is not None and not self.finished:
+                # the mission cannot go on safely as it stands: said in one line and ended (exit 5), never a silent
+                # pass through an obstacle; this step's setpoint is out, no other follows
+                self.finished = True
+                self.pending.clear()
+                actions += [Emit(interface.DIAGNOSTICS, t_ns, Status(interface.GUIDANCE_STATUS, reason, (
+                    ("time", t_ns / NANOSECONDS), ("avoidance_infeasible", True)), ERROR)),
+                            Stop(EXIT_INFEASIBLE, reason)]
+                break
         return actions
 
     def heartbeat_values(self) -> tuple[tuple[str, object], ...]:
@@ -212,6 +223,12 @@ class GuidancePort:
             ("max_pitch_rate", g.mpc.settings.max_pitch_rate if g.mpc is not None else 0.0),
             ("max_yaw_rate", g.mpc.settings.max_yaw_rate if g.mpc is not None else 0.0),
             ("distance_to_go", float(_distance_to_go(g, out))),
+            # which avoidance rule chose y_ed (auv-report judges the paper's claims only on its own), and the
+            # predictive rule's speed, predicted clearance and infeasible scans (0 and inf for the paper's)
+            ("avoidance_rule", g.avoidance.settings.rule),
+            ("speed_factor", out.surge_speed / g.settings.surge_speed),
+            ("predicted_clearance", g.avoidance.plan.clearance if getattr(g.avoidance, "plan", None) else math.inf),
+            ("avoidance_infeasible_scans", getattr(g.avoidance, "infeasible_scans", 0)),
         ] + list(self.counters.items())
         message = interface.MISSION_COMPLETE if out.complete else "guiding"
         return Emit(interface.DIAGNOSTICS, t_ns, Status(interface.GUIDANCE_STATUS, message, tuple(values),

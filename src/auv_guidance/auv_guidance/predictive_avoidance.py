@@ -9,7 +9,7 @@ This rule keeps the same memory of the sonar's returns (remembered, moving conta
 alone) and, at every scan, predicts the vehicle's track (auv_guidance.track_prediction: the guided vehicle's
 closed loop, the legs to come and their switches, the water's drift) for candidate penalties, each the same on
 every leg ahead, and for a lower speed; it takes the smallest penalty whose predicted track keeps
-``safe_distance`` + ``prediction_margin`` from every remembered obstacle, staying on the side it chose while
+``safe_distance`` + ``clearance_margin`` from every remembered obstacle, staying on the side it chose while
 that side stays clear. When no candidate keeps the clearance at full speed it slows down; when none keeps the
 vehicle off the obstacles even so, the mission is infeasible as it stands: the rule says so (``infeasible``,
 with the predicted clearance) and keeps the best it has, never a silent pass through an obstacle.
@@ -77,8 +77,12 @@ class Plan:
     cross_offset: float      # y_ed, m
     speed_factor: float      # u_d as a fraction of the mission's
     clearance: float         # m, the chosen candidate's predicted least clearance (inf: nothing near)
-    feasible: bool           # it keeps safe_distance + prediction_margin
+    feasible: bool           # it keeps safe_distance + clearance_margin
     infeasible: bool         # no candidate keeps even infeasible_clearance
+    nearest: tuple[float, float] = (math.inf, math.inf)  # m: the nearest obstacle's range now, and when first seen
+
+
+INFEASIBLE_SCANS = 3  # consecutive infeasible plans (1.5 s of scans) before the avoidance is declared infeasible
 
 
 class PredictiveAvoidance(ObstacleAvoidance):
@@ -90,6 +94,8 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.plan: Plan | None = None
         self.infeasible_scans = 0     # scans at which no candidate kept the vehicle off the obstacles
         self.slowed_scans = 0
+        self._infeasible_run = 0      # of them, in a row
+        self.infeasible: str | None = None  # why the avoidance cannot keep the vehicle off an obstacle, once it cannot
 
     def update(self, ranges, beam_angles, north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float, time: float | None = None,
@@ -115,6 +121,14 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.speed_factor = self.plan.speed_factor
         self.infeasible_scans += self.plan.infeasible
         self.slowed_scans += self.plan.speed_factor < 1.0
+        self._infeasible_run = self._infeasible_run + 1 if self.plan.infeasible else 0
+        if self._infeasible_run >= INFEASIBLE_SCANS and self.infeasible is None:
+            at = f" at t = {time:.2f} s" if time is not None else ""
+            now, first = self.plan.nearest
+            self.infeasible = (f"avoidance infeasible{at}: no track of the vehicle keeps off the obstacle {now:.1f} m "
+                               f"away (the best predicted clearance {self.plan.clearance:.2f} m, at "
+                               f"{self.settings.slow_factor:g} u_d); it was first seen {first:.1f} m away, within "
+                               f"what a REMUS 100 can turn away from")
         return self._penalty
 
     @property
@@ -143,20 +157,20 @@ class PredictiveAvoidance(ObstacleAvoidance):
     def _choose(self, frame: _Frame, context: PlanContext) -> Plan:
         p = self.settings
         u_d = context.surge_speed
-        reach = u_d * p.prediction_horizon + 20.0
+        reach = u_d * p.track_horizon + 20.0
         points, velocities = self._obstacle_points(frame, reach)
         if not len(points):
             return Plan(0.0, 1.0, math.inf, True, False)
-        target = self.settings.safe_distance + p.prediction_margin
+        target = self.settings.safe_distance + p.clearance_margin
         state = np.array([frame.north, frame.east, context.yaw, context.surge, context.yaw_rate])
         drift = np.array(context.drift, dtype=float)
-        steps = int(round(p.prediction_horizon / p.prediction_step))
+        steps = int(round(p.track_horizon / p.track_step))
         model = context.model.array()
 
         def clearances(offsets: np.ndarray, factor: float) -> np.ndarray:
             speeds = np.full(len(offsets), u_d * factor)
             return predict_clearances(state, drift, context.legs, context.leg_row, context.acceptance_radius,
-                                      offsets, speeds, model, points, velocities, p.prediction_step, steps)[:, 0]
+                                      offsets, speeds, model, points, velocities, p.track_step, steps)[:, 0]
 
         # first the penalty in force and the smaller ones on its side, down to none (the way back): while one of
         # them keeps the clearance at full speed, no other can be preferred, and the rest need not be predicted
@@ -180,7 +194,13 @@ class PredictiveAvoidance(ObstacleAvoidance):
         best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
         self._chosen = float(offsets[best])
         return Plan(self._chosen, p.slow_factor, float(clearance[best]), False,
-                    bool(clearance.max() < p.infeasible_clearance))
+                    bool(clearance.max() < p.infeasible_clearance), self._nearest(frame))
+
+    def _nearest(self, frame: _Frame) -> tuple[float, float]:
+        """The nearest remembered obstacle's range now and its range when first seen (m)."""
+        ranges = [(float(frame.range_to(t.now(frame.time)).min()), t.first_range) for t in self._tracks
+                  if len(t.points)]
+        return min(ranges) if ranges else (math.inf, math.inf)
 
     def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, clearance: np.ndarray) -> float:
         """Of the feasible candidates: the smallest penalty, on the side already chosen while one there is feasible

@@ -84,7 +84,7 @@ class SonarSettings:
     dropout_probability: float = spec(0.0, "", "", "probability that a returning beam reads no return",
                                       minimum=0.0, maximum=1.0)
     seed: int = spec(0, "", "", "seed of the noise and dropout generator", minimum=0, maximum=2**31 - 1)
-    mount: str = spec("level", "", "", "'body': the fan is fixed to the hull and pitches with it (a forward-looking "
+    mount: str = spec("body", "", "", "'body': the fan is fixed to the hull and pitches with it (a forward-looking "
                       "sonar in the nose); 'level': it stays in the horizontal plane at the vehicle's depth")
 
     def __post_init__(self) -> None:

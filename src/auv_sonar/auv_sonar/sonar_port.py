@@ -78,4 +78,5 @@ class SonarPort:
             ("rejected_odometry", self.rejected_odometry),
             ("obstacles", len(self.world)),
             ("scan_time_ms", self.scan_time_ms),
+            ("mount", self.sonar.settings.mount),
         ), WARN if self.rejected_odometry else OK))
