@@ -24,7 +24,7 @@ from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder
 from auv_sim.contact import ContactMonitor
 from auv_sim.simulation import Simulation, SimulationSettings
 
-from conftest import PARAMS_FILE
+from conftest import PAPER_RULE_SET, PARAMS_FILE, paper_rule
 from test_graph import assert_bag_spans_its_mission, launch, node_counters
 
 HULL = HullSettings()
@@ -141,17 +141,20 @@ def test_hull_settings_are_checked():
 
 # ---- a mission that hits an obstacle -------------------------------------------------------------------
 
-# An obstacle 14 m ahead of a vehicle that starts from rest: LOS+PID turns away too late.
+PAPER_RULE = ("--set-file", str(PAPER_RULE_SET))
+
+# An obstacle 14 m ahead of a vehicle that starts from rest: with the paper's avoidance (config/sets/paper_rule.yaml)
+# LOS+PID turns away too late. (The default, predictive rule turns away in time: test_clearance.)
 WALL = {"name": "wall", "surge_speed": 1.0, "acceptance_radius": 5.0, "safe_distance": 2.0, "max_time": 40.0,
         "start": {"position": [0.0, 0.0, 5.0], "pitch": 0.0, "yaw": 0.0},
         "waypoints": [[2, 0, 5], [60, 0, 5]], "obstacles": [{"center": [14, 0, 5], "radius": 4}]}
 
 
 def test_in_one_process_the_los_pid_mission_into_the_wall_ends_at_its_first_contact():
-    result = run_direct(parse_scenario(WALL), "los_pid", PARAMS_FILE)
+    result = run_direct(parse_scenario(WALL), "los_pid", PARAMS_FILE, paper_rule())
     assert result.collided and not result.completed
     assert result.contacts[0].obstacle == 1 and result.end_time == pytest.approx(result.contacts[0].time_ns / 1e9)
-    on = run_direct(parse_scenario(WALL), "los_pid", PARAMS_FILE, stop_on_contact=False)
+    on = run_direct(parse_scenario(WALL), "los_pid", PARAMS_FILE, paper_rule(), stop_on_contact=False)
     assert on.end_time > result.end_time and on.min_hull_clearance < result.min_hull_clearance
 
 
@@ -169,7 +172,7 @@ def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_
     scenario = tmp_path / "wall.yaml"
     scenario.write_text(yaml.safe_dump(WALL))
     bag = tmp_path / "wall.mcap"
-    code, out, err = launch(tmp_path, scenario, "los_pid", bag, "--runtime", runtime)
+    code, out, err = launch(tmp_path, scenario, "los_pid", bag, "--runtime", runtime, *PAPER_RULE)
     assert code == 3, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "collision with obstacle 1 at t = " in lines[0] and "penetration" in lines[0], err
@@ -187,7 +190,7 @@ def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_
     # a study goes on through the contact and counts it; the run still ends with exit 3
     bag = tmp_path / "wall-continue.mcap"
     code, out, err = launch(tmp_path, scenario, "los_pid", bag, "--on-contact", "continue", "--max-time", "30",
-                            "--runtime", runtime)
+                            "--runtime", runtime, *PAPER_RULE)
     assert code == 3, err
     assert "max-time 30 s reached" in out and "contact" in out and "collision with obstacle 1" in out
     assert len(contact_messages(bag)) >= 1

@@ -22,7 +22,7 @@ from auv_common.port import OK, WARN, Emit, Log, Status, emitted
 from auv_guidance.guidance import Guidance
 from auv_guidance.guidance_port import MAX_PENDING_STEPS, GuidancePort, configure
 
-from conftest import PARAMS_FILE
+from conftest import PARAMS_FILE, paper_rule
 from faults import daqp_failing
 
 WAYPOINTS = [[0.0, 0.0, 5.0], [100.0, 0.0, 5.0], [100.0, 100.0, 5.0]]
@@ -38,7 +38,10 @@ class RejectedInput(ValueError):
 
 @functools.cache
 def settings(method: str) -> dict[str, list]:
-    return node_settings(parse_scenario(MISSION), METHODS[method], PARAMS_FILE)
+    """The launcher's settings, with the paper's avoidance: the port's rules are the subject here, and its penalty
+    is a pure function of the scan taken (the predictive rule's depends on the time too, and two obstacles ahead
+    may ask for one penalty)."""
+    return node_settings(parse_scenario(MISSION), METHODS[method], PARAMS_FILE, paper_rule())
 
 
 def make_port(method: str = "mpc", **inputs) -> GuidancePort:
@@ -73,9 +76,10 @@ def state_at(t_ns: int) -> list[float]:
     return [5.0 + t_ns / NANOSECONDS, 3.0, 5.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
 
 
-def scan_value(ranges, scan_time: float = SCAN_PERIOD) -> tuple:
-    """(ranges, angle_min, angle_increment, scan_time), as wire.port_input gives a LaserScan."""
-    return list(ranges), ANGLES[0], INCREMENT, scan_time
+def scan_value(ranges, scan_time: float = SCAN_PERIOD, pitched: bool = False) -> tuple:
+    """(ranges, angle_min, angle_increment, scan_time, pitched), as wire.port_input gives a LaserScan (pitched: in
+    base_link_frd, a fan fixed to the hull)."""
+    return list(ranges), ANGLES[0], INCREMENT, scan_time, pitched
 
 
 def odometry(port: GuidancePort, t_ns: int, now: float = 0.0) -> list:
@@ -127,7 +131,7 @@ def test_without_the_sonar_every_step_goes_at_once_and_scans_are_ignored():
     assert not port.scans and port.counters["rejected_scans"] == 0
     actions = odometry(port, 0)
     assert stamps(actions) == [0]
-    assert emitted(actions, interface.SETPOINT)[0].payload == setpoint_of(reference().step(state_at(0), None))
+    assert emitted(actions, interface.SETPOINT)[0].payload == setpoint_of(reference().step(state_at(0), None, 0.0))
 
 
 # -- waiting for the due scan -------------------------------------------------------------------------
@@ -136,7 +140,7 @@ def test_a_step_due_a_scan_waits_for_it_and_steps_when_it_comes():
     assert odometry(port, 0) == []
     assert len(port.pending) == 1
     actions = scan(port, 0, OBSTACLE_A)
-    out = reference().step(state_at(0), (OBSTACLE_A, ANGLES))
+    out = reference().step(state_at(0), (OBSTACLE_A, ANGLES), 0.0)
     assert out.cross_offset != 0.0  # the scan matters to the step
     assert stamps(actions) == [0] and not port.pending
     assert emitted(actions, interface.SETPOINT)[0].payload == setpoint_of(out)
@@ -149,7 +153,7 @@ def test_a_scan_that_comes_before_its_step_is_taken_when_the_odometry_comes():
     actions = odometry(port, 0)
     assert stamps(actions) == [0]
     assert emitted(actions, interface.SETPOINT)[0].payload == setpoint_of(
-        reference().step(state_at(0), (OBSTACLE_A, ANGLES)))
+        reference().step(state_at(0), (OBSTACLE_A, ANGLES), 0.0))
 
 
 def test_a_scan_stamped_before_next_scan_ns_does_not_answer_a_due_step():
@@ -179,10 +183,10 @@ def test_the_step_takes_the_newest_scan_stamped_between_next_scan_ns_and_its_own
     port = make_port()
     odometry(port, 0)
     scan(port, 0)
-    history = [(state_at(0), (CLEAR, ANGLES))]
+    history = [(0, (CLEAR, ANGLES))]
     for j in range(1, 5):
         odometry(port, step_ns(j))
-        history.append((state_at(step_ns(j)), None))
+        history.append((step_ns(j), None))
     for t_ns, ranges in ((step_ns(5), CLEAR), (step_ns(6), OBSTACLE_A), (step_ns(7), OBSTACLE_B)):
         assert scan(port, t_ns, ranges) == []  # no step waits
     actions = odometry(port, step_ns(6))
@@ -190,9 +194,9 @@ def test_the_step_takes_the_newest_scan_stamped_between_next_scan_ns_and_its_own
 
     def offset_with(ranges) -> float:
         core = reference()
-        for state, taken in history:
-            core.step(state, taken)
-        return core.step(state_at(step_ns(6)), (ranges, ANGLES)).cross_offset
+        for t_ns, taken in history:
+            core.step(state_at(t_ns), taken, t_ns / NANOSECONDS)
+        return core.step(state_at(step_ns(6)), (ranges, ANGLES), step_ns(6) / NANOSECONDS).cross_offset
 
     offsets = {name: offset_with(ranges) for name, ranges in (("0.5", CLEAR), ("0.6", OBSTACLE_A),
                                                                ("0.7", OBSTACLE_B))}
@@ -219,8 +223,8 @@ def test_steps_queued_behind_a_wait_are_answered_in_stamp_order_once_the_scan_co
         assert odometry(port, step_ns(j)) == []
     actions = scan(port, 0, OBSTACLE_A)
     assert stamps(actions) == [step_ns(0), step_ns(1), step_ns(2)]
-    expected = [setpoint_of(core.step(state_at(0), (OBSTACLE_A, ANGLES)))]
-    expected += [setpoint_of(core.step(state_at(step_ns(j)), None)) for j in (1, 2)]
+    expected = [setpoint_of(core.step(state_at(0), (OBSTACLE_A, ANGLES), 0.0))]
+    expected += [setpoint_of(core.step(state_at(step_ns(j)), None, step_ns(j) / NANOSECONDS)) for j in (1, 2)]
     assert [a.payload for a in emitted(actions, interface.SETPOINT)] == expected
     assert stamps(actions, interface.DIAGNOSTICS) == [step_ns(0), step_ns(1), step_ns(2)]
 
@@ -265,7 +269,7 @@ def test_a_rejected_scan_is_as_if_it_had_not_come_and_the_step_goes_on_waiting()
     assert len(port.pending) == 1 and not port.scans
     actions = scan(port, 0, OBSTACLE_A)
     assert emitted(actions, interface.SETPOINT)[0].payload == setpoint_of(
-        reference().step(state_at(0), (OBSTACLE_A, ANGLES)))
+        reference().step(state_at(0), (OBSTACLE_A, ANGLES), 0.0))
     assert values(actions)["rejected_scans"] == 1 and status(actions).level == WARN
 
 
@@ -280,7 +284,7 @@ def test_after_scan_timeout_of_wall_time_the_head_steps_without_its_scan_and_the
     assert actions[0] == Log("error", f"no sonar scan for t = 0.00 s within scan_timeout = {timeout:g} s; "
                                       "stepping without it")
     assert stamps(actions) == [0]  # the head only: the step of 0.1 s is still due the scan of 0 s
-    assert emitted(actions, interface.SETPOINT)[0].payload == setpoint_of(reference().step(state_at(0), None))
+    assert emitted(actions, interface.SETPOINT)[0].payload == setpoint_of(reference().step(state_at(0), None, 0.0))
     assert values(actions)["scan_timeouts"] == 1 and status(actions).level == WARN
     # the next head waits from the forced step on, and its scan still answers it
     assert port.on_watchdog(100.0 + 2 * timeout) == []
@@ -301,7 +305,7 @@ def test_no_timeout_while_nothing_waits():
 def test_a_step_emits_setpoint_path_error_avoidance_and_diagnostics_and_los_the_attitude_reference(method):
     port = make_port(method, use_sonar=False)
     actions = odometry(port, 0)
-    out = reference(method).step(state_at(0), None)
+    out = reference(method).step(state_at(0), None, 0.0)
     topics = [a.topic for a in actions]
     expected = [interface.SETPOINT, interface.PATH_ERROR, interface.AVOIDANCE]
     expected += [interface.ATTITUDE_REFERENCE] if method == "los" else []
@@ -328,13 +332,15 @@ def test_diagnostics_report_the_step_the_counters_and_the_distance_to_go():
         "time", "leg", "legs", "complete", "step_ms", "method", "qp_status", "stability_value", "multiplier",
         "qp_solves", "stability_inactive_steps", "stability_exact_steps", "stability_capped_steps",
         "stability_constraint_max", "qp_failures", "cross_offset", "avoidance_latched", "obstacles_remembered",
-        "safe_distance", "max_pitch_rate", "max_yaw_rate", "distance_to_go", "rejected_odometry", "rejected_scans",
+        "safe_distance", "max_pitch_rate", "max_yaw_rate", "distance_to_go", "avoidance_rule", "speed_factor",
+        "predicted_clearance", "avoidance_infeasible_scans", "rejected_odometry", "rejected_scans",
         "scan_timeouts", "skipped_steps"]
     mpc = settings("mpc")["guidance"][3]
     assert (keys["time"], keys["leg"], keys["legs"], keys["complete"], keys["method"]) == (0.0, 1, 2, False, "mpc")
     assert (keys["safe_distance"], keys["max_pitch_rate"], keys["max_yaw_rate"]) == (
         MISSION["safe_distance"], mpc.max_pitch_rate, mpc.max_yaw_rate)
     assert keys["distance_to_go"] == pytest.approx(95.0 + 100.0)  # 5 m along the first 100 m leg, then 100 m
+    assert (keys["avoidance_rule"], keys["speed_factor"]) == ("paper", 1.0)
     assert keys["step_ms"] > 0.0 and keys["qp_solves"] >= 1
     assert [keys[k] for k in port.counters] == [0, 0, 0, 0]
 

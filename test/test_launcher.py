@@ -64,13 +64,16 @@ STEP_NS, GUIDANCE_PERIOD_NS = 20_000_000, 100_000_000
 # Elsewhere: every switch at its default (test_graph.py's short_run, MPC+SMC as params.yaml has it),
 # --realtime (test_graph.py's real-time run), guidance.method and controller.method (what --method sets; the
 # one pairing that cannot run, the PID after the MPC, is refused before the start: below).
+# los_smc and mpc_smc run the paper's avoidance (config/sets/paper_rule.yaml: its rule and a level fan, the two
+# choices it sets): the resolution margin is its rule's, and the pair compares their first penalty
+PAPER_RULE = ("--set-file", "config/sets/paper_rule.yaml")
 RUNS = {
-    "los_smc": ("--method", "los_smc", "--set", "controller.reference_lag=true",
+    "los_smc": (*PAPER_RULE, "--method", "los_smc", "--set", "controller.reference_lag=true",
                 "--set", "controller.smc.conditional_integration=false",
                 # read as rcl reads them (each equal to its default, so the baseline stays the baseline)
                 "--set", "guidance.mpc.stability_penalty=1e1", "--set", "controller.smc.lambda1_decay=[1, 1, 1.0]",
                 "--set", "simulator.integration_step=1e-2"),
-    "mpc_smc": ("--method", "mpc_smc", "--set", "guidance.mpc.stability_constraint=false",
+    "mpc_smc": (*PAPER_RULE, "--method", "mpc_smc", "--set", "guidance.mpc.stability_constraint=false",
                 "--set", "guidance.avoidance.resolution_margin=true", "--set", "controller.reference_lag=false",
                 "--set", "guidance.mpc.offset_free=true"),
     "los_pid": ("--method", "los_pid", "--set", "guidance.use_sonar=false", "--set", "simulator.wait_for_start=false",

@@ -626,7 +626,7 @@ def test_a_bag_of_another_scenario_gets_general_verdicts_and_is_not_judged_by_th
     assert "| other-los_pid |" in legs and "| paper-mpc_smc |" in legs
     row = next(line for line in verdicts.splitlines() if line.startswith("| `other-los_pid` |"))
     cells = [cell.strip() for cell in row.strip("|").split(" | ")]
-    assert cells[1:] == ["**yes**, at t = 80.0 s", "no collision (no contact recorded)",
+    assert cells[1:] == ["the paper's Steps 3–5", "**yes**, at t = 80.0 s", "no collision (no contact recorded)",
                          "clearance 4.0 m ≥ safe distance 3.0 m", "**saturates**: 10 % of the steps"]
     # the paper run gets its collision and clearance line instead
     safety = report[report.index("## Collision and clearance"):report.index("## Metrics")]

@@ -10,10 +10,11 @@ uncertainty windows, shortened).
 The bands follow from the design or the paper, not from today's output:
 - completion: the mission ends by accepting the last waypoint, within 1.6× the path length at 1 m/s
   (the max_time rule of test_clearance's missions) -- and without contact;
-- clearance: the obstacle is centred on the leg, so its silhouette spans ±r and the penalty moves the path
-  to ±(r + y_es) = ±5 m; the vehicle has 50 m after the turn to converge onto the moved path, so the centre
-  of buoyancy passes within 10 % of y_es (≥ 0.9 y_es from the surface: test_paper_missions' band);
-- the penalty: |y_ed| = r + y_es up to the avoidance memory's 0.1 m cells (docs/avoidance.md);
+- clearance: the obstacle is centred on the leg, so its silhouette spans ±r; the predictive rule (the default,
+  docs/avoidance.md) asks for a predicted track y_es + clearance_margin from it, and its prediction is within a
+  few decimetres over the pass: the hull passes at 0.9 y_es at least;
+- the penalty: the smallest candidate (1 m apart) whose track keeps that: at least r + y_es, at most that plus
+  the margin and the candidates' spacing, with a metre for the convergence (|y_ed| in [5, 8.4] m);
 - convergence: every leg ends with |y_e|, |z_e| ≤ 1 m over its last 2 s (the report's band, the paper's claim);
 - the actuators: the paper's claims -- MPC+SMC never saturates the rudder, both LOS laws do at the turns,
   and MPC+SMC's rudder MSE is at most 60 % of either LOS law's (the paper's ~40 % cut, as a floor).
@@ -28,6 +29,7 @@ import pytest
 from auv_bringup.direct import run_direct
 from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.scenario import parse_scenario
+from auv_guidance.avoidance import AvoidanceSettings
 
 from conftest import PARAMS_FILE
 
@@ -64,9 +66,10 @@ def test_the_short_mission_completes_in_time_without_contact(method):
 @pytest.mark.parametrize("method", METHODS)
 def test_the_obstacle_after_the_turn_is_passed_at_the_safe_distance(method):
     r = mission(method)
-    assert abs(abs(r["obstacle_1_penalty_m"]) - (RADIUS + SAFE_DISTANCE)) <= 0.1
+    margin = AvoidanceSettings().clearance_margin
+    assert RADIUS + SAFE_DISTANCE <= abs(r["obstacle_1_penalty_m"]) <= RADIUS + SAFE_DISTANCE + margin + 2.0
     assert r["min_obstacle_clearance_m"] >= 0.9 * SAFE_DISTANCE
-    assert r["min_hull_clearance_m"] > 0.5 * SAFE_DISTANCE
+    assert r["min_hull_clearance_m"] >= 0.9 * SAFE_DISTANCE
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -51,7 +51,7 @@ def test_sonar_answers_odometry_with_scans_on_the_grid_and_ignores_bad_odometry(
     expected_sonar = Sonar()
     world = ObstacleWorld(spheres=(Sphere((72.0, 0.0, 28.0), 5.0), Sphere((136.0, 0.0, 28.0), 5.0)))
     for scan, t_ns in zip(scans, stamps, strict=True):
-        assert scan.header.frame_id == interface.SONAR_FRAME
+        assert scan.header.frame_id == interface.BODY_FRAME  # the fan is fixed to the hull (sonar.mount: body)
         assert len(scan.ranges) == 61
         # LaserScan carries float32
         assert scan.angle_min == np.float32(-math.pi / 2) and scan.angle_max == np.float32(math.pi / 2)

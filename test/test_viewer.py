@@ -431,9 +431,11 @@ def test_clients_that_come_and_go_do_not_disturb_a_lockstep_run(lockstep_run):
     assert _check_frames_and_pose(decoded, bag) >= 20
     # in lockstep the view drops frames to keep up
     assert 0 < len(decoded[interface.ODOMETRY]) < len(odometry(bag))
-    # the sphere beside the second leg is avoided: the shifted target line is drawn in that leg's frame
+    # the sphere beside the second leg is avoided: the shifted target line is drawn in the frame of its leg
     drawn = [e for _, update in decoded[SCENE_TOPIC] for e in update.entities if e.id == "avoidance" and e.lines]
-    assert drawn and {e.frame_id for e in drawn} == {interface.leg_frame(2)}
+    # (the predictive rule may begin to move away on the first leg, which the obstacle follows closely)
+    assert drawn and interface.leg_frame(2) in {e.frame_id for e in drawn}
+    assert {e.frame_id for e in drawn} <= {interface.leg_frame(1), interface.leg_frame(2)}
     assert all(abs(e.lines[0].points[0].y) > 0.1 for e in drawn)
 
 

@@ -10,8 +10,10 @@ seed. Every problem is one line naming the file and the key (CampaignError, exit
     seed: 1
     time_limit: 600                   # wall seconds per mission; beyond it the mission is a failed sample
     draw:                             # each range [low, high] is drawn uniformly; a number is fixed
-      obstacles: {count: [1, 3], radius: [2, 5], along: [0.3, 0.8], beside: [-2, 2]}
-      moving: {probability: 0.3, speed: [0.1, 0.5]}
+      path: {legs: [3, 5], length: [40, 90], turn: [45, 135], slope: [0, 15], depth: [10, 40]}   # optional
+      obstacles: {count: [1, 3], radius: [2, 5], along: [0.3, 0.8], beside: [-2, 2],
+                  per_leg: [2, 4], shapes: {sphere: 0.5, cylinder: 0.25, box: 0.25}}   # per_leg, shapes optional
+      moving: {probability: 0.3, speed: [0.1, 0.5], head_on: 0.3}                     # head_on optional
       start: {offset: [0, 2], heading: [-0.3, 0.3]}
       surge_speed: [0.8, 1.2]
       uncertainty_scale: [0.8, 1.2]
@@ -31,9 +33,13 @@ from auv_bringup.scenario import Scenario, ScenarioError, _Checker, load_scenari
 METHODS = ("los_pid", "los_smc", "mpc_smc")
 REQUIRED = ("name", "base", "methods", "samples", "seed")
 OPTIONAL = ("time_limit", "draw")
-DRAW_KEYS = ("obstacles", "moving", "start", "surge_speed", "uncertainty_scale", "sonar", "current")
+DRAW_KEYS = ("path", "obstacles", "moving", "start", "surge_speed", "uncertainty_scale", "sonar", "current")
+PATH_KEYS = ("legs", "length", "turn", "slope", "depth")
 OBSTACLE_KEYS = ("count", "radius", "along", "beside")
+OBSTACLE_OPTIONAL = ("per_leg", "shapes")
+SHAPES = ("sphere", "cylinder", "box")
 MOVING_KEYS = ("probability", "speed")
+MOVING_OPTIONAL = ("head_on",)
 START_KEYS = ("offset", "heading")
 SONAR_KEYS = ("range_noise", "dropout_probability")
 CURRENT_KEYS = ("speed",)
@@ -56,23 +62,39 @@ class Range:
 
 
 @dataclass(frozen=True)
+class PathDraw:
+    """A path drawn anew in every sample: legs of a drawn length, each turning by a drawn angle either way from the
+    one before, climbing or diving at a drawn slope within a band of depths (the base's waypoints are replaced)."""
+
+    legs: tuple[int, int]       # inclusive
+    length: Range               # m, horizontal, of each leg
+    turn: Range                 # degrees, between two legs (either way)
+    slope: Range                # degrees, of each leg (up or down)
+    depth: Range                # m, the band the path stays in
+
+
+@dataclass(frozen=True)
 class ObstacleDraw:
-    count: tuple[int, int]      # inclusive
-    radius: Range               # m
+    count: tuple[int, int]      # inclusive, in the whole mission
+    radius: Range               # m: a sphere's or a cylinder's radius, a box's half-width
     along: Range                # fraction of the leg's length where the obstacle stands
     beside: Range               # m, its centre's offset across the leg (positive: right of it)
+    per_leg: tuple[int, int] = (1, 1)  # inclusive: how many a leg that has any gets (in a row)
+    shapes: tuple[tuple[str, float], ...] = (("sphere", 1.0),)  # (shape, probability), the probabilities summing to 1
 
 
 @dataclass(frozen=True)
 class MovingDraw:
     probability: float          # that an obstacle moves
     speed: Range                # m/s, across its leg, timed to stand where it was placed when the vehicle gets there
+    head_on: float = 0.0        # of the moving ones, the share that come down the leg head-on (drifting across it)
 
 
 @dataclass(frozen=True)
 class Draws:
     """The distributions; None: the base scenario's own value."""
 
+    path: PathDraw | None = None
     obstacles: ObstacleDraw | None = None
     moving: MovingDraw | None = None
     start_offset: Range | None = None      # m, horizontal, in a uniformly drawn direction
@@ -155,23 +177,38 @@ def parse_campaign(data: Any, source: str = "campaign", directory: Path = Path("
 def _draws(c: _CampaignChecker, raw: Any) -> Draws:
     d = c.mapping("draw", raw, (), DRAW_KEYS)
     draws: dict[str, Any] = {}
+    if "path" in d:
+        p = c.mapping("draw.path", d["path"], PATH_KEYS)
+        draws["path"] = PathDraw(_whole(c, "draw.path.legs", p["legs"], 1, 50),
+                                 c.range("draw.path.length", p["length"], 1.0, 10_000.0),
+                                 c.range("draw.path.turn", p["turn"], 0.0, 180.0),
+                                 c.range("draw.path.slope", p["slope"], 0.0, 45.0),
+                                 c.range("draw.path.depth", p["depth"], 0.0, 10_000.0))
     if "obstacles" in d:
-        o = c.mapping("draw.obstacles", d["obstacles"], OBSTACLE_KEYS)
-        count = c.range("draw.obstacles.count", o["count"], 0, 20)
-        if count.low != int(count.low) or count.high != int(count.high):
-            raise c.fail("draw.obstacles.count", f"must be whole numbers, got [{count.low:g}, {count.high:g}]")
-        draws["obstacles"] = ObstacleDraw((int(count.low), int(count.high)),
+        o = c.mapping("draw.obstacles", d["obstacles"], OBSTACLE_KEYS, OBSTACLE_OPTIONAL)
+        shapes = (("sphere", 1.0),)
+        if "shapes" in o:
+            given = c.mapping("draw.obstacles.shapes", o["shapes"], (), SHAPES)
+            shapes = tuple((shape, c.number(f"draw.obstacles.shapes.{shape}", share, minimum=0.0))
+                           for shape, share in given.items())
+            if not shapes or abs(sum(share for _, share in shapes) - 1.0) > 1e-9:
+                raise c.fail("draw.obstacles.shapes", f"the shares must sum to 1, got {sum(s for _, s in shapes):g}")
+        draws["obstacles"] = ObstacleDraw(_whole(c, "draw.obstacles.count", o["count"], 0, 20),
                                           c.range("draw.obstacles.radius", o["radius"], 0.1, 50.0),
                                           c.range("draw.obstacles.along", o["along"], 0.0, 1.0),
-                                          c.range("draw.obstacles.beside", o["beside"], -50.0, 50.0))
+                                          c.range("draw.obstacles.beside", o["beside"], -50.0, 50.0),
+                                          _whole(c, "draw.obstacles.per_leg", o.get("per_leg", 1), 1, 20), shapes)
     if "moving" in d:
         if "obstacles" not in d:
             raise c.fail("draw.moving", "needs draw.obstacles (the obstacles it sets moving)")
-        m = c.mapping("draw.moving", d["moving"], MOVING_KEYS)
+        m = c.mapping("draw.moving", d["moving"], MOVING_KEYS, MOVING_OPTIONAL)
         probability = c.number("draw.moving.probability", m["probability"], minimum=0.0)
         if probability > 1.0:
             raise c.fail("draw.moving.probability", f"must be at most 1, got {probability:g}")
-        draws["moving"] = MovingDraw(probability, c.range("draw.moving.speed", m["speed"], 0.0, 5.0))
+        head_on = c.number("draw.moving.head_on", m.get("head_on", 0.0), minimum=0.0)
+        if head_on > 1.0:
+            raise c.fail("draw.moving.head_on", f"must be at most 1, got {head_on:g}")
+        draws["moving"] = MovingDraw(probability, c.range("draw.moving.speed", m["speed"], 0.0, 5.0), head_on)
     if "start" in d:
         s = c.mapping("draw.start", d["start"], (), START_KEYS)
         if "offset" in s:
@@ -193,6 +230,14 @@ def _draws(c: _CampaignChecker, raw: Any) -> Draws:
         s = c.mapping("draw.current", d["current"], CURRENT_KEYS)
         draws["current_speed"] = c.range("draw.current.speed", s["speed"], 0.0, 5.0)
     return Draws(**draws)
+
+
+def _whole(c: _CampaignChecker, key: str, value: Any, minimum: int, maximum: int) -> tuple[int, int]:
+    """An inclusive range of whole numbers (or one)."""
+    found = c.range(key, value, minimum, maximum)
+    if found.low != int(found.low) or found.high != int(found.high):
+        raise c.fail(key, f"must be whole numbers, got [{found.low:g}, {found.high:g}]")
+    return int(found.low), int(found.high)
 
 
 def load_campaign(path: str | Path) -> Campaign:

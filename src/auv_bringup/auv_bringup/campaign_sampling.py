@@ -69,6 +69,8 @@ def draw_sample(campaign: Campaign, index: int) -> Sample:
     doc = _scenario_document(base)
     doc["name"] = f"{campaign.name}-{index:04d}"
     drawn: dict[str, Any] = {}
+    if d.path is not None:
+        _draw_path(campaign, doc, rng, drawn)
     if d.surge_speed is not None:
         doc["surge_speed"] = drawn["surge_speed"] = round(d.surge_speed.draw(rng), 4)
     if d.start_offset is not None:
@@ -79,7 +81,7 @@ def draw_sample(campaign: Campaign, index: int) -> Sample:
         drawn["start_offset_m"] = round(radius, 3)
     if d.start_heading is not None:
         offset = d.start_heading.draw(rng)
-        doc["start"]["yaw"] = round(base.start_yaw + offset, 4)
+        doc["start"]["yaw"] = round(doc["start"]["yaw"] + offset, 4)  # the base's, or the drawn path's
         drawn["start_heading_rad"] = round(offset, 4)
     if d.uncertainty_scale is not None:
         # each of the base's windows gets its own scale; a base without windows gets one over the whole mission
@@ -95,7 +97,10 @@ def draw_sample(campaign: Campaign, index: int) -> Sample:
                                        0.0]}
         drawn["current_speed_mps"], drawn["current_towards_deg"] = round(speed, 4), round(math.degrees(direction), 1)
     if d.obstacles is not None:
-        doc["obstacles"] = _obstacles(campaign, doc, rng, drawn)
+        if d.path is not None or d.obstacles.per_leg != (1, 1) or d.obstacles.shapes != (("sphere", 1.0),):
+            doc["obstacles"] = _clustered_obstacles(campaign, doc, rng, drawn)
+        else:  # the draws of the campaigns before issue 28, unchanged (their samples are the same)
+            doc["obstacles"] = _obstacles(campaign, doc, rng, drawn)
     overrides: list[tuple[str, str, Any]] = []
     if d.range_noise is not None:
         noise = round(d.range_noise.draw(rng), 4)
@@ -161,6 +166,143 @@ def _obstacles(campaign: Campaign, doc: dict, rng, drawn: dict) -> list[dict]:
     drawn["moving_obstacles"] = sum("velocity" in p for p in placed)
     drawn["min_obstacle_radius_m"] = min((p["radius"] for p in placed), default=None)
     return placed
+
+
+def _draw_path(campaign: Campaign, doc: dict, rng, drawn: dict) -> None:
+    """A path drawn anew (draw.path): the first waypoint 10 m ahead of the start along a drawn heading; each leg of a
+    drawn horizontal length, turning by a drawn angle either way from the one before, climbing or diving at a drawn
+    slope while it stays in the depth band. The start and max_time follow it."""
+    p = campaign.draws.path
+    start = np.array(doc["start"]["position"], dtype=float)
+    heading = initial = float(rng.uniform(-math.pi, math.pi))
+    depth = float(np.clip(start[2], p.depth.low, p.depth.high))
+    start[2] = depth
+    points = [np.array([start[0] + 10.0 * math.cos(heading), start[1] + 10.0 * math.sin(heading), depth])]
+    turns, slopes = [], []
+    for leg in range(int(rng.integers(p.legs[0], p.legs[1] + 1))):
+        if leg:
+            turn = math.radians(p.turn.draw(rng)) * (1.0 if rng.uniform() < 0.5 else -1.0)
+            heading += turn
+            turns.append(round(math.degrees(turn), 1))
+        length = p.length.draw(rng)
+        slope = math.radians(p.slope.draw(rng)) * (1.0 if rng.uniform() < 0.5 else -1.0)
+        rise = length * math.tan(slope)
+        if not p.depth.low <= depth + rise <= p.depth.high:
+            rise = -rise if p.depth.low <= depth - rise <= p.depth.high else 0.0
+        depth += rise
+        slopes.append(round(math.degrees(math.atan2(rise, length)), 1))
+        previous = points[-1]
+        points.append(np.array([previous[0] + length * math.cos(heading), previous[1] + length * math.sin(heading),
+                                depth]))
+    doc["waypoints"] = [[round(float(v), 3) for v in point] for point in points]
+    doc["start"] = {"position": [round(float(v), 3) for v in start], "pitch": 0.0, "yaw": round(initial, 6)}
+    length = sum(float(np.linalg.norm(b - a)) for a, b in zip(points[:-1], points[1:], strict=True)) + 10.0
+    doc["max_time"] = round(2.5 * length / min(doc["surge_speed"], 1.0) + 120.0, 1)
+    drawn["legs"], drawn["path_length_m"] = len(points) - 1, round(length, 1)
+    drawn["turns_deg"] = " ".join(f"{t:g}" for t in turns)
+    drawn["max_slope_deg"] = max((abs(v) for v in slopes), default=0.0)
+
+
+def _shape(draw, rng) -> str:
+    shares = np.array([share for _, share in draw.shapes])
+    return draw.shapes[int(rng.choice(len(shares), p=shares / shares.sum()))][0]
+
+
+def _bounding_radius(obstacle: dict) -> float:
+    """The horizontal radius of a drawn obstacle's footprint (a box's half-diagonal)."""
+    if "size" in obstacle:
+        return 0.5 * math.hypot(obstacle["size"][0], obstacle["size"][1])
+    return float(obstacle["radius"])
+
+
+def _clustered_obstacles(campaign: Campaign, doc: dict, rng, drawn: dict) -> list[dict]:
+    """The drawn obstacles of draw.obstacles with ``per_leg`` and ``shapes`` (issue 28's hard campaign): legs drawn
+    in turn get 2-4 each, in a row (anywhere along the leg, from just after its turn, ``along``), beside it by
+    ``beside`` -- on it, or in the corridor back from the one before -- spheres, vertical cylinders and boxes of a
+    drawn size; clear of the waypoints, of the start and of each other by a passable gap (2 y_es + 2 m); a moving one
+    crosses its leg, or comes down it head-on drifting across, timed to stand where it was placed when the vehicle
+    gets there."""
+    o, moving = campaign.draws.obstacles, campaign.draws.moving
+    safe = float(doc["safe_distance"])
+    waypoints = np.array(doc["waypoints"], dtype=float)
+    start = np.array(doc["start"]["position"], dtype=float)
+    legs = list(zip(waypoints[:-1], waypoints[1:], strict=True))
+    lengths = np.array([float(np.linalg.norm(b - a)) for a, b in legs])
+    before = np.concatenate(([float(np.linalg.norm(waypoints[0] - start))], lengths)).cumsum()[:-1]
+    total = int(rng.integers(o.count[0], o.count[1] + 1))
+    placed: list[dict] = []
+    kinds: dict[str, int] = {}
+    order = [int(k) for k in rng.permutation(len(legs))]
+    while len(placed) < total and order:
+        leg = order.pop(0)
+        a, b = legs[leg]
+        horizontal = np.array([b[0] - a[0], b[1] - a[1]])
+        if not np.any(horizontal):
+            continue
+        tangent = horizontal / np.linalg.norm(horizontal)
+        normal = np.array([-tangent[1], tangent[0]])           # right of the leg (ψ clockwise from north)
+        for _ in range(min(int(rng.integers(o.per_leg[0], o.per_leg[1] + 1)), total - len(placed))):
+            for _ in range(PLACEMENT_TRIES):
+                shape, size = _shape(o, rng), o.radius.draw(rng)
+                along, beside = o.along.draw(rng), o.beside.draw(rng)
+                point = a + along * (b - a)
+                centre = np.array([point[0] + beside * normal[0], point[1] + beside * normal[1], point[2]])
+                obstacle = _obstacle_of(shape, centre, size, rng)
+                reach = _bounding_radius(obstacle)
+                if np.min(np.linalg.norm(waypoints[:, :2] - centre[:2], axis=1)) <= reach + safe + CLEAR_OF_WAYPOINTS:
+                    continue
+                if np.linalg.norm(start[:2] - centre[:2]) <= reach + CLEAR_OF_START:
+                    continue
+                if any(np.linalg.norm(np.array(_centre(p)[:2]) - centre[:2]) <= reach + _bounding_radius(p)
+                       + 2 * safe + 2.0 for p in placed):
+                    continue
+                if moving is not None and rng.uniform() < moving.probability:
+                    speed = moving.speed.draw(rng)
+                    arrival = (before[leg] + along * lengths[leg]) / doc["surge_speed"] + ARRIVAL_MARGIN
+                    if rng.uniform() < moving.head_on:   # down the leg towards the vehicle, drifting across it
+                        velocity = -speed * tangent + float(rng.uniform(-0.3, 0.3)) * speed * normal
+                    else:                                # across the leg, from either side
+                        velocity = (1.0 if rng.uniform() < 0.5 else -1.0) * speed * normal
+                    moved = centre[:2] - velocity * arrival
+                    if np.linalg.norm(start[:2] - moved) <= reach + CLEAR_OF_START:
+                        continue
+                    _move(obstacle, moved - centre[:2])
+                    obstacle["velocity"] = [round(float(velocity[0]), 4), round(float(velocity[1]), 4), 0.0]
+                placed.append(obstacle)
+                kinds[shape] = kinds.get(shape, 0) + 1
+                break
+    drawn["obstacles"] = len(placed)
+    drawn["moving_obstacles"] = sum("velocity" in p for p in placed)
+    drawn["obstacle_shapes"] = " ".join(f"{kind}:{n}" for kind, n in sorted(kinds.items()))
+    drawn["min_obstacle_radius_m"] = min((_bounding_radius(p) for p in placed), default=None)
+    return placed
+
+
+def _obstacle_of(shape: str, centre: np.ndarray, size: float, rng) -> dict:
+    """A scenario obstacle of ``shape`` standing at ``centre``: a sphere or a vertical cylinder of radius ``size``
+    (the cylinder from 5-20 m above the centre's depth, never above the surface, to 5-20 m below), a box of half-
+    widths 0.5-1 × ``size`` and a height of 2-6 × ``size``."""
+    c = [round(float(v), 3) for v in centre]
+    if shape == "cylinder":
+        top = max(0.0, c[2] - float(rng.uniform(5.0, 20.0)))
+        return {"shape": "cylinder", "center": c[:2], "radius": round(size, 3), "top": round(top, 3),
+                "bottom": round(c[2] + float(rng.uniform(5.0, 20.0)), 3)}
+    if shape == "box":
+        half = rng.uniform(0.5, 1.0, 2) * size
+        height = float(rng.uniform(2.0, 6.0)) * size
+        return {"shape": "box", "center": c, "size": [round(2 * float(half[0]), 3), round(2 * float(half[1]), 3),
+                                                       round(height, 3)]}
+    return {"center": c, "radius": round(size, 3)}
+
+
+def _centre(obstacle: dict) -> list[float]:
+    return list(obstacle["center"])
+
+
+def _move(obstacle: dict, shift: np.ndarray) -> None:
+    """Its place at t = 0, ``shift`` (ξ, η) from where it is to stand."""
+    centre = obstacle["center"]
+    obstacle["center"] = [round(float(centre[0] + shift[0]), 3), round(float(centre[1] + shift[1]), 3), *centre[2:]]
 
 
 def write_sample(sample: Sample, directory: Path, params: Path) -> Path:

@@ -32,6 +32,9 @@ CANDIDATE_OFFSETS = np.array([0.0] + [sign * value for value in (1.0, 2.0, 3.0, 
                                                                    12.0, 14.0, 17.0, 20.0, 25.0)
                                       for sign in (1.0, -1.0)])
 PLANNING_CELL = 0.4  # m: the remembered points are thinned to one per cell of this size for the prediction
+NOW_TOLERANCE = 0.05  # m: a candidate passing closer than the vehicle is now by less than this keeps what it has
+HYSTERESIS = 0.3      # m: a smaller penalty than the one held is taken when it keeps this much more than asked
+AROUND = np.linspace(0.0, 2.0 * math.pi, 36, endpoint=False)  # the points on a fitted circle
 
 
 @dataclass(frozen=True)
@@ -137,10 +140,17 @@ class PredictiveAvoidance(ObstacleAvoidance):
 
     def _obstacle_points(self, frame: _Frame, reach: float) -> tuple[np.ndarray, np.ndarray]:
         """Every remembered point within ``reach`` of the vehicle where it is now, thinned to PLANNING_CELL, and
-        its velocity (a moving contact's, else 0)."""
+        its velocity (a moving contact's, else 0). A still obstacle whose hits fit a circle (a sphere's or a
+        cylinder's slice: _Track.observe) stands for that whole circle too, of the largest radius fitted: a scan
+        sees only its near side, and its far side is where the vehicle passes once beside it."""
         points, velocities = [], []
         for track in self._tracks:
             now = track.now(frame.time)
+            if not track.moving and track.circle is not None:
+                _, north, east, radius = track.circle
+                radius = max((sighting[3] for sighting in track.sightings), default=radius)
+                now = np.concatenate((now, np.column_stack((north + radius * np.cos(AROUND),
+                                                            east + radius * np.sin(AROUND)))))
             near = frame.range_to(now) <= reach
             if not np.any(near):
                 continue
@@ -161,7 +171,11 @@ class PredictiveAvoidance(ObstacleAvoidance):
         points, velocities = self._obstacle_points(frame, reach)
         if not len(points):
             return Plan(0.0, 1.0, math.inf, True, False)
-        target = self.settings.safe_distance + p.clearance_margin
+        # what a candidate must keep: the safe distance and the margin -- or, where the vehicle is closer than
+        # that already (a release, a late sighting), no less than it has now
+        now = float(np.min(np.hypot(points[:, 0] - frame.north, points[:, 1] - frame.east)))
+        required = max(p.infeasible_clearance,
+                       min(self.settings.safe_distance + p.clearance_margin, now - NOW_TOLERANCE))
         state = np.array([frame.north, frame.east, context.yaw, context.surge, context.yaw_rate])
         drift = np.array(context.drift, dtype=float)
         steps = int(round(p.track_horizon / p.track_step))
@@ -172,23 +186,27 @@ class PredictiveAvoidance(ObstacleAvoidance):
             return predict_clearances(state, drift, context.legs, context.leg_row, context.acceptance_radius,
                                       offsets, speeds, model, points, velocities, p.track_step, steps)[:, 0]
 
-        # first the penalty in force and the smaller ones on its side, down to none (the way back): while one of
-        # them keeps the clearance at full speed, no other can be preferred, and the rest need not be predicted
+        # first the penalty in force and the smaller ones on its side, down to none (the way back): while the held
+        # one keeps the clearance at full speed it stays, or gives way to a smaller one that keeps HYSTERESIS more
+        # (no chatter between neighbours), and the rest need not be predicted
         held = self._penalty
         back = CANDIDATE_OFFSETS[(np.sign(CANDIDATE_OFFSETS) == np.sign(held)) & (np.abs(CANDIDATE_OFFSETS)
                                                                                   < abs(held))]
         offsets = np.unique(np.concatenate(([0.0, held], back)))
         clearance = clearances(offsets, 1.0)
-        feasible = clearance >= target
-        if self.speed_factor == 1.0 and np.any(feasible):
-            return Plan(self._preferred(offsets, feasible, clearance), 1.0,
-                        float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
+        held_at = int(np.flatnonzero(offsets == held)[0])
+        if self.speed_factor == 1.0 and clearance[held_at] >= required:
+            smaller = (np.abs(offsets) < abs(held)) & (clearance >= required + HYSTERESIS)
+            choice = held_at if not np.any(smaller) else int(np.flatnonzero(smaller)[np.argmin(
+                np.abs(offsets[smaller]))])
+            self._chosen = float(offsets[choice])
+            return Plan(self._chosen, 1.0, float(clearance[choice]), True, False)
         offsets = np.unique(np.append(CANDIDATE_OFFSETS, held))
         for factor in (1.0, p.slow_factor):
             clearance = clearances(offsets, factor)
-            feasible = clearance >= target
+            feasible = clearance >= required
             if np.any(feasible):
-                return Plan(self._preferred(offsets, feasible, clearance), factor,
+                return Plan(self._preferred(offsets, feasible), factor,
                             float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
         # none keeps the clearance even slowly: the candidate that keeps the most, slowly, on the side chosen
         best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
@@ -196,25 +214,20 @@ class PredictiveAvoidance(ObstacleAvoidance):
         return Plan(self._chosen, p.slow_factor, float(clearance[best]), False,
                     bool(clearance.max() < p.infeasible_clearance), self._nearest(frame))
 
+    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray) -> float:
+        """Of the feasible candidates: the smallest penalty, on the side already chosen while one there is feasible
+        (no flip across the obstacle's front)."""
+        side = self._side
+        same_side = feasible & ((np.sign(offsets) == side) | (offsets == 0.0)) if side != 0 else feasible
+        pool = same_side if np.any(same_side) else feasible
+        candidates = offsets[pool]
+        self._chosen = float(candidates[np.argmin(np.abs(candidates) + 1e-6 * np.abs(candidates - self._penalty))])
+        return self._chosen
+
     def _nearest(self, frame: _Frame) -> tuple[float, float]:
         """The nearest remembered obstacle's range now and its range when first seen (m)."""
         ranges = [(float(frame.range_to(t.now(frame.time)).min()), t.first_range) for t in self._tracks
                   if len(t.points)]
         return min(ranges) if ranges else (math.inf, math.inf)
-
-    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, clearance: np.ndarray) -> float:
-        """Of the feasible candidates: the smallest penalty, on the side already chosen while one there is feasible
-        (no flip across the obstacle's front), the previous one kept while it is as small as any (no chatter)."""
-        side = self._side
-        same_side = feasible & ((np.sign(offsets) == side) | (offsets == 0.0)) if side != 0 else feasible
-        pool = same_side if np.any(same_side) else feasible
-        candidates = offsets[pool]
-        smallest = float(np.min(np.abs(candidates)))
-        if abs(self._penalty) <= smallest + 1e-9 and np.any(candidates == self._penalty):
-            choice = self._penalty
-        else:
-            choice = float(candidates[np.argmin(np.abs(candidates) + 1e-6 * np.abs(candidates - self._penalty))])
-        self._chosen = choice
-        return choice
 
     _chosen: float = 0.0
