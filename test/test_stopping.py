@@ -135,3 +135,19 @@ def test_a_signalled_launcher_stops_its_graph_and_keeps_a_readable_bag(tmp_path,
     finally:
         for run in runs:
             run.stop()
+
+
+def test_a_second_signal_interrupts_a_spinning_node_and_is_only_noted_during_its_shutdown():
+    """The CI run that found it: SIGTERM, then a second signal landing between ``finally`` and the shutdown's
+    guard gave a KeyboardInterrupt traceback in the guidance's log. A second signal raises only while the
+    executor spins (a stuck callback); once the spin has ended it is noted and the shutdown goes on."""
+    from auv_common.node_main import StopSignals
+
+    stop = StopSignals()
+    stop._on_signal(signal.SIGTERM, None)
+    assert stop.signum == signal.SIGTERM
+    stop._on_signal(signal.SIGINT, None)  # outside the spin: no raise, the first signal is what stopped it
+    assert stop.signum == signal.SIGTERM
+    stop.spinning = True
+    with pytest.raises(KeyboardInterrupt):
+        stop._on_signal(signal.SIGINT, None)

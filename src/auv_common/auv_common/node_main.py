@@ -95,11 +95,15 @@ class StopSignals:
     simulator stepping, the guidance solving its QP) failed its publish with a traceback in the node's log,
     whenever a launcher stopped a running loop (an interrupted run, a node that failed). These only note the
     signal; :func:`spin_until_exit` ends the spin at its next turn (SPIN_TIMEOUT at most). A second signal
-    raises KeyboardInterrupt at once: the node is stopping anyway.
+    while the executor spins raises KeyboardInterrupt at once (a callback stuck: the node is stopping anyway);
+    outside the spin -- the node's own shutdown, its last log line -- it is only noted, so that it cannot land
+    between two statements of the shutdown as a traceback (a CI run: the launcher's SIGTERM then its
+    PDEATHSIG's, the second one between ``finally`` and the shutdown's own guard).
     """
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.spinning = False
 
     def install(self) -> StopSignals:
         for signum in (signal.SIGINT, signal.SIGTERM):
@@ -108,7 +112,9 @@ class StopSignals:
 
     def _on_signal(self, signum: int, _frame: object) -> None:
         if self.signum is not None:
-            raise KeyboardInterrupt
+            if self.spinning:
+                raise KeyboardInterrupt
+            return
         self.signum = signum
 
 
@@ -123,7 +129,13 @@ def spin_until_exit(executor: Executor, nodes: Iterable[Node], stop: StopSignals
             return None
         if stop is not None and stop.signum is not None:
             return NodeExit(EXIT_OK, f"stopped by {signal.Signals(stop.signum).name}")
-        executor.spin_until_future_complete(done, timeout_sec=SPIN_TIMEOUT)
+        if stop is not None:
+            stop.spinning = True
+        try:
+            executor.spin_until_future_complete(done, timeout_sec=SPIN_TIMEOUT)
+        finally:
+            if stop is not None:
+                stop.spinning = False
     return done.result()
 
 class PortNode(Node):
