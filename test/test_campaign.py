@@ -11,12 +11,14 @@ import subprocess
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from auv_bringup.campaign import (
     RESULTS_LOG,
     RESULTS_TABLE,
+    against_rows,
     main,
     mission_digest,
     run_campaign,
@@ -25,11 +27,18 @@ from auv_bringup.campaign import (
     write_table,
 )
 from auv_bringup.campaign_config import CampaignError, load_campaign, parse_campaign
-from auv_bringup.campaign_report import campaign_markdown, sign_test, wilson_interval, write_campaign_report
-from auv_bringup.campaign_sampling import draw_sample, write_sample
+from auv_bringup.campaign_report import (
+    campaign_markdown,
+    comparison_lines,
+    method_summary,
+    sign_test,
+    wilson_interval,
+    write_campaign_report,
+)
+from auv_bringup.campaign_sampling import _bounding_radius, draw_sample, write_sample
 from auv_bringup.scenario import load_scenario
 
-from conftest import PARAMS_FILE, next_domain_id
+from conftest import CONFIG, PAPER_RULE_SET, PARAMS_FILE, next_domain_id
 
 # a short base (~45 s of simulation): two legs at 5 m depth, its obstacles drawn anew in every sample
 BASE = {"name": "short", "surge_speed": 1.0, "acceptance_radius": 5.0, "safe_distance": 2.0, "max_time": 120.0,
@@ -102,6 +111,32 @@ def test_samples_are_reproducible_plain_scenarios_whatever_the_sample_count(tmp_
     assert {"surge_speed", "obstacles", "range_noise_m", "current_speed_mps"} <= set(drawn[1].drawn)
 
 
+def test_the_hard_campaigns_draws_are_passable_obstacles_never_meet_and_the_current_is_stemmed():
+    """What the sampler learnt from the pilots of the hard campaign (issue 28): two drawn obstacles -- moving or
+    still -- keep a passable gap (2 y_es + 2 m between their bounding circles) over the whole mission, not only
+    where they are placed; a moving one is not on a waypoint when the vehicle gets there; the current is at most
+    0.4 u_d (draw.current.of_surge), so that the vehicle stems it with a margin."""
+    campaign = load_campaign(CONFIG / "campaigns" / "hard.yaml")
+    moving = 0
+    for k in range(30):
+        sample = draw_sample(campaign, k)
+        scenario = sample.parsed()
+        doc = sample.scenario
+        assert math.hypot(*doc["current"]["velocity"][:2]) <= 0.4 * doc["surge_speed"] + 1e-3, k
+        times = np.linspace(0.0, doc["max_time"], 400)
+        tracks = []
+        for obstacle in doc["obstacles"]:
+            centre = np.array((obstacle.get("center") or obstacle["center"])[:2], dtype=float)
+            velocity = np.array(obstacle.get("velocity", (0.0, 0.0, 0.0))[:2], dtype=float)
+            moving += bool(velocity.any())
+            tracks.append((centre + times[:, None] * velocity, _bounding_radius(obstacle)))
+        for i, (first, reach) in enumerate(tracks):
+            for second, other in tracks[i + 1:]:
+                gap = np.min(np.linalg.norm(first - second, axis=1)) - reach - other
+                assert gap >= 2 * scenario.safe_distance + 2.0 - 0.05, (k, gap)
+    assert moving >= 5   # the check saw moving obstacles
+
+
 def test_the_wilson_interval_and_the_sign_test_give_the_textbook_values():
     assert wilson_interval(0, 10) == pytest.approx((0.0, 0.27753), abs=1e-5)
     assert wilson_interval(5, 10) == pytest.approx((0.23659, 0.76341), abs=1e-5)
@@ -131,11 +166,14 @@ def campaign_run(tmp_path_factory):
         (tmp_path / "other" / RESULTS_LOG).write_text(logged)
         reseeded = replace(campaign, seed=campaign.seed + 1, samples=1)
         changed = run_campaign(reseeded, tmp_path / "other", PARAMS_FILE, resume=True, client=client, keep_worst=0)
-    return campaign, out, rows, logged, resumed, reseeded, changed
+        # the same samples with the paper's rule (--set-file config/sets/paper_rule.yaml)
+        paper = run_campaign(campaign, tmp_path / "paper", PARAMS_FILE, client=client, keep_worst=0,
+                             parameter_sets=[PAPER_RULE_SET])
+    return campaign, out, rows, logged, resumed, reseeded, changed, paper
 
 
 def test_a_campaign_runs_every_sample_and_method_on_dask_and_resume_runs_nothing_again(campaign_run):
-    campaign, out, rows, logged, resumed, reseeded, changed = campaign_run
+    campaign, out, rows, logged, resumed, reseeded, changed, _ = campaign_run
     assert [(r["sample"], r["method"]) for r in rows] == [(k, m) for k in range(2) for m in campaign.methods]
     # every mission ran (a collision is a result: sample 0's contact crosses the second leg just after the turn)
     assert all(r["status"] == "ok" and isinstance(r["collision"], bool) for r in rows), rows
@@ -212,6 +250,58 @@ def test_the_table_and_the_report_hold_every_row_rates_comparisons_and_replay_co
     assert "| min_hull_clearance_m | los_smc | mpc_smc |" in report
     assert "`auv-launch --scenario " in report and "--method mpc_smc --set sonar.range_noise=" in report
     assert (tmp_path / "rates.png").stat().st_size > 10_000 and (tmp_path / "distributions.png").exists()
+
+
+def test_a_parameter_set_runs_every_mission_and_the_same_samples_are_compared_pair_by_pair(campaign_run):
+    """--set-file config/sets/paper_rule.yaml: every row ran the paper's rule, says so in its replay command and
+    in its digest; --against compares the two campaigns sample by sample, and refuses one of other samples."""
+    campaign, out, rows, *_, paper = campaign_run
+    assert {r["avoidance_rule"] for r in rows} == {"predictive"} and {r["avoidance_rule"] for r in paper} == {"paper"}
+    assert all(r["launch_sets"].startswith(f"--set-file {PAPER_RULE_SET.resolve()} --set sonar.") for r in paper)
+    assert not {r["digest"] for r in rows} & {r["digest"] for r in paper}
+    theirs = against_rows(campaign, out.parent / "paper")
+    assert [(r["sample"], r["method"], r["digest"]) for r in theirs] == [
+        (r["sample"], r["method"], r["digest"]) for r in paper]
+    report = campaign_markdown(campaign, rows, PARAMS_FILE, against=("the paper's rule", theirs))
+    assert "## Against the paper's rule (the same samples; sign test, two-sided)" in report
+    for m in campaign.methods:
+        here = [r for r in rows if r["method"] == m]
+        there = [r for r in paper if r["method"] == m]
+        hits = sum(r["collision"] for r in here), sum(r["collision"] for r in there)
+        assert f"| {m} | collision | {hits[0]} | {hits[1]} | {len(here)} |" in report
+    with pytest.raises(CampaignError, match="sample-0000.yaml is not this campaign's"):
+        against_rows(campaign, out.parent / "other")
+    with pytest.raises(CampaignError, match="no results.jsonl"):
+        against_rows(campaign, out.parent / "samples-of-none")
+
+
+def result_row(sample: int, method: str = "los_smc", **values) -> dict:
+    return {"sample": sample, "method": method, "status": "ok", "safe_distance_m": 2.0, **values}
+
+
+def test_the_clearance_kept_and_the_infeasible_are_counted_against_the_safe_distance():
+    rows = [result_row(0, min_hull_clearance_m=0.99, completed=True),
+            result_row(1, min_hull_clearance_m=1.0, completed=True),
+            result_row(2, min_hull_clearance_m=2.4, completed=False, infeasible="no track off obstacle 2"),
+            result_row(3, min_hull_clearance_m=-0.1, collision=True), result_row(4, status="failed")]
+    s = method_summary(rows, "los_smc")
+    assert (s["missions"], s["errors"], s["ran"], s["completed"], s["collided"], s["infeasible"]) == (5, 1, 4, 2, 1, 1)
+    assert (s["held"], s["held_of"]) == (2, 4) and s["held_ci"] == wilson_interval(2, 4)
+    assert s["median_ratio"] == pytest.approx((0.495 + 0.5) / 2) and s["least_ratio"] == pytest.approx(-0.05)
+
+
+def test_the_comparison_counts_discordant_pairs_and_costs_only_where_both_completed():
+    here = [result_row(k, completed=True, collision=False, min_hull_clearance_m=2.0, mission_time_s=100.0 + k)
+            for k in range(9)] + [result_row(9, completed=False, collision=True, min_hull_clearance_m=-0.2,
+                                      mission_time_s=10.0)]
+    there = [result_row(k, completed=k % 2 == 0, collision=k % 2 == 1, min_hull_clearance_m=1.0,
+                        mission_time_s=90.0) for k in range(10)]
+    lines = comparison_lines(["los_smc"], here, there, "before")
+    # collisions: here 1 (sample 9), there 5 (1, 3, 5, 7, 9); discordant pairs 1, 3, 5, 7 all "there higher"
+    assert "| los_smc | collision | 1 | 5 | 10 | 0 | 4 | 0.125 |" in lines
+    # the mission time on the samples both completed: 0, 2, 4, 6, 8 (sample 9 left out: a contact here)
+    assert "| los_smc | mission_time_s (median) | 104 | 90 | 5 | 5 | 0 | 0.0625 |" in lines  # 100, 102, ..., 108
+    assert "| los_smc | min_hull_clearance_m (median) | 2 | 1 | 10 | 9 | 1 | 0.0215 |" in lines
 
 
 def test_a_mission_that_raises_or_runs_out_of_time_is_a_failed_row_not_a_failed_campaign(tmp_path):

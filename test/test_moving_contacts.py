@@ -21,7 +21,7 @@ from auv_bringup.report_metrics import metrics, mission_clearances
 from auv_bringup.scenario import parse_scenario
 from auv_common import interface
 from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, fit_circle
-from auv_model.world import ObstacleWorld, Sphere
+from auv_model.world import Box, ObstacleWorld, Sphere
 from auv_sonar.sonar import Sonar, SonarSettings
 
 from conftest import PARAMS_FILE
@@ -189,3 +189,20 @@ def test_with_range_noise_a_still_obstacle_is_rarely_and_briefly_taken_for_a_mov
                 flagged += worst > 0
                 longest = max(longest, worst)
     assert flagged <= 7 and longest <= 3, (flagged, longest)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.02])
+def test_a_box_coming_down_the_leg_is_followed_by_registering_its_faces_and_a_still_one_stays_still(noise):
+    """A box is no circle: its motion comes from registering the faces it shows scan to scan (point to line, against
+    a scan a second older). Coming head-on at 0.3 m/s it is followed within 0.05 m/s; still, it is never taken for
+    moving -- over 6 noise seeds and a dropout rate of 10 %. (Along its one visible face a box's motion is not
+    observed: docs/avoidance.md, the aperture problem.)"""
+    for seed in range(6):
+        for velocity in ((-0.3, 0.0, 0.0), (0.0, 0.0, 0.0)):
+            sonar = Sonar(SonarSettings(range_noise=noise, dropout_probability=0.1 if noise else 0.0, seed=seed))
+            world = ObstacleWorld(boxes=(Box((25.0, -12.0, -5.0), (30.0, -7.0, 5.0), velocity),))
+            avoidance, _ = approach(world, 12.0, sonar=sonar)
+            (track,) = avoidance._tracks
+            assert track.moving == (velocity[0] != 0.0), (seed, velocity, track.velocity)
+            if track.moving:
+                np.testing.assert_allclose(track.velocity, velocity[:2], atol=0.05)

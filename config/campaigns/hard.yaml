@@ -3,7 +3,8 @@
 # four on each leg that has any, anywhere along it from just after its turn, on it or up to 6 m beside it (in the
 # corridor back from the one before): spheres, vertical cylinders and boxes of 1.5-10 m; a quarter of them moving,
 # across the leg or down it head-on drifting across, at 0.1-0.5 m/s; currents of up to 0.5 m/s, surge speeds of
-# 0.6-1.5 m/s, sonar noise of up to 5 cm and dropouts of up to 20 %, the model's ±20 %.
+# 0.6-1.5 m/s (a current at most 0.4 of the sample's speed: one the vehicle stems with authority left to turn), sonar
+# noise of up to 5 cm and dropouts of up to 20 %, the model's ±20 %.
 name: hard
 base: ../scenarios/square20.yaml
 methods: [los_pid, los_smc, mpc_smc]
@@ -19,4 +20,4 @@ draw:
   surge_speed: [0.6, 1.5]
   uncertainty_scale: [0.8, 1.2]
   sonar: {range_noise: [0, 0.05], dropout_probability: [0, 0.2]}
-  current: {speed: [0, 0.5]}
+  current: {speed: [0, 0.5], of_surge: 0.4}

@@ -1,7 +1,8 @@
 """auv-campaign: hundreds of randomized missions per method on Dask, and their statistical report
 (docs/design.md §15).
 
-    auv-campaign CONFIG --out DIR [--scheduler ADDRESS] [--workers N] [--resume] [--keep-bags]
+    auv-campaign CONFIG --out DIR [--params FILE] [--set-file FILE ...] [--against DIR] [--scheduler ADDRESS]
+                 [--workers N] [--resume] [--keep-bags]
 
 Every sample is written to DIR/samples/ as a plain scenario file; each task runs one sample × method in the
 ``direct`` runtime (the graph's ports and messages without DDS, equal to the graph by test_runtimes) on a Dask
@@ -9,6 +10,10 @@ worker and returns one row: the sample's drawn parameters and every scalar metri
 raises or passes its time limit is a failed row (its error kept), not a failed campaign. Rows go to
 DIR/results.jsonl as they come (so --resume skips what is done), then to DIR/results.csv, the table, and
 DIR/campaign.md with its figures (auv_bringup.campaign_report).
+
+``--set-file FILE`` runs every mission with a named parameter set as auv-launch does (config/sets/paper_rule.yaml:
+the paper's avoidance); ``--against DIR`` compares, sample by sample, with another campaign of the same file run
+into DIR (the same samples under another rule or tuning: the sign test of every outcome and cost).
 
 Exit codes: 0 done (failed samples are results, and counted in the report), 2 a bad campaign file or flag,
 1 the cluster could not be reached or started.
@@ -36,13 +41,15 @@ KEPT_WORST = 3   # bags kept per method: the samples of least hull clearance (an
 
 
 def run_task(sample: Sample, path: str, method: str, params: str, time_limit: float,
-             bag_dir: str | None, vehicle: str | None = None) -> dict[str, Any]:
+             bag_dir: str | None, vehicle: str | None = None, parameter_sets: Sequence[str] = ()) -> dict[str, Any]:
     """One sample × method in the direct runtime: the row of the table. Never raises: an error is the row's.
-    Every path is absolute (a cluster's worker runs wherever it was started)."""
+    Every path is absolute (a cluster's worker runs wherever it was started). ``parameter_sets``: the --set-file
+    files of every mission, applied before the sample's own overrides."""
     import traceback
 
     row: dict[str, Any] = {"sample": sample.index, "method": method, "scenario_file": path,
-                           "launch_sets": " ".join(sample.set_arguments()), **sample.drawn}
+                           "launch_sets": " ".join([*set_file_arguments(parameter_sets), *sample.set_arguments()]),
+                           **sample.drawn}
     started = time.monotonic()
     try:
         from auv_common.ament import ensure_own_prefix
@@ -53,7 +60,8 @@ def run_task(sample: Sample, path: str, method: str, params: str, time_limit: fl
 
         bag = Path(bag_dir) / f"{sample.name}-{method}.mcap" if bag_dir else None
         lines: list[str] = []  # the nodes' log lines: counted in the row, not printed by every worker
-        result = run_direct(sample.parsed(), method, Path(params), list(sample.overrides), bag=bag,
+        overrides = [*set_overrides(parameter_sets), *sample.overrides]
+        result = run_direct(sample.parsed(), method, Path(params), overrides, bag=bag,
                             wall_limit=time_limit, vehicle=Path(vehicle) if vehicle else None, log=lines.append)
         row["node_warnings"] = sum(" warn" in line or " error" in line for line in lines)
         data = result.mission_data(f"{sample.name}-{method}")
@@ -70,6 +78,18 @@ def run_task(sample: Sample, path: str, method: str, params: str, time_limit: fl
     return row
 
 
+def set_overrides(parameter_sets: Sequence[str | Path]) -> list[tuple[str, str, Any]]:
+    """The (node, parameter, value) entries of the --set-file files, in order (a LaunchError for a bad file)."""
+    from auv_bringup.launch_config import load_parameter_set
+
+    return [(node, name, value) for path in parameter_sets for node, name, value, _ in load_parameter_set(Path(path))]
+
+
+def set_file_arguments(parameter_sets: Sequence[str | Path]) -> list[str]:
+    """The ``--set-file`` arguments of auv-launch for the parameter sets."""
+    return [argument for path in parameter_sets for argument in ("--set-file", str(path))]
+
+
 def traceback_tail(text: str, limit: int = 1000) -> str:
     """The last whole lines of a traceback that fit in ``limit`` characters, marked when cut: the innermost
     frames and the error, never a line cut in two (a long install path once cut 'Traceback' to 'aceback')."""
@@ -83,16 +103,48 @@ def traceback_tail(text: str, limit: int = 1000) -> str:
     return "…\n" + "".join(reversed(kept)) if kept else text[-limit:]
 
 
-def mission_digest(sample: Sample, method: str, params: Path, vehicle: Path) -> str:
+def mission_digest(sample: Sample, method: str, params: Path, vehicle: Path, parameter_sets: Sequence[Path] = ()
+                   ) -> str:
     """What a row ran, in 16 hex digits: the sample's scenario and overrides, the method, the params and vehicle
-    files' contents. ``--resume`` reuses a row only when it is the same (a changed seed, draw or tuning reruns)."""
+    files' and the parameter sets' contents. ``--resume`` reuses a row only when it is the same (a changed seed,
+    draw, tuning or set reruns)."""
     import hashlib
 
     text = json.dumps([sample.scenario, [list(o) for o in sample.overrides], method], sort_keys=True)
     digest = hashlib.sha256(text.encode())
-    for path in (params, vehicle):
+    for path in (params, vehicle, *parameter_sets):
         digest.update(Path(path).read_bytes())
     return digest.hexdigest()[:16]
+
+
+def load_rows(log: Path) -> list[dict]:
+    """The rows of a campaign's results log, the last of each (sample, method), in that order."""
+    return [row for _, row in sorted(_done(log).items())]
+
+
+def against_rows(campaign: Campaign, directory: Path) -> list[dict]:
+    """``--against DIR``: the rows of the campaign run into ``directory``, which must have drawn the very samples
+    of ``campaign`` (its samples/ files hold the same scenarios); CampaignError otherwise."""
+    log = directory / RESULTS_LOG
+    if not log.is_file():
+        raise CampaignError(f"--against {directory}: no {RESULTS_LOG} (not a campaign's directory)")
+    rows = load_rows(log)
+    if not rows:
+        raise CampaignError(f"--against {directory}: {RESULTS_LOG} holds no row")
+    import yaml
+
+    for index in sorted({r["sample"] for r in rows}):
+        if index >= campaign.samples:
+            raise CampaignError(f"--against {directory}: it has sample {index}, this campaign {campaign.samples}")
+        path = directory / "samples" / f"sample-{index:04d}.yaml"
+        try:
+            theirs = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (OSError, yaml.YAMLError):
+            raise CampaignError(f"--against {directory}: cannot read {path.name}") from None
+        if theirs != draw_sample(campaign, index).scenario:
+            raise CampaignError(f"--against {directory}: its {path.name} is not this campaign's (another campaign "
+                                "file, seed or draw)")
+    return rows
 
 
 def _done(log: Path) -> dict[tuple[int, str], dict]:
@@ -150,11 +202,12 @@ def _client(scheduler: str | None, workers: int):
 
 
 def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | None = None, workers: int = 2,
-                 resume: bool = False, keep_bags: bool = False, client=None, keep_worst: int = KEPT_WORST
-                 ) -> list[dict]:
+                 resume: bool = False, keep_bags: bool = False, client=None, keep_worst: int = KEPT_WORST,
+                 parameter_sets: Sequence[Path] = ()) -> list[dict]:
     """Draw, run and collect every sample × method; the rows, in (sample, method) order. ``client``: a Dask
     client to use as it is (a test's in-process cluster); otherwise one is made from ``scheduler``/``workers``.
-    ``keep_worst``: the bags kept per method, of the samples of least hull clearance, with every failure's (0: none)."""
+    ``keep_worst``: the bags kept per method, of the samples of least hull clearance, with every failure's (0: none).
+    ``parameter_sets``: --set-file files (absolute paths) every mission runs with."""
     from distributed import as_completed
 
     out.mkdir(parents=True, exist_ok=True)
@@ -167,7 +220,9 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
     vehicle = str(Path(DEFAULT_VEHICLE).resolve())  # auv-launch's default, found here, not in a worker's directory
     samples = [draw_sample(campaign, index) for index in range(campaign.samples)]
     paths = {s.index: write_sample(s, sample_dir, params) for s in samples}
-    digests = {(s.index, m): mission_digest(s, m, params, Path(vehicle)) for s in samples for m in campaign.methods}
+    sets = [str(Path(p).resolve()) for p in parameter_sets]
+    digests = {(s.index, m): mission_digest(s, m, params, Path(vehicle), parameter_sets)
+               for s in samples for m in campaign.methods}
     # a row is reused only for the very mission it ran: the same scenario, overrides, method, params and vehicle
     done = {key: row for key, row in (_done(log) if resume else {}).items() if row.get("digest") == digests.get(key)}
     todo = [(s, m) for s in samples for m in campaign.methods if (s.index, m) not in done]
@@ -179,7 +234,7 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
     try:
         progress = Progress(len(todo))
         futures = [client.submit(run_task, s, str(paths[s.index]), m, str(params), campaign.time_limit,
-                                 str(bag_dir) if keep_bags else None, vehicle, key=f"{s.name}-{m}", pure=False)
+                                 str(bag_dir) if keep_bags else None, vehicle, sets, key=f"{s.name}-{m}", pure=False)
                    for s, m in todo]
         with log.open("a", encoding="utf-8") as stream:
             for future in as_completed(futures):
@@ -192,7 +247,7 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
         progress.close()
         rows = [done[(s.index, m)] for s in samples for m in campaign.methods]
         if not keep_bags:  # (a resumed campaign too: a bag missing or unfinished is made again)
-            _keep_worst_bags(client, rows, samples, paths, params, campaign, bag_dir, keep_worst, vehicle)
+            _keep_worst_bags(client, rows, samples, paths, params, campaign, bag_dir, keep_worst, vehicle, sets)
     finally:
         if own:
             client.close()
@@ -220,7 +275,8 @@ def bag_problem(path: Path) -> str | None:
 
 
 def _keep_worst_bags(client, rows: list[dict], samples: Sequence[Sample], paths: dict, params: Path,
-                     campaign: Campaign, bag_dir: Path, keep: int, vehicle: str) -> None:
+                     campaign: Campaign, bag_dir: Path, keep: int, vehicle: str, parameter_sets: Sequence[str] = ()
+                     ) -> None:
     """Rerun, with a bag, the worst samples of each method (least hull clearance) and every failure that was
     not a timeout: the bags a reader opens first. A bag already there and whole (a resumed campaign) is kept.
     Each chosen row gets ``bag`` (its path in the campaign's directory) or ``bag_error`` (why there is none: a
@@ -240,8 +296,8 @@ def _keep_worst_bags(client, rows: list[dict], samples: Sequence[Sample], paths:
     if rerun:
         bag_dir.mkdir(parents=True, exist_ok=True)
     futures = {key: client.submit(run_task, by_index[key[0]], str(paths[key[0]]), key[1], str(params),
-                                  campaign.time_limit, str(bag_dir), vehicle, key=f"bag-{key[0]}-{key[1]}",
-                                  pure=False) for key in rerun}
+                                  campaign.time_limit, str(bag_dir), vehicle, parameter_sets,
+                                  key=f"bag-{key[0]}-{key[1]}", pure=False) for key in rerun}
     for key in sorted(chosen):
         row, problem = by_key[key], None
         if key in futures:
@@ -276,6 +332,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("config", type=Path, help="the campaign file (YAML)")
     parser.add_argument("--out", type=Path, required=True, help="directory for the samples, results and report")
     parser.add_argument("--params", type=Path, default=None, help="node parameters (default: config/params.yaml)")
+    parser.add_argument("--set-file", action="append", default=[], type=Path, metavar="FILE",
+                        help="a named parameter set for every mission, as auv-launch's (repeatable)")
+    parser.add_argument("--against", type=Path, default=None, metavar="DIR",
+                        help="compare sample by sample with the campaign of the same file run into DIR")
     parser.add_argument("--scheduler", default=None, help="a running Dask scheduler, tcp://host:8786 (default: a "
                                                           "LocalCluster on this machine)")
     parser.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
@@ -301,6 +361,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = (args.params or DEFAULT_PARAMS).resolve()
         if not params.is_file():
             raise CampaignError(f"--params {params}: no such file")
+        from auv_bringup.launch_errors import LaunchError
+
+        try:
+            set_overrides(args.set_file)
+        except LaunchError as exc:
+            raise CampaignError(str(exc)) from None
+        against = (args.against, against_rows(campaign, args.against)) if args.against else None
         try:
             draw_sample(campaign, 0)  # a draw the scenario rules refuse fails before any mission
         except ScenarioError as exc:
@@ -309,14 +376,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"auv-campaign: {exc}", file=sys.stderr)
         return EXIT_USAGE
     try:
-        rows = run_campaign(campaign, args.out, params, args.scheduler, args.workers, args.resume, args.keep_bags)
+        rows = run_campaign(campaign, args.out, params, args.scheduler, args.workers, args.resume, args.keep_bags,
+                            parameter_sets=args.set_file)
     except OSError as exc:
         print(f"auv-campaign: the Dask cluster could not be reached or started: {exc}", file=sys.stderr)
         return EXIT_FAILURE
     from auv_bringup.campaign_report import write_campaign_report
 
     write_table(rows, args.out / RESULTS_TABLE)
-    write_campaign_report(campaign, rows, args.out, params)
+    write_campaign_report(campaign, rows, args.out, params, parameter_sets=args.set_file,
+                          against=(f"`{against[0]}`", against[1]) if against else None)
     failed = sum(r["status"] != "ok" for r in rows)
     unwritten = [r for r in rows if r.get("bag_error")]
     print(f"auv-campaign: {campaign.name}: {len(rows)} missions ({campaign.samples} samples × "

@@ -18,7 +18,7 @@ seed. Every problem is one line naming the file and the key (CampaignError, exit
       surge_speed: [0.8, 1.2]
       uncertainty_scale: [0.8, 1.2]
       sonar: {range_noise: [0, 0.05], dropout_probability: [0, 0.2]}
-      current: {speed: [0, 0.3]}
+      current: {speed: [0, 0.3], of_surge: 0.4}   # of_surge optional: at most this share of the sample's u_d
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ MOVING_OPTIONAL = ("head_on",)
 START_KEYS = ("offset", "heading")
 SONAR_KEYS = ("range_noise", "dropout_probability")
 CURRENT_KEYS = ("speed",)
+CURRENT_OPTIONAL = ("of_surge",)
 MAX_SAMPLES = 100_000
 
 
@@ -104,6 +105,7 @@ class Draws:
     range_noise: Range | None = None       # m, σ of the sonar's range noise
     dropout_probability: Range | None = None
     current_speed: Range | None = None     # m/s, horizontal, in a uniformly drawn direction
+    current_of_surge: float | None = None  # the current's speed at most this share of the sample's u_d
 
 
 @dataclass(frozen=True)
@@ -227,8 +229,14 @@ def _draws(c: _CampaignChecker, raw: Any) -> Draws:
             draws["dropout_probability"] = c.range("draw.sonar.dropout_probability", s["dropout_probability"],
                                                    0.0, 1.0)
     if "current" in d:
-        s = c.mapping("draw.current", d["current"], CURRENT_KEYS)
+        s = c.mapping("draw.current", d["current"], CURRENT_KEYS, CURRENT_OPTIONAL)
         draws["current_speed"] = c.range("draw.current.speed", s["speed"], 0.0, 5.0)
+        if "of_surge" in s:
+            share = c.number("draw.current.of_surge", s["of_surge"], minimum=0.0)
+            if share > 1.0:
+                raise c.fail("draw.current.of_surge", f"must be at most 1 (a current the vehicle can stem), "
+                                                      f"got {share:g}")
+            draws["current_of_surge"] = share
     return Draws(**draws)
 
 

@@ -16,13 +16,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from auv_bringup.campaign_config import Campaign
+from auv_bringup.campaign_config import Campaign, Range
 from auv_bringup.scenario import Scenario, obstacle_document, parse_scenario
 
 PLACEMENT_TRIES = 200     # draws of one obstacle's place before the sample gets one obstacle fewer
 CLEAR_OF_WAYPOINTS = 3.0  # m: an obstacle's surface at least this far from every waypoint (it must stay reachable)
 CLEAR_OF_START = 10.0     # m: and from the start position
 ARRIVAL_MARGIN = 5.0      # s: the vehicle's time to a point, estimated as path length / u_d plus this (the start-up)
+ARRIVAL_WINDOW = 20.0     # s: a moving obstacle keeps off a waypoint this long either side of the vehicle's arrival
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,10 @@ def draw_sample(campaign: Campaign, index: int) -> Sample:
         doc["uncertainty"] = windows
         drawn["uncertainty_scales"] = " ".join(f"{s:g}" for s in scales)
     if d.current_speed is not None:
-        speed, direction = d.current_speed.draw(rng), float(rng.uniform(0.0, 2.0 * math.pi))
+        speeds = d.current_speed
+        if d.current_of_surge is not None:  # a current the vehicle stems with a margin: at most that share of u_d
+            speeds = Range(speeds.low, max(speeds.low, min(speeds.high, d.current_of_surge * doc["surge_speed"])))
+        speed, direction = speeds.draw(rng), float(rng.uniform(0.0, 2.0 * math.pi))
         doc["current"] = {"velocity": [round(speed * math.cos(direction), 4), round(speed * math.sin(direction), 4),
                                        0.0]}
         drawn["current_speed_mps"], drawn["current_towards_deg"] = round(speed, 4), round(math.degrees(direction), 1)
@@ -268,6 +272,14 @@ def _clustered_obstacles(campaign: Campaign, doc: dict, rng, drawn: dict) -> lis
                         continue
                     _move(obstacle, moved - centre[:2])
                     obstacle["velocity"] = [round(float(velocity[0]), 4), round(float(velocity[1]), 4), 0.0]
+                # a moving one is not on a waypoint while the vehicle is there (it must be reachable)
+                if "velocity" in obstacle and _on_a_waypoint(obstacle, waypoints, reach + safe + CLEAR_OF_WAYPOINTS,
+                                                             before, lengths, doc["surge_speed"]):
+                    continue
+                # obstacles do not pass through each other: the gap holds over the whole mission, not at the placing
+                if any(_closest_approach(obstacle, p, doc["max_time"]) <= reach + _bounding_radius(p) + 2 * safe + 2.0
+                       for p in placed):
+                    continue
                 placed.append(obstacle)
                 kinds[shape] = kinds.get(shape, 0) + 1
                 break
@@ -276,6 +288,31 @@ def _clustered_obstacles(campaign: Campaign, doc: dict, rng, drawn: dict) -> lis
     drawn["obstacle_shapes"] = " ".join(f"{kind}:{n}" for kind, n in sorted(kinds.items()))
     drawn["min_obstacle_radius_m"] = min((_bounding_radius(p) for p in placed), default=None)
     return placed
+
+
+def _on_a_waypoint(obstacle: dict, waypoints: np.ndarray, clear: float, before: np.ndarray, lengths: np.ndarray,
+                   surge_speed: float) -> bool:
+    """Whether a moving obstacle's centre comes within ``clear`` (m) of a waypoint while the vehicle is near it: from
+    ARRIVAL_WINDOW s before its estimated arrival there (path length / u_d + ARRIVAL_MARGIN) to as long after."""
+    centre = np.array(_centre(obstacle)[:2], dtype=float)
+    velocity = np.array(obstacle["velocity"][:2], dtype=float)
+    arrivals = np.concatenate((before, [before[-1] + lengths[-1]])) / surge_speed + ARRIVAL_MARGIN
+    for waypoint, arrival in zip(waypoints[:, :2], arrivals, strict=True):
+        for t in np.linspace(max(0.0, arrival - ARRIVAL_WINDOW), arrival + ARRIVAL_WINDOW, 9):
+            if np.linalg.norm(centre + velocity * t - waypoint) <= clear:
+                return True
+    return False
+
+
+def _closest_approach(first: dict, second: dict, horizon: float) -> float:
+    """The least horizontal distance between two drawn obstacles' centres over [0, ``horizon``] s, each moving on
+    at its velocity (or still)."""
+    offset = np.array(_centre(first)[:2], dtype=float) - np.array(_centre(second)[:2], dtype=float)
+    closing = np.array(first.get("velocity", [0.0, 0.0])[:2], dtype=float) - np.array(
+        second.get("velocity", [0.0, 0.0])[:2], dtype=float)
+    speed = float(closing @ closing)
+    at = 0.0 if speed == 0.0 else float(np.clip(-(offset @ closing) / speed, 0.0, horizon))
+    return float(np.linalg.norm(offset + closing * at))
 
 
 def _obstacle_of(shape: str, centre: np.ndarray, size: float, rng) -> dict:

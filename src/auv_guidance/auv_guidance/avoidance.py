@@ -35,7 +35,10 @@ and it is judged where it will be while the
 vehicle, at u_d along the leg, is abreast of it -- its points shifted across the leg by the contact's
 crossing velocity over the times from reaching its near side to leaving its far side (``passing_margin``
 beyond), at most ``motion_horizon`` ahead. Still obstacles, fitted at a speed below ``moving_speed`` or within
-3 standard errors of the fit (MOTION_SIGNIFICANCE), are judged exactly as before.
+3 standard errors of the fit (MOTION_SIGNIFICANCE), are judged exactly as before. An obstacle whose hits fit no
+circle (a box) gets its velocity from the scans themselves: each scan's hits registered on the faces that a scan
+a second earlier drew (point to line), the shifts of the motion window averaged; a moving one is remembered as
+the hits of its last ``motion_window`` seconds, each carried on at the velocity from when it was seen.
 
 The sonar is a horizontal fan, so the vertical penalty z_ed is always 0; it is kept so that the
 interfaces carry both penalties, as the paper's error model (ȳ_e, z̄_e) does.
@@ -72,6 +75,22 @@ FIT_RADIUS = 50.0
 MOTION_SIGHTINGS = 4       # sightings before a velocity is fitted, spanning at least half the motion window
 MOTION_SIGNIFICANCE = 3.0  # a fitted speed is a motion only if it is this many standard errors of the fit
 RADIUS_AGREEMENT = 0.1     # a sighting's fitted radius within this fraction of the recent ones' median
+# a sighting's centre within SIGHTING_GATE + SIGHTING_SPEED × Δt of where the last one and the fitted velocity put
+# it (m, m/s): a small arc's fit at the fan's edge can jump metres in a scan, which would pass for a fast contact
+SIGHTING_GATE = 0.3
+SIGHTING_SPEED = 2.0
+# An obstacle that fits no circle (a box) is followed by registering each scan's hits on the faces an earlier scan
+# of it drew (point to line: the hits are lines on its faces whatever part of them the beams strike): its shift
+# over REGISTRATION_LAG or more (s), from at least REGISTRATION_POINTS hits that fall on the earlier scan's
+# faces (segments between its adjacent hits no longer than REGISTRATION_SEGMENT, m), gives a velocity sample;
+# the scans of the last REGISTRATION_MEMORY s are kept for it. A face seen alone gives its normal component only
+# (the damping keeps the other at 0).
+REGISTRATION_LAG = 1.0
+REGISTRATION_MEMORY = 2.0
+REGISTRATION_POINTS = 4
+REGISTRATION_SEGMENT = 4.0
+REGISTRATION_DAMPING = 0.01
+FACE_ANGLE = math.radians(10.0)  # adjacent segments of a scan in line within this are one face
 SWEEP_SAMPLES = 9          # times at which a moving contact's crossing is sampled while the vehicle is abreast
 CIRCLE_POINTS = 36         # points on the fitted circle that stand for a moving contact
 MIN_CLOSING_SPEED = 0.05   # m/s: a contact that the vehicle closes on more slowly is judged where it is now
@@ -200,26 +219,32 @@ def fit_circle(points: np.ndarray) -> tuple[float, float, float] | None:
 
 
 class _Track:
-    """One remembered obstacle: its hit points in world_ned, one per MEMORY_CELL cell, and each point's
-    resolution margin (ρ·Δψ_b/2 at the range it was seen from, or 0); and the sightings of its centre that give
-    its velocity. A moving one keeps only its latest fitted circle (as seen at ``seen_at``), carried on at
-    ``velocity``."""
+    """One remembered obstacle: its hit points in world_ned, one per MEMORY_CELL cell, each point's resolution
+    margin (ρ·Δψ_b/2 at the range it was seen from, or 0) and when it was seen; and what gives its velocity: the
+    sightings of its centre (a circle's), or the shifts of its scans registered on each other (any other shape).
+    A moving circle keeps only its latest fitted circle (as seen at ``seen_at``), any other moving shape the hits
+    of its last motion window, each carried on at ``velocity`` from when it was seen."""
 
     def __init__(self, number: int) -> None:
         self.number = number
-        self._cells: dict[tuple[int, int], tuple[float, float, float]] = {}
+        self._cells: dict[tuple[int, int], tuple[float, float, float, float]] = {}
         self.points = np.zeros((0, 2))
         self.margins = np.zeros(0)
+        self.times = np.zeros(0)                                  # s, when each point was seen
         self.sightings: list[tuple[float, float, float, float]] = []  # (t, ξ_c, η_c, r)
+        self.shifts: list[tuple[float, float, float]] = []       # (t, ξ̇, η̇): registered velocity samples
+        self._scans: list[tuple[float, np.ndarray]] = []          # (t, hits in beam order) for the registration
         self.circle: tuple[float, float, float, float] | None = None  # (t, ξ_c, η_c, r), the latest fitted
         self.velocity = np.zeros(2)                               # (ξ̇, η̇) m/s, fitted
         self.moving = False
         self.seen_at = 0.0                                        # s, when ``points`` stood there (moving only)
         self.first_range = math.inf                               # m, its range when first seen
 
-    def add(self, points: np.ndarray, margins: np.ndarray) -> None:
+    def add(self, points: np.ndarray, margins: np.ndarray, time: float | None = None) -> None:
+        seen = 0.0 if time is None else time
         for (north, east), margin in zip(points, margins, strict=True):
-            self._cells[(math.floor(north / MEMORY_CELL), math.floor(east / MEMORY_CELL))] = (north, east, margin)
+            self._cells[(math.floor(north / MEMORY_CELL), math.floor(east / MEMORY_CELL))] = (north, east, margin,
+                                                                                             seen)
         self._refresh()
 
     def observe(self, time: float, points: np.ndarray, margins: np.ndarray, settings: AvoidanceSettings) -> None:
@@ -228,11 +253,15 @@ class _Track:
         its latest fitted circle (a scan sees only the near side of it)."""
         circle = fit_circle(points)
         self.sightings = [s for s in self.sightings if s[0] >= time - settings.motion_window]
+        self.shifts = [s for s in self.shifts if s[0] >= time - settings.motion_window]
+        shift = self._register(time, points)
+        if shift is not None:
+            self.shifts.append((time, *shift))
         if circle is not None:
             median = float(np.median([s[3] for s in self.sightings])) if self.sightings else circle[2]
             # a sighting whose radius disagrees with the recent ones is a poor fit (range noise on a small arc
             # moves its centre by decimetres): it would pass for motion
-            if abs(circle[2] - median) <= RADIUS_AGREEMENT * median:
+            if abs(circle[2] - median) <= RADIUS_AGREEMENT * median and self._in_gate(time, circle):
                 self.sightings.append((time, circle[0], circle[1], circle[2]))
                 self.circle = (time, *circle)
         span = self.sightings[-1][0] - self.sightings[0][0] if self.sightings else 0.0
@@ -249,6 +278,15 @@ class _Track:
             error = math.sqrt(float(residuals @ residuals) / (2 * (len(t) - 2)) / spread)
             speed = float(np.hypot(*self.velocity))
             self.moving = bool(speed >= settings.moving_speed and speed >= MOTION_SIGNIFICANCE * error)
+        elif len(self.sightings) < MOTION_SIGHTINGS:
+            self._registered_motion(settings)
+            if self.moving:
+                # remembered as its recent faces, each hit carried on from when it was seen (not its trail)
+                recent = self.times >= time - settings.motion_window
+                self._cells = {key: value for key, value, keep in zip(self._cells, self._cells.values(), recent,
+                                                                      strict=True) if keep}
+                self._refresh()
+                return
         if self.moving and self.circle is not None:
             seen_at, north, east, radius = self.circle
             # the largest of the window's fits: never a smaller obstacle than it has been seen to be
@@ -256,22 +294,94 @@ class _Track:
             around = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)
             self._cells = {}
             self.add(np.column_stack((north + radius * np.cos(around), east + radius * np.sin(around))),
-                     np.full(CIRCLE_POINTS, float(margins.max()) if margins.size else 0.0))
+                     np.full(CIRCLE_POINTS, float(margins.max()) if margins.size else 0.0), seen_at)
             self.seen_at = seen_at
 
+    def _register(self, time: float, points: np.ndarray) -> tuple[float, float] | None:
+        """The velocity (ξ̇, η̇) that registers this scan's hits on the faces of the latest scan at least
+        REGISTRATION_LAG older (two Gauss-Newton steps of point-to-line ICP), or None: no such scan, too few hits on
+        its faces, a shift beyond SIGHTING_SPEED. The scan is kept for the next ones."""
+        points = points[np.all(np.isfinite(points), axis=1)]
+        earlier = [scan for scan in self._scans if time - scan[0] >= REGISTRATION_LAG]
+        self._scans = [scan for scan in self._scans if time - scan[0] <= REGISTRATION_MEMORY] + [(time, points)]
+        if not earlier or len(points) < REGISTRATION_POINTS:
+            return None
+        seen, reference = earlier[-1]
+        elapsed = time - seen
+        start, step = reference[:-1], np.diff(reference, axis=0)
+        length = np.hypot(step[:, 0], step[:, 1])
+        face = (length > 1e-6) & (length <= REGISTRATION_SEGMENT)
+        # a face is three hits in a line or more: a segment in line with a neighbour (a chord across a corner is
+        # in line with neither, and would bias the shift)
+        heading = np.arctan2(step[:, 1], step[:, 0])
+        turn = np.abs((np.diff(heading) + math.pi) % (2.0 * math.pi) - math.pi) <= FACE_ANGLE
+        in_line = np.zeros(len(step), dtype=bool)
+        in_line[:-1] |= turn & face[1:]
+        in_line[1:] |= turn & face[:-1]
+        face &= in_line
+        if not np.any(face):
+            return None
+        start, step, length = start[face], step[face], length[face]
+        tangent = step / length[:, None]
+        normal = np.column_stack((-tangent[:, 1], tangent[:, 0]))
+        reach = SIGHTING_GATE + SIGHTING_SPEED * elapsed
+        shift = np.zeros(2)
+        for _ in range(2):
+            moved = points - shift
+            relative = moved[:, None, :] - start[None, :, :]
+            along = np.einsum("ijk,jk->ij", relative, tangent) / length[None, :]
+            foot = np.clip(along, 0.0, 1.0)
+            gap = relative - foot[:, :, None] * step[None, :, :]
+            nearest = np.argmin(np.einsum("ijk,ijk->ij", gap, gap), axis=1)
+            rows = np.arange(len(points))
+            residual = np.einsum("ij,ij->i", relative[rows, nearest], normal[nearest])
+            on_face = (along[rows, nearest] > 0.0) & (along[rows, nearest] < 1.0) & (np.abs(residual) <= reach)
+            if np.count_nonzero(on_face) < REGISTRATION_POINTS:
+                return None
+            normals, residuals = normal[nearest[on_face]], residual[on_face]
+            hessian = normals.T @ normals + REGISTRATION_DAMPING * len(residuals) * np.eye(2)
+            shift = shift + np.linalg.solve(hessian, normals.T @ residuals)
+        velocity = shift / elapsed
+        if float(np.hypot(*velocity)) > SIGHTING_SPEED:
+            return None
+        return float(velocity[0]), float(velocity[1])
+
+    def _registered_motion(self, settings: AvoidanceSettings) -> None:
+        """The velocity of an obstacle that fits no circle: the mean of the window's registered samples, a motion
+        when at least ``moving_speed`` and MOTION_SIGNIFICANCE standard errors of the mean."""
+        if len(self.shifts) < MOTION_SIGHTINGS or self.shifts[-1][0] - self.shifts[0][0] < settings.motion_window / 2:
+            return
+        samples = np.array([shift[1:] for shift in self.shifts])
+        self.velocity = samples.mean(axis=0)
+        scatter = samples - self.velocity
+        error = math.sqrt(float(np.sum(scatter * scatter)) / (2 * (len(samples) - 1)) / len(samples))
+        speed = float(np.hypot(*self.velocity))
+        self.moving = bool(speed >= settings.moving_speed and speed >= MOTION_SIGNIFICANCE * error)
+
+    def _in_gate(self, time: float, circle: tuple[float, float, float]) -> bool:
+        """Whether a fitted centre lies where the window's last sighting and the fitted velocity put it (SIGHTING_GATE
+        + SIGHTING_SPEED × Δt); any centre does when the window holds no sighting."""
+        if not self.sightings:
+            return True
+        seen, north, east, _ = self.sightings[-1]
+        elapsed = time - seen
+        expected = np.array([north, east]) + self.velocity * elapsed
+        return math.hypot(circle[0] - expected[0], circle[1] - expected[1]) <= SIGHTING_GATE + SIGHTING_SPEED * elapsed
+
     def now(self, time: float | None) -> np.ndarray:
-        """The remembered points where they are at ``time`` (s): moved on by the velocity if the obstacle moves."""
+        """The remembered points where they are at ``time`` (s): moved on by the velocity, from when each was seen,
+        if the obstacle moves."""
         if not self.moving or time is None:
             return self.points
-        return self.points + self.velocity * (time - self.seen_at)
+        return self.points + self.velocity * (time - self.times)[:, None]
 
     def absorb(self, other: _Track) -> None:
         self._cells.update(other._cells)
         self._refresh()
 
     def _refresh(self) -> None:
-        values = np.array(list(self._cells.values()), dtype=float).reshape(-1, 3)
-        self.points, self.margins = values[:, :2], values[:, 2]
+        values = np.array(list(self._cells.values()), dtype=float).reshape(-1, 4)
+        self.points, self.margins, self.times = values[:, :2], values[:, 2], values[:, 3]
 
     def distance_to(self, points: np.ndarray, time: float | None = None) -> float:
         """Smallest distance between ``points`` (n × 2) and the remembered ones where they are at ``time`` (m)."""
@@ -431,6 +541,9 @@ class ObstacleAvoidance:
         seen: dict[_Track, list[np.ndarray]] = {}    # this scan's beams of each obstacle
         for run in split_runs(rho, points, spacing, self.settings.run_split_distance):
             touched = [t for t in self._tracks if t.distance_to(points[run], time) <= gate]
+            if len(touched) > 1 and any(t.moving for t in touched):
+                # two contacts passing near each other are not one: the run is the nearer's, and neither is merged
+                touched = [min(touched, key=lambda t: t.distance_to(points[run], time))]
             if not touched:
                 self._numbers += 1
                 touched = [_Track(self._numbers)]
@@ -443,7 +556,7 @@ class ObstacleAvoidance:
                 seen.setdefault(keep, []).extend(seen.pop(other, []))
                 if self._latched is other:
                     self._latched = keep
-            keep.add(points[run], margins[run])
+            keep.add(points[run], margins[run], time)
             seen.setdefault(keep, []).append(run)
         if time is not None:
             for track, runs in seen.items():

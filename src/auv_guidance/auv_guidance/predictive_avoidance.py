@@ -33,8 +33,15 @@ CANDIDATE_OFFSETS = np.array([0.0] + [sign * value for value in (1.0, 2.0, 3.0, 
                                       for sign in (1.0, -1.0)])
 PLANNING_CELL = 0.4  # m: the remembered points are thinned to one per cell of this size for the prediction
 NOW_TOLERANCE = 0.05  # m: a candidate passing closer than the vehicle is now by less than this keeps what it has
+CROSSING_SPEED = 0.05  # m/s: a moving contact crosses the leg at this speed across it or more
+AHEAD_PENALTY = 10.0   # m: a pass ahead of a crossing contact is taken only if it needs this much less penalty
+SLOW_OVER_DRIFT = 2.0  # the lower speed is at least this many times the water's speed over ground
 HYSTERESIS = 0.3      # m: a smaller penalty than the one held is taken when it keeps this much more than asked
 AROUND = np.linspace(0.0, 2.0 * math.pi, 36, endpoint=False)  # the points on a fitted circle
+# a still track stands for its whole fitted circle only when its remembered points lie on it: this share of them
+# within CIRCLE_AGREEMENT (m) of the circle (a box's corner can fit a small circle for a scan; its faces do not)
+CIRCLE_SHARE = 0.9
+CIRCLE_AGREEMENT = 0.25
 
 
 @dataclass(frozen=True)
@@ -85,7 +92,24 @@ class Plan:
     nearest: tuple[float, float] = (math.inf, math.inf)  # m: the nearest obstacle's range now, and when first seen
 
 
+def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
+    """(ξ_c, η_c, r) of the circle a still track stands for, of the largest radius fitted, or None: when it has
+    none, when its remembered points do not lie on it (CIRCLE_SHARE within CIRCLE_AGREEMENT: not a sphere's or a
+    cylinder's slice), or when the vehicle is inside it (nothing it could be)."""
+    if track.circle is None or not len(track.points):
+        return None
+    _, north, east, radius = track.circle
+    radius = max((sighting[3] for sighting in track.sightings), default=radius)
+    off = np.abs(np.hypot(track.points[:, 0] - north, track.points[:, 1] - east) - radius)
+    if np.mean(off <= CIRCLE_AGREEMENT) < CIRCLE_SHARE or math.hypot(frame.north - north, frame.east - east) <= radius:
+        return None
+    return north, east, radius
+
+
 INFEASIBLE_SCANS = 3  # consecutive infeasible plans (1.5 s of scans) before the avoidance is declared infeasible
+# the measured backstop: a remembered return closer to the vehicle's centre than this plus infeasible_clearance, and
+# closer than at the scan before, is a contact to come whatever the prediction said (a REMUS 100's half-length)
+HULL_REACH = 0.8
 
 
 class PredictiveAvoidance(ObstacleAvoidance):
@@ -99,6 +123,7 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.slowed_scans = 0
         self._infeasible_run = 0      # of them, in a row
         self.infeasible: str | None = None  # why the avoidance cannot keep the vehicle off an obstacle, once it cannot
+        self._closest = math.inf      # m: the nearest remembered return from the vehicle's centre, at the last scan
 
     def update(self, ranges, beam_angles, north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float, time: float | None = None,
@@ -125,12 +150,21 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.infeasible_scans += self.plan.infeasible
         self.slowed_scans += self.plan.speed_factor < 1.0
         self._infeasible_run = self._infeasible_run + 1 if self.plan.infeasible else 0
+        at = f" at t = {time:.2f} s" if time is not None else ""
+        closest, self._closest = self._closest, self._nearest(frame)[0]
+        if (self.infeasible is None and self._closest < HULL_REACH + self.settings.infeasible_clearance
+                and self._closest < closest):
+            # the prediction is a model (the method's response, the water's drift): where the measured returns say
+            # the hull is about to touch, that is the truth, and the mission ends before the contact
+            self.infeasible = (f"avoidance infeasible{at}: an obstacle's return is {self._closest:.2f} m from the "
+                               f"vehicle's centre and closing, where its predicted track kept "
+                               f"{self.plan.clearance:.2f} m (the method's turn, the water's drift: the prediction "
+                               f"did not hold)")
         if self._infeasible_run >= INFEASIBLE_SCANS and self.infeasible is None:
-            at = f" at t = {time:.2f} s" if time is not None else ""
             now, first = self.plan.nearest
             self.infeasible = (f"avoidance infeasible{at}: no track of the vehicle keeps off the obstacle {now:.1f} m "
                                f"away (the best predicted clearance {self.plan.clearance:.2f} m, at "
-                               f"{self.settings.slow_factor:g} u_d); it was first seen {first:.1f} m away, within "
+                               f"{self.plan.speed_factor:.2g} u_d); it was first seen {first:.1f} m away, within "
                                f"what a REMUS 100 can turn away from")
         return self._penalty
 
@@ -146,9 +180,9 @@ class PredictiveAvoidance(ObstacleAvoidance):
         points, velocities = [], []
         for track in self._tracks:
             now = track.now(frame.time)
-            if not track.moving and track.circle is not None:
-                _, north, east, radius = track.circle
-                radius = max((sighting[3] for sighting in track.sightings), default=radius)
+            circle = None if track.moving else _whole_circle(track, frame)
+            if circle is not None:
+                north, east, radius = circle
                 now = np.concatenate((now, np.column_stack((north + radius * np.cos(AROUND),
                                                             east + radius * np.sin(AROUND)))))
             near = frame.range_to(now) <= reach
@@ -190,33 +224,61 @@ class PredictiveAvoidance(ObstacleAvoidance):
         # one keeps the clearance at full speed it stays, or gives way to a smaller one that keeps HYSTERESIS more
         # (no chatter between neighbours), and the rest need not be predicted
         held = self._penalty
+        ahead = self._crossing_side(frame, reach)
         back = CANDIDATE_OFFSETS[(np.sign(CANDIDATE_OFFSETS) == np.sign(held)) & (np.abs(CANDIDATE_OFFSETS)
                                                                                   < abs(held))]
         offsets = np.unique(np.concatenate(([0.0, held], back)))
         clearance = clearances(offsets, 1.0)
         held_at = int(np.flatnonzero(offsets == held)[0])
-        if self.speed_factor == 1.0 and clearance[held_at] >= required:
+        if self.speed_factor == 1.0 and clearance[held_at] >= required and (ahead == 0 or np.sign(held) != ahead):
             smaller = (np.abs(offsets) < abs(held)) & (clearance >= required + HYSTERESIS)
             choice = held_at if not np.any(smaller) else int(np.flatnonzero(smaller)[np.argmin(
                 np.abs(offsets[smaller]))])
             self._chosen = float(offsets[choice])
             return Plan(self._chosen, 1.0, float(clearance[choice]), True, False)
         offsets = np.unique(np.append(CANDIDATE_OFFSETS, held))
-        for factor in (1.0, p.slow_factor):
+        slow = self._slow_factor(u_d, drift)
+        for factor in dict.fromkeys((1.0, slow)):
             clearance = clearances(offsets, factor)
             feasible = clearance >= required
             if np.any(feasible):
-                return Plan(self._preferred(offsets, feasible), factor,
+                return Plan(self._preferred(offsets, feasible, ahead), factor,
                             float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
         # none keeps the clearance even slowly: the candidate that keeps the most, slowly, on the side chosen
         best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
         self._chosen = float(offsets[best])
-        return Plan(self._chosen, p.slow_factor, float(clearance[best]), False,
+        return Plan(self._chosen, slow, float(clearance[best]), False,
                     bool(clearance.max() < p.infeasible_clearance), self._nearest(frame))
 
-    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray) -> float:
+    def _slow_factor(self, surge_speed: float, drift: np.ndarray) -> float:
+        """The lower speed tried, as a share of u_d: ``slow_factor``, but never below SLOW_OVER_DRIFT times the
+        water's speed (slowing in a current gives the current the vehicle: it steers less and drifts more)."""
+        water = float(np.hypot(*drift))
+        return max(self.settings.slow_factor, min(1.0, SLOW_OVER_DRIFT * water / max(surge_speed, 1e-9)))
+
+    def _crossing_side(self, frame: _Frame, reach: float) -> int:
+        """The side (+1 right, −1 left of the active leg) that the moving contacts within ``reach`` move towards
+        across it, each weighted by its crossing speed over its range (0: none crosses): passing on that side
+        crosses a contact's front, a pass that a speed misjudged by a little turns into a collision."""
+        weight = 0.0
+        for track in self._tracks:
+            if not track.moving or frame.time is None:
+                continue
+            across = float(track.velocity @ frame.normal)
+            distance = float(frame.range_to(track.now(frame.time)).min())
+            if abs(across) >= CROSSING_SPEED and distance <= reach:
+                weight += across / max(distance, 1.0)
+        return int(np.sign(weight))
+
+    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, ahead: int = 0) -> float:
         """Of the feasible candidates: the smallest penalty, on the side already chosen while one there is feasible
-        (no flip across the obstacle's front)."""
+        (no flip across the obstacle's front); with a contact crossing (``ahead``: the side it moves towards),
+        behind it, unless passing ahead takes AHEAD_PENALTY less of a penalty."""
+        if ahead != 0:
+            candidates = offsets[feasible]
+            cost = np.abs(candidates) + AHEAD_PENALTY * (np.sign(candidates) == ahead)
+            self._chosen = float(candidates[np.argmin(cost + 1e-6 * np.abs(candidates - self._penalty))])
+            return self._chosen
         side = self._side
         same_side = feasible & ((np.sign(offsets) == side) | (offsets == 0.0)) if side != 0 else feasible
         pool = same_side if np.any(same_side) else feasible
