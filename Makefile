@@ -19,7 +19,7 @@ PYTEST_ARGS ?=
 # two workers, each test file on one of them (module fixtures run once; every test picks its own ROS domain)
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup run beyond campaign test bench mutation clean
+.PHONY: setup run beyond campaign campaign-hard test bench mutation clean
 
 setup: $(VENV)/.packages-installed
 
@@ -113,6 +113,13 @@ beyond: setup
 # LocalCluster of 2 worker processes; the report is runs/campaign/campaign.md (~8 min on a 2-core machine)
 campaign: setup
 	$(RUN_ENV) $(VENV)/bin/auv-campaign config/campaigns/default.yaml --out runs/campaign --workers 2
+
+# The hard campaign (issue 28, docs/avoidance.md): 200 samples of drawn paths (turns of 45-135°, slopes), 3-8
+# obstacles of three shapes, moving ones, currents, × 3 methods; runs/hard/campaign.md (~50 min on 2 cores). The
+# paper's rule on the same samples, for the comparison pair by pair: add --set-file config/sets/paper_rule.yaml
+# --out runs/hard-paper, then rerun this with --resume --against runs/hard-paper (it runs nothing again).
+campaign-hard: setup
+	$(RUN_ENV) $(VENV)/bin/auv-campaign config/campaigns/hard.yaml --out runs/hard --workers 2
 
 test: setup
 	$(RUN_ENV) $(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)

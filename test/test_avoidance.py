@@ -664,3 +664,18 @@ def test_paper_obstacle_2_from_leg_8_to_9_is_passed_on_the_left_at_about_minus_1
     released = first_release(scans)
     assert scans[released].along > centre_along(8, 1)
     assert avoidance.latches == avoidance.releases == 1
+
+
+def test_the_measured_backstop_measures_a_return_from_the_hull_not_from_its_centre():
+    """The predictive rule's measured backstop (docs/avoidance.md) ends a mission when the scan's nearest return
+    would be within infeasible_clearance of the hull at the next scan. Its distance is from the REMUS 100's
+    capsule (auv_model.hull: the nose 0.611 m ahead of the origin, the tail 0.719 m aft, 0.191 m thick): a first
+    build measured from the centre and ended missions whose hull was still 1.2-1.4 m clear."""
+    from auv_guidance.predictive_avoidance import hull_gap
+
+    ahead, abeam, astern = 0.0, math.pi / 2, math.pi
+    assert hull_gap([1.0], [ahead]) == pytest.approx(1.0 - 0.611)
+    assert hull_gap([0.5], [abeam]) == pytest.approx(0.5 - 0.0955)
+    assert hull_gap([1.0], [astern]) == pytest.approx(1.0 - 0.719)
+    assert hull_gap([math.inf, 3.0, -math.inf], [0.0, 0.1, 0.2]) == 0.0      # closer than the minimum range: a touch
+    assert hull_gap([math.inf, math.inf], [0.0, 0.1]) == math.inf            # no return

@@ -1,11 +1,12 @@
-"""The hard classes of issue 28, one small scenario each under config/scenarios/hard/ (docs/avoidance.md says what
-each shows and why the paper's rule fails it): a sphere 8-15 m after a turn, on the inside of it; a sphere on a dive
-and on a climb leg; a current across the legs after two turns; a box after a turn, a cylinder before a waypoint and
-a box after it; a sphere in the corridor back from another; two in a row on opposite sides; the next sphere across
-the front of the way back; two contacts coming head-on, drifting across. With the default avoidance (the predictive
-rule and a fan fixed to the hull) every method completes each without contact, and the hull passes at 0.9 y_es at
-least -- where the paper's rule hit or grazed an obstacle in at least one method of every class but the last two
-(test_the_papers_rule_fails_the_classes_it_was_shown_to_fail)."""
+"""The hard classes of issue 28, one small scenario each under config/scenarios/hard/ (docs/avoidance.md says what each
+shows and why the paper's rule fails it): a sphere 8-15 m after a turn, on the inside of it; a sphere on a dive and
+on a climb leg; a current across the legs after two turns; a box after a turn, a cylinder before a waypoint and a
+box after it; a sphere in the corridor back from another; two in a row on opposite sides; the next sphere across the
+front of the way back; two contacts coming head-on, drifting across; a contact crossing the leg after a turn and a
+box coming head-on (whose motion only the registration of its faces measures). With the default avoidance (the
+predictive rule and a fan fixed to the hull) every method completes each without contact, and the hull passes at 0.9
+y_es at least -- where the paper's rule hit or grazed an obstacle in at least one method of every class but the last
+three (test_the_papers_rule_fails_the_classes_it_was_shown_to_fail)."""
 
 from __future__ import annotations
 

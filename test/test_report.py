@@ -982,3 +982,29 @@ assert not loaded, loaded
 """
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=REPO)
     assert done.returncode == 0, done.stderr[-3000:]
+
+
+def test_fig3_draws_each_obstacle_in_its_own_shape_in_both_projections():
+    """A new user's zigzag (issue 28) showed a 3 × 3 m box drawn as a 1.5 m circle inside its rounded safe-distance
+    outline, and a cylinder from 5 to 40 m deep as a circle at 22.5 m in the vertical projection."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    from auv_bringup.report_figures import _draw_obstacles
+
+    obstacles = [("sphere", np.array([10.0, 0.0, 20.0]), np.array([4.0, 4.0, 4.0])),
+                 ("cylinder", np.array([30.0, 5.0, 22.5]), np.array([4.0, 4.0, 35.0])),
+                 ("cube", np.array([50.0, -5.0, 20.0]), np.array([3.0, 6.0, 8.0]))]
+    figure, (above, side) = plt.subplots(1, 2)
+    _draw_obstacles(above, obstacles, horizontal=True)
+    _draw_obstacles(side, obstacles, horizontal=False)
+    assert [type(p) for p in above.patches] == [Circle, Circle, Rectangle]
+    assert [type(p) for p in side.patches] == [Circle, Rectangle, Rectangle]
+    box = above.patches[2]   # η across (6 m wide, from −8), ξ up (3 m, from 48.5)
+    assert (box.get_x(), box.get_y(), box.get_width(), box.get_height()) == (-8.0, 48.5, 6.0, 3.0)
+    cylinder = side.patches[1]  # ξ across, ζ up: from 5 m to 40 m deep
+    assert (cylinder.get_y(), cylinder.get_height()) == (5.0, 35.0)
+    plt.close(figure)

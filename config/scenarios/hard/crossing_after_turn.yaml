@@ -16,7 +16,7 @@ waypoints:
 - [70, 70, 20]
 - [10, 70, 20]
 obstacles:
-- center: [34.0, 35.0, 20.0]
+- center: [28.0, 35.0, 20.0]
   radius: 2.5
   velocity: [0.4, 0.0, 0.0]
 - shape: box

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.patches import Circle, FancyBboxPatch
+from matplotlib.patches import Circle, FancyBboxPatch, Rectangle
 
 from auv_bringup.report_data import MissionData, distinct_fin_limits, distinct_obstacles, in_mission, same_obstacle
 from auv_bringup.report_settings import fin_limit_text
@@ -94,11 +94,19 @@ def _waypoints(missions: Sequence[MissionData]) -> np.ndarray:
     return next((m.waypoints for m in missions if len(m.waypoints)), np.zeros((0, 3)))
 
 
-def _draw_circles(ax, obstacles, horizontal: bool) -> None:
-    for _, centre, size in obstacles:
-        radius = 0.5 * size[0]
-        xy = (centre[1], centre[0]) if horizontal else (centre[0], centre[2])
-        ax.add_patch(Circle(xy, radius, color=OBSTACLE_COLOUR, alpha=0.35, lw=1))
+def _draw_obstacles(ax, obstacles, horizontal: bool) -> None:
+    """Each obstacle's outline in the horizontal (η right, ξ up) or the vertical (ξ right, ζ up) projection: a
+    sphere a circle in both; a vertical cylinder a circle from above and a rectangle of its height from the side;
+    a box a rectangle in both (the first build drew every shape as a sphere)."""
+    style = dict(color=OBSTACLE_COLOUR, alpha=0.35, lw=1)
+    for shape, centre, size in obstacles:
+        if shape == "sphere" or (shape == "cylinder" and horizontal):
+            xy = (centre[1], centre[0]) if horizontal else (centre[0], centre[2])
+            ax.add_patch(Circle(xy, 0.5 * size[0], **style))
+        elif horizontal:  # a box from above: η across, ξ up
+            ax.add_patch(Rectangle((centre[1] - size[1] / 2, centre[0] - size[0] / 2), size[1], size[0], **style))
+        else:             # a box or a cylinder from the side: ξ across, ζ up
+            ax.add_patch(Rectangle((centre[0] - size[0] / 2, centre[2] - size[2] / 2), size[0], size[2], **style))
 
 
 def _draw_safe_ring(ax, obstacle, safe_distance: float) -> None:
@@ -158,8 +166,8 @@ def path_figure(missions: Sequence[MissionData]):
         r = 0.5 * size[0]
         ax3d.plot_surface(centre[1] + r * np.cos(u) * np.sin(v), centre[0] + r * np.sin(u) * np.sin(v),
                           centre[2] + r * np.cos(v), color=OBSTACLE_COLOUR, alpha=0.4, linewidth=0)
-    _draw_circles(ax_h, obstacles, horizontal=True)
-    _draw_circles(ax_v, obstacles, horizontal=False)
+    _draw_obstacles(ax_h, obstacles, horizontal=True)
+    _draw_obstacles(ax_v, obstacles, horizontal=False)
     _draw_tracks(ax_h, missions, obstacles, horizontal=True)
     _draw_tracks(ax_v, missions, obstacles, horizontal=False)
     _draw_current(ax_h, missions)
@@ -178,7 +186,7 @@ def path_figure(missions: Sequence[MissionData]):
         if number < len(obstacles):
             obstacle = obstacles[number]
             shape, centre, size = obstacle
-            _draw_circles(ax, [obstacle], horizontal=True)
+            _draw_obstacles(ax, [obstacle], horizontal=True)
             rings = _safe_distances(missions, obstacle)
             for safe in rings:
                 _draw_safe_ring(ax, obstacle, safe)

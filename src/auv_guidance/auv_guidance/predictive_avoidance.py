@@ -24,6 +24,7 @@ import numpy as np
 
 from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, _Frame
 from auv_guidance.track_prediction import predict_clearances
+from auv_model.hull import HullSettings
 
 LAWS = ("los", "linear")
 
@@ -107,9 +108,10 @@ def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
 
 
 INFEASIBLE_SCANS = 3  # consecutive infeasible plans (1.5 s of scans) before the avoidance is declared infeasible
-# the measured backstop: a remembered return closer to the vehicle's centre than this plus infeasible_clearance, and
-# closer than at the scan before, is a contact to come whatever the prediction said (a REMUS 100's half-length)
-HULL_REACH = 0.8
+_HULL = HullSettings()  # the REMUS 100's capsule (auv_model.hull): the measured backstop's hull
+# the measured backstop's fastest closing, m/s beyond the vehicle's own speed (a contact's and the water's): a nearer
+# return than the scan before by more than that is another obstacle come into view, not a closing one
+CLOSING_BEYOND_SPEED = 1.0
 
 
 class PredictiveAvoidance(ObstacleAvoidance):
@@ -123,7 +125,8 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.slowed_scans = 0
         self._infeasible_run = 0      # of them, in a row
         self.infeasible: str | None = None  # why the avoidance cannot keep the vehicle off an obstacle, once it cannot
-        self._closest = math.inf      # m: the nearest remembered return from the vehicle's centre, at the last scan
+        self.hull_gap = math.inf      # m: the latest scan's nearest return from the hull (the measured backstop)
+        self._scan_time: float | None = None
 
     def update(self, ranges, beam_angles, north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float, time: float | None = None,
@@ -132,6 +135,11 @@ class PredictiveAvoidance(ObstacleAvoidance):
             self._leg_index = leg_index
         if ranges is not None:
             self._remember(ranges, beam_angles, north, east, yaw, time, pitch)
+            previous_gap, self.hull_gap = self.hull_gap, hull_gap(ranges, beam_angles)
+            elapsed = time - self._scan_time if time is not None and self._scan_time is not None else 0.5
+            self._scan_time = time
+        else:
+            previous_gap, elapsed = self.hull_gap, 0.0
         frame = _Frame(north, east, np.array([leg_start_north, leg_start_east]),
                        np.array([math.cos(path_yaw), math.sin(path_yaw)]),
                        np.array([-math.sin(path_yaw), math.cos(path_yaw)]), time, speed)
@@ -151,21 +159,27 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.slowed_scans += self.plan.speed_factor < 1.0
         self._infeasible_run = self._infeasible_run + 1 if self.plan.infeasible else 0
         at = f" at t = {time:.2f} s" if time is not None else ""
-        closest, self._closest = self._closest, self._nearest(frame)[0]
-        if (self.infeasible is None and self._closest < HULL_REACH + self.settings.infeasible_clearance
-                and self._closest < closest):
-            # the prediction is a model (the method's response, the water's drift): where the measured returns say
-            # the hull is about to touch, that is the truth, and the mission ends before the contact
-            self.infeasible = (f"avoidance infeasible{at}: an obstacle's return is {self._closest:.2f} m from the "
-                               f"vehicle's centre and closing, where its predicted track kept "
+        closing = previous_gap - self.hull_gap if math.isfinite(previous_gap) else 0.0
+        fastest = (max(speed, context.surge) + CLOSING_BEYOND_SPEED) * elapsed
+        if (self.infeasible is None and ranges is not None and 0.0 < closing <= fastest
+                and self.hull_gap < self.settings.safe_distance
+                and self.hull_gap - closing < self.settings.infeasible_clearance):
+            # the prediction is a model (the method's response, the water's drift): where the scan says the hull
+            # will be within infeasible_clearance of a return at the next scan, closing as it did since the last,
+            # that is the truth, and the mission ends before the contact
+            self.infeasible = (f"avoidance infeasible{at}: the sonar's nearest return is {self.hull_gap:.2f} m from "
+                               f"the hull, closing {closing:.2f} m a scan, where the predicted track kept "
                                f"{self.plan.clearance:.2f} m (the method's turn, the water's drift: the prediction "
                                f"did not hold)")
-        if self._infeasible_run >= INFEASIBLE_SCANS and self.infeasible is None:
+        # no track predicted to keep off an obstacle for INFEASIBLE_SCANS, with the hull within half the safe distance
+        # of one by the sonar: a prediction's pessimism alone (a drift, a contact's misjudged speed) does not end a
+        # mission that the scans say is still clear; it is counted (infeasible_scans) and the best track is flown
+        if (self._infeasible_run >= INFEASIBLE_SCANS and self.infeasible is None
+                and self.hull_gap < 0.5 * self.settings.safe_distance):
             now, first = self.plan.nearest
             self.infeasible = (f"avoidance infeasible{at}: no track of the vehicle keeps off the obstacle {now:.1f} m "
                                f"away (the best predicted clearance {self.plan.clearance:.2f} m, at "
-                               f"{self.plan.speed_factor:.2g} u_d); it was first seen {first:.1f} m away, within "
-                               f"what a REMUS 100 can turn away from")
+                               f"{self.plan.speed_factor:.2g} u_d): {self._why(first, context)}")
         return self._penalty
 
     @property
@@ -238,12 +252,26 @@ class PredictiveAvoidance(ObstacleAvoidance):
             return Plan(self._chosen, 1.0, float(clearance[choice]), True, False)
         offsets = np.unique(np.append(CANDIDATE_OFFSETS, held))
         slow = self._slow_factor(u_d, drift)
+        # the side chosen is kept while a track on it keeps the clearance at full speed or slowly; only then the
+        # other side (a flip across a cluster's front, scan after scan, left a vehicle looping between two
+        # obstacles in the hard campaign's first run, 2026-12-24)
+        committed = self._side != 0 and ahead == 0
+        on_side = (np.sign(offsets) == self._side) | (offsets == 0.0)
+        found = None
         for factor in dict.fromkeys((1.0, slow)):
             clearance = clearances(offsets, factor)
             feasible = clearance >= required
-            if np.any(feasible):
-                return Plan(self._preferred(offsets, feasible, ahead), factor,
-                            float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
+            if committed and np.any(feasible & on_side):
+                found = (factor, feasible & on_side, clearance)
+                break
+            if np.any(feasible) and found is None:
+                found = (factor, feasible, clearance)
+                if not committed:
+                    break
+        if found is not None:
+            factor, feasible, clearance = found
+            return Plan(self._preferred(offsets, feasible, ahead), factor,
+                        float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
         # none keeps the clearance even slowly: the candidate that keeps the most, slowly, on the side chosen
         best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
         self._chosen = float(offsets[best])
@@ -286,6 +314,23 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self._chosen = float(candidates[np.argmin(np.abs(candidates) + 1e-6 * np.abs(candidates - self._penalty))])
         return self._chosen
 
+    def _why(self, first: float, context: PlanContext) -> str:
+        """The physical reason an avoidance is infeasible, as far as the rule can tell: seen too late for the turn
+        (first seen within two turning radii and the safe distance), the water (a drift of a third of u_d or more),
+        a moving contact near, or else no passable gap among the obstacles remembered."""
+        radius = 1.0 / context.model.max_turn_rate  # m: u / (r_max u), the turning radius at any speed
+        drift = math.hypot(*context.drift)
+        needed = 2.0 * radius + self.settings.safe_distance
+        if first < needed:
+            return (f"seen too late, first {first:.1f} m away, within the {needed:.0f} m that a turn of radius "
+                    f"{radius:.0f} m and the safe distance need")
+        if drift >= context.surge_speed / 3.0:
+            return (f"the water's drift of {drift:.2f} m/s ({drift / context.surge_speed:.0%} of u_d) carries the "
+                    f"vehicle onto it; first seen {first:.1f} m away")
+        if any(track.moving for track in self._tracks):
+            return f"a moving contact near; first seen {first:.1f} m away"
+        return f"no passable gap among the obstacles remembered; first seen {first:.1f} m away"
+
     def _nearest(self, frame: _Frame) -> tuple[float, float]:
         """The nearest remembered obstacle's range now and its range when first seen (m)."""
         ranges = [(float(frame.range_to(t.now(frame.time)).min()), t.first_range) for t in self._tracks
@@ -293,3 +338,20 @@ class PredictiveAvoidance(ObstacleAvoidance):
         return min(ranges) if ranges else (math.inf, math.inf)
 
     _chosen: float = 0.0
+
+
+def hull_gap(ranges, beam_angles) -> float:
+    """The least distance (m) from the hull -- the REMUS 100's capsule on the body x axis, the body origin 0.611 m
+    aft of its nose -- to the scan's returns, each at its range along its beam in the fan's plane (a −inf beam,
+    closer than the sonar's minimum range, is a touch: 0); inf without a return."""
+    rho = np.asarray(ranges, dtype=float)
+    angles = np.asarray(beam_angles, dtype=float)
+    if np.any(rho == -np.inf):
+        return 0.0
+    hit = np.isfinite(rho)
+    if not np.any(hit):
+        return math.inf
+    radius = 0.5 * _HULL.diameter
+    fore, aft = _HULL.nose_ahead_of_origin - radius, -(_HULL.length - _HULL.nose_ahead_of_origin - radius)
+    x, y = rho[hit] * np.cos(angles[hit]), rho[hit] * np.sin(angles[hit])
+    return float(max(0.0, np.min(np.hypot(x - np.clip(x, aft, fore), y)) - radius))
