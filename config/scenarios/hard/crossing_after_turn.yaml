@@ -1,6 +1,7 @@
 # Hard class 9 (issue 28): a contact crossing the leg after a 90° turn, timed to stand on the leg when the vehicle
-# gets there, and a box coming head-on down the last leg, 1.5 m off it. A moving contact is passed behind
-# (on the side it leaves), a box's motion is measured by registering its faces scan to scan (docs/avoidance.md).
+# gets there, and a box coming head-on down the last leg, on it. A check of the default rule's mechanisms -- a moving
+# contact passed behind (on the side it leaves), a box's motion measured by registering its faces scan to scan --
+# more than a class: the paper's rule passes it too, short of y_es (1.8-2.0 m; docs/avoidance.md).
 name: crossing_after_turn
 surge_speed: 1.0
 acceptance_radius: 8.0

@@ -1,5 +1,7 @@
-# Hard class 7 (issue 28): sphere A on the leg, passed on its right (the vehicle ~6.5 m right of the path); sphere B
-# 18 m on, 1.2 m right of the path: Steps 3-5, measured from the path, say pass B on its left, across its front.
+# Hard class 7 (issue 28): sphere A on the leg; sphere B 18 m on, 1.2 m right of the path. Meant: A passed on its
+# right (the vehicle ~6.5 m right), then Steps 3-5, measured from the path, pass B on its left, across its front. As
+# drawn, the paper's rule latches A on its LEFT from its first 3-beam scan at 46 m (hits at y_ec -2.4..+2.4 m), so B
+# is on the side the vehicle is on and the class does not show (1.55-1.85 m; docs/avoidance.md, "The hard classes").
 name: release_cross
 surge_speed: 1.0
 acceptance_radius: 8.0

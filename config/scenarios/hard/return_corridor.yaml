@@ -1,5 +1,6 @@
-# Hard class 5 (issue 28): a sphere on the leg, passed on its right; a smaller one 26 m on, 3.5 m right of the path:
-# clear of the path itself, it stands in the corridor the vehicle crosses on its way back from the offset.
+# Hard class 5 (issue 28): a sphere on the leg; a smaller one 26 m on, 3.5 m right of the path: clear of the path
+# itself, it stands in the corridor the vehicle crosses on its way back from the offset. The paper's rule latches the
+# first on its left from its first scan, so the class shows only with MPC+SMC, whose return overshoots (0.86 m).
 name: return_corridor
 surge_speed: 1.0
 acceptance_radius: 8.0
