@@ -43,6 +43,11 @@ AROUND = np.linspace(0.0, 2.0 * math.pi, 36, endpoint=False)  # the points on a 
 # within CIRCLE_AGREEMENT (m) of the circle (a box's corner can fit a small circle for a scan; its faces do not)
 CIRCLE_SHARE = 0.9
 CIRCLE_AGREEMENT = 0.25
+# ... and only when they go this far round its centre: a flat face fits a large circle as well as a sphere's near side
+# does (a 6 m face of a box, a circle of r = 39.6 m through it within 0.11 m, in the hard campaign: the rule planned
+# against a phantom disc across the path), but it spans a few degrees of it; a sphere seen from outside spans
+# 2 acos(r / d), 141° from three radii away
+CIRCLE_ARC = math.radians(60.0)
 
 
 @dataclass(frozen=True)
@@ -104,7 +109,16 @@ def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
     off = np.abs(np.hypot(track.points[:, 0] - north, track.points[:, 1] - east) - radius)
     if np.mean(off <= CIRCLE_AGREEMENT) < CIRCLE_SHARE or math.hypot(frame.north - north, frame.east - east) <= radius:
         return None
+    if _arc(track.points, north, east) < CIRCLE_ARC:
+        return None
     return north, east, radius
+
+
+def _arc(points: np.ndarray, north: float, east: float) -> float:
+    """The angle (rad) round (ξ, η) of the smallest arc that holds every point's bearing from it."""
+    bearings = np.sort(np.arctan2(points[:, 1] - east, points[:, 0] - north))
+    gaps = np.diff(np.append(bearings, bearings[0] + 2.0 * math.pi))
+    return float(2.0 * math.pi - gaps.max())
 
 
 INFEASIBLE_SCANS = 3  # consecutive infeasible plans (1.5 s of scans) before the avoidance is declared infeasible
@@ -250,28 +264,14 @@ class PredictiveAvoidance(ObstacleAvoidance):
                 np.abs(offsets[smaller]))])
             self._chosen = float(offsets[choice])
             return Plan(self._chosen, 1.0, float(clearance[choice]), True, False)
-        offsets = np.unique(np.append(CANDIDATE_OFFSETS, held))
         slow = self._slow_factor(u_d, drift)
-        # the side chosen is kept while a track on it keeps the clearance at full speed or slowly; only then the
-        # other side (a flip across a cluster's front, scan after scan, left a vehicle looping between two
-        # obstacles in the hard campaign's first run, 2026-12-24)
-        committed = self._side != 0 and ahead == 0
-        on_side = (np.sign(offsets) == self._side) | (offsets == 0.0)
-        found = None
+        offsets = np.unique(np.append(CANDIDATE_OFFSETS, held))
         for factor in dict.fromkeys((1.0, slow)):
             clearance = clearances(offsets, factor)
             feasible = clearance >= required
-            if committed and np.any(feasible & on_side):
-                found = (factor, feasible & on_side, clearance)
-                break
-            if np.any(feasible) and found is None:
-                found = (factor, feasible, clearance)
-                if not committed:
-                    break
-        if found is not None:
-            factor, feasible, clearance = found
-            return Plan(self._preferred(offsets, feasible, ahead), factor,
-                        float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
+            if np.any(feasible):
+                return Plan(self._preferred(offsets, feasible, ahead), factor,
+                            float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
         # none keeps the clearance even slowly: the candidate that keeps the most, slowly, on the side chosen
         best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
         self._chosen = float(offsets[best])
