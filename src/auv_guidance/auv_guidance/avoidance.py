@@ -422,6 +422,12 @@ class ObstacleAvoidance:
     without a new scan, as at a leg switch); it returns y_ed, which holds until the next update.
     """
 
+    # A run of hits that touches a moving contact's track and another is the nearer's, neither merged (the predictive
+    # rule: a still obstacle merged into a moving contact would be carried off with it in its predicted track). The
+    # paper's rule merges them, the safe mistake of step 2: kept apart, three missions of its default campaign with
+    # two moving contacts collided that its merge passes at 1.83-2.30 m (2026-12-24, paired).
+    KEEP_CONTACTS_APART = False
+
     def __init__(self, settings: AvoidanceSettings | None = None) -> None:
         self.settings = settings or AvoidanceSettings()
         self._leg_index: int | None = None
@@ -541,7 +547,7 @@ class ObstacleAvoidance:
         seen: dict[_Track, list[np.ndarray]] = {}    # this scan's beams of each obstacle
         for run in split_runs(rho, points, spacing, self.settings.run_split_distance):
             touched = [t for t in self._tracks if t.distance_to(points[run], time) <= gate]
-            if len(touched) > 1 and any(t.moving for t in touched):
+            if self.KEEP_CONTACTS_APART and len(touched) > 1 and any(t.moving for t in touched):
                 # two contacts passing near each other are not one: the run is the nearer's, and neither is merged
                 touched = [min(touched, key=lambda t: t.distance_to(points[run], time))]
             if not touched:

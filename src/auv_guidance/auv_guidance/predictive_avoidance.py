@@ -131,6 +131,8 @@ CLOSING_BEYOND_SPEED = 1.0
 class PredictiveAvoidance(ObstacleAvoidance):
     """The paper's memory of the sonar's returns, with the penalty and the speed chosen from the predicted track."""
 
+    KEEP_CONTACTS_APART = True
+
     def __init__(self, settings: AvoidanceSettings | None = None) -> None:
         super().__init__(settings)
         self.speed_factor = 1.0
