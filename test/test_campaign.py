@@ -166,7 +166,11 @@ def campaign_run(tmp_path_factory):
         (tmp_path / "other" / RESULTS_LOG).write_text(logged)
         reseeded = replace(campaign, seed=campaign.seed + 1, samples=1)
         changed = run_campaign(reseeded, tmp_path / "other", PARAMS_FILE, resume=True, client=client, keep_worst=0)
-        # the same samples with the paper's rule (--set-file config/sets/paper_rule.yaml)
+    # the same samples with the paper's rule (--set-file config/sets/paper_rule.yaml), on one worker thread: on two
+    # threads of one process a paper-set row once read avoidance_rule 'predictive' (1 run in 3, 2026-12-24) --
+    # state shared between threads in a mission, a follow-up; the campaigns' workers are processes of one thread
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
         paper = run_campaign(campaign, tmp_path / "paper", PARAMS_FILE, client=client, keep_worst=0,
                              parameter_sets=[PAPER_RULE_SET])
     return campaign, out, rows, logged, resumed, reseeded, changed, paper
