@@ -121,16 +121,23 @@ def draw_sample(campaign: Campaign, index: int) -> Sample:
     return sample
 
 
-def _obstacles(campaign: Campaign, doc: dict, rng, drawn: dict) -> list[dict]:
-    """The drawn obstacles: each on a random leg at a fraction of its length, beside it by an offset; clear of
-    the waypoints, the start and each other; a moving one crosses its leg, timed to stand where it was placed
-    when the vehicle gets there."""
-    o, moving = campaign.draws.obstacles, campaign.draws.moving
+def _path_geometry(doc: dict) -> tuple[np.ndarray, np.ndarray, list, np.ndarray, np.ndarray]:
+    """The scenario's waypoints, start position, legs (pairs of waypoints), their lengths and the path length
+    before each leg (from the start)."""
     waypoints = np.array(doc["waypoints"], dtype=float)
     start = np.array(doc["start"]["position"], dtype=float)
     legs = list(zip(waypoints[:-1], waypoints[1:], strict=True))
     lengths = np.array([float(np.linalg.norm(b - a)) for a, b in legs])
     before = np.concatenate(([float(np.linalg.norm(waypoints[0] - start))], lengths)).cumsum()[:-1]
+    return waypoints, start, legs, lengths, before
+
+
+def _obstacles(campaign: Campaign, doc: dict, rng, drawn: dict) -> list[dict]:
+    """The drawn obstacles: each on a random leg at a fraction of its length, beside it by an offset; clear of
+    the waypoints, the start and each other; a moving one crosses its leg, timed to stand where it was placed
+    when the vehicle gets there."""
+    o, moving = campaign.draws.obstacles, campaign.draws.moving
+    waypoints, start, legs, lengths, before = _path_geometry(doc)
     count = int(rng.integers(o.count[0], o.count[1] + 1))
     placed: list[dict] = []
     for _ in range(count):
@@ -228,11 +235,7 @@ def _clustered_obstacles(campaign: Campaign, doc: dict, rng, drawn: dict) -> lis
     gets there."""
     o, moving = campaign.draws.obstacles, campaign.draws.moving
     safe = float(doc["safe_distance"])
-    waypoints = np.array(doc["waypoints"], dtype=float)
-    start = np.array(doc["start"]["position"], dtype=float)
-    legs = list(zip(waypoints[:-1], waypoints[1:], strict=True))
-    lengths = np.array([float(np.linalg.norm(b - a)) for a, b in legs])
-    before = np.concatenate(([float(np.linalg.norm(waypoints[0] - start))], lengths)).cumsum()[:-1]
+    waypoints, start, legs, lengths, before = _path_geometry(doc)
     total = int(rng.integers(o.count[0], o.count[1] + 1))
     placed: list[dict] = []
     kinds: dict[str, int] = {}
