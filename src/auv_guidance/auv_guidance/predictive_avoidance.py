@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance, _Frame
+from auv_guidance.avoidance import CIRCLE_POINTS, AvoidanceSettings, ObstacleAvoidance, _Frame
 from auv_guidance.track_prediction import predict_clearances
 from auv_model.hull import HullSettings
 
@@ -38,7 +38,7 @@ CROSSING_SPEED = 0.05  # m/s: a moving contact crosses the leg at this speed acr
 AHEAD_PENALTY = 10.0   # m: a pass ahead of a crossing contact is taken only if it needs this much less penalty
 SLOW_OVER_DRIFT = 2.0  # the lower speed is at least this many times the water's speed over ground
 HYSTERESIS = 0.3      # m: a smaller penalty than the one held is taken when it keeps this much more than asked
-AROUND = np.linspace(0.0, 2.0 * math.pi, 36, endpoint=False)  # the points on a fitted circle
+AROUND = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)  # the points on a fitted circle
 # a still track stands for its whole fitted circle only when its remembered points lie on it: this share of them
 # within CIRCLE_AGREEMENT (m) of the circle (a box's corner can fit a small circle for a scan; its faces do not)
 CIRCLE_SHARE = 0.9
