@@ -220,15 +220,25 @@ def leg_array(path: WaypointPath) -> np.ndarray:
 
 class DriftEstimate:
     """The water's velocity over ground in the horizontal plane (ξ, η), from the measured sway over ground: the
-    vehicle moves through the water along its heading, so the sway the odometry measures (over ground) is the
-    current's component across the heading. Each guidance step outside a turn (|r| < TURN_RATE) moves the estimate
-    along that component by period / TIME_CONSTANT; as the heading changes, every component is observed."""
+    vehicle moves through the water along its heading, so the sway the odometry measures (over ground) outside a
+    turn (|r| < TURN_RATE) is the current's component across the heading, n · v_c = v with n = (−sin ψ, cos ψ).
+    On one heading only that component is observed; after a turn the new heading observes another, and the two
+    give the whole vector. So the estimate is the least-squares solution of every such observation, each weighted
+    by its period and forgotten over MEMORY seconds, (Σ n nᵀ + P I) v_c = Σ v n, with a prior of still water worth
+    PRIOR seconds (the unobserved component stays 0 until a heading observes it). A gradient step per observation
+    (the LMS of a 10 s time constant this replaced) learnt the component along the old heading only while the
+    vehicle held the new one straight: in the hard campaign's 0.49 m/s current it was still 0.14 m/s, 90 s into
+    the mission, two legs on (sample 30)."""
 
-    TIME_CONSTANT = 10.0  # s
-    TURN_RATE = 0.03      # rad/s: in a turn the hull's own sway is not the water's
+    MEMORY = 60.0        # s: an observation's weight falls by e in this time (a current changes slowly)
+    PRIOR = 0.2          # s: the weight of still water (a bias of PRIOR / (MEMORY + PRIOR), 0.3 %, on a held heading)
+    TURN_RATE = 0.03     # rad/s: in a turn the hull's own sway is not the water's
 
     def __init__(self, period: float) -> None:
-        self.gain = min(1.0, period / self.TIME_CONSTANT)
+        self.period = period
+        self.forget = math.exp(-period / self.MEMORY)
+        self.information = np.zeros((2, 2))  # Σ w n nᵀ
+        self.observed = np.zeros(2)          # Σ w v n
         self.estimate = np.zeros(2)
 
     @property
@@ -239,4 +249,6 @@ class DriftEstimate:
         if abs(yaw_rate) >= self.TURN_RATE or not math.isfinite(sway):
             return
         across = np.array([-math.sin(yaw), math.cos(yaw)])
-        self.estimate += self.gain * (sway - float(self.estimate @ across)) * across
+        self.information = self.forget * self.information + self.period * np.outer(across, across)
+        self.observed = self.forget * self.observed + self.period * sway * across
+        self.estimate = np.linalg.solve(self.information + self.PRIOR * np.eye(2), self.observed)

@@ -38,6 +38,14 @@ CROSSING_SPEED = 0.05  # m/s: a moving contact crosses the leg at this speed acr
 AHEAD_PENALTY = 10.0   # m: a pass ahead of a crossing contact is taken only if it needs this much less penalty
 SLOW_OVER_DRIFT = 2.0  # the lower speed is at least this many times the water's speed over ground
 HYSTERESIS = 0.3      # m: a smaller penalty than the one held is taken when it keeps this much more than asked
+# m: with a contact crossing, the side opposite the one held is taken (while the held side has a feasible candidate)
+# only when it keeps this much more than asked -- about the prediction's error 5 s ahead (0.96-1.6 m at the 90th
+# percentile, hard campaign): a pass behind that only just clears otherwise alternates with the pass ahead scan by
+# scan (y_ed +10, -4, +10, -4 m in 2 s, hull 0.17 m: hard campaign sample 30, LOS+PID)
+SIDE_MARGIN = 1.0
+# m: a new penalty is chosen to keep this much more than asked, where one does, and held while it keeps what is asked
+# (about the prediction's error 2 s ahead, 0.46-0.76 m at the 90th percentile, hard campaign)
+CHOICE_BUFFER = 0.5
 AROUND = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)  # the points on a fitted circle
 # a still track stands for its whole fitted circle only when its remembered points lie on it: this share of them
 # within CIRCLE_AGREEMENT (m) of the circle (a box's corner can fit a small circle for a scan; its faces do not)
@@ -272,7 +280,7 @@ class PredictiveAvoidance(ObstacleAvoidance):
             clearance = clearances(offsets, factor)
             feasible = clearance >= required
             if np.any(feasible):
-                return Plan(self._preferred(offsets, feasible, ahead), factor,
+                return Plan(self._preferred(offsets, feasible, ahead, clearance - required), factor,
                             float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
         # none keeps the clearance even slowly: the candidate that keeps the most, slowly, on the side chosen
         best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
@@ -300,20 +308,37 @@ class PredictiveAvoidance(ObstacleAvoidance):
                 weight += across / max(distance, 1.0)
         return int(np.sign(weight))
 
-    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, ahead: int = 0) -> float:
+    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, ahead: int = 0,
+                   spare: np.ndarray | None = None) -> float:
         """Of the feasible candidates: the smallest penalty, on the side already chosen while one there is feasible
         (no flip across the obstacle's front); with a contact crossing (``ahead``: the side it moves towards),
-        behind it, unless passing ahead takes AHEAD_PENALTY less of a penalty."""
+        behind it, unless passing ahead takes AHEAD_PENALTY less of a penalty -- and, once on a side, the other
+        only where it keeps SIDE_MARGIN more than asked (``spare``: each candidate's predicted clearance beyond
+        the required one), so that a pass behind that the prediction only just clears does not pull the vehicle
+        across the contact's front and back scan after scan. A new choice keeps CHOICE_BUFFER more than asked
+        where a candidate on the side chosen does: the one that only just keeps it fails at the next scan's
+        prediction, and the next just-kept one the scan after (y_ed -2, -3, -5, ... -25 m in 10 s: hard campaign
+        sample 151)."""
         if ahead != 0:
-            candidates = offsets[feasible]
-            cost = np.abs(candidates) + AHEAD_PENALTY * (np.sign(candidates) == ahead)
-            self._chosen = float(candidates[np.argmin(cost + 1e-6 * np.abs(candidates - self._penalty))])
-            return self._chosen
-        side = self._side
-        same_side = feasible & ((np.sign(offsets) == side) | (offsets == 0.0)) if side != 0 else feasible
-        pool = same_side if np.any(same_side) else feasible
-        candidates = offsets[pool]
-        self._chosen = float(candidates[np.argmin(np.abs(candidates) + 1e-6 * np.abs(candidates - self._penalty))])
+            pool = feasible.copy()
+            same_side = feasible & (np.sign(offsets) == self._side)
+            if self._side != 0 and np.any(same_side) and spare is not None:
+                pool &= (np.sign(offsets) == self._side) | (spare >= SIDE_MARGIN)
+            cost = np.abs(offsets) + AHEAD_PENALTY * (np.sign(offsets) == ahead)
+        else:
+            side = self._side
+            same_side = feasible & ((np.sign(offsets) == side) | (offsets == 0.0)) if side != 0 else feasible
+            pool = same_side if np.any(same_side) else feasible
+            cost = np.abs(offsets)
+        cost = cost + 1e-6 * np.abs(offsets - self._penalty)
+        candidates = np.flatnonzero(pool)
+        best = candidates[np.argmin(cost[candidates])]
+        if spare is not None:  # on the side chosen, the smallest penalty that keeps the buffer too, if one does
+            buffered = pool & (spare >= CHOICE_BUFFER) & (np.sign(offsets) == np.sign(offsets[best]))
+            if np.any(buffered):
+                candidates = np.flatnonzero(buffered)
+                best = candidates[np.argmin(cost[candidates])]
+        self._chosen = float(offsets[best])
         return self._chosen
 
     def _why(self, first: float, context: PlanContext) -> str:

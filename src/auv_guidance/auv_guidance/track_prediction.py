@@ -6,7 +6,12 @@ A kinematic model of the guided vehicle in the horizontal plane, world_ned, inte
     ȳ_e = y_e − y_ed,                  ψ_ed = −atan(ȳ_e / Δ)                      the LOS law (11) on the moved path
     r_d = ψ_ed' + k (ψ_ed − ψ_e),      ψ_ed' = −Δ ẏ_e / (Δ² + ȳ_e²)              its backstepping (14), θ = θ_F
     r' = (sat(r_d, ±r_max) − r) / T_r,  ψ' = r                                    the yaw loop, a first-order lag
-    u' = (u_d − u) / T_u,               (ξ', η') = u (cos ψ, sin ψ) + v_c          surge, and the water's drift
+    u' = (u_d − u) / T_u,               (ξ', η') = u h + (v_c · n) n                surge, and the water's drift
+
+with h = (cos ψ, sin ψ) and n = (−sin ψ, cos ψ): u is the surge over ground (the odometry's, the one the
+controllers hold at u_d), so of the water's velocity v_c only the part across the heading carries the vehicle;
+the part along it is already in u (adding it too put the predicted vehicle up to 0.36 m/s ahead of or behind the
+real one in a 0.36 m/s current: 0.96 m median error 5 s ahead, 0.23 m without it, hard campaign sample 173)
 
 or, for a law given as a linear feedback (the MPC's closed loop, fitted), r_d = k_y ȳ_e + k_ψ ψ_e + k_r r,
 on the legs of the path from the active one on, each switched as the guidance switches them (its end within the
@@ -80,8 +85,9 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             if linear:
                 commanded = k_y * error + k_psi * yaw_error + k_r * rate
             else:
+                carried_now = drift[0] * -math.sin(yaw) + drift[1] * math.cos(yaw)
                 cross_rate = (surge * legs[active, LEG_COS_PITCH] * math.sin(yaw_error)
-                              - drift[0] * sin_f + drift[1] * cos_f)
+                              + carried_now * math.cos(yaw_error))
                 reference = -math.atan(error / lookahead)
                 reference_rate = -lookahead * cross_rate / (lookahead * lookahead + error * error)
                 commanded = reference_rate + gain * _wrap(reference - yaw_error)
@@ -90,9 +96,12 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             rate += (commanded - rate) * dt / rate_lag
             surge += (speeds[c] - surge) * dt / speed_lag
             yaw += rate * dt
+            # the controllers hold u over ground (the odometry's): the water adds only its part across the heading
             horizontal = surge * legs[active, LEG_COS_PITCH]
-            step_n = horizontal * math.cos(yaw) + drift[0]
-            step_e = horizontal * math.sin(yaw) + drift[1]
+            across_n, across_e = -math.sin(yaw), math.cos(yaw)
+            carried = drift[0] * across_n + drift[1] * across_e
+            step_n = horizontal * math.cos(yaw) + carried * across_n
+            step_e = horizontal * math.sin(yaw) + carried * across_e
             north += step_n * dt
             east += step_e * dt
             progress += (step_n * cos_f + step_e * sin_f) * dt
