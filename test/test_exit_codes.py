@@ -62,4 +62,5 @@ def test_an_avoidance_that_cannot_keep_off_an_obstacle_exits_5_before_a_contact_
     assert summary.startswith("auv-launch: seen_too_late los_pid: avoidance infeasible at t = "), summary
     assert "seen too late, first 4.0 m away" in summary, summary
     assert "collision" not in result.stdout + result.stderr
-    assert BagReader(bag).message_count > 0     # the bag is kept, readable
+    with BagReader(bag) as reader:
+        assert reader.message_count > 0         # the bag is kept, readable

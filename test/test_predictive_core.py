@@ -99,6 +99,6 @@ def test_a_new_penalty_keeps_the_buffer_on_its_side_where_one_does():
     # -3 m only just keeps what is asked; -5 m keeps the buffer: -5, never the other side's +3 (0.1 spare)
     spare = np.array([2.0, CHOICE_BUFFER + 0.05, 0.05, -1.0, 0.1])
     rule._penalty, rule._side = -2.0, -1
-    assert rule._preferred(offsets, feasible, spare=spare) == -5.0
+    assert rule._preferred(offsets, feasible, ahead=0, spare=spare) == -5.0
     # where no candidate of the side keeps the buffer, the smallest that keeps what is asked
-    assert rule._preferred(offsets, feasible, spare=np.array([0.2, 0.1, 0.05, -1.0, 3.0])) == -3.0
+    assert rule._preferred(offsets, feasible, ahead=0, spare=np.array([0.2, 0.1, 0.05, -1.0, 3.0])) == -3.0

@@ -308,8 +308,7 @@ class PredictiveAvoidance(ObstacleAvoidance):
                 weight += across / max(distance, 1.0)
         return int(np.sign(weight))
 
-    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, ahead: int = 0,
-                   spare: np.ndarray | None = None) -> float:
+    def _preferred(self, offsets: np.ndarray, feasible: np.ndarray, ahead: int, spare: np.ndarray) -> float:
         """Of the feasible candidates: the smallest penalty, on the side already chosen while one there is feasible
         (no flip across the obstacle's front); with a contact crossing (``ahead``: the side it moves towards),
         behind it, unless passing ahead takes AHEAD_PENALTY less of a penalty -- and, once on a side, the other
@@ -322,7 +321,7 @@ class PredictiveAvoidance(ObstacleAvoidance):
         if ahead != 0:
             pool = feasible.copy()
             same_side = feasible & (np.sign(offsets) == self._side)
-            if self._side != 0 and np.any(same_side) and spare is not None:
+            if self._side != 0 and np.any(same_side):
                 pool &= (np.sign(offsets) == self._side) | (spare >= SIDE_MARGIN)
             cost = np.abs(offsets) + AHEAD_PENALTY * (np.sign(offsets) == ahead)
         else:
@@ -333,11 +332,11 @@ class PredictiveAvoidance(ObstacleAvoidance):
         cost = cost + 1e-6 * np.abs(offsets - self._penalty)
         candidates = np.flatnonzero(pool)
         best = candidates[np.argmin(cost[candidates])]
-        if spare is not None:  # on the side chosen, the smallest penalty that keeps the buffer too, if one does
-            buffered = pool & (spare >= CHOICE_BUFFER) & (np.sign(offsets) == np.sign(offsets[best]))
-            if np.any(buffered):
-                candidates = np.flatnonzero(buffered)
-                best = candidates[np.argmin(cost[candidates])]
+        # on the side chosen, the smallest penalty that keeps the buffer too, if one does
+        buffered = pool & (spare >= CHOICE_BUFFER) & (np.sign(offsets) == np.sign(offsets[best]))
+        if np.any(buffered):
+            candidates = np.flatnonzero(buffered)
+            best = candidates[np.argmin(cost[candidates])]
         self._chosen = float(offsets[best])
         return self._chosen
 

@@ -43,6 +43,12 @@ def _wrap(angle: float) -> float:
 
 
 @njit(cache=True)
+def _carried(drift: np.ndarray, yaw: float) -> float:
+    """The water's velocity over ground across the heading, v_c · n with n = (−sin ψ, cos ψ), m/s."""
+    return drift[0] * -math.sin(yaw) + drift[1] * math.cos(yaw)
+
+
+@njit(cache=True)
 def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, leg: int, acceptance: float,
                        offsets: np.ndarray, speeds: np.ndarray, model: np.ndarray, points: np.ndarray,
                        velocities: np.ndarray, dt: float, steps: int) -> np.ndarray:
@@ -85,9 +91,8 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             if linear:
                 commanded = k_y * error + k_psi * yaw_error + k_r * rate
             else:
-                carried_now = drift[0] * -math.sin(yaw) + drift[1] * math.cos(yaw)
                 cross_rate = (surge * legs[active, LEG_COS_PITCH] * math.sin(yaw_error)
-                              + carried_now * math.cos(yaw_error))
+                              + _carried(drift, yaw) * math.cos(yaw_error))
                 reference = -math.atan(error / lookahead)
                 reference_rate = -lookahead * cross_rate / (lookahead * lookahead + error * error)
                 commanded = reference_rate + gain * _wrap(reference - yaw_error)
@@ -98,10 +103,9 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             yaw += rate * dt
             # the controllers hold u over ground (the odometry's): the water adds only its part across the heading
             horizontal = surge * legs[active, LEG_COS_PITCH]
-            across_n, across_e = -math.sin(yaw), math.cos(yaw)
-            carried = drift[0] * across_n + drift[1] * across_e
-            step_n = horizontal * math.cos(yaw) + carried * across_n
-            step_e = horizontal * math.sin(yaw) + carried * across_e
+            carried = _carried(drift, yaw)
+            step_n = horizontal * math.cos(yaw) - carried * math.sin(yaw)
+            step_e = horizontal * math.sin(yaw) + carried * math.cos(yaw)
             north += step_n * dt
             east += step_e * dt
             progress += (step_n * cos_f + step_e * sin_f) * dt
