@@ -105,6 +105,51 @@ def test_a_moving_contact_out_of_the_fan_is_carried_on_at_its_velocity():
     np.testing.assert_allclose(track.now(20.0).mean(axis=0), (45.0, -12.0), atol=1e-6)
 
 
+def _arc_track(radii: list[float], speed: float, judged: list[bool] | None = None):
+    """A track sighted every PERIOD: the near 60° of a circle about (40 − speed·t, 0), of the radius of each scan;
+    ``judged`` gets whether it was taken for moving after each."""
+    from auv_guidance.avoidance import _Track
+
+    track, settings = _Track(0), AvoidanceSettings()
+    judged = [] if judged is None else judged
+    bearings = np.radians(np.linspace(150.0, 210.0, 7))          # the side that faces a vehicle to the south
+    for k, radius in enumerate(radii):
+        t = k * PERIOD
+        hits = np.column_stack((40.0 - speed * t + radius * np.cos(bearings), radius * np.sin(bearings)))
+        track.add(hits, np.zeros(len(hits)), t)
+        track.observe(t, hits, np.zeros(len(hits)), settings)
+        judged.append(track.moving)
+    return track
+
+
+def test_a_slice_that_shrinks_is_no_motion_and_a_steady_one_moving_as_much_is():
+    # the fan fixed to a pitching hull cuts a still sphere ever nearer its rim: the slice shrinks (9 → 6.8 m in
+    # 4.5 s, as a 9.3 m sphere's did in hard sample 29) and its centre slides towards the vehicle at 0.2 m/s -- the
+    # same centres as a contact coming down the leg at 0.2 m/s, which a steady slice of 9 m is judged to be
+    judged: list[bool] = []
+    _arc_track(list(np.linspace(9.0, 6.8, 10)), 0.2, judged)
+    assert not any(judged)
+    steady = _arc_track([9.0] * 10, 0.2)
+    assert steady.moving and steady.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
+    # a judgement made on a steady slice stands while the slice changes: the contact is still carried on
+    changing = _arc_track([9.0] * 10 + list(np.linspace(9.0, 7.2, 10)), 0.2)
+    assert changing.moving and changing.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
+
+
+def test_a_moving_circle_keeps_the_hits_of_the_scan_beside_its_last_fitted_circle():
+    # the first scan after a motion was judged whose hits fit no circle (two beams): the memory is the circle
+    # fitted a scan earlier, carried on, and the two hits where the sonar saw them
+    track = _arc_track([9.0] * 10, 0.2)
+    t = 10 * PERIOD
+    hits = np.array([(40.0 - 0.2 * t - 9.0, 0.0), (40.0 - 0.2 * t - 8.9, 1.0)])
+    track.add(hits, np.zeros(2), t)
+    track.observe(t, hits, np.zeros(2), AvoidanceSettings())
+    assert track.moving and track.seen_at == pytest.approx(t - PERIOD)
+    now = track.now(t)
+    assert all(np.min(np.hypot(*(now - hit).T)) < 1e-12 for hit in hits)   # where the sonar sees them
+    assert len(track.points) >= 36
+
+
 def test_the_motion_settings_are_range_checked():
     with pytest.raises(ValueError, match="moving_speed"):
         AvoidanceSettings(moving_speed=0.0)

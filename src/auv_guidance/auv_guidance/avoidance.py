@@ -75,6 +75,11 @@ FIT_RADIUS = 50.0
 MOTION_SIGHTINGS = 4       # sightings before a velocity is fitted, spanning at least half the motion window
 MOTION_SIGNIFICANCE = 3.0  # a fitted speed is a motion only if it is this many standard errors of the fit
 RADIUS_AGREEMENT = 0.1     # a sighting's fitted radius within this fraction of the recent ones' median
+# A window of sightings judges a motion only when its radii span at most this fraction of their median (a steady
+# slice): the fan's slice of a sphere that grows or shrinks (the vehicle's depth or pitch changing) moves the
+# slice's centre as well -- by metres with the fan fixed to a pitching hull -- and that would pass for motion.
+# A window that is not steady leaves the judgement as the last steady one made it.
+SLICE_STEADY = 0.1
 # a sighting's centre within SIGHTING_GATE + SIGHTING_SPEED × Δt of where the last one and the fitted velocity put
 # it (m, m/s): a small arc's fit at the fan's edge can jump metres in a scan, which would pass for a fast contact
 SIGHTING_GATE = 0.3
@@ -249,8 +254,9 @@ class _Track:
 
     def observe(self, time: float, points: np.ndarray, margins: np.ndarray, settings: AvoidanceSettings) -> None:
         """This scan's hits of the obstacle at ``time`` (s), already added: a sighting of its centre if they fit a
-        circle, the velocity refitted over the motion window, and, if it moves, its memory replaced by the whole of
-        its latest fitted circle (a scan sees only the near side of it)."""
+        circle, the velocity refitted over the motion window (from a steady slice: SLICE_STEADY), and, if it moves, its
+        memory replaced by the whole of its latest fitted circle (a scan sees only the near side of it) and this
+        scan's hits."""
         circle = fit_circle(points)
         self.sightings = [s for s in self.sightings if s[0] >= time - settings.motion_window]
         self.shifts = [s for s in self.shifts if s[0] >= time - settings.motion_window]
@@ -266,7 +272,10 @@ class _Track:
                 self.circle = (time, *circle)
         span = self.sightings[-1][0] - self.sightings[0][0] if self.sightings else 0.0
         if len(self.sightings) >= MOTION_SIGHTINGS and span >= settings.motion_window / 2.0:
-            t, north, east, _ = np.array(self.sightings).T
+            t, north, east, radii = np.array(self.sightings).T
+            if radii.max() - radii.min() > SLICE_STEADY * float(np.median(radii)):
+                self._carry_circle(time, points, margins)  # a changing slice: the judgement stands as it was
+                return
             centred = t - t.mean()
             spread = centred @ centred
             self.velocity = np.array([centred @ (north - north.mean()), centred @ (east - east.mean())]) / spread
@@ -287,15 +296,23 @@ class _Track:
                                                                       strict=True) if keep}
                 self._refresh()
                 return
-        if self.moving and self.circle is not None:
-            seen_at, north, east, radius = self.circle
-            # the largest of the window's fits: never a smaller obstacle than it has been seen to be
-            radius = max((s[3] for s in self.sightings), default=radius)
-            around = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)
-            self._cells = {}
-            self.add(np.column_stack((north + radius * np.cos(around), east + radius * np.sin(around))),
-                     np.full(CIRCLE_POINTS, float(margins.max()) if margins.size else 0.0), seen_at)
-            self.seen_at = seen_at
+        self._carry_circle(time, points, margins)
+
+    def _carry_circle(self, time: float, points: np.ndarray, margins: np.ndarray) -> None:
+        """A moving circle's memory: the whole of its latest fitted circle, of the largest radius of the window's
+        fits (never a smaller obstacle than it has been seen to be), and this scan's hits, each carried on from when
+        it was seen (the circle may be a scan or more old: what the sonar sees now is never dropped)."""
+        if not (self.moving and self.circle is not None):
+            return
+        seen_at, north, east, radius = self.circle
+        radius = max((s[3] for s in self.sightings), default=radius)
+        around = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)
+        self._cells = {}
+        self.add(np.column_stack((north + radius * np.cos(around), east + radius * np.sin(around))),
+                 np.full(CIRCLE_POINTS, float(margins.max()) if margins.size else 0.0), seen_at)
+        if seen_at != time and len(points):
+            self.add(points, margins, time)
+        self.seen_at = seen_at
 
     def _register(self, time: float, points: np.ndarray) -> tuple[float, float] | None:
         """The velocity (ξ̇, η̇) that registers this scan's hits on the faces of the latest scan at least
