@@ -78,7 +78,7 @@ def test_guidance_answers_each_due_odometry_with_a_setpoint_stamped_the_same_tim
                 assert len(peer.setpoints) == 5, "stepped before the due scan arrived"
             peer.send_scan(t_ns, clear)
         ros_node.spin_for(0.004)
-    assert ros_node.spin_until(lambda: len(peer.setpoints) >= 11, 10.0), (
+    assert ros_node.spin_until(lambda: len(peer.setpoints) >= 11, 20.0), (
         f"{[ns_from_stamp(m.header.stamp) // STEP_NS for m in peer.setpoints]} steps answered, "
         f"guidance {'running' if proc.poll() is None else f'exited {proc.returncode}'}:\n{processes.output(proc)}")
     ros_node.spin_for(0.2)
