@@ -105,6 +105,17 @@ def test_a_moving_contact_out_of_the_fan_is_carried_on_at_its_velocity():
     np.testing.assert_allclose(track.now(20.0).mean(axis=0), (45.0, -12.0), atol=1e-6)
 
 
+def test_a_few_degrees_of_a_large_circle_are_no_sighting():
+    # a box's face that the hull's range noise bends: 4.4 m of a 32 m circle (8°) fits within the residual, and
+    # would be remembered as a disc of 32 m; 40° of the same circle is a sighting
+    def arc(degrees: float) -> np.ndarray:
+        bearings = np.radians(np.linspace(180.0 - degrees / 2.0, 180.0 + degrees / 2.0, 9))
+        return np.column_stack((60.0 + 32.0 * np.cos(bearings), 32.0 * np.sin(bearings)))
+
+    assert fit_circle(arc(8.0)) is None
+    assert fit_circle(arc(40.0)) == pytest.approx((60.0, 0.0, 32.0), abs=1e-6)
+
+
 def _arc_track(radii: list[float], speed: float, judged: list[bool] | None = None):
     """A track sighted every PERIOD: the near 60° of a circle about (40 − speed·t, 0), of the radius of each scan;
     ``judged`` gets whether it was taken for moving after each."""

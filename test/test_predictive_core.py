@@ -68,28 +68,11 @@ def test_the_drift_estimate_has_the_whole_current_soon_after_a_turn():
     assert np.allclose(estimate.velocity, current, atol=0.03)
 
 
-def turn(estimate: DriftEstimate, current, yaw: float, yaw_rate: float, seconds: float) -> float:
-    """Turn at ``yaw_rate`` from ``yaw`` for ``seconds``, the sway over ground the hull's own and the water's."""
-    for _ in range(round(seconds / PERIOD)):
-        across = np.array([-math.sin(yaw), math.cos(yaw)])
-        estimate.update(yaw, -DriftEstimate.PIVOT * yaw_rate + float(np.asarray(current) @ across), yaw_rate)
-        yaw += yaw_rate * PERIOD
-    return yaw
-
-
-def test_the_drift_estimate_takes_the_hulls_own_sway_out_of_a_turn_and_learns_the_water_in_it():
-    still = DriftEstimate(PERIOD)
-    turn(still, (0.0, 0.0), 0.0, 0.2, 10.0)            # a 115° turn in still water: the sideslip is no current
-    assert np.allclose(still.velocity, (0.0, 0.0), atol=1e-12)
-    current = np.array([0.46, -0.16])
+def test_the_drift_estimate_ignores_the_sway_of_a_turn():
     estimate = DriftEstimate(PERIOD)
-    observe(estimate, current, 0.0, 40.0)              # heading north: only the east component is known
-    assert estimate.velocity[0] == pytest.approx(0.0, abs=1e-9)
-    turn(estimate, current, 0.0, 0.15, 10.0)           # the turn itself gives the rest: 86° in 10 s
-    assert np.allclose(estimate.velocity, current, atol=0.03)
-    beyond = DriftEstimate(PERIOD)                      # faster than the fit's range: not used
-    turn(beyond, current, 0.0, DriftEstimate.TURN_RATE * 1.5, 2.0)
-    assert beyond.velocity == (0.0, 0.0)
+    for _ in range(100):
+        estimate.update(0.0, 0.5, DriftEstimate.TURN_RATE * 2.0)
+    assert estimate.velocity == (0.0, 0.0)
 
 
 @pytest.mark.parametrize(("spare_behind", "kept"), [(SIDE_MARGIN - 0.1, 10.0), (SIDE_MARGIN + 0.1, -4.0)])

@@ -72,6 +72,11 @@ MEMORY_CELL = 0.1  # m: an obstacle remembers one hit point (the latest) per cel
 FIT_RESIDUAL = 0.05
 FIT_POINTS = 3
 FIT_RADIUS = 50.0
+# ... and only when its hits go FIT_ARC (rad) round its centre: a box's face fits a circle of tens of metres within
+# FIT_RESIDUAL, its hits a few degrees of it (in the logged sightings of 24 hard missions, 448 of 1166 fits to boxes
+# spanned less than 20°, against 64 of 6100 to spheres and 31 of 4054 to cylinders), and a moving box taken for such
+# a circle was remembered as a disc of 32 m radius (hard sample 4)
+FIT_ARC = math.radians(20.0)
 MOTION_SIGHTINGS = 4       # sightings before a velocity is fitted, spanning at least half the motion window
 MOTION_SIGNIFICANCE = 3.0  # a fitted speed is a motion only if it is this many standard errors of the fit
 RADIUS_AGREEMENT = 0.1     # a sighting's fitted radius within this fraction of the recent ones' median
@@ -205,7 +210,7 @@ def split_runs(ranges: np.ndarray, points: np.ndarray, beam_spacing: float,
 def fit_circle(points: np.ndarray) -> tuple[float, float, float] | None:
     """(ξ_c, η_c, r) of the circle through ``points`` (n × 2) by Kåsa's algebraic least squares, or None when
     the points fit no circle (fewer than FIT_POINTS, collinear, RMS residual above FIT_RESIDUAL, r ≥
-    FIT_RADIUS)."""
+    FIT_RADIUS, less than FIT_ARC of it)."""
     points = points[np.all(np.isfinite(points), axis=1)]
     if len(points) < FIT_POINTS:
         return None
@@ -218,9 +223,16 @@ def fit_circle(points: np.ndarray) -> tuple[float, float, float] | None:
         return None
     cx, cy, radius = -d / 2.0, -e / 2.0, math.sqrt(squared)
     residual = math.sqrt(float(np.mean((np.hypot(x - cx, y - cy) - radius) ** 2)))
-    if radius >= FIT_RADIUS or residual > FIT_RESIDUAL:
+    if radius >= FIT_RADIUS or residual > FIT_RESIDUAL or arc_around(points - mean, cx, cy) < FIT_ARC:
         return None
     return float(cx + mean[0]), float(cy + mean[1]), radius
+
+
+def arc_around(points: np.ndarray, north: float, east: float) -> float:
+    """The angle (rad) round (ξ, η) of the smallest arc that holds every point's bearing from it."""
+    bearings = np.sort(np.arctan2(points[:, 1] - east, points[:, 0] - north))
+    gaps = np.diff(np.append(bearings, bearings[0] + 2.0 * math.pi))
+    return float(2.0 * math.pi - gaps.max())
 
 
 class _Track:

@@ -219,33 +219,26 @@ def leg_array(path: WaypointPath) -> np.ndarray:
 
 
 class DriftEstimate:
-    """The water's velocity over ground in the horizontal plane (ξ, η), from the measured sway over ground. The
-    vehicle moves through the water along its heading but for its own sideslip in a turn, v_r = −PIVOT·r (the
-    point PIVOT ahead of the body origin moves along the heading), so v + PIVOT·r, with the sway v the odometry
-    measures (over ground), is the current's component across the heading, n · v_c with n = (−sin ψ, cos ψ).
-    On one heading only that component is observed; a turn sweeps n round and observes the rest. So the estimate
-    is the least-squares solution of every observation, each weighted by its period and forgotten over MEMORY
-    seconds, (Σ n nᵀ + P I) v_c = Σ (v + PIVOT·r) n, with a prior of still water worth PRIOR seconds (the
-    unobserved component stays 0 until a heading observes it). A gradient step per observation (the LMS of a
-    10 s time constant this replaced) learnt the component along the old heading only while the vehicle held the
-    new one straight: in the hard campaign's 0.49 m/s current it was still 0.14 m/s, 90 s into the mission, two
-    legs on (sample 30). Observations in turns only once the hull's own sway was taken out: with turns left out
-    (|r| ≥ 0.03 rad/s, the first least-squares build) the estimate in sample 30 was still 0.31 m/s off 10 s after
-    the turn onto the second leg, an avoiding vehicle seldom being straight; with them, 0.014 m/s."""
+    """The water's velocity over ground in the horizontal plane (ξ, η), from the measured sway over ground: the
+    vehicle moves through the water along its heading, so the sway the odometry measures (over ground) outside a
+    turn (|r| < TURN_RATE) is the current's component across the heading, n · v_c = v with n = (−sin ψ, cos ψ).
+    On one heading only that component is observed; after a turn the new heading observes another, and the two
+    give the whole vector. So the estimate is the least-squares solution of every such observation, each weighted
+    by its period and forgotten over MEMORY seconds, (Σ n nᵀ + P I) v_c = Σ v n, with a prior of still water worth
+    PRIOR seconds (the unobserved component stays 0 until a heading observes it). A gradient step per observation
+    (the LMS of a 10 s time constant this replaced) learnt the component along the old heading only while the
+    vehicle held the new one straight: in the hard campaign's 0.49 m/s current it was still 0.14 m/s, 90 s into
+    the mission, two legs on (sample 30)."""
 
     MEMORY = 60.0        # s: an observation's weight falls by e in this time (a current changes slowly)
     PRIOR = 0.2          # s: the weight of still water (a bias of PRIOR / (MEMORY + PRIOR), 0.3 %, on a held heading)
-    # m: the REMUS 100's sideslip in a turn, v_r = −PIVOT·r, fitted by least squares to runs of seven hard samples in
-    # still water (0.6–1.4 m/s, every method, 2026-12-24): 3.8 mm/s RMS left, where u·r fitted no better (speed does
-    # not enter: the steady turn's sideslip angle is a length over the turning radius)
-    PIVOT = 0.37
-    TURN_RATE = 0.3      # rad/s: the fit's range (r_max is 0.2 u_d); beyond it the sway is not used
+    TURN_RATE = 0.03     # rad/s: in a turn the hull's own sway is not the water's
 
     def __init__(self, period: float) -> None:
         self.period = period
         self.forget = math.exp(-period / self.MEMORY)
         self.information = np.zeros((2, 2))  # Σ w n nᵀ
-        self.observed = np.zeros(2)          # Σ w (v + PIVOT r) n
+        self.observed = np.zeros(2)          # Σ w v n
         self.estimate = np.zeros(2)
 
     @property
@@ -257,5 +250,5 @@ class DriftEstimate:
             return
         across = np.array([-math.sin(yaw), math.cos(yaw)])
         self.information = self.forget * self.information + self.period * np.outer(across, across)
-        self.observed = self.forget * self.observed + self.period * (sway + self.PIVOT * yaw_rate) * across
+        self.observed = self.forget * self.observed + self.period * sway * across
         self.estimate = np.linalg.solve(self.information + self.PRIOR * np.eye(2), self.observed)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_guidance.avoidance import CIRCLE_POINTS, AvoidanceSettings, ObstacleAvoidance, _Frame
+from auv_guidance.avoidance import CIRCLE_POINTS, AvoidanceSettings, ObstacleAvoidance, _Frame, arc_around
 from auv_guidance.track_prediction import predict_clearances
 from auv_model.hull import HullSettings
 
@@ -117,16 +117,9 @@ def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
     off = np.abs(np.hypot(track.points[:, 0] - north, track.points[:, 1] - east) - radius)
     if np.mean(off <= CIRCLE_AGREEMENT) < CIRCLE_SHARE or math.hypot(frame.north - north, frame.east - east) <= radius:
         return None
-    if _arc(track.points, north, east) < CIRCLE_ARC:
+    if arc_around(track.points, north, east) < CIRCLE_ARC:
         return None
     return north, east, radius
-
-
-def _arc(points: np.ndarray, north: float, east: float) -> float:
-    """The angle (rad) round (ξ, η) of the smallest arc that holds every point's bearing from it."""
-    bearings = np.sort(np.arctan2(points[:, 1] - east, points[:, 0] - north))
-    gaps = np.diff(np.append(bearings, bearings[0] + 2.0 * math.pi))
-    return float(2.0 * math.pi - gaps.max())
 
 
 INFEASIBLE_SCANS = 3  # consecutive infeasible plans (1.5 s of scans) before the avoidance is declared infeasible
