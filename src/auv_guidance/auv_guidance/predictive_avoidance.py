@@ -292,10 +292,12 @@ class PredictiveAvoidance(ObstacleAvoidance):
     def _check_progress(self, frame: _Frame, context: PlanContext, time: float, at: str) -> None:
         """Say the mission infeasible when, with an obstacle near (a finite predicted clearance), the vehicle has not
         got PROGRESS_DISTANCE farther along the path in PROGRESS_TIME: the distance along the path is the legs
-        behind and the along-track distance on the active one (never less than 0)."""
+        behind and the along-track distance on the active one, negative before its start (the run-in from the start
+        position to the first waypoint is progress too: clipped at 0, a mission whose first waypoint lay 60 m ahead
+        with an obstacle in view was ended at 120 s while it passed the obstacle at 2.5 m)."""
         legs, row = context.legs, context.leg_row
         on_leg = float((np.array([frame.north, frame.east]) - frame.leg_start) @ frame.tangent)
-        along = float(np.sum(legs[:row, 5])) + max(0.0, on_leg)
+        along = float(np.sum(legs[:row, 5])) + on_leg
         if self._progress is None or along >= self._progress[0] + PROGRESS_DISTANCE or math.isinf(self.plan.clearance):
             self._progress = (along, time)  # progress made, or nothing near to hold the vehicle
             return
