@@ -339,7 +339,8 @@ def test_diagnostics_report_the_step_the_counters_and_the_distance_to_go():
     assert (keys["time"], keys["leg"], keys["legs"], keys["complete"], keys["method"]) == (0.0, 1, 2, False, "mpc")
     assert (keys["safe_distance"], keys["max_pitch_rate"], keys["max_yaw_rate"]) == (
         MISSION["safe_distance"], mpc.max_pitch_rate, mpc.max_yaw_rate)
-    assert keys["distance_to_go"] == pytest.approx(95.0 + 100.0)  # 5 m along the first 100 m leg, then 100 m
+    # straight from (5, 3) to the first 100 m leg's end, then the 100 m leg after it
+    assert keys["distance_to_go"] == pytest.approx(math.hypot(95.0, 3.0) + 100.0)
     assert (keys["avoidance_rule"], keys["speed_factor"]) == ("paper", 1.0)
     assert keys["step_ms"] > 0.0 and keys["qp_solves"] >= 1
     assert [keys[k] for k in port.counters] == [0, 0, 0, 0]

@@ -104,23 +104,24 @@ def test_a_new_penalty_keeps_the_buffer_on_its_side_where_one_does():
     assert rule._preferred(offsets, feasible, ahead=0, spare=np.array([0.2, 0.1, 0.05, -1.0, 3.0])) == -3.0
 
 
-def held_back(creep: float, seconds: float, obstacle: bool = True, start: float = 0.0,
-              sphere: float = 30.0) -> list[tuple[float, str | None]]:
-    """Scans every 0.5 s of a vehicle creeping north along the leg at ``creep`` m/s (u_d = 1 m/s) from ξ = ``start``,
-    a sphere at ξ = ``sphere``, 12 m east of the leg (in view, clear of it): (time, the avoidance's infeasible
-    reason) of each."""
+def held_back(creep: float, seconds: float, obstacle: bool = True, start: tuple[float, float] = (0.0, 0.0),
+              heading: float = 0.0, sphere: tuple[float, float] = (30.0, 12.0)) -> list[tuple[float, str | None]]:
+    """Scans every 0.5 s of a vehicle creeping at ``creep`` m/s (u_d = 1 m/s) from (ξ, η) = ``start`` on
+    ``heading`` (rad; 0: north, along the leg from (0, 0) to (400, 0)), a sphere of 3 m at ``sphere`` (by default
+    12 m east of the leg: in view, clear of it): (time, the avoidance's infeasible reason) of each."""
     from auv_guidance.predictive_avoidance import PlanContext
     from auv_model.world import ObstacleWorld, Sphere
     from auv_sonar.sonar import Sonar
 
     sonar = Sonar()
-    world = ObstacleWorld(spheres=(Sphere((sphere, 12.0, 0.0), 3.0),) if obstacle else ())
+    world = ObstacleWorld(spheres=(Sphere((*sphere, 0.0), 3.0),) if obstacle else ())
     avoidance, out = PredictiveAvoidance(), []
     for k in range(round(seconds / 0.5) + 1):
-        t, north = 0.5 * k, start + creep * 0.5 * k
-        context = PlanContext(straight_leg(), 0, 8.0, 0.0, creep, 0.0, 1.0, (0.0, 0.0), ResponseModel())
-        avoidance.update(sonar.scan(world, north, 0.0, 0.0, 0.0), sonar.relative_angles, north, 0.0, 0.0, 0,
-                         0.0, 0.0, 0.0, t, 1.0, context=context)
+        t = 0.5 * k
+        north, east = start[0] + creep * t * math.cos(heading), start[1] + creep * t * math.sin(heading)
+        context = PlanContext(straight_leg(), 0, 8.0, heading, creep, 0.0, 1.0, (0.0, 0.0), ResponseModel())
+        avoidance.update(sonar.scan(world, north, east, 0.0, heading), sonar.relative_angles, north, east, heading,
+                         0, 0.0, 0.0, 0.0, t, 1.0, context=context)
         out.append((t, avoidance.infeasible))
     return out
 
@@ -135,6 +136,12 @@ def test_a_vehicle_held_back_near_obstacles_is_said_infeasible_once_it_makes_no_
     # slow but going on, or held back with nothing near (the water, not the obstacles): never said
     assert all(reason is None for _, reason in held_back(1.5 * PROGRESS_DISTANCE / PROGRESS_TIME, 300.0))
     assert all(reason is None for _, reason in held_back(0.0, 300.0, obstacle=False))
-    # the run-in to the first waypoint, 100 m behind the leg's start, is progress too (a sphere in view beside it
-    # all the way)
-    assert all(reason is None for _, reason in held_back(0.5, 200.0, start=-100.0, sphere=-50.0))
+    # the run-in to the first waypoint is progress too, from 100 m behind the leg's start or 100 m beside it, across
+    # the leg (where its along-track distance stands still), a sphere in view beside the run-in all the way
+    assert all(reason is None for _, reason in held_back(0.5, 200.0, start=(-100.0, 0.0), sphere=(-50.0, 12.0)))
+    assert all(reason is None for _, reason in held_back(0.5, 200.0, start=(0.0, -100.0), heading=0.5 * math.pi,
+                                                         sphere=(12.0, -50.0)))
+    # and held back on that run-in, it is said as on the leg
+    assert any(reason is not None for _, reason in held_back(0.5 * PROGRESS_DISTANCE / PROGRESS_TIME, 200.0,
+                                                             start=(0.0, -30.0), heading=0.5 * math.pi,
+                                                             sphere=(8.0, -18.0)))

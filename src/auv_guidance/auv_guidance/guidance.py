@@ -19,6 +19,7 @@ from auv_guidance.los import LosCommand, LosGains, LosIntegrals, los_law
 from auv_guidance.mpc import BoxQpSolver, ModelPredictiveGuidance, MpcSettings
 from auv_guidance.path import PathErrors, WaypointPath, path_errors
 from auv_guidance.predictive_avoidance import PlanContext, PredictiveAvoidance, ResponseModel
+from auv_guidance.track_prediction import distance_to_go
 
 METHODS = ("los", "mpc")
 # The yaw loop's lag that the prediction models (auv_guidance.track_prediction), fitted to runs of the new user's
@@ -91,6 +92,7 @@ class Guidance:
                     if settings.method == "mpc" else None)
         self.response = response_model(settings, self.los_gains, self.mpc, avoidance)
         self.legs = leg_array(self.path)
+        self.position: tuple[float, float] | None = None  # (ξ, η) of the last step
         self.drift = DriftEstimate(settings.period)
         self.cross_offset = 0.0
         self.fallbacks = 0
@@ -127,6 +129,15 @@ class Guidance:
         integrals.vertical += self.settings.period * vertical_rate
         return los
 
+    def distance_to_go(self) -> float:
+        """The horizontal distance still to fly from the last step's position, m (track_prediction.distance_to_go:
+        the measure the predictive rule's no-progress end counts too); 0 once the mission is complete."""
+        if self.path.complete:
+            return 0.0
+        if self.position is None:
+            return math.nan
+        return distance_to_go(self.legs, self.path.active, *self.position)
+
     def warm_up(self) -> None:
         """Load the MPC's compiled kernels now rather than in the first step (nothing to load for LOS)."""
         if self.mpc is not None:
@@ -143,6 +154,7 @@ class Guidance:
         """
         north, east, down, pitch, yaw, surge, sway, heave, q, r = (float(v) for v in state)
         switched = self.path.update((north, east, down))
+        self.position = (north, east)
         if self.predictive:
             self.drift.update(yaw, sway, r)
         if (scan is not None or switched) and not self.path.complete:

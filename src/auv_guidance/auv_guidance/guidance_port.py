@@ -181,7 +181,7 @@ class GuidancePort:
         out, path = self.last_output, self.guidance.path
         return ((interface.HEARTBEAT_ANSWERED, self.answered_ns), ("complete", path.complete),
                 ("leg", out.leg if out is not None else 1), ("legs", len(path.legs)),
-                ("distance_to_go", float(_distance_to_go(self.guidance, out)) if out is not None else math.nan))
+                ("distance_to_go", self.guidance.distance_to_go() if out is not None else math.nan))
 
     def step_actions(self, out: GuidanceOutput, t_ns: int) -> list[Action]:
         """What one step emits, stamped with its odometry's time."""
@@ -222,7 +222,7 @@ class GuidancePort:
             # the MPC's bounds on q_d, r_d (what auv-report draws); 0 for the LOS law, which has none
             ("max_pitch_rate", g.mpc.settings.max_pitch_rate if g.mpc is not None else 0.0),
             ("max_yaw_rate", g.mpc.settings.max_yaw_rate if g.mpc is not None else 0.0),
-            ("distance_to_go", float(_distance_to_go(g, out))),
+            ("distance_to_go", g.distance_to_go()),
             # which avoidance rule chose y_ed (auv-report judges the paper's claims only on its own), and the
             # predictive rule's speed, predicted clearance and infeasible scans (0 and inf for the paper's)
             ("avoidance_rule", g.avoidance.settings.rule),
@@ -234,11 +234,3 @@ class GuidancePort:
         return Emit(interface.DIAGNOSTICS, t_ns, Status(interface.GUIDANCE_STATUS, message, tuple(values),
                                                         WARN if degraded else OK))
 
-
-def _distance_to_go(guidance: Guidance, out: GuidanceOutput) -> float:
-    """Along the remaining legs, from the vehicle's along-track position on the active one."""
-    path = guidance.path
-    if out.complete:
-        return 0.0
-    remaining = sum(leg.length for leg in path.legs[path.active + 1:])
-    return max(0.0, path.leg.length - out.errors.along_track) + remaining

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_guidance.avoidance import CIRCLE_POINTS, AvoidanceSettings, ObstacleAvoidance, _Frame, arc_around
-from auv_guidance.track_prediction import predict_clearances
+from auv_guidance.track_prediction import distance_to_go, predict_clearances
 from auv_model.hull import HullSettings
 
 LAWS = ("los", "linear")
@@ -123,7 +123,7 @@ def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
 
 
 INFEASIBLE_SCANS = 3  # consecutive infeasible plans (1.5 s of scans) before the avoidance is declared infeasible
-# No progress: with obstacles near, a vehicle that has not got PROGRESS_DISTANCE (m) farther along the path in
+# No progress: with obstacles near, a vehicle that has not got PROGRESS_DISTANCE (m) nearer its goal in
 # PROGRESS_TIME (s) is held by them -- choosing one side and the other of a cluster in a head current, scan after
 # scan (hard sample 47, MPC+SMC: 600 s clear of every obstacle, out of time) -- and the mission is said infeasible
 PROGRESS_TIME = 120.0
@@ -149,7 +149,7 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.infeasible: str | None = None  # why the avoidance cannot keep the vehicle off an obstacle, once it cannot
         self.hull_gap = math.inf      # m: the latest scan's nearest return from the hull (the measured backstop)
         self._scan_time: float | None = None
-        self._progress: tuple[float, float] | None = None  # (m along the path, s): the last PROGRESS_DISTANCE made
+        self._progress: tuple[float, float] | None = None  # (m to go, s): the last PROGRESS_DISTANCE made
 
     def update(self, ranges, beam_angles, north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float, time: float | None = None,
@@ -290,16 +290,15 @@ class PredictiveAvoidance(ObstacleAvoidance):
                     bool(clearance.max() < p.infeasible_clearance), self._nearest(frame))
 
     def _check_progress(self, frame: _Frame, context: PlanContext, time: float, at: str) -> None:
-        """Say the mission infeasible when, with an obstacle near (a finite predicted clearance), the vehicle has not
-        got PROGRESS_DISTANCE farther along the path in PROGRESS_TIME: the distance along the path is the legs
-        behind and the along-track distance on the active one, negative before its start (the run-in from the start
-        position to the first waypoint is progress too: clipped at 0, a mission whose first waypoint lay 60 m ahead
-        with an obstacle in view was ended at 120 s while it passed the obstacle at 2.5 m)."""
+        """Say the mission infeasible when, with an obstacle near (a finite predicted clearance), the distance to go
+        (track_prediction.distance_to_go: straight to the active leg's end, then along the legs) has not fallen by
+        PROGRESS_DISTANCE in PROGRESS_TIME. Measured along the active leg instead, a run-in across the first leg
+        stood still: a mission that started 60 m beside it, an obstacle in view, was ended at 120 s while it passed
+        the obstacle at 2.5 m."""
         legs, row = context.legs, context.leg_row
-        on_leg = float((np.array([frame.north, frame.east]) - frame.leg_start) @ frame.tangent)
-        along = float(np.sum(legs[:row, 5])) + on_leg
-        if self._progress is None or along >= self._progress[0] + PROGRESS_DISTANCE or math.isinf(self.plan.clearance):
-            self._progress = (along, time)  # progress made, or nothing near to hold the vehicle
+        to_go = distance_to_go(legs, row, frame.north, frame.east)
+        if self._progress is None or to_go <= self._progress[0] - PROGRESS_DISTANCE or math.isinf(self.plan.clearance):
+            self._progress = (to_go, time)  # progress made, or nothing near to hold the vehicle
             return
         held = time - self._progress[1]
         if held > PROGRESS_TIME:
@@ -307,7 +306,7 @@ class PredictiveAvoidance(ObstacleAvoidance):
             why = (f"the water's drift of {drift:.2f} m/s ({drift / context.surge_speed:.0%} of u_d) and the obstacles"
                    if drift >= context.surge_speed / 3.0 else "the obstacles remembered leave no passage it holds")
             self.infeasible = (f"avoidance infeasible{at}: no progress along the path for {held:.0f} s "
-                               f"({along:.0f} m of {float(np.sum(legs[:, 5])):.0f} m), the nearest obstacle "
+                               f"({to_go:.0f} m to go of {float(np.sum(legs[:, 5])):.0f} m), the nearest obstacle "
                                f"{self._nearest(frame)[0]:.1f} m away: {why}")
 
     def _slow_factor(self, surge_speed: float, drift: np.ndarray) -> float:

@@ -37,6 +37,15 @@ from auv_common.jit import njit
 LEG_START_N, LEG_START_E, LEG_END_N, LEG_END_E, LEG_YAW, LEG_LENGTH, LEG_COS_PITCH = range(7)
 
 
+def distance_to_go(legs: np.ndarray, leg: int, north: float, east: float) -> float:
+    """The horizontal distance still to fly, m: straight from (ξ, η) to the active leg's end, then along the legs
+    after it. It falls as the vehicle gets on from wherever it is -- on the leg, beside it, or on a run-in to the
+    first waypoint from any side (an along-track measure stands still on a run-in across the leg) -- and never
+    rises at a leg switch (the triangle inequality)."""
+    return float(math.hypot(legs[leg, LEG_END_N] - north, legs[leg, LEG_END_E] - east)
+                 + np.sum(legs[leg + 1:, LEG_LENGTH]))
+
+
 @njit(cache=True)
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
