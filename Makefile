@@ -7,6 +7,8 @@ PY := $(VENV)/bin/python
 PACKAGES := auv_common auv_model auv_sim auv_sonar auv_guidance auv_control auv_bringup
 PACKAGE_FILES := $(shell find $(addprefix src/,$(PACKAGES)) -type f \
 	-not -path '*/build/*' -not -path '*.egg-info*' -not -path '*/__pycache__/*' 2>/dev/null)
+# config/ is installed with auv_bringup (share/auv_bringup/config: the defaults from any working directory)
+PACKAGE_FILES += $(shell find config -type f -name '*.yaml' 2>/dev/null)
 # The nodes find their packages through the ament index of the venv (docs/design.md §13).
 RUN_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH
 # uv (pinned in requirements.txt, bootstrapped with pip) installs everything else from the same index as pip,

@@ -190,3 +190,20 @@ def test_auv_launch_applies_a_parameter_set_before_the_sets_beside_it_and_names_
     bad.write_text("guidance.mpc.prediction_horizon: -3\n")
     with pytest.raises(LaunchError, match="bad.yaml: guidance.mpc.prediction_horizon"):
         plan_run(_arguments(common[:-1] + [str(bad)]))
+
+
+def test_the_default_params_and_vehicle_are_the_checkouts_or_else_the_installed_copies(tmp_path, monkeypatch):
+    """auv-launch's defaults of --params and --vehicle from any working directory: config/ there (a checkout's
+    edits win), else the copy installed with auv_bringup (share/auv_bringup/config), else the checkout's path,
+    which the one-line error names."""
+    from auv_bringup.launch_config import default_config
+
+    monkeypatch.chdir(tmp_path)
+    for relative, source in (("params.yaml", PARAMS_FILE), ("vehicle/remus100.yaml", VEHICLE_FILE)):
+        installed = default_config(relative)
+        assert installed.is_absolute() and installed.as_posix().endswith(f"share/auv_bringup/config/{relative}")
+        assert installed.read_text() == source.read_text()   # the same file as the checkout's (make setup)
+    (tmp_path / "config").mkdir()
+    (tmp_path / "config" / "params.yaml").write_text("{}\n")
+    assert default_config("params.yaml") == tmp_path.joinpath("config", "params.yaml").relative_to(tmp_path)
+    assert str(default_config("vehicle/none.yaml")) == "config/vehicle/none.yaml"

@@ -1,6 +1,12 @@
+from pathlib import Path
+
 from setuptools import setup
 
 PACKAGE = "auv_bringup"
+# the workspace's config/ (params, vehicle, scenarios, sets, campaigns), installed as share/auv_bringup/config: the
+# defaults auv-launch, auv-campaign and `ros2 run` find from any working directory (launch_config.default_config)
+CONFIG = Path("../../config")
+CONFIG_FILES = sorted(path for path in CONFIG.rglob("*.yaml"))
 
 setup(
     name=PACKAGE,
@@ -11,6 +17,9 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
         (f"lib/{PACKAGE}", ["lib/recorder", "lib/composed", "lib/viewer"]),
+        *((f"share/{PACKAGE}/config/{folder.relative_to(CONFIG)}".rstrip("/."),
+           [str(path) for path in CONFIG_FILES if path.parent == folder])
+          for folder in sorted({path.parent for path in CONFIG_FILES})),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -12,6 +12,7 @@ import copy
 import dataclasses
 import importlib
 import math
+import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,8 +31,28 @@ from auv_model.world import WorldParameters
 
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
 
-DEFAULT_PARAMS = Path("config/params.yaml")             # --params
-DEFAULT_VEHICLE = Path("config/vehicle/remus100.yaml")  # --vehicle
+
+
+def default_config(relative: str) -> Path:
+    """config/<relative>: in the working directory (a checkout, whose edits win) or else as installed with this
+    package (<prefix>/share/auv_bringup/config, through the ament index or this interpreter's prefix), so that
+    auv-launch and `ros2 run` work from any directory; the checkout's path when neither is there (the one-line
+    error then names it)."""
+    local = Path("config") / relative
+    if local.exists():
+        return local
+    shares = [Path(sys.prefix) / "share" / "auv_bringup"]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        shares.insert(0, Path(get_package_share_directory("auv_bringup")))
+    except (ImportError, LookupError, OSError, ValueError):
+        pass  # no ament index here (AMENT_PREFIX_PATH unset, or not this package's prefix): the interpreter's
+    return next((share / "config" / relative for share in shares if (share / "config" / relative).exists()), local)
+
+
+DEFAULT_PARAMS = default_config("params.yaml")             # --params
+DEFAULT_VEHICLE = default_config("vehicle/remus100.yaml")  # --vehicle
 VEHICLE_SECTION = "/**"  # the vehicle file's one section: every node that loads the file reads it
 
 # The launcher's own timeouts, not node parameters (the nodes' values are read from their checked parameters)
@@ -387,9 +408,9 @@ def _check_files_exist(args: argparse.Namespace) -> None:
         defaults = [flag for flag, path in flags[1:3] if Path(path) == {"--params": DEFAULT_PARAMS,
                                                                       "--vehicle": DEFAULT_VEHICLE}[flag]
                     and not Path(path).exists()]
-        hint = (f" (the default{'s' if len(defaults) > 1 else ''} of {' and '.join(defaults)}, relative to the "
-                f"working directory {Path.cwd()}: run from the repository root or give {' and '.join(defaults)})"
-                if defaults else "")
+        hint = (f" (the default{'s' if len(defaults) > 1 else ''} of {' and '.join(defaults)}: neither in the "
+                f"working directory {Path.cwd()} nor installed with auv_bringup (make setup installs them): run "
+                f"from the repository root or give {' and '.join(defaults)})" if defaults else "")
         raise LaunchError(EXIT_USAGE, f"{', '.join(missing)}: cannot read: no such file{hint}")
 
 
