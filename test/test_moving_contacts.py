@@ -147,16 +147,6 @@ def test_a_slice_that_shrinks_is_no_motion_and_a_steady_one_moving_as_much_is():
     assert changing.moving and changing.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
 
 
-def test_a_slice_that_shrinks_too_fast_for_its_sightings_is_not_registered_as_a_box_is():
-    # 9 → 5 m in 5.5 s (a 7.7 m sphere's slice went 4 → 7.9 m in 4 s as the fan pitched through a leg switch, hard
-    # sample 87): the sightings disagree in radius and fall below MOTION_SIGHTINGS, and the registration of the
-    # shrinking arc, meant for boxes, took it for a contact going away at 0.74 m/s; it fits a circle in every scan,
-    # so it is judged by its sightings alone
-    judged: list[bool] = []
-    track = _arc_track(list(np.linspace(9.0, 5.0, 12)), 0.0, judged)
-    assert not any(judged) and np.hypot(*track.velocity) == 0.0
-
-
 def test_a_moving_circle_keeps_the_hits_of_the_scan_beside_its_last_fitted_circle():
     # the first scan after a motion was judged whose hits fit no circle (two beams): the memory is the circle
     # fitted a scan earlier, carried on, and the two hits where the sonar saw them

@@ -98,13 +98,6 @@ SIGHTING_SPEED = 2.0
 REGISTRATION_LAG = 1.0
 REGISTRATION_MEMORY = 2.0
 REGISTRATION_POINTS = 4
-# ... but only an obstacle whose scans of the motion window fit a circle in less than this share of them: a sphere's
-# do in 30-90 % of a mission's scans, most cylinders' in 27-62 %, a box's in under 12 % (five hard missions, 35
-# obstacles; a cylinder too large for FIT_ARC fits in none, and stays registered as before), and where its slice
-# grows or shrinks (the fan pitched with the hull through a leg switch) the sightings disagree in radius, fall below
-# MOTION_SIGHTINGS, and the registration took the growing slice for a contact closing at 0.5 m/s (hard sample 87,
-# LOS+PID: a still sphere of 7.7 m planned as moving off the path, passed at 0.34 m)
-REGISTRATION_CIRCLE_SHARE = 0.25
 REGISTRATION_SEGMENT = 4.0
 REGISTRATION_DAMPING = 0.01
 FACE_ANGLE = math.radians(10.0)  # adjacent segments of a scan in line within this are one face
@@ -257,7 +250,6 @@ class _Track:
         self.times = np.zeros(0)                                  # s, when each point was seen
         self.sightings: list[tuple[float, float, float, float]] = []  # (t, ξ_c, η_c, r)
         self.shifts: list[tuple[float, float, float]] = []       # (t, ξ̇, η̇): registered velocity samples
-        self.fits: list[tuple[float, bool]] = []                  # (t, whether the scan's hits fit a circle)
         self._scans: list[tuple[float, np.ndarray]] = []          # (t, hits in beam order) for the registration
         self.circle: tuple[float, float, float, float] | None = None  # (t, ξ_c, η_c, r), the latest fitted
         self.velocity = np.zeros(2)                               # (ξ̇, η̇) m/s, fitted
@@ -280,7 +272,6 @@ class _Track:
         circle = fit_circle(points)
         self.sightings = [s for s in self.sightings if s[0] >= time - settings.motion_window]
         self.shifts = [s for s in self.shifts if s[0] >= time - settings.motion_window]
-        self.fits = [f for f in self.fits if f[0] >= time - settings.motion_window] + [(time, circle is not None)]
         shift = self._register(time, points)
         if shift is not None:
             self.shifts.append((time, *shift))
@@ -308,7 +299,7 @@ class _Track:
             error = math.sqrt(float(residuals @ residuals) / (2 * (len(t) - 2)) / spread)
             speed = float(np.hypot(*self.velocity))
             self.moving = bool(speed >= settings.moving_speed and speed >= MOTION_SIGNIFICANCE * error)
-        elif len(self.sightings) < MOTION_SIGHTINGS and not self._fits_circles():
+        elif len(self.sightings) < MOTION_SIGHTINGS:
             self._registered_motion(settings)
             if self.moving:
                 # remembered as its recent faces, each hit carried on from when it was seen (not its trail)
@@ -383,12 +374,6 @@ class _Track:
         if float(np.hypot(*velocity)) > SIGHTING_SPEED:
             return None
         return float(velocity[0]), float(velocity[1])
-
-    def _fits_circles(self) -> bool:
-        """Whether the motion window's scans of it fit a circle in REGISTRATION_CIRCLE_SHARE of them or more: a
-        sphere's or a cylinder's slice, judged by its sightings alone (whose judgement stands while they are too
-        few), never by the registration of a slice that may be growing."""
-        return sum(fitted for _, fitted in self.fits) >= REGISTRATION_CIRCLE_SHARE * len(self.fits)
 
     def _registered_motion(self, settings: AvoidanceSettings) -> None:
         """The velocity of an obstacle that fits no circle: the mean of the window's registered samples, a motion
