@@ -126,22 +126,9 @@ def held_back(creep: float, seconds: float, obstacle: bool = True, start: tuple[
     return out
 
 
-def test_a_vehicle_held_back_near_obstacles_is_said_infeasible_once_it_makes_no_progress():
-    from auv_guidance.predictive_avoidance import PROGRESS_DISTANCE, PROGRESS_TIME
-
-    creeping = held_back(0.5 * PROGRESS_DISTANCE / PROGRESS_TIME, PROGRESS_TIME + 10.0)
-    said = [t for t, reason in creeping if reason is not None]
-    assert said and PROGRESS_TIME < said[0] <= PROGRESS_TIME + 0.5
-    assert "no progress along the path for 120 s" in creeping[-1][1]
-    # slow but going on, or held back with nothing near (the water, not the obstacles): never said
-    assert all(reason is None for _, reason in held_back(1.5 * PROGRESS_DISTANCE / PROGRESS_TIME, 300.0))
-    assert all(reason is None for _, reason in held_back(0.0, 300.0, obstacle=False))
-    # the run-in to the first waypoint is progress too, from 100 m behind the leg's start or 100 m beside it, across
-    # the leg (where its along-track distance stands still), a sphere in view beside the run-in all the way
-    assert all(reason is None for _, reason in held_back(0.5, 200.0, start=(-100.0, 0.0), sphere=(-50.0, 12.0)))
-    assert all(reason is None for _, reason in held_back(0.5, 200.0, start=(0.0, -100.0), heading=0.5 * math.pi,
-                                                         sphere=(12.0, -50.0)))
-    # and held back on that run-in, it is said as on the leg
-    assert any(reason is not None for _, reason in held_back(0.5 * PROGRESS_DISTANCE / PROGRESS_TIME, 200.0,
-                                                             start=(0.0, -30.0), heading=0.5 * math.pi,
-                                                             sphere=(8.0, -18.0)))
+def test_a_vehicle_held_back_near_obstacles_is_never_said_infeasible_for_its_time_alone():
+    """A hold is not an infeasible passage: an end after 120 s without 10 m of progress ended 5 hard missions, and 4
+    of them complete without it (docs/avoidance.md); the scenario's max_time ends a hold that never does (exit 4)."""
+    assert all(reason is None for _, reason in held_back(0.01, 600.0))
+    assert all(reason is None for _, reason in held_back(0.0, 600.0, start=(0.0, -30.0), heading=0.5 * math.pi,
+                                                         sphere=(8.0, -18.0)))

@@ -130,8 +130,8 @@ class Guidance:
         return los
 
     def distance_to_go(self) -> float:
-        """The horizontal distance still to fly from the last step's position, m (track_prediction.distance_to_go:
-        the measure the predictive rule's no-progress end counts too); 0 once the mission is complete."""
+        """The horizontal distance still to fly from the last step's position, m (track_prediction.distance_to_go,
+        the launcher's progress); 0 once the mission is complete."""
         if self.path.complete:
             return 0.0
         if self.position is None:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_guidance.avoidance import CIRCLE_POINTS, AvoidanceSettings, ObstacleAvoidance, _Frame, arc_around
-from auv_guidance.track_prediction import distance_to_go, predict_clearances
+from auv_guidance.track_prediction import predict_clearances
 from auv_model.hull import HullSettings
 
 LAWS = ("los", "linear")
@@ -123,11 +123,10 @@ def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
 
 
 INFEASIBLE_SCANS = 3  # consecutive infeasible plans (1.5 s of scans) before the avoidance is declared infeasible
-# No progress: with obstacles near, a vehicle that has not got PROGRESS_DISTANCE (m) nearer its goal in
-# PROGRESS_TIME (s) is held by them -- choosing one side and the other of a cluster in a head current, scan after
-# scan (hard sample 47, MPC+SMC: 600 s clear of every obstacle, out of time) -- and the mission is said infeasible
-PROGRESS_TIME = 120.0
-PROGRESS_DISTANCE = 10.0
+# No end for a vehicle held back by the obstacles without a contact: an end after 120 s without 10 m of progress
+# (2026-12-24) ended 5 hard missions, all MPC+SMC in a head current, and 4 of them complete without it (hull 1.62-2.34
+# m, after holds of 153-377 s); the fifth meets the measured backstop 290 s later, after a hold of 362 s. No time
+# tells them apart, and a mission that completes is not infeasible: the scenario's max_time ends a hold (exit 4).
 _HULL = HullSettings()  # the REMUS 100's capsule (auv_model.hull): the measured backstop's hull
 # the measured backstop's fastest closing, m/s beyond the vehicle's own speed (a contact's and the water's): a nearer
 # return than the scan before by more than that is another obstacle come into view, not a closing one
@@ -149,7 +148,6 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self.infeasible: str | None = None  # why the avoidance cannot keep the vehicle off an obstacle, once it cannot
         self.hull_gap = math.inf      # m: the latest scan's nearest return from the hull (the measured backstop)
         self._scan_time: float | None = None
-        self._progress: tuple[float, float] | None = None  # (m to go, s): the last PROGRESS_DISTANCE made
 
     def update(self, ranges, beam_angles, north: float, east: float, yaw: float, leg_index: int,
                leg_start_north: float, leg_start_east: float, path_yaw: float, time: float | None = None,
@@ -194,8 +192,6 @@ class PredictiveAvoidance(ObstacleAvoidance):
                                f"the hull, closing {closing:.2f} m a scan, where the predicted track kept "
                                f"{self.plan.clearance:.2f} m (the method's turn, the water's drift: the prediction "
                                f"did not hold)")
-        if self.infeasible is None and time is not None:
-            self._check_progress(frame, context, time, at)
         # no track predicted to keep off an obstacle for INFEASIBLE_SCANS, with the hull within half the safe distance
         # of one by the sonar: a prediction's pessimism alone (a drift, a contact's misjudged speed) does not end a
         # mission that the scans say is still clear; it is counted (infeasible_scans) and the best track is flown
@@ -288,26 +284,6 @@ class PredictiveAvoidance(ObstacleAvoidance):
         self._chosen = float(offsets[best])
         return Plan(self._chosen, slow, float(clearance[best]), False,
                     bool(clearance.max() < p.infeasible_clearance), self._nearest(frame))
-
-    def _check_progress(self, frame: _Frame, context: PlanContext, time: float, at: str) -> None:
-        """Say the mission infeasible when, with an obstacle near (a finite predicted clearance), the distance to go
-        (track_prediction.distance_to_go: straight to the active leg's end, then along the legs) has not fallen by
-        PROGRESS_DISTANCE in PROGRESS_TIME. Measured along the active leg instead, a run-in across the first leg
-        stood still: a mission that started 60 m beside it, an obstacle in view, was ended at 120 s while it passed
-        the obstacle at 2.5 m."""
-        legs, row = context.legs, context.leg_row
-        to_go = distance_to_go(legs, row, frame.north, frame.east)
-        if self._progress is None or to_go <= self._progress[0] - PROGRESS_DISTANCE or math.isinf(self.plan.clearance):
-            self._progress = (to_go, time)  # progress made, or nothing near to hold the vehicle
-            return
-        held = time - self._progress[1]
-        if held > PROGRESS_TIME:
-            drift = math.hypot(*context.drift)
-            why = (f"the water's drift of {drift:.2f} m/s ({drift / context.surge_speed:.0%} of u_d) and the obstacles"
-                   if drift >= context.surge_speed / 3.0 else "the obstacles remembered leave no passage it holds")
-            self.infeasible = (f"avoidance infeasible{at}: no progress along the path for {held:.0f} s "
-                               f"({to_go:.0f} m to go of {float(np.sum(legs[:, 5])):.0f} m), the nearest obstacle "
-                               f"{self._nearest(frame)[0]:.1f} m away: {why}")
 
     def _slow_factor(self, surge_speed: float, drift: np.ndarray) -> float:
         """The lower speed tried, as a share of u_d: ``slow_factor``, but never below SLOW_OVER_DRIFT times the
