@@ -104,8 +104,8 @@ def test_a_new_penalty_keeps_the_buffer_on_its_side_where_one_does():
     assert rule._preferred(offsets, feasible, ahead=0, spare=np.array([0.2, 0.1, 0.05, -1.0, 3.0])) == -3.0
 
 
-def held_back(creep: float, seconds: float, obstacle: bool = True, start: tuple[float, float] = (0.0, 0.0),
-              heading: float = 0.0, sphere: tuple[float, float] = (30.0, 12.0)) -> list[tuple[float, str | None]]:
+def held_back(creep: float, seconds: float, start: tuple[float, float] = (0.0, 0.0), heading: float = 0.0,
+              sphere: tuple[float, float] = (30.0, 12.0)) -> list[tuple[float, str | None]]:
     """Scans every 0.5 s of a vehicle creeping at ``creep`` m/s (u_d = 1 m/s) from (ξ, η) = ``start`` on
     ``heading`` (rad; 0: north, along the leg from (0, 0) to (400, 0)), a sphere of 3 m at ``sphere`` (by default
     12 m east of the leg: in view, clear of it): (time, the avoidance's infeasible reason) of each."""
@@ -114,7 +114,7 @@ def held_back(creep: float, seconds: float, obstacle: bool = True, start: tuple[
     from auv_sonar.sonar import Sonar
 
     sonar = Sonar()
-    world = ObstacleWorld(spheres=(Sphere((*sphere, 0.0), 3.0),) if obstacle else ())
+    world = ObstacleWorld(spheres=(Sphere((*sphere, 0.0), 3.0),))
     avoidance, out = PredictiveAvoidance(), []
     for k in range(round(seconds / 0.5) + 1):
         t = 0.5 * k

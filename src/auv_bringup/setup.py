@@ -17,7 +17,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         # `ros2 run` looks for <prefix>/lib/<package>/<executable>; pip ignores setup.cfg, so ship them as data.
         (f"lib/{PACKAGE}", ["lib/recorder", "lib/composed", "lib/viewer"]),
-        *((f"share/{PACKAGE}/config/{folder.relative_to(CONFIG)}".rstrip("/."),
+        *((str(Path(f"share/{PACKAGE}/config") / folder.relative_to(CONFIG)),
            [str(path) for path in CONFIG_FILES if path.parent == folder])
           for folder in sorted({path.parent for path in CONFIG_FILES})),
     ],

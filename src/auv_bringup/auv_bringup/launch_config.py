@@ -32,7 +32,6 @@ from auv_model.world import WorldParameters
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
 
 
-
 def default_config(relative: str) -> Path:
     """config/<relative>: in the working directory (a checkout, whose edits win) or else as installed with this
     package (<prefix>/share/auv_bringup/config, through the ament index or this interpreter's prefix), so that

@@ -181,7 +181,7 @@ class GuidancePort:
         out, path = self.last_output, self.guidance.path
         return ((interface.HEARTBEAT_ANSWERED, self.answered_ns), ("complete", path.complete),
                 ("leg", out.leg if out is not None else 1), ("legs", len(path.legs)),
-                ("distance_to_go", self.guidance.distance_to_go() if out is not None else math.nan))
+                ("distance_to_go", self.guidance.distance_to_go()))
 
     def step_actions(self, out: GuidanceOutput, t_ns: int) -> list[Action]:
         """What one step emits, stamped with its odometry's time."""
