@@ -196,10 +196,11 @@ def test_the_default_params_and_vehicle_are_the_checkouts_or_else_the_installed_
     """auv-launch's defaults of --params and --vehicle from any working directory: config/ there (a checkout's
     edits win), else the copy installed with auv_bringup (share/auv_bringup/config), else the checkout's path,
     which the one-line error names."""
-    from auv_bringup.launch_config import default_config
+    from auv_bringup.config_files import default_config
 
     monkeypatch.chdir(tmp_path)
-    for relative, source in (("params.yaml", PARAMS_FILE), ("vehicle/remus100.yaml", VEHICLE_FILE)):
+    for relative, source in (("params.yaml", PARAMS_FILE), ("vehicle/remus100.yaml", VEHICLE_FILE),
+                             ("scenarios/paper.yaml", PAPER_SCENARIO)):   # auv-report's paper scenario too
         installed = default_config(relative)
         assert installed.is_absolute() and installed.as_posix().endswith(f"share/auv_bringup/config/{relative}")
         assert installed.read_text() == source.read_text()   # the same file as the checkout's (make setup)

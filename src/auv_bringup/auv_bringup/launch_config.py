@@ -12,7 +12,6 @@ import copy
 import dataclasses
 import importlib
 import math
-import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 import yaml
 
 from auv_bringup import graph
+from auv_bringup.config_files import default_config
 from auv_bringup.graph import ALL_NODE_NAMES, ALL_NODES
 from auv_bringup.launch_errors import EXIT_NOT_COMPLETED, EXIT_OK, EXIT_USAGE, LaunchError
 from auv_bringup.scenario import Scenario, load_scenario, load_yaml
@@ -30,24 +30,6 @@ from auv_common.settings import ConfigurationError, flatten_parameters, paramete
 from auv_model.world import WorldParameters
 
 METHODS = {"los_pid": ("los", "pid"), "los_smc": ("los", "smc"), "mpc_smc": ("mpc", "smc")}
-
-
-def default_config(relative: str) -> Path:
-    """config/<relative>: in the working directory (a checkout, whose edits win) or else as installed with this
-    package (<prefix>/share/auv_bringup/config, through the ament index or this interpreter's prefix), so that
-    auv-launch and `ros2 run` work from any directory; the checkout's path when neither is there (the one-line
-    error then names it)."""
-    local = Path("config") / relative
-    if local.exists():
-        return local
-    shares = [Path(sys.prefix) / "share" / "auv_bringup"]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        shares.insert(0, Path(get_package_share_directory("auv_bringup")))
-    except (ImportError, LookupError, OSError, ValueError):
-        pass  # no ament index here (AMENT_PREFIX_PATH unset, or not this package's prefix): the interpreter's
-    return next((share / "config" / relative for share in shares if (share / "config" / relative).exists()), local)
 
 
 DEFAULT_PARAMS = default_config("params.yaml")             # --params

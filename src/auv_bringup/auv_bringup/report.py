@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from auv_bringup.bag_errors import BagError
+from auv_bringup.config_files import default_config
 from auv_bringup.report_claims import evaluate_claims
 from auv_bringup.report_data import MissionData, load_mission
 from auv_bringup.report_fidelity import fidelity_tables
@@ -34,7 +35,7 @@ from auv_bringup.report_metrics import metrics, run_facts
 from auv_bringup.report_verdicts import collision_banner
 from auv_common.ament import ensure_own_prefix
 
-PAPER_SCENARIO = Path("config/scenarios/paper.yaml")  # as auv-launch's --params: relative to where it runs
+PAPER_SCENARIO = default_config("scenarios/paper.yaml")  # as auv-launch's --params: where it runs, else installed
 
 
 def _json_ready(value):
@@ -119,7 +120,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"auv-report: {exc}", file=sys.stderr)
             return 2
         paper_note = (f"the paper's scenario is not here to compare with ({PAPER_SCENARIO} is looked for where "
-                      f"auv-report runs, {Path.cwd()}; --paper-scenario FILE names it)")
+                      f"auv-report runs, {Path.cwd()}, then as installed with auv_bringup; --paper-scenario FILE "
+                      f"names it)")
     missions, notices, errors = [], [], []
     for path, name in zip(args.bags, _unique_names(args.bags), strict=True):
         try:
