@@ -44,6 +44,7 @@ simulator:
     sphere_velocities: []  # m/s, velocity (ξ, η, ζ) of each sphere, concatenated; empty: all still (the centres are the positions at t = 0)
     cylinder_velocities: []  # m/s, velocity (ξ, η, ζ) of each cylinder, concatenated; empty: all still
     box_velocities: []  # m/s, velocity (ξ, η, ζ) of each box, concatenated; empty: all still
+    obstacle_numbers: []  # the number (1-based: the scenario file's order) of each sphere, then each cylinder, then each box; empty: numbered in that order
     # the capsule that stands for the hull in the contact check (Prestero 2001)
     hull:
       length: 1.33  # L, m, overall hull length (the capsule's, ends included)
@@ -73,6 +74,7 @@ sonar:
     sphere_velocities: []  # m/s, velocity (ξ, η, ζ) of each sphere, concatenated; empty: all still (the centres are the positions at t = 0)
     cylinder_velocities: []  # m/s, velocity (ξ, η, ζ) of each cylinder, concatenated; empty: all still
     box_velocities: []  # m/s, velocity (ξ, η, ζ) of each box, concatenated; empty: all still
+    obstacle_numbers: []  # the number (1-based: the scenario file's order) of each sphere, then each cylinder, then each box; empty: numbered in that order
 
 guidance:
   ros__parameters:

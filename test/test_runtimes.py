@@ -103,7 +103,7 @@ def test_a_collision_ends_every_runtime_at_its_contact_step_with_exit_3_and_the_
         result, bag = runs["colliding", runtime]
         assert result.returncode == 3, (runtime, result.stderr[-3000:])
         line = result.stderr.strip().splitlines()[-1]
-        assert line.startswith("auv-launch: colliding los_smc: collision with obstacle 3 at t = "), line  # the box
+        assert line.startswith("auv-launch: colliding los_smc: collision with obstacle 1 at t = "), line  # the box
         lines.add(line.removesuffix(f"; bag kept: {bag}"))
     assert len(lines) == 1, lines
 
@@ -152,6 +152,8 @@ def test_the_three_runtimes_give_the_same_metrics_apart_from_wall_clock_figures(
                 assert results[runtime][name] == value, (runtime, name)
     if method == "colliding":  # the hull went inside the box, and the report says so in every runtime
         assert results["direct"]["min_hull_clearance_m"] < 0.0, results["direct"]["min_hull_clearance_m"]
+        clearances = [results["direct"][f"obstacle_{k}_clearance_m"] for k in (1, 2, 3)]
+        assert clearances[0] < min(clearances[1:]), clearances  # obstacle 1: the box, the file's first
 
 
 def test_the_direct_runtime_refuses_what_needs_a_transport_in_one_line(tmp_path):

@@ -328,29 +328,65 @@ def test_a_place_above_the_water_is_rejected(case, key, value, message):
         parse_scenario(mutate(key, value), "paper.yaml")
 
 
-def test_spheres_cylinders_and_boxes_are_numbered_by_kind_and_reach_both_nodes_as_one_world():
-    """The file lists a box, a sphere, a cylinder, a sphere; every tool numbers them spheres, then cylinders,
-    then boxes (the order of the world's arrays, of /auv/obstacles and of the contact lines), and the sonar and
-    the simulator get the same world (the same digest), written back to a scenario file as it was read."""
+def test_obstacles_are_numbered_in_the_file_s_order_by_every_tool_and_reach_both_nodes_as_one_world():
+    """The file lists a box, a sphere, a cylinder, a sphere: obstacle 1 is the box in every tool -- the world's
+    answers per obstacle, the nodes' parameters, the simulator's contact line, /auv/obstacles and the report's
+    world read back from it -- and the sonar and the simulator get the same world (the same digest), written
+    back to a scenario file as it was read. Numbered kind by kind before, the box was "obstacle 4" where the user
+    had written it first."""
+    import numpy as np
+
     from auv_bringup.direct import node_settings
+    from auv_bringup.report_data import _obstacles_from_markers
+    from auv_bringup.report_metrics import obstacle_world
     from auv_bringup.scenario import obstacle_document
+    from auv_common.messages import obstacle_markers
     from auv_model.world import Box, Sphere, VerticalCylinder, WorldParameters
+    from auv_sim.contact import ContactMonitor
 
     second = {"center": [136.0, 0.0, 28.0], "radius": 5.0}
     data = {**paper(), "obstacles": [BOX, paper()["obstacles"][0], CYLINDER, second]}
     scenario = parse_scenario(data, "mixed.yaml")
-    assert [type(o) for o in scenario.obstacles] == [Sphere, Sphere, VerticalCylinder, Box]
-    assert scenario.obstacles[1].center == (136.0, 0.0, 28.0)
-    box = scenario.obstacles[3]
+    assert [type(o) for o in scenario.obstacles] == [Box, Sphere, VerticalCylinder, Sphere]
+    assert scenario.obstacles[3].center == (136.0, 0.0, 28.0)
+    box = scenario.obstacles[0]
     assert box.lower == (70.0, 17.0, 24.0) and box.upper == (74.0, 23.0, 32.0)
     assert parse_scenario({**data, "obstacles": [obstacle_document(o) for o in scenario.obstacles]},
                           "again.yaml") == scenario
     settings = node_settings(scenario, "los_smc", PARAMS_FILE)
-    worlds = [next(group for group in settings[node] if isinstance(group, WorldParameters)).world()
-              for node in ("sonar", "simulator")]
+    parameters = [next(group for group in settings[node] if isinstance(group, WorldParameters))
+                  for node in ("sonar", "simulator")]
+    assert parameters[0].obstacle_numbers == [2, 4, 3, 1]  # the spheres', the cylinder's, the box's
+    worlds = [group.world() for group in parameters]
     assert worlds[0] == worlds[1] == scenario.world() and worlds[0].digest() == worlds[1].digest()
-    assert [kind for kind, _, _ in worlds[0].outlines()] == ["sphere", "sphere", "cylinder", "cube"]
-    assert worlds[0].digest() != parse_scenario(paper(), "paper.yaml").world().digest()
+    world = worlds[0]
+    assert world.obstacles() == scenario.obstacles
+    assert [kind for kind, _, _ in world.outlines()] == ["cube", "sphere", "cylinder", "sphere"]
+    inside_box, inside_second = (72.0, 20.0, 28.0), (136.0, 0.0, 28.0)
+    distances = world.surface_distances([inside_box, inside_second])
+    assert distances[0, 0] < 0.0 < distances[0, 1:].min() and distances[1, 3] < 0.0 < distances[1, :3].min()
+    monitor = ContactMonitor(world)
+    state = np.zeros(12)
+    state[:3] = inside_box
+    assert [contact.obstacle for contact in monitor.check(state, 0)] == [1]
+    assert "collision with obstacle 1 " in monitor.contacts[0].describe()
+    recorded = obstacle_world(_obstacles_from_markers(obstacle_markers(world)))
+    assert recorded.outlines() == world.outlines() and recorded.numbers == world.numbers
+    np.testing.assert_allclose(recorded.surface_distances([inside_box]), distances[:1], atol=1e-9)
+    assert world.digest() != parse_scenario(paper(), "paper.yaml").world().digest()
+    # a world listed kind by kind is numbered so and digests as a world always did
+    kind_by_kind = parse_scenario({**data, "obstacles": [second, CYLINDER, BOX]}, "kinds.yaml").world()
+    assert kind_by_kind.numbers == () and WorldParameters.from_world(kind_by_kind).obstacle_numbers == []
+
+
+@pytest.mark.parametrize("numbers, named", [([1, 1, 2], "each once"), ([1, 2], "1 to 3"), ([0, 1, 2], "1 to 3")])
+def test_obstacle_numbers_that_are_not_one_of_each_are_refused_naming_the_parameter(numbers, named):
+    from auv_model.world import WorldParameters
+
+    world = parse_scenario({**paper(), "obstacles": [BOX, paper()["obstacles"][0], CYLINDER]}, "m.yaml").world()
+    given = WorldParameters.from_world(world)
+    with pytest.raises(ValueError, match=f"'obstacle_numbers': .*{named}"):
+        WorldParameters(**{**given.__dict__, "obstacle_numbers": numbers}).world()
 
 
 @pytest.mark.parametrize("sets, named", [

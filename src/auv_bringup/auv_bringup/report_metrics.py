@@ -25,24 +25,24 @@ CONVERGENCE_WINDOW = 2.0      # s
 
 
 def obstacle_world(obstacles: Iterable[Obstacle], velocities: np.ndarray | None = None):
-    """The sonar's ObstacleWorld of the recorded markers (spheres, vertical cylinders, boxes), at t = 0, moving
-    with ``velocities`` (one row per obstacle, m/s; None or empty: all still)."""
+    """The sonar's ObstacleWorld of the recorded markers (spheres, vertical cylinders, boxes), numbered in their
+    order (the world's numbers: ObstacleWorld.outlines), at t = 0, moving with ``velocities`` (one row per obstacle,
+    m/s; None or empty: all still)."""
     from auv_model.world import STILL, Box, ObstacleWorld, Sphere, VerticalCylinder
 
     obstacles = list(obstacles)
     moving = velocities is not None and len(velocities)
-    spheres, cylinders, boxes = [], [], []
+    shapes = []
     for index, (shape, centre, size) in enumerate(obstacles):
         velocity = tuple(map(float, velocities[index])) if moving else STILL
         if shape == "sphere":
-            spheres.append(Sphere(tuple(map(float, centre)), 0.5 * float(size[0]), velocity))
+            shapes.append(Sphere(tuple(map(float, centre)), 0.5 * float(size[0]), velocity))
         elif shape == "cylinder":
-            cylinders.append(VerticalCylinder((float(centre[0]), float(centre[1])), 0.5 * float(size[0]),
-                                              float(centre[2] - size[2] / 2), float(centre[2] + size[2] / 2),
-                                              velocity))
+            shapes.append(VerticalCylinder((float(centre[0]), float(centre[1])), 0.5 * float(size[0]),
+                                           float(centre[2] - size[2] / 2), float(centre[2] + size[2] / 2), velocity))
         else:
-            boxes.append(Box(tuple(map(float, centre - size / 2)), tuple(map(float, centre + size / 2)), velocity))
-    return ObstacleWorld(tuple(spheres), tuple(cylinders), tuple(boxes))
+            shapes.append(Box(tuple(map(float, centre - size / 2)), tuple(map(float, centre + size / 2)), velocity))
+    return ObstacleWorld.of(shapes)
 
 
 def clearance(position: np.ndarray, obstacles: Sequence[Obstacle], velocities: np.ndarray | None = None,

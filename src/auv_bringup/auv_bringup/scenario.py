@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from auv_model.world import Box, ObstacleWorld, Sphere, VerticalCylinder
+from auv_model.world import Box, Obstacle, ObstacleWorld, Sphere, VerticalCylinder
 
 REQUIRED = ("name", "surge_speed", "acceptance_radius", "safe_distance", "max_time", "start", "waypoints")
 OPTIONAL = ("obstacles", "uncertainty", "current")
@@ -52,7 +52,6 @@ class ScenarioError(ValueError):
 
 # An obstacle of a scenario is one of the world's shapes (auv_model.world): a Sphere, a VerticalCylinder or an
 # axis-aligned Box, each at its place at t = 0 and with its constant velocity (still: 0).
-Obstacle = Sphere | VerticalCylinder | Box
 
 
 @dataclass(frozen=True)
@@ -84,8 +83,8 @@ class Scenario:
     start_pitch: float
     start_yaw: float
     waypoints: tuple[tuple[float, float, float], ...]
-    obstacles: tuple[Obstacle, ...]   # numbered as every tool numbers them: the spheres, then the cylinders,
-    uncertainty: tuple[Window, ...]   # then the boxes, each kind in the file's order (world_of)
+    obstacles: tuple[Obstacle, ...]   # in the file's order: obstacle k is the file's k-th, in every tool
+    uncertainty: tuple[Window, ...]
     current: Current = Current()  # still water unless the scenario has a current
 
     def world(self) -> ObstacleWorld:
@@ -94,10 +93,8 @@ class Scenario:
 
 
 def world_of(obstacles: tuple[Obstacle, ...] | list[Obstacle]) -> ObstacleWorld:
-    """The world of these obstacles: its numbering is the spheres, the cylinders, then the boxes."""
-    return ObstacleWorld(tuple(o for o in obstacles if isinstance(o, Sphere)),
-                         tuple(o for o in obstacles if isinstance(o, VerticalCylinder)),
-                         tuple(o for o in obstacles if isinstance(o, Box)))
+    """The world of these obstacles, numbered in their order (ObstacleWorld.of)."""
+    return ObstacleWorld.of(obstacles)
 
 
 def obstacle_document(o: Obstacle) -> dict[str, Any]:
@@ -194,7 +191,6 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
 
     obstacles = [_obstacle(c, f"obstacles[{i}]", raw, position, pitch, yaw, safe)
                  for i, raw in enumerate(c.sequence("obstacles", top.get("obstacles", [])))]
-    obstacles.sort(key=lambda o: (Sphere, VerticalCylinder, Box).index(type(o)))  # the numbering: world_of
 
     windows = []
     for i, raw in enumerate(c.sequence("uncertainty", top.get("uncertainty", []))):

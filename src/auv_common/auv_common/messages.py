@@ -283,11 +283,13 @@ def contact_marker(obstacle: int, point: Sequence[float], hull_diameter: float, 
 
 def obstacle_markers(world, t_ns: int = 0) -> MarkerArray:
     """/auv/obstacles: an auv_model.world.ObstacleWorld's spheres, cylinders and boxes as markers in world_ned
-    (a viewer in ENU needs docs/design.md §10's rotation), stamped ``t_ns``: where the obstacles stand then."""
+    (a viewer in ENU needs docs/design.md §10's rotation), stamped ``t_ns``: where the obstacles stand then. In
+    the order of the obstacles' numbers, each marker's id its obstacle's number (the scenario file's order, as
+    the contact marker's)."""
     markers = []
 
     def marker(shape: int, position, scale) -> Marker:
-        m = Marker(type=shape, action=Marker.ADD, id=len(markers), ns="obstacles")
+        m = Marker(type=shape, action=Marker.ADD, id=len(markers) + 1, ns="obstacles")
         m.header.frame_id = WORLD_FRAME
         m.header.stamp = stamp_from_ns(t_ns)
         m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in position)

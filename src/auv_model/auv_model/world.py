@@ -82,17 +82,44 @@ class Box:
             raise ValueError(f"a box needs lower < upper in every axis, got {self}")
 
 
+Obstacle = Sphere | VerticalCylinder | Box
+
+
 @dataclass(frozen=True)
 class ObstacleWorld:
-    """The obstacles, also held as arrays for vectorised ray casting."""
+    """The obstacles, also held as arrays for vectorised ray casting, kind by kind.
+
+    Each obstacle has a number, 1-based: its place in the scenario file (``numbers``, one per sphere, then per
+    cylinder, then per box; empty: they are numbered in that order). Every answer per obstacle -- the velocities,
+    the outlines that /auv/obstacles draws, the surface distances that the contact check and the report's
+    clearances read -- is in the order of the numbers, so that "obstacle 3" is the file's third wherever it is
+    said; only :meth:`arrays`, the casting kernels' input, is kind by kind."""
 
     spheres: tuple[Sphere, ...] = ()
     cylinders: tuple[VerticalCylinder, ...] = ()
     boxes: tuple[Box, ...] = ()
+    numbers: tuple[int, ...] = ()
     _arrays: dict = field(init=False, repr=False, compare=False)
     _moving: bool = field(init=False, repr=False, compare=False)
+    _by_number: np.ndarray | None = field(init=False, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, obstacles: Sequence[Obstacle]) -> ObstacleWorld:
+        """The world of ``obstacles`` in the order of their numbers (a scenario file's)."""
+        kinds = (Sphere, VerticalCylinder, Box)
+        kind = [kinds.index(type(o)) for o in obstacles]
+        by_kind = sorted(range(len(obstacles)), key=lambda i: kind[i])  # stable: each kind in the file's order
+        numbers = tuple(i + 1 for i in by_kind)
+        return cls(*(tuple(obstacles[i] for i in by_kind if kind[i] == k) for k in range(3)),
+                   numbers=() if numbers == tuple(range(1, len(obstacles) + 1)) else numbers)
 
     def __post_init__(self) -> None:
+        count = len(self.spheres) + len(self.cylinders) + len(self.boxes)
+        if self.numbers and sorted(self.numbers) != list(range(1, count + 1)):
+            raise ValueError(f"the obstacles' numbers must be 1 to {count}, each once (one per sphere, then per "
+                             f"cylinder, then per box), got {list(self.numbers)}")
+        # column k of an answer by kind is obstacle numbers[k]: by number, the columns argsort(numbers)
+        object.__setattr__(self, "_by_number", np.argsort(self.numbers) if self.numbers else None)
         arrays = {
             "sphere_centers": np.array([s.center for s in self.spheres], dtype=float).reshape(-1, 3),
             "sphere_radii": np.array([s.radius for s in self.spheres], dtype=float),
@@ -112,6 +139,18 @@ class ObstacleWorld:
     def __len__(self) -> int:
         return len(self.spheres) + len(self.cylinders) + len(self.boxes)
 
+    def _numbered(self, by_kind: np.ndarray | list, axis: int = 0):
+        """An answer per obstacle, kind by kind, put in the order of the numbers (along ``axis``)."""
+        if self._by_number is None:
+            return by_kind
+        if isinstance(by_kind, list):
+            return [by_kind[k] for k in self._by_number]
+        return np.take(by_kind, self._by_number, axis=axis)
+
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """Every obstacle, in the order of their numbers."""
+        return tuple(self._numbered([*self.spheres, *self.cylinders, *self.boxes]))
+
     @property
     def moving(self) -> bool:
         """Whether any obstacle has a velocity."""
@@ -119,8 +158,8 @@ class ObstacleWorld:
 
     @property
     def velocities(self) -> np.ndarray:
-        """Each obstacle's velocity (len(self) × 3, m/s), in the order spheres, cylinders, boxes."""
-        return self._arrays["velocities"].copy()
+        """Each obstacle's velocity (len(self) × 3, m/s), in the order of their numbers."""
+        return np.array(self._numbered(self._arrays["velocities"]))
 
     def outlines(self) -> list[tuple[str, tuple[float, float, float], tuple[float, float, float]]]:
         """(kind, centre, size) of each obstacle in the order of their numbers, as /auv/obstacles draws them and
@@ -134,7 +173,7 @@ class ObstacleWorld:
         for b in self.boxes:
             result.append(("cube", tuple((lo + up) / 2 for lo, up in zip(b.lower, b.upper, strict=True)),
                            tuple(up - lo for lo, up in zip(b.lower, b.upper, strict=True))))
-        return result
+        return self._numbered(result)
 
     def digest(self) -> str:
         """A short digest of the obstacles (shapes, places at t = 0, sizes, velocities, in their order): two nodes
@@ -143,6 +182,8 @@ class ObstacleWorld:
 
         a = self._arrays
         text = ";".join(f"{name}:{np.asarray(a[name], dtype=float).round(9).tolist()}" for name in sorted(a))
+        if self.numbers:  # numbered otherwise than kind by kind (a world numbered so digests as it always did)
+            text += f";numbers:{list(self.numbers)}"
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
     def at(self, time: float) -> ObstacleWorld:
@@ -158,11 +199,13 @@ class ObstacleWorld:
             tuple(Sphere(moved(s.center, s.velocity), s.radius, s.velocity) for s in self.spheres),
             tuple(VerticalCylinder(moved(c.center, c.velocity[:2]), c.radius, c.top + c.velocity[2] * time,
                                    c.bottom + c.velocity[2] * time, c.velocity) for c in self.cylinders),
-            tuple(Box(moved(b.lower, b.velocity), moved(b.upper, b.velocity), b.velocity) for b in self.boxes))
+            tuple(Box(moved(b.lower, b.velocity), moved(b.upper, b.velocity), b.velocity) for b in self.boxes),
+            self.numbers)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The obstacles' arrays (read-only views): sphere_centers, sphere_radii, cylinder_centers, cylinder_radii,
-        cylinder_top, cylinder_bottom, box_lower, box_upper, velocities -- at t = 0 (see :meth:`at`)."""
+        cylinder_top, cylinder_bottom, box_lower, box_upper, velocities -- at t = 0 (see :meth:`at`), kind by kind
+        (spheres, cylinders, boxes), not by number."""
         views = {}
         for name, array in self._arrays.items():
             view = array.view()
@@ -190,7 +233,7 @@ class ObstacleWorld:
     def surface_distances(self, points: np.ndarray | Sequence[Sequence[float]],
                           times: float | np.ndarray | None = None) -> np.ndarray:
         """Signed distance (m) from each point (n × 3) to each obstacle's surface (n × len(self); negative
-        inside), the obstacles in the order spheres, cylinders, boxes -- the order of their numbers.
+        inside), the obstacles in the order of their numbers.
 
         ``times`` (s, one for all points or one per point) places moving obstacles; None or a still world: t = 0.
         A moving world is measured in each point's frame moving with each obstacle: the point moved back by
@@ -200,8 +243,8 @@ class ObstacleWorld:
             t = np.broadcast_to(np.asarray(times, dtype=float), (len(p),))
             relative = p[:, None, :] - t[:, None, None] * self._arrays["velocities"][None, :, :]
             columns = [self._still_distances(relative[:, j, :])[:, j] for j in range(len(self))]
-            return np.column_stack(columns) if columns else np.zeros((len(p), 0))
-        return self._still_distances(p)
+            return self._numbered(np.column_stack(columns), axis=1) if columns else np.zeros((len(p), 0))
+        return self._numbered(self._still_distances(p), axis=1)
 
     def _still_distances(self, p: np.ndarray) -> np.ndarray:
         a = self._arrays
@@ -247,6 +290,8 @@ class WorldParameters:
                                             "empty: all still")
     box_velocities: list[float] = spec([], "", "m/s", "velocity (ξ, η, ζ) of each box, concatenated; empty: all "
                                        "still")
+    obstacle_numbers: list[int] = spec([], "", "", "the number (1-based: the scenario file's order) of each sphere, "
+                                       "then each cylinder, then each box; empty: numbered in that order")
 
     def __post_init__(self) -> None:
         validate(self)
@@ -275,7 +320,10 @@ class WorldParameters:
         lowers = groups("box_lower_corners", 3, len(self.box_lower_corners) // 3)
         boxes = tuple(Box(lo, up, v) for lo, up, v in zip(lowers, groups("box_upper_corners", 3, len(lowers)),
                                                           velocities("box_velocities", len(lowers)), strict=True))
-        return ObstacleWorld(spheres, cylinders, boxes)
+        try:
+            return ObstacleWorld(spheres, cylinders, boxes, tuple(self.obstacle_numbers))
+        except ValueError as exc:
+            raise ValueError(f"'obstacle_numbers': {exc}") from None
 
     @classmethod
     def from_world(cls, world: ObstacleWorld) -> WorldParameters:
@@ -291,4 +339,5 @@ class WorldParameters:
             **{name: [float(v) for o in group for v in o.velocity] if any(any(o.velocity) for o in group) else []
                for name, group in (("sphere_velocities", world.spheres), ("cylinder_velocities", world.cylinders),
                                    ("box_velocities", world.boxes))},
+            obstacle_numbers=list(world.numbers),
         )
