@@ -11,6 +11,7 @@ import os
 import shlex
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -151,3 +152,35 @@ def test_a_second_signal_interrupts_a_spinning_node_and_is_only_noted_during_its
     stop.spinning = True
     with pytest.raises(KeyboardInterrupt):
         stop._on_signal(signal.SIGINT, None)
+
+
+STOPPED_MID_SPIN = """
+import os, signal, sys
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from auv_common.node_main import run_node
+
+class Mangled(SingleThreadedExecutor):
+    # a stop signal noted, then the second one's KeyboardInterrupt as pybind11 passes it on from inside rclpy's wait
+    def spin_until_future_complete(self, future, timeout_sec=None):
+        if sys.argv[1] == "stopping":
+            os.kill(os.getpid(), signal.SIGTERM)
+        raise RuntimeError("Unable to convert call argument '0' to Python object")
+
+sys.exit(run_node("mangled", lambda: Node("mangled"), args=["mangled"], executor_factory=Mangled))
+"""
+
+
+@pytest.mark.parametrize("stopping", [True, False])
+def test_a_second_signal_mangled_by_pybind11_inside_the_spin_is_a_stop_and_not_a_traceback(stopping):
+    """Seen once on a loaded machine (three test workers), in the guidance's log of a SIGKILLed launcher's graph:
+    the second signal's KeyboardInterrupt, raised while rclpy's C++ called back into Python, came out of the spin
+    as pybind11's RuntimeError and the node ended with a traceback. During a stop it is a stop (exit 0, nothing
+    on stderr); the same error without a stop signal is a real failure and still says so."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(next_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    result = subprocess.run([sys.executable, "-c", STOPPED_MID_SPIN, "stopping" if stopping else "failing"],
+                            env=env, capture_output=True, text=True, timeout=60)
+    if stopping:
+        assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr[-2000:]
+    else:
+        assert result.returncode != 0 and "Unable to convert call argument" in result.stderr, result.stderr[-2000:]

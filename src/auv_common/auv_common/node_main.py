@@ -289,11 +289,15 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         return exc.code
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_OK
-    except Exception:
+    except Exception as exc:
         # SIGINT's handler shuts the context down; if that lands while the executor is inside rcl's wait, rcl
         # raises "the given context is not valid" instead of ExternalShutdownException: a clean stop all the
-        # same (seen once in a fresh clone's suite, in the guidance's log). Anything else is a real failure.
-        if not rclpy.ok():
+        # same (seen once in a fresh clone's suite, in the guidance's log). A second stop signal's
+        # KeyboardInterrupt (StopSignals) raised while rclpy's C++ is calling back into Python reaches here as
+        # pybind11's "RuntimeError: Unable to convert call argument '0' to Python object" (a guidance log of a
+        # SIGKILLed launcher's graph, its PDEATHSIG's SIGTERM and another, on a loaded machine): a stop all the
+        # same. Anything else is a real failure.
+        if not rclpy.ok() or (stop.signum is not None and isinstance(exc, RuntimeError)):
             return EXIT_OK
         raise
     finally:
