@@ -25,7 +25,7 @@ def predicted(drift, offsets=(0.0,), surge=1.0, seconds=20.0, state=None) -> np.
     point far to the east (nothing near)."""
     state = np.array([0.0, 0.0, 0.0, surge, 0.0]) if state is None else state
     offsets = np.asarray(offsets, dtype=float)
-    return predict_clearances(state, np.asarray(drift, dtype=float), straight_leg(), 0, 8.0, offsets,
+    return predict_clearances(state, np.asarray(drift, dtype=float), straight_leg(), 0, 8.0, offsets, offsets,
                               np.full(len(offsets), surge), ResponseModel().array(), np.array([[0.0, 1000.0]]),
                               np.zeros((1, 2)), 0.25, round(seconds / 0.25))
 
@@ -44,10 +44,11 @@ def test_a_current_across_the_heading_carries_the_predicted_vehicle_and_the_law_
     drift = np.array([0.0, 0.3])
     legs, model = straight_leg(), ResponseModel().array()
     east_point = np.array([[20.0, 3.0]])
-    near = predict_clearances(state, drift, legs, 0, 8.0, np.zeros(1), np.ones(1), model, east_point,
+    near = predict_clearances(state, drift, legs, 0, 8.0, np.zeros(1), np.zeros(1), np.ones(1), model, east_point,
                               np.zeros((1, 2)), 0.25, 80)[0, 0]
     assert near < 3.0  # carried towards the point east of the leg
-    calm = predict_clearances(state, np.zeros(2), legs, 0, 8.0, np.zeros(1), np.ones(1), model, east_point,
+    calm = predict_clearances(state, np.zeros(2), legs, 0, 8.0, np.zeros(1), np.zeros(1), np.ones(1), model,
+                              east_point,
                               np.zeros((1, 2)), 0.25, 80)[0, 0]
     assert calm == pytest.approx(3.0, abs=0.05)
 
@@ -132,3 +133,60 @@ def test_a_vehicle_held_back_near_obstacles_is_never_said_infeasible_for_its_tim
     assert all(reason is None for _, reason in held_back(0.01, 600.0))
     assert all(reason is None for _, reason in held_back(0.0, 600.0, start=(0.0, -30.0), heading=0.5 * math.pi,
                                                          sphere=(8.0, -18.0)))
+
+
+def north_then_east(turn_at: float = 60.0) -> np.ndarray:
+    """A leg due north from the origin to ξ = ``turn_at``, then one due east from there, level (the legs array)."""
+    return np.array([[0.0, 0.0, turn_at, 0.0, 0.0, turn_at, 1.0],
+                     [turn_at, 0.0, turn_at, 200.0, 0.5 * math.pi, 200.0, 1.0]])
+
+
+def test_after_the_switch_the_prediction_flies_the_later_penalty_and_a_floor_ends_a_track_early():
+    """``later`` is y_ed on the legs after the active one; a candidate that comes within ``floor`` of a point is
+    not predicted further (its least distance below the floor), and the others are exactly as without one."""
+    legs, model = north_then_east(), ResponseModel().array()
+    state = np.array([10.0, 0.0, 0.0, 1.0, 0.0])
+    point = np.array([[54.0, 60.0]])  # 6 m right (south) of the second leg, 60 m along it
+    offsets, later = np.zeros(3), np.array([0.0, 6.0, -6.0])
+
+    def least(floor: float = 0.0) -> np.ndarray:
+        return predict_clearances(state, np.zeros(2), legs, 0, 8.0, offsets, later, np.ones(3), model, point,
+                                  np.zeros((1, 2)), 0.25, 480, floor)[:, 0]
+
+    exact = least()
+    assert exact[1] < 0.5 < 5.5 < exact[0] < 6.5 < 11.5 < exact[2]  # onto the point, beside it, 12 m off
+    floored = least(3.0)
+    assert floored[1] < 3.0 and floored[1] >= exact[1] and floored[[0, 2]].tolist() == exact[[0, 2]].tolist()
+    # on the first leg alone the later penalty is not flown
+    first = predict_clearances(state, np.zeros(2), legs, 0, 8.0, np.zeros(2), np.array([0.0, 6.0]), np.ones(2),
+                               model, np.array([[40.0, 3.0]]), np.zeros((1, 2)), 0.25, 80)[:, 0]
+    assert first[0] == first[1]
+
+
+def test_where_no_penalty_for_every_leg_clears_a_turn_one_per_side_of_it_does_and_is_held_after_the_switch():
+    """Walls either side of a gap on the first leg (y_ed 2-6 m passes it) and a box across the second leg, past
+    the turn (y_ed -4 to 12 m runs into it): no penalty the same on both legs keeps the clearance, and the rule
+    plans one for the gap and another, to the left, for after the turn, and flies that one after the switch."""
+    from auv_guidance.predictive_avoidance import PlanContext
+    from auv_model.world import Box, ObstacleWorld
+    from auv_sonar.sonar import Sonar
+
+    sonar = Sonar()
+    world = ObstacleWorld(boxes=(Box((35.0, -40.0, -5.0), (45.0, -0.5, 5.0)), Box((35.0, 9.0, -5.0), (45.0, 25.0, 5.0)),
+                                 Box((48.0, 45.0, -5.0), (64.0, 60.0, 5.0))))
+    from auv_guidance.avoidance import AvoidanceSettings
+
+    avoidance = PredictiveAvoidance(AvoidanceSettings(track_horizon=100.0))  # to the box, 90 m of flight ahead
+    for k in range(4):
+        t, north = 0.5 * k, 5.0 + 0.5 * k
+        context = PlanContext(north_then_east(), 0, 8.0, 0.0, 1.0, 0.0, 1.0, (0.0, 0.0), ResponseModel())
+        avoidance.update(sonar.scan(world, north, 4.0, 0.0, 0.0), sonar.relative_angles, north, 4.0, 0.0, 0, 0.0,
+                         0.0, 0.0, t, 1.0, context=context)
+    plan = avoidance.plan
+    assert plan.feasible and plan.later_offset is not None, plan
+    assert 2.0 <= plan.cross_offset <= 6.0 and plan.later_offset <= -4.0, plan  # north of the box
+    avoidance.update(None, sonar.relative_angles, 62.0, 10.0, 0.5 * math.pi, 1, 60.0, 0.0, 0.5 * math.pi, 40.0, 1.0,
+                     context=PlanContext(north_then_east(), 1, 8.0, 0.5 * math.pi, 1.0, 0.0, 1.0, (0.0, 0.0),
+                                         ResponseModel()))
+    # on the second leg the side planned for it is the side held (north of the box), not the gap's
+    assert avoidance.plan.later_offset is None and avoidance.plan.cross_offset <= -4.0, avoidance.plan

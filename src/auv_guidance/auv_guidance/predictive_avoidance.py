@@ -104,6 +104,7 @@ class Plan:
     feasible: bool           # it keeps safe_distance + clearance_margin
     infeasible: bool         # no candidate keeps even infeasible_clearance
     nearest: tuple[float, float] = (math.inf, math.inf)  # m: the nearest obstacle's range now, and when first seen
+    later_offset: float | None = None  # y_ed planned for the legs after the active one (None: the same)
 
 
 def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
@@ -154,6 +155,9 @@ class PredictiveAvoidance(ObstacleAvoidance):
                speed: float = 0.0, pitch: float | None = None, context: PlanContext | None = None) -> float:
         if leg_index != self._leg_index:
             self._leg_index = leg_index
+            if self._later is not None:  # the turn the plan was for: its penalty after the switch is the one held
+                self._penalty, self._chosen, self._later = self._later, self._later, None
+                self._side = int(np.sign(self._penalty))
         if ranges is not None:
             self._remember(ranges, beam_angles, north, east, yaw, time, pitch)
             previous_gap, self.hull_gap = self.hull_gap, hull_gap(ranges, beam_angles)
@@ -250,10 +254,12 @@ class PredictiveAvoidance(ObstacleAvoidance):
         steps = int(round(p.track_horizon / p.track_step))
         model = context.model.array()
 
-        def clearances(offsets: np.ndarray, factor: float) -> np.ndarray:
+        def clearances(offsets: np.ndarray, factor: float, later: np.ndarray | None = None,
+                       floor: float = 0.0) -> np.ndarray:
             speeds = np.full(len(offsets), u_d * factor)
             return predict_clearances(state, drift, context.legs, context.leg_row, context.acceptance_radius,
-                                      offsets, speeds, model, points, velocities, p.track_step, steps)[:, 0]
+                                      offsets, offsets if later is None else later, speeds, model, points,
+                                      velocities, p.track_step, steps, floor)[:, 0]
 
         # first the penalty in force and the smaller ones on its side, down to none (the way back): while the held
         # one keeps the clearance at full speed it stays, or gives way to a smaller one that keeps HYSTERESIS more
@@ -265,7 +271,19 @@ class PredictiveAvoidance(ObstacleAvoidance):
         offsets = np.unique(np.concatenate(([0.0, held], back)))
         clearance = clearances(offsets, 1.0)
         held_at = int(np.flatnonzero(offsets == held)[0])
-        if self.speed_factor == 1.0 and clearance[held_at] >= required and (ahead == 0 or np.sign(held) != ahead):
+        later = self._later
+        if later is not None:
+            # a plan for the turn ahead is held while it keeps the clearance at full speed, unless one penalty for
+            # every leg, no larger than its own on the active leg, keeps HYSTERESIS more
+            kept = float(clearances(np.array([held]), 1.0, np.array([later]))[0])
+            if self.speed_factor == 1.0 and kept >= required and (ahead == 0 or np.sign(held) != ahead):
+                simpler = (np.abs(offsets) <= abs(held)) & (clearance >= required + HYSTERESIS)
+                if not np.any(simpler):
+                    return Plan(held, 1.0, kept, True, False, later_offset=later)
+                choice = int(np.flatnonzero(simpler)[np.argmin(np.abs(offsets[simpler]))])
+                self._chosen, self._later = float(offsets[choice]), None
+                return Plan(self._chosen, 1.0, float(clearance[choice]), True, False)
+        elif self.speed_factor == 1.0 and clearance[held_at] >= required and (ahead == 0 or np.sign(held) != ahead):
             smaller = (np.abs(offsets) < abs(held)) & (clearance >= required + HYSTERESIS)
             choice = held_at if not np.any(smaller) else int(np.flatnonzero(smaller)[np.argmin(
                 np.abs(offsets[smaller]))])
@@ -277,13 +295,42 @@ class PredictiveAvoidance(ObstacleAvoidance):
             clearance = clearances(offsets, factor)
             feasible = clearance >= required
             if np.any(feasible):
+                self._later = None
                 return Plan(self._preferred(offsets, feasible, ahead, clearance - required), factor,
                             float(clearance[np.flatnonzero(offsets == self._chosen)[0]]), True, False)
+            turning = self._for_the_turn(offsets, clearances, factor, required, ahead, context)
+            if turning is not None:
+                return turning
         # none keeps the clearance even slowly: the candidate that keeps the most, slowly, on the side chosen
+        self._later = None
         best = int(np.argmax(clearance - 0.5 * (np.sign(offsets) != self._side) * (self._side != 0)))
         self._chosen = float(offsets[best])
         return Plan(self._chosen, slow, float(clearance[best]), False,
                     bool(clearance.max() < p.infeasible_clearance), self._nearest(frame))
+
+    def _for_the_turn(self, offsets: np.ndarray, clearances, factor: float, required: float, ahead: int,
+                      context: PlanContext) -> Plan | None:
+        """Where no penalty for every leg keeps the clearance: one penalty on the active leg and another on the legs
+        after it (what stands on either side of a turn may need the vehicle on opposite sides of the two legs), the
+        pair of the least |y_ed| + |y_ed after| that keeps it, on the side already chosen where one does, with
+        CHOICE_BUFFER more where one does, behind a crossing contact unless passing ahead takes AHEAD_PENALTY
+        less; None where none keeps it or no leg follows the active one."""
+        if context.leg_row >= len(context.legs) - 1:
+            return None
+        first, after = (grid.ravel() for grid in np.meshgrid(offsets, CANDIDATE_OFFSETS, indexing="ij"))
+        first, after = first[first != after], after[first != after]
+        clearance = clearances(first, factor, after, required)  # one that comes within it is not predicted on
+        feasible = clearance >= required
+        if not np.any(feasible):
+            return None
+        if self._side != 0 and np.any(feasible & (np.sign(first) == self._side)):
+            feasible &= (np.sign(first) == self._side) | (first == 0.0)
+        buffered = feasible & (clearance >= required + CHOICE_BUFFER)
+        pool = np.flatnonzero(buffered if np.any(buffered) else feasible)
+        cost = np.abs(first) + np.abs(after) + AHEAD_PENALTY * (ahead != 0) * (np.sign(first) == ahead)
+        best = int(pool[np.argmin(cost[pool] + 1e-6 * np.abs(first[pool] - self._penalty))])
+        self._chosen, self._later = float(first[best]), float(after[best])
+        return Plan(self._chosen, factor, float(clearance[best]), True, False, later_offset=self._later)
 
     def _slow_factor(self, surge_speed: float, drift: np.ndarray) -> float:
         """The lower speed tried, as a share of u_d: ``slow_factor``, but never below SLOW_OVER_DRIFT times the
@@ -361,6 +408,7 @@ class PredictiveAvoidance(ObstacleAvoidance):
         return min(ranges) if ranges else (math.inf, math.inf)
 
     _chosen: float = 0.0
+    _later: float | None = None  # the penalty planned for the legs after the active one, where it differs
 
 
 def hull_gap(ranges, beam_angles) -> float:

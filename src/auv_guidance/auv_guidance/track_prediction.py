@@ -15,9 +15,11 @@ real one in a 0.36 m/s current: 0.96 m median error 5 s ahead, 0.23 m without it
 
 or, for a law given as a linear feedback (the MPC's closed loop, fitted), r_d = k_y ȳ_e + k_ψ ψ_e + k_r r,
 on the legs of the path from the active one on, each switched as the guidance switches them (its end within the
-acceptance radius, or its length passed), with the same penalty y_ed on every leg. For every candidate
-(y_ed, u_d) it returns the least distance between the predicted position and the remembered obstacle points,
-each where it will be at that time (a moving contact's points carried on at its velocity). The guidance's own
+acceptance radius, or its length passed), with a candidate's penalty y_ed on the active leg and its penalty for the
+legs after it (the same, or another: the side that clears what stands after the turn). For every candidate
+(y_ed, y_ed after the switch, u_d) it returns the least distance between the predicted position and the
+remembered obstacle points, each where it will be at that time (a moving contact's points carried on at its
+velocity). The guidance's own
 laws differ in detail (the MPC's is a QP): the model's parameters stand for each method's closed loop, and the
 rule that uses it asks for a margin beyond the safe distance.
 
@@ -59,10 +61,13 @@ def _carried(drift: np.ndarray, yaw: float) -> float:
 
 @njit(cache=True)
 def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, leg: int, acceptance: float,
-                       offsets: np.ndarray, speeds: np.ndarray, model: np.ndarray, points: np.ndarray,
-                       velocities: np.ndarray, dt: float, steps: int) -> np.ndarray:
-    """For each candidate c (``offsets[c]`` = y_ed, m; ``speeds[c]`` = u_d, m/s): (least distance to any point, m;
-    the time it is reached, s; the along-track progress made, m).
+                       offsets: np.ndarray, later: np.ndarray, speeds: np.ndarray, model: np.ndarray,
+                       points: np.ndarray, velocities: np.ndarray, dt: float, steps: int,
+                       floor: float = 0.0) -> np.ndarray:
+    """For each candidate c (``offsets[c]`` = y_ed on the active leg, ``later[c]`` on the legs after it, m;
+    ``speeds[c]`` = u_d, m/s): (least distance to any point, m; the time it is reached, s; the along-track progress
+    made, m). A candidate whose track comes within ``floor`` (m) of a point is not predicted further: its least
+    distance is then where it first did so, below ``floor`` (an upper bound of the least), and its progress so far.
 
     ``state`` = (ξ, η, ψ, u, r); ``drift`` = the water's velocity over ground (ξ, η), m/s; ``legs`` (K × 7, the
     LEG_* columns), ``leg`` the active one's row; ``model`` = (Δ, k, r_max at 1 m/s, T_r, T_u, law, k_y, k_ψ, k_r)
@@ -74,6 +79,7 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
     count = offsets.shape[0]
     out = np.empty((count, 3))
     legs_count = legs.shape[0]
+    floor_squared = floor * floor
     for c in range(count):
         north, east, yaw, surge, rate = state[0], state[1], state[2], state[3], state[4]
         active = leg
@@ -95,7 +101,7 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
             path_yaw = legs[active, LEG_YAW]
             cos_f, sin_f = math.cos(path_yaw), math.sin(path_yaw)
             cross = -(north - legs[active, LEG_START_N]) * sin_f + (east - legs[active, LEG_START_E]) * cos_f
-            error = cross - offsets[c]
+            error = cross - (offsets[c] if active == leg else later[c])
             yaw_error = _wrap(yaw - path_yaw)
             if linear:
                 commanded = k_y * error + k_psi * yaw_error + k_r * rate
@@ -125,6 +131,8 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
                 if squared < least:
                     least = squared
                     least_at = t
+            if least < floor_squared:
+                break
         out[c, 0] = math.sqrt(least)
         out[c, 1] = least_at
         out[c, 2] = progress
