@@ -89,12 +89,7 @@ class Scenario:
 
     def world(self) -> ObstacleWorld:
         """The obstacles as the sonar and the simulator hold them (one world for both: docs/design.md §12)."""
-        return world_of(self.obstacles)
-
-
-def world_of(obstacles: tuple[Obstacle, ...] | list[Obstacle]) -> ObstacleWorld:
-    """The world of these obstacles, numbered in their order (ObstacleWorld.of)."""
-    return ObstacleWorld.of(obstacles)
+        return ObstacleWorld.of(self.obstacles)
 
 
 def obstacle_document(o: Obstacle) -> dict[str, Any]:
@@ -243,7 +238,7 @@ def _obstacle(c: _Checker, key: str, raw: Any, position: tuple[float, ...], pitc
         if isinstance(exc, ScenarioError):
             raise
         raise c.fail(key, str(exc)) from None
-    world = world_of([obstacle])
+    world = ObstacleWorld.of([obstacle])
     if world.distance_to_surface(position) <= 0.0:
         raise c.fail(key, "contains the start position")
     clearance = _hull_clearance_at_start(world, position, pitch, yaw)

@@ -114,9 +114,8 @@ class ObstacleWorld:
                    numbers=() if numbers == tuple(range(1, len(obstacles) + 1)) else numbers)
 
     def __post_init__(self) -> None:
-        count = len(self.spheres) + len(self.cylinders) + len(self.boxes)
-        if self.numbers and sorted(self.numbers) != list(range(1, count + 1)):
-            raise ValueError(f"the obstacles' numbers must be 1 to {count}, each once (one per sphere, then per "
+        if self.numbers and sorted(self.numbers) != list(range(1, len(self) + 1)):
+            raise ValueError(f"the obstacles' numbers must be 1 to {len(self)}, each once (one per sphere, then per "
                              f"cylinder, then per box), got {list(self.numbers)}")
         # column k of an answer by kind is obstacle numbers[k]: by number, the columns argsort(numbers)
         object.__setattr__(self, "_by_number", np.argsort(self.numbers) if self.numbers else None)
