@@ -39,7 +39,8 @@ $(VENV)/.packages-installed: $(VENV)/.requirements-installed $(PACKAGE_FILES)
 	$(UV) --no-cache --no-deps --no-build-isolation --reinstall $(addprefix ./src/,$(PACKAGES))
 	rm -rf $(addsuffix /build,$(addprefix src/,$(PACKAGES))) src/*/*.egg-info
 	@echo "compiling the numba kernels into their cache (once per install)"
-	$(PY) -c 'from auv_sim.simulation import Simulation, SimulationSettings; Simulation(SimulationSettings()).warm_up()'
+	$(PY) -c 'from auv_sim.simulation import Simulation, SimulationSettings; Simulation(SimulationSettings()).warm_up(); \
+		from auv_guidance import track_prediction; track_prediction.warm_up()'
 	@# The MPC's kernels at LLVM -O1: 13-15 s to compile instead of 24-25 s, and no slower, within this machine's
 	@# noise (2026-12-20: one _build_qp 17-22 us either way; bench_guidance's MPC median 0.18-0.22 ms at -O3,
 	@# 0.20-0.26 ms at -O1). numba's cache is keyed by signature, not by the level, so every process loads these.

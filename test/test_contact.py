@@ -166,8 +166,10 @@ def contact_messages(bag):
         return [deserialize_message(m.data, Marker) for m in reader.messages([interface.CONTACT])]
 
 
+# processes and direct: the composed runtime hosts the same nodes under the same launcher monitor as processes, and
+# test_runtimes holds that its colliding run is the processes' one, byte for byte, with the same line and exit 3
 @pytest.mark.slow
-@pytest.mark.parametrize("runtime", ["processes", "composed", "direct"])
+@pytest.mark.parametrize("runtime", ["processes", "direct"])
 def test_through_the_launcher_a_collision_ends_the_run_with_exit_3_one_line_and_a_bag(tmp_path, runtime):
     scenario = tmp_path / "wall.yaml"
     scenario.write_text(yaml.safe_dump(WALL))

@@ -79,3 +79,16 @@ def test_make_setup_compiled_the_bytecode_every_node_process_imports(module):
     source = importlib.import_module(module).__file__
     assert source.startswith(sys.prefix), f"{module} is not the venv's: {source}"
     assert Path(importlib.util.cache_from_source(source)).is_file(), f"no bytecode for {source}"
+
+
+def test_numba_is_imported_without_coverage_unless_a_coverage_measurement_runs():
+    """auv_common.jit keeps numba's import of coverage out of a process that runs no coverage (0.1-0.2 s of CPU in
+    every node process); where coverage is imported already, numba finds it; either way it imports afterwards."""
+    probe = ("import sys{first}; import auv_common.jit; from numba.misc import coverage_support; "
+             "print(coverage_support.coverage_available, 'coverage' in sys.modules); import coverage; "
+             "print(coverage.Coverage.__name__)")
+    for first, expected in (("", "False False"), ("; import coverage", "True True")):
+        result = subprocess.run([sys.executable, "-c", probe.format(first=first)], capture_output=True, text=True,
+                                timeout=120)
+        assert result.returncode == 0, result.stderr
+        assert result.stdout.split("\n")[:2] == [expected, "Coverage"], (first, result.stdout)

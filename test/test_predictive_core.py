@@ -4,6 +4,8 @@ the prediction carries it and as the guidance estimates it, and the side kept wi
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -11,6 +13,8 @@ import pytest
 from auv_guidance.guidance import DriftEstimate
 from auv_guidance.predictive_avoidance import CHOICE_BUFFER, SIDE_MARGIN, PredictiveAvoidance, ResponseModel
 from auv_guidance.track_prediction import predict_clearances
+
+from conftest import CONFIG, PARAMS_FILE
 
 PERIOD = 0.1  # s, the guidance period
 
@@ -27,7 +31,7 @@ def predicted(drift, offsets=(0.0,), surge=1.0, seconds=20.0, state=None) -> np.
     offsets = np.asarray(offsets, dtype=float)
     return predict_clearances(state, np.asarray(drift, dtype=float), straight_leg(), 0, 8.0, offsets, offsets,
                               np.full(len(offsets), surge), ResponseModel().array(), np.array([[0.0, 1000.0]]),
-                              np.zeros((1, 2)), 0.25, round(seconds / 0.25))
+                              np.zeros((1, 2)), 0.25, round(seconds / 0.25), 0.0)
 
 
 def test_a_current_along_the_heading_adds_nothing_to_the_predicted_progress():
@@ -45,11 +49,11 @@ def test_a_current_across_the_heading_carries_the_predicted_vehicle_and_the_law_
     legs, model = straight_leg(), ResponseModel().array()
     east_point = np.array([[20.0, 3.0]])
     near = predict_clearances(state, drift, legs, 0, 8.0, np.zeros(1), np.zeros(1), np.ones(1), model, east_point,
-                              np.zeros((1, 2)), 0.25, 80)[0, 0]
+                              np.zeros((1, 2)), 0.25, 80, 0.0)[0, 0]
     assert near < 3.0  # carried towards the point east of the leg
     calm = predict_clearances(state, np.zeros(2), legs, 0, 8.0, np.zeros(1), np.zeros(1), np.ones(1), model,
                               east_point,
-                              np.zeros((1, 2)), 0.25, 80)[0, 0]
+                              np.zeros((1, 2)), 0.25, 80, 0.0)[0, 0]
     assert calm == pytest.approx(3.0, abs=0.05)
 
 
@@ -159,7 +163,7 @@ def test_after_the_switch_the_prediction_flies_the_later_penalty_and_a_floor_end
     assert floored[1] < 3.0 and floored[1] >= exact[1] and floored[[0, 2]].tolist() == exact[[0, 2]].tolist()
     # on the first leg alone the later penalty is not flown
     first = predict_clearances(state, np.zeros(2), legs, 0, 8.0, np.zeros(2), np.array([0.0, 6.0]), np.ones(2),
-                               model, np.array([[40.0, 3.0]]), np.zeros((1, 2)), 0.25, 80)[:, 0]
+                               model, np.array([[40.0, 3.0]]), np.zeros((1, 2)), 0.25, 80, 0.0)[:, 0]
     assert first[0] == first[1]
 
 
@@ -190,3 +194,24 @@ def test_where_no_penalty_for_every_leg_clears_a_turn_one_per_side_of_it_does_an
                                          ResponseModel()))
     # on the second leg the side planned for it is the side held (north of the box), not the gap's
     assert avoidance.plan.later_offset is None and avoidance.plan.cross_offset <= -4.0, avoidance.plan
+
+
+def test_the_guidances_warm_up_loads_the_one_prediction_kernel_every_plan_then_calls():
+    """Guidance.warm_up (the node's, before it says it is ready; make setup's, into numba's cache) loads the track
+    prediction with the argument types the rule passes: a mission past an obstacle then compiles nothing more.
+    In a fresh interpreter, so that no earlier test has loaded the kernel."""
+    probe = """
+from auv_bringup.direct import run_direct
+from auv_bringup.scenario import load_scenario
+from auv_guidance import track_prediction
+loaded = []
+warm_up = track_prediction.warm_up
+track_prediction.warm_up = lambda: (warm_up(), loaded.append(len(track_prediction.predict_clearances.signatures)))
+result = run_direct(load_scenario(sys.argv[1]), "los_smc", sys.argv[2], [], log=lambda line: None)
+print(loaded, len(track_prediction.predict_clearances.signatures), result.completed, result.latches)
+"""
+    out = subprocess.run([sys.executable, "-c", "import sys" + probe, str(CONFIG / "scenarios" / "hard" /
+                          "after_turn.yaml"), str(PARAMS_FILE)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    loaded, signatures, completed, latches = out.stdout.split()
+    assert (loaded, signatures, completed) == ("[1]", "1", "True") and int(latches) >= 1, out.stdout

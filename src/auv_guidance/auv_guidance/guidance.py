@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_common.fields import spec, validate
+from auv_guidance import track_prediction
 from auv_guidance.avoidance import AvoidanceSettings, ObstacleAvoidance
 from auv_guidance.los import LosCommand, LosGains, LosIntegrals, los_law
 from auv_guidance.mpc import BoxQpSolver, ModelPredictiveGuidance, MpcSettings
@@ -139,9 +140,12 @@ class Guidance:
         return distance_to_go(self.legs, self.path.active, *self.position)
 
     def warm_up(self) -> None:
-        """Load the MPC's compiled kernels now rather than in the first step (nothing to load for LOS)."""
+        """Load the compiled kernels now rather than in the first steps: the MPC's, and the predictive rule's
+        track prediction (nothing to load for LOS with the paper's rule)."""
         if self.mpc is not None:
             self.mpc.warm_up()
+        if self.predictive:
+            track_prediction.warm_up()
 
     def step(self, state: Sequence[float], scan: tuple[Sequence[float], Sequence[float]] | None = None,
              time: float | None = None) -> GuidanceOutput:

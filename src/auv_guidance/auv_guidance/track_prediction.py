@@ -63,11 +63,13 @@ def _carried(drift: np.ndarray, yaw: float) -> float:
 def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, leg: int, acceptance: float,
                        offsets: np.ndarray, later: np.ndarray, speeds: np.ndarray, model: np.ndarray,
                        points: np.ndarray, velocities: np.ndarray, dt: float, steps: int,
-                       floor: float = 0.0) -> np.ndarray:
+                       floor: float) -> np.ndarray:
     """For each candidate c (``offsets[c]`` = y_ed on the active leg, ``later[c]`` on the legs after it, m;
     ``speeds[c]`` = u_d, m/s): (least distance to any point, m; the time it is reached, s; the along-track progress
     made, m). A candidate whose track comes within ``floor`` (m) of a point is not predicted further: its least
-    distance is then where it first did so, below ``floor`` (an upper bound of the least), and its progress so far.
+    distance is then where it first did so, below ``floor`` (an upper bound of the least), and its progress so far;
+``floor`` 0 predicts every track to the end. (No default: every caller compiles the one signature, which
+``warm_up`` loads.)
 
     ``state`` = (ξ, η, ψ, u, r); ``drift`` = the water's velocity over ground (ξ, η), m/s; ``legs`` (K × 7, the
     LEG_* columns), ``leg`` the active one's row; ``model`` = (Δ, k, r_max at 1 m/s, T_r, T_u, law, k_y, k_ψ, k_r)
@@ -137,3 +139,15 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
         out[c, 1] = least_at
         out[c, 2] = progress
     return out
+
+
+def warm_up() -> None:
+    """Load (or compile, once per install: ~1.8 s) the prediction kernel now, with the argument types the rule
+    passes, rather than at the first scan that sees an obstacle: loading it takes ~0.5 s of CPU, a step's worth
+    ten times over in a real-time run."""
+    # pragma: no mutate block -- its result is discarded: it changes when the kernel loads, not what it computes
+    legs = np.zeros((1, 7))
+    legs[0, LEG_COS_PITCH] = 1.0
+    one = np.zeros(1)
+    predict_clearances(np.zeros(5), np.zeros(2), legs, 0, 1.0, one, one, np.ones(1), np.ones(9), np.zeros((1, 2)),
+                       np.zeros((1, 2)), 0.1, 1, 0.0)
