@@ -577,8 +577,10 @@ def test_pid_holds_cruise_speed_through_the_turn():
 
 def test_pid_rejects_non_finite_input_with_fins_centred_and_propeller_at_trim():
     pid = PidController(period=PERIOD)
-    out = pid.step(CRUISE, 1.0, AttitudeReference(yaw_reference_rate=math.nan))
-    assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
+    for name in (f.name for f in dataclasses.fields(AttitudeReference)):  # every field of the reference
+        for bad in (math.nan, math.inf):
+            out = pid.step(CRUISE, 1.0, AttitudeReference(**{name: bad}))
+            assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0), name
     out = pid.step(CRUISE, math.inf, AttitudeReference())
     assert out.rejected and out.applied == Actuators(NOMINAL.trim_propeller_speed(1.0), 0.0, 0.0)
     assert (pid.speed_integral, pid.pitch_integral, pid.yaw_integral) == (0.0, 0.0, 0.0)
