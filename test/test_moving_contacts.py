@@ -116,22 +116,19 @@ def test_a_few_degrees_of_a_large_circle_are_no_sighting():
     assert fit_circle(arc(40.0)) == pytest.approx((60.0, 0.0, 32.0), abs=1e-6)
 
 
-def _arc_track(radii: list[float], speed: float, judged: list[bool] | None = None,
-               pitches: list[float] | None = None):
-    """A track sighted every PERIOD: the near 60° of a circle about (40 − speed·t, 0), of the radius of each scan,
-    from 20 m south of it, with the fan pitched by ``pitches`` (rad; level without); ``judged`` gets whether it was
-    taken for moving after each."""
+def _arc_track(radii: list[float], speed: float, judged: list[bool] | None = None):
+    """A track sighted every PERIOD: the near 60° of a circle about (40 − speed·t, 0), of the radius of each scan;
+    ``judged`` gets whether it was taken for moving after each."""
     from auv_guidance.avoidance import _Track
 
     track, settings = _Track(0), AvoidanceSettings()
     judged = [] if judged is None else judged
-    pitches = [0.0] * len(radii) if pitches is None else pitches
     bearings = np.radians(np.linspace(150.0, 210.0, 7))          # the side that faces a vehicle to the south
-    for k, (radius, pitch) in enumerate(zip(radii, pitches, strict=True)):
+    for k, radius in enumerate(radii):
         t = k * PERIOD
         hits = np.column_stack((40.0 - speed * t + radius * np.cos(bearings), radius * np.sin(bearings)))
         track.add(hits, np.zeros(len(hits)), t)
-        track.observe(t, hits, np.zeros(len(hits)), settings, pitch, (20.0 - speed * t, 0.0))  # 20 m south
+        track.observe(t, hits, np.zeros(len(hits)), settings)
         judged.append(track.moving)
     return track
 
@@ -147,24 +144,6 @@ def test_a_slice_that_shrinks_is_no_motion_and_a_steady_one_moving_as_much_is():
     assert steady.moving and steady.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
     # a judgement made on a steady slice stands while the slice changes: the contact is still carried on
     changing = _arc_track([9.0] * 10 + list(np.linspace(9.0, 7.2, 10)), 0.2)
-    assert changing.moving and changing.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
-
-
-def test_a_slice_whose_centre_slides_as_the_fan_pitches_is_no_motion_and_the_same_in_a_steady_plane_is():
-    # a fan fixed to a hull pitching into a dive beside a still sphere: the slice about the foot of the perpendicular
-    # from the centre slides with the pitch (0.33 m in 4 s as the hull went from -8° to -12°, hard sample 95), its
-    # radius steady within SLICE_STEADY -- here the centres of a contact coming down the leg at 0.2 m/s
-    diving = list(np.radians(np.linspace(-8.0, -12.0, 10)))
-    judged: list[bool] = []
-    _arc_track([9.0] * 10, 0.2, judged, diving)
-    assert not any(judged)
-    steady = _arc_track([9.0] * 10, 0.2, pitches=[math.radians(-10.0)] * 10)   # pitched, but a steady plane
-    assert steady.moving and steady.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
-    # a pitch wobbling by 1.5° about a steady one has no trend: the plane is steady, and judges as a level fan does
-    wobble = _arc_track([9.0] * 10, 0.2, pitches=list(np.radians(1.5 * (np.arange(10) % 2) - 10.0)))
-    assert wobble.moving and wobble.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
-    # and a judgement made in a steady plane stands while the hull pitches
-    changing = _arc_track([9.0] * 20, 0.2, pitches=[0.0] * 10 + list(np.radians(np.linspace(0.0, -6.0, 10))))
     assert changing.moving and changing.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
 
 

@@ -85,16 +85,6 @@ RADIUS_AGREEMENT = 0.1     # a sighting's fitted radius within this fraction of 
 # slice's centre as well -- by metres with the fan fixed to a pitching hull -- and that would pass for motion.
 # A window that is not steady leaves the judgement as the last steady one made it.
 SLICE_STEADY = 0.1
-# ... and only in a steady plane. A fan fixed to the hull cuts a sphere in the circle about the foot of the
-# perpendicular from its centre, d sin θ off the centre's place along the heading (d the centre's distance from the
-# fan's plane, |d| < the radius R): as the hull pitches, d changes by up to L Δθ (L the horizontal range to it) and
-# sin θ by Δ(sin θ), and the foot slides by up to L Δθ max|sin θ| + R Δ(sin θ) -- with the radius hardly changing
-# near the sphere's equator, so SLICE_STEADY does not see it. (Hard sample 95: MPC+SMC pitching from -4° to -17° into
-# a dive 20 m from a still 4.4 m sphere fitted it moving at 0.16 m/s and planned round where it was not.) A window
-# whose pitch's trend (Δθ, Δ(sin θ): the line fit's slope × the span) could slide the foot by more than PLANE_STEADY
-# of the least motion judged over its span (moving_speed × span) leaves the judgement as it was; a level fan, or a
-# steady pitch, slides nothing.
-PLANE_STEADY = 0.5
 # a sighting's centre within SIGHTING_GATE + SIGHTING_SPEED × Δt of where the last one and the fitted velocity put
 # it (m, m/s): a small arc's fit at the fan's edge can jump metres in a scan, which would pass for a fast contact
 SIGHTING_GATE = 0.3
@@ -258,8 +248,7 @@ class _Track:
         self.points = np.zeros((0, 2))
         self.margins = np.zeros(0)
         self.times = np.zeros(0)                                  # s, when each point was seen
-        # (t, ξ_c, η_c, r, the fan's θ, the vehicle's horizontal range to the centre)
-        self.sightings: list[tuple[float, float, float, float, float, float]] = []
+        self.sightings: list[tuple[float, float, float, float]] = []  # (t, ξ_c, η_c, r)
         self.shifts: list[tuple[float, float, float]] = []       # (t, ξ̇, η̇): registered velocity samples
         self._scans: list[tuple[float, np.ndarray]] = []          # (t, hits in beam order) for the registration
         self.circle: tuple[float, float, float, float] | None = None  # (t, ξ_c, η_c, r), the latest fitted
@@ -275,13 +264,11 @@ class _Track:
                                                                                              seen)
         self._refresh()
 
-    def observe(self, time: float, points: np.ndarray, margins: np.ndarray, settings: AvoidanceSettings,
-                pitch: float = 0.0, origin: tuple[float, float] = (math.nan, math.nan)) -> None:
-        """This scan's hits of the obstacle at ``time`` (s), taken with the fan pitched by ``pitch`` (rad) from
-        (ξ, η) = ``origin`` (the vehicle's place; only a pitched fan needs it), already added: a sighting of its
-        centre if they fit a circle, the velocity refitted over the motion window (from a steady slice in a steady
-        plane: SLICE_STEADY, PLANE_STEADY), and, if it moves, its memory replaced by the whole of its latest fitted
-        circle (a scan sees only the near side of it) and this scan's hits."""
+    def observe(self, time: float, points: np.ndarray, margins: np.ndarray, settings: AvoidanceSettings) -> None:
+        """This scan's hits of the obstacle at ``time`` (s), already added: a sighting of its centre if they fit a
+        circle, the velocity refitted over the motion window (from a steady slice: SLICE_STEADY), and, if it moves, its
+        memory replaced by the whole of its latest fitted circle (a scan sees only the near side of it) and this
+        scan's hits."""
         circle = fit_circle(points)
         self.sightings = [s for s in self.sightings if s[0] >= time - settings.motion_window]
         self.shifts = [s for s in self.shifts if s[0] >= time - settings.motion_window]
@@ -293,24 +280,16 @@ class _Track:
             # a sighting whose radius disagrees with the recent ones is a poor fit (range noise on a small arc
             # moves its centre by decimetres): it would pass for motion
             if abs(circle[2] - median) <= RADIUS_AGREEMENT * median and self._in_gate(time, circle):
-                self.sightings.append((time, circle[0], circle[1], circle[2], pitch,
-                                       math.hypot(circle[0] - origin[0], circle[1] - origin[1]) if pitch else 0.0))
+                self.sightings.append((time, circle[0], circle[1], circle[2]))
                 self.circle = (time, *circle)
         span = self.sightings[-1][0] - self.sightings[0][0] if self.sightings else 0.0
         if len(self.sightings) >= MOTION_SIGHTINGS and span >= settings.motion_window / 2.0:
-            t, north, east, radii, pitches, ranges = np.array(self.sightings).T
-            centred = t - t.mean()
-            spread = centred @ centred
-            # the pitch's trend over the window (a wobble about a steady pitch slides the foot to and fro: scatter,
-            # which the line fit's standard error below weighs) and the slide it could give
-            sines = np.sin(pitches)
-            turned = abs(float(centred @ pitches)) / spread * span
-            slide = (float(ranges.max()) * turned * float(np.abs(sines).max())
-                     + float(radii.max()) * abs(float(centred @ sines)) / spread * span)
-            if (radii.max() - radii.min() > SLICE_STEADY * float(np.median(radii))
-                    or not slide <= PLANE_STEADY * settings.moving_speed * span):
+            t, north, east, radii = np.array(self.sightings).T
+            if radii.max() - radii.min() > SLICE_STEADY * float(np.median(radii)):
                 self._carry_circle(time, points, margins)  # a changing slice: the judgement stands as it was
                 return
+            centred = t - t.mean()
+            spread = centred @ centred
             self.velocity = np.array([centred @ (north - north.mean()), centred @ (east - east.mean())]) / spread
             # the speed's standard error from the line fit's residuals (both axes, n − 2 degrees of freedom each):
             # with range noise the centres of a still obstacle's small arcs jitter by decimetres, and a fitted
@@ -413,7 +392,7 @@ class _Track:
         + SIGHTING_SPEED × Δt); any centre does when the window holds no sighting."""
         if not self.sightings:
             return True
-        seen, north, east = self.sightings[-1][:3]
+        seen, north, east, _ = self.sightings[-1]
         elapsed = time - seen
         expected = np.array([north, east]) + self.velocity * elapsed
         return math.hypot(circle[0] - expected[0], circle[1] - expected[1]) <= SIGHTING_GATE + SIGHTING_SPEED * elapsed
@@ -617,7 +596,7 @@ class ObstacleAvoidance:
         if time is not None:
             for track, runs in seen.items():
                 beams = np.concatenate(runs)
-                track.observe(time, points[beams], margins[beams], self.settings, pitch or 0.0, (north, east))
+                track.observe(time, points[beams], margins[beams], self.settings)
 
     def _forget(self, frame: _Frame) -> None:
         radius = self.settings.memory_radius
