@@ -66,7 +66,6 @@ class AttitudeReference:
 
     def is_finite(self) -> bool:
         # the fields by name, as Actuators.is_finite: dataclasses.astuple deep-copies, and this runs every step
-        # (9 % of a LOS+PID direct run, 2026-12-25)
         return (math.isfinite(self.pitch_reference) and math.isfinite(self.yaw_reference)
                 and math.isfinite(self.pitch_reference_rate) and math.isfinite(self.yaw_reference_rate)
                 and math.isfinite(self.path_pitch) and math.isfinite(self.path_yaw))

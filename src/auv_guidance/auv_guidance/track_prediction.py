@@ -68,8 +68,8 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
     ``speeds[c]`` = u_d, m/s): (least distance to any point, m; the time it is reached, s; the along-track progress
     made, m). A candidate whose track comes within ``floor`` (m) of a point is not predicted further: its least
     distance is then where it first did so, below ``floor`` (an upper bound of the least), and its progress so far;
-``floor`` 0 predicts every track to the end. (No default: every caller compiles the one signature, which
-``warm_up`` loads.)
+    ``floor`` 0 predicts every track to the end. (No default: every caller compiles the one signature, which
+    ``warm_up`` loads.)
 
     ``state`` = (ξ, η, ψ, u, r); ``drift`` = the water's velocity over ground (ξ, η), m/s; ``legs`` (K × 7, the
     LEG_* columns), ``leg`` the active one's row; ``model`` = (Δ, k, r_max at 1 m/s, T_r, T_u, law, k_y, k_ψ, k_r)
@@ -143,8 +143,8 @@ def predict_clearances(state: np.ndarray, drift: np.ndarray, legs: np.ndarray, l
 
 def warm_up() -> None:
     """Load (or compile, once per install: ~1.8 s) the prediction kernel now, with the argument types the rule
-    passes, rather than at the first scan that sees an obstacle: loading it takes ~0.5 s of CPU, a step's worth
-    ten times over in a real-time run."""
+    passes, rather than at the first scan that sees an obstacle: loading it takes ~0.5 s of CPU, five guidance
+    periods in a real-time run."""
     # pragma: no mutate block -- its result is discarded: it changes when the kernel loads, not what it computes
     legs = np.zeros((1, 7))
     legs[0, LEG_COS_PITCH] = 1.0
