@@ -277,6 +277,26 @@ def test_a_parameter_set_runs_every_mission_and_the_same_samples_are_compared_pa
         against_rows(campaign, out.parent / "other")
     with pytest.raises(CampaignError, match="no results.jsonl"):
         against_rows(campaign, out.parent / "samples-of-none")
+    # a pilot (--samples 1) against the whole run: the rows of the sample both have, checked as the others are
+    pilot = replace(campaign, samples=1)
+    assert [(r["sample"], r["method"], r["digest"]) for r in against_rows(pilot, out.parent / "paper")] == [
+        (r["sample"], r["method"], r["digest"]) for r in paper if r["sample"] == 0]
+    with pytest.raises(CampaignError, match="sample-0000.yaml is not this campaign's"):
+        against_rows(pilot, out.parent / "other")
+
+
+def test_a_pilot_of_the_first_samples_is_the_whole_campaigns_first_and_a_bad_count_is_one_line(tmp_path, capsys):
+    """--samples N: the first N samples, drawn as the whole campaign draws them; outside 1..samples, exit 2 and one
+    line naming the flag before anything is written."""
+    path = campaign_file(tmp_path)
+    campaign = load_campaign(path)
+    pilot = replace(campaign, samples=1)
+    assert draw_sample(pilot, 0).scenario == draw_sample(campaign, 0).scenario
+    for count in ("0", str(campaign.samples + 1), "-3"):
+        assert main([str(path), "--out", str(tmp_path / "out"), "--samples", count]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and f"--samples {count}: must be 1 to {campaign.samples}" in lines[0], lines
+        assert not (tmp_path / "out").exists()
 
 
 def result_row(sample: int, method: str = "los_smc", **values) -> dict:

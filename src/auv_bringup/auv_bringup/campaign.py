@@ -2,7 +2,7 @@
 (docs/design.md §15).
 
     auv-campaign CONFIG --out DIR [--params FILE] [--set-file FILE ...] [--against DIR] [--scheduler ADDRESS]
-                 [--workers N] [--resume] [--keep-bags]
+                 [--workers N] [--samples N] [--resume] [--keep-bags]
 
 Every sample is written to DIR/samples/ as a plain scenario file; each task runs one sample × method in the
 ``direct`` runtime (the graph's ports and messages without DDS, equal to the graph by test_runtimes) on a Dask
@@ -13,7 +13,9 @@ DIR/campaign.md with its figures (auv_bringup.campaign_report).
 
 ``--set-file FILE`` runs every mission with a named parameter set as auv-launch does (config/sets/paper_rule.yaml:
 the paper's avoidance); ``--against DIR`` compares, sample by sample, with another campaign of the same file run
-into DIR (the same samples under another rule or tuning: the sign test of every outcome and cost).
+into DIR (the same samples under another rule or tuning: the sign test of every outcome and cost). ``--samples N``
+runs the first N samples only, the very missions of the whole campaign's first N: a pilot of a change, paired with
+``--against`` on the samples both have, that the whole campaign into the same DIR with ``--resume`` completes.
 
 Exit codes: 0 done (failed samples are results, and counted in the report), 2 a bad campaign file or flag,
 1 the cluster could not be reached or started.
@@ -22,6 +24,7 @@ Exit codes: 0 done (failed samples are results, and counted in the report), 2 a 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -124,7 +127,8 @@ def load_rows(log: Path) -> list[dict]:
 
 def against_rows(campaign: Campaign, directory: Path) -> list[dict]:
     """``--against DIR``: the rows of the campaign run into ``directory``, which must have drawn the very samples
-    of ``campaign`` (its samples/ files hold the same scenarios); CampaignError otherwise."""
+    of ``campaign`` (its samples/ files hold the same scenarios); CampaignError otherwise. Of a run with more samples
+    (``campaign`` a pilot: ``--samples N``), the rows of the samples both have."""
     log = directory / RESULTS_LOG
     if not log.is_file():
         raise CampaignError(f"--against {directory}: no {RESULTS_LOG} (not a campaign's directory)")
@@ -133,9 +137,10 @@ def against_rows(campaign: Campaign, directory: Path) -> list[dict]:
         raise CampaignError(f"--against {directory}: {RESULTS_LOG} holds no row")
     import yaml
 
+    rows = [r for r in rows if r["sample"] < campaign.samples]
+    if not rows:
+        raise CampaignError(f"--against {directory}: it holds none of this campaign's {campaign.samples} samples")
     for index in sorted({r["sample"] for r in rows}):
-        if index >= campaign.samples:
-            raise CampaignError(f"--against {directory}: it has sample {index}, this campaign {campaign.samples}")
         path = directory / "samples" / f"sample-{index:04d}.yaml"
         try:
             theirs = yaml.safe_load(path.read_text(encoding="utf-8"))
@@ -339,6 +344,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--scheduler", default=None, help="a running Dask scheduler, tcp://host:8786 (default: a "
                                                           "LocalCluster on this machine)")
     parser.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    parser.add_argument("--samples", type=int, default=None, metavar="N",
+                        help="run the campaign's first N samples only: a pilot, the same missions as the whole "
+                             "campaign's first N (each sample is drawn from its own index); the whole campaign "
+                             "into the same DIR with --resume runs only the rest")
     parser.add_argument("--resume", action="store_true", help="skip the missions already in DIR/results.jsonl")
     parser.add_argument("--keep-bags", action="store_true", help="keep every mission's bag (default: the worst "
                                                                   "per method and the failures')")
@@ -358,6 +367,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.workers < 1:
             raise CampaignError(f"--workers {args.workers}: must be at least 1")
         campaign = load_campaign(args.config)
+        if args.samples is not None:
+            if not 1 <= args.samples <= campaign.samples:
+                raise CampaignError(f"--samples {args.samples}: must be 1 to {campaign.samples} (the samples of "
+                                    f"{args.config.name})")
+            campaign = dataclasses.replace(campaign, samples=args.samples)
         params = (args.params or DEFAULT_PARAMS).resolve()
         if not params.is_file():
             raise CampaignError(f"--params {params}: no such file")
