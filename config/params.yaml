@@ -118,7 +118,6 @@ guidance:
       moving_speed: 0.1  # m/s, an obstacle whose speed fitted from the scans is at least this is a moving contact, judged where it will be when the vehicle is abreast of it
       motion_window: 4.0  # s, the scans of the last this many seconds give a contact's velocity
       motion_horizon: 60.0  # s, a moving contact is predicted at most this far ahead
-      motion_fit_floor: 0.0  # m, 0: a contact's velocity fitted to its sighted centres unweighted; above 0, each weighted by its centre's variance from its arc, its residual floored at this (the sonar's range noise); an option under trial, docs/avoidance.md
       rule: predictive  # how the penalty is chosen: 'predictive' (from the vehicle's predicted track, docs/avoidance.md) or 'paper' (the paper's Steps 3-5, held until the obstacle is passed; config/sets/paper_rule.yaml)
       clearance_margin: 0.4  # m, predictive rule: predicted clearance asked beyond the safe distance (the prediction's error, the hull's half-width)
       track_horizon: 50.0  # s, predictive rule: how far ahead the track is predicted

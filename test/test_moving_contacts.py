@@ -116,13 +116,12 @@ def test_a_few_degrees_of_a_large_circle_are_no_sighting():
     assert fit_circle(arc(40.0)) == pytest.approx((60.0, 0.0, 32.0), abs=1e-6)
 
 
-def _arc_track(radii: list[float], speed: float, judged: list[bool] | None = None,
-               settings: AvoidanceSettings | None = None):
+def _arc_track(radii: list[float], speed: float, judged: list[bool] | None = None):
     """A track sighted every PERIOD: the near 60° of a circle about (40 − speed·t, 0), of the radius of each scan;
     ``judged`` gets whether it was taken for moving after each."""
     from auv_guidance.avoidance import _Track
 
-    track, settings = _Track(0), settings or AvoidanceSettings()
+    track, settings = _Track(0), AvoidanceSettings()
     judged = [] if judged is None else judged
     bearings = np.radians(np.linspace(150.0, 210.0, 7))          # the side that faces a vehicle to the south
     for k, radius in enumerate(radii):
@@ -146,32 +145,6 @@ def test_a_slice_that_shrinks_is_no_motion_and_a_steady_one_moving_as_much_is():
     # a judgement made on a steady slice stands while the slice changes: the contact is still carried on
     changing = _arc_track([9.0] * 10 + list(np.linspace(9.0, 7.2, 10)), 0.2)
     assert changing.moving and changing.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
-
-
-def test_a_small_arcs_centre_is_held_more_loosely_than_a_whole_circles_and_the_weighted_fit_follows_a_motion():
-    """motion_fit_floor > 0 (an option under trial): each sighting's centre weighs by its variance from Kåsa's design,
-    a 30° arc's far more loosely held than a whole circle's of as many hits; a contact sighted exactly is followed at
-    its velocity as by the unweighted fit, and with the option off the sightings carry no variance."""
-    from auv_guidance.avoidance import centre_variance
-
-    def circle_points(degrees: float, count: int = 7) -> np.ndarray:
-        bearings = np.radians(np.linspace(180.0 - degrees / 2.0, 180.0 + degrees / 2.0, count))
-        return np.column_stack((40.0 + 3.0 * np.cos(bearings), 3.0 * np.sin(bearings)))
-
-    arc = centre_variance(circle_points(30.0), (40.0, 0.0, 3.0), 0.02)
-    whole = centre_variance(circle_points(360.0, 8)[:-1], (40.0, 0.0, 3.0), 0.02)
-    assert arc[0] > 100.0 * whole[0] and all(v > 0.0 for v in arc + whole)
-    # an exact fit is held as the floor says: the variance scales with its square
-    wider = centre_variance(circle_points(30.0), (40.0, 0.0, 3.0), 0.04)
-    assert wider[0] == pytest.approx(4.0 * arc[0], rel=1e-9)
-    weighted = _arc_track([9.0] * 10, 0.2, settings=AvoidanceSettings(motion_fit_floor=0.02))
-    assert weighted.moving and weighted.velocity == pytest.approx((-0.2, 0.0), abs=1e-6)
-    assert all(not math.isnan(s[4]) for s in weighted.sightings)
-    assert all(math.isnan(s[4]) for s in _arc_track([9.0] * 10, 0.2).sightings)
-    still = _arc_track([9.0] * 10, 0.0, settings=AvoidanceSettings(motion_fit_floor=0.02))
-    assert not still.moving and np.abs(still.velocity).max() < 1e-9
-    with pytest.raises(ValueError, match="motion_fit_floor"):
-        AvoidanceSettings(motion_fit_floor=-0.01)
 
 
 def test_a_moving_circle_keeps_the_hits_of_the_scan_beside_its_last_fitted_circle():

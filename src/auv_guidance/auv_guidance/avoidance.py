@@ -135,10 +135,6 @@ class AvoidanceSettings:
                                 minimum=0.5, maximum=600.0)
     motion_horizon: float = spec(60.0, "", "s", "a moving contact is predicted at most this far ahead",
                                  minimum=0.0, maximum=3600.0)
-    motion_fit_floor: float = spec(0.0, "", "m", "0: a contact's velocity fitted to its sighted centres unweighted; "
-                                   "above 0, each weighted by its centre's variance from its arc, its residual floored "
-                                   "at this (the sonar's range noise); an option under trial, docs/avoidance.md",
-                                   minimum=0.0, maximum=1.0)
     rule: str = spec("predictive", "", "", "how the penalty is chosen: 'predictive' (from the vehicle's predicted "
                      "track, docs/avoidance.md) or 'paper' (the paper's Steps 3-5, held until the obstacle is passed)")
     clearance_margin: float = spec(0.4, "", "m", "predictive rule: predicted clearance asked beyond the safe "
@@ -232,40 +228,6 @@ def fit_circle(points: np.ndarray) -> tuple[float, float, float] | None:
     return float(cx + mean[0]), float(cy + mean[1]), radius
 
 
-def centre_variance(points: np.ndarray, circle: tuple[float, float, float], floor: float) -> tuple[float, float]:
-    """The variance (m², per axis ξ, η) of the centre of ``circle`` fitted to ``points`` by Kåsa's least squares
-    (fit_circle): σ² (AᵀA)⁻¹ of its design A = [x, y, 1] on the centred points, for the centre −(d, e)/2, with the
-    algebraic residual's σ = 2 r × the geometric RMS residual, floored at ``floor`` (m). A small arc's centre is
-    loosely held along its axis, a whole circle's tightly."""
-    points = points[np.all(np.isfinite(points), axis=1)]
-    x, y = (points - points.mean(axis=0)).T
-    design = np.column_stack((x, y, np.ones_like(x)))
-    north, east, radius = circle
-    residual = math.sqrt(float(np.mean((np.hypot(points[:, 0] - north, points[:, 1] - east) - radius) ** 2)))
-    covariance = (2.0 * radius * max(residual, floor)) ** 2 * np.linalg.pinv(design.T @ design)
-    return float(covariance[0, 0]) / 4.0, float(covariance[1, 1]) / 4.0
-
-
-def _weighted_velocity(t: np.ndarray, north: np.ndarray, east: np.ndarray, variance_north: np.ndarray,
-                       variance_east: np.ndarray) -> tuple[np.ndarray, float]:
-    """(ξ̇, η̇) fitted to the sighted centres, each weighted by 1 / its variance, and the speed's standard error:
-    the weighted slope's per axis, scaled by the fit's reduced χ² where the centres scatter more than their variances
-    say."""
-    velocity = np.zeros(2)
-    variance_sum, chi_squared = 0.0, 0.0
-    for axis, (centres, variance) in enumerate(((north, variance_north), (east, variance_east))):
-        weights = 1.0 / variance
-        t_mean = float(weights @ t) / float(weights.sum())
-        centre_mean = float(weights @ centres) / float(weights.sum())
-        spread = float(weights @ (t - t_mean) ** 2)
-        velocity[axis] = float(weights @ ((t - t_mean) * (centres - centre_mean))) / spread
-        residuals = centres - centre_mean - velocity[axis] * (t - t_mean)
-        chi_squared += float(weights @ residuals ** 2)
-        variance_sum += 1.0 / spread
-    scale = max(chi_squared / (2 * (len(t) - 2)), 1.0)
-    return velocity, math.sqrt(scale * variance_sum / 2.0)
-
-
 def arc_around(points: np.ndarray, north: float, east: float) -> float:
     """The angle (rad) round (ξ, η) of the smallest arc that holds every point's bearing from it."""
     bearings = np.sort(np.arctan2(points[:, 1] - east, points[:, 0] - north))
@@ -286,8 +248,7 @@ class _Track:
         self.points = np.zeros((0, 2))
         self.margins = np.zeros(0)
         self.times = np.zeros(0)                                  # s, when each point was seen
-        # (t, ξ_c, η_c, r, the centre's variance per axis (ξ, η), m²: NaN unless AvoidanceSettings.motion_fit_floor)
-        self.sightings: list[tuple[float, float, float, float, float, float]] = []
+        self.sightings: list[tuple[float, float, float, float]] = []  # (t, ξ_c, η_c, r)
         self.shifts: list[tuple[float, float, float]] = []       # (t, ξ̇, η̇): registered velocity samples
         self._scans: list[tuple[float, np.ndarray]] = []          # (t, hits in beam order) for the registration
         self.circle: tuple[float, float, float, float] | None = None  # (t, ξ_c, η_c, r), the latest fitted
@@ -319,28 +280,23 @@ class _Track:
             # a sighting whose radius disagrees with the recent ones is a poor fit (range noise on a small arc
             # moves its centre by decimetres): it would pass for motion
             if abs(circle[2] - median) <= RADIUS_AGREEMENT * median and self._in_gate(time, circle):
-                variance = (centre_variance(points, circle, settings.motion_fit_floor) if settings.motion_fit_floor
-                            else (math.nan, math.nan))
-                self.sightings.append((time, circle[0], circle[1], circle[2], *variance))
+                self.sightings.append((time, circle[0], circle[1], circle[2]))
                 self.circle = (time, *circle)
         span = self.sightings[-1][0] - self.sightings[0][0] if self.sightings else 0.0
         if len(self.sightings) >= MOTION_SIGHTINGS and span >= settings.motion_window / 2.0:
-            t, north, east, radii, variance_north, variance_east = np.array(self.sightings).T
+            t, north, east, radii = np.array(self.sightings).T
             if radii.max() - radii.min() > SLICE_STEADY * float(np.median(radii)):
                 self._carry_circle(time, points, margins)  # a changing slice: the judgement stands as it was
                 return
-            if settings.motion_fit_floor:
-                self.velocity, error = _weighted_velocity(t, north, east, variance_north, variance_east)
-            else:
-                centred = t - t.mean()
-                spread = centred @ centred
-                self.velocity = np.array([centred @ (north - north.mean()), centred @ (east - east.mean())]) / spread
-                # the speed's standard error from the line fit's residuals (both axes, n − 2 degrees of freedom
-                # each): with range noise the centres of a still obstacle's small arcs jitter by decimetres, and a
-                # fitted speed that its own scatter explains is no motion
-                residuals = np.concatenate((north - north.mean() - self.velocity[0] * centred,
-                                            east - east.mean() - self.velocity[1] * centred))
-                error = math.sqrt(float(residuals @ residuals) / (2 * (len(t) - 2)) / spread)
+            centred = t - t.mean()
+            spread = centred @ centred
+            self.velocity = np.array([centred @ (north - north.mean()), centred @ (east - east.mean())]) / spread
+            # the speed's standard error from the line fit's residuals (both axes, n − 2 degrees of freedom each):
+            # with range noise the centres of a still obstacle's small arcs jitter by decimetres, and a fitted
+            # speed that its own scatter explains is no motion
+            residuals = np.concatenate((north - north.mean() - self.velocity[0] * centred,
+                                        east - east.mean() - self.velocity[1] * centred))
+            error = math.sqrt(float(residuals @ residuals) / (2 * (len(t) - 2)) / spread)
             speed = float(np.hypot(*self.velocity))
             self.moving = bool(speed >= settings.moving_speed and speed >= MOTION_SIGNIFICANCE * error)
         elif len(self.sightings) < MOTION_SIGHTINGS:
@@ -436,7 +392,7 @@ class _Track:
         + SIGHTING_SPEED × Δt); any centre does when the window holds no sighting."""
         if not self.sightings:
             return True
-        seen, north, east = self.sightings[-1][:3]
+        seen, north, east, _ = self.sightings[-1]
         elapsed = time - seen
         expected = np.array([north, east]) + self.velocity * elapsed
         return math.hypot(circle[0] - expected[0], circle[1] - expected[1]) <= SIGHTING_GATE + SIGHTING_SPEED * elapsed
