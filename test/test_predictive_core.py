@@ -215,3 +215,67 @@ print(loaded, len(track_prediction.predict_clearances.signatures), result.comple
     assert out.returncode == 0, out.stderr[-3000:]
     loaded, signatures, completed, latches = out.stdout.split()
     assert (loaded, signatures, completed) == ("[1]", "1", "True") and int(latches) >= 1, out.stdout
+
+
+def sphere_seen_on_a_climb(depths) -> tuple[PredictiveAvoidance, object]:
+    """A 3 m sphere at (30, 6) m, 10 m deep, scanned every 0.5 s by a vehicle heading north at 1 m/s on the leg
+    from (0, 0) at each of ``depths`` in turn (the level fan sees the sphere's slice at the vehicle's depth): the
+    rule, and the frame at the last scan."""
+    from auv_guidance.avoidance import _Frame
+    from auv_guidance.predictive_avoidance import PlanContext
+    from auv_model.world import ObstacleWorld, Sphere
+    from auv_sonar.sonar import Sonar
+
+    sonar = Sonar()
+    world = ObstacleWorld(spheres=(Sphere((30.0, 6.0, 10.0), 3.0),))
+    rule = PredictiveAvoidance()
+    for k, depth in enumerate(depths):
+        t = 0.5 * k
+        context = PlanContext(straight_leg(), 0, 8.0, 0.0, 1.0, 0.0, 1.0, (0.0, 0.0), ResponseModel())
+        rule.update(sonar.scan(world, t, 0.0, depth, 0.0), sonar.relative_angles, t, 0.0, 0.0, 0, 0.0, 0.0, 0.0,
+                    t, 1.0, context=context)
+    frame = _Frame(t, 0.0, np.zeros(2), np.array([1.0, 0.0]), np.array([0.0, 1.0]), t, 1.0)
+    return rule, frame
+
+
+def test_a_still_sphere_stands_for_its_whole_circle_though_its_smaller_slices_lie_inside_it():
+    from auv_guidance.predictive_avoidance import CIRCLE_AGREEMENT, CIRCLE_SHARE, _whole_circle
+
+    # climbing from 8.5 m to the sphere's equator at 10 m: the slices seen first are smaller (r = 1.7-3 m)
+    rule, frame = sphere_seen_on_a_climb(np.linspace(7.6, 10.0, 21))
+    (track,) = rule._tracks
+    assert not track.moving
+    circle = _whole_circle(track, frame)
+    assert circle is not None
+    north, east, radius = circle
+    assert (north, east, radius) == pytest.approx((30.0, 6.0, 3.0), abs=0.15)
+    inside = radius - np.hypot(track.points[:, 0] - north, track.points[:, 1] - east)
+    assert np.mean(inside > CIRCLE_AGREEMENT) > 1.0 - CIRCLE_SHARE  # the smaller slices: off a two-sided fit
+    points, _ = rule._obstacle_points(frame, 100.0)
+    assert points[:, 0].max() == pytest.approx(33.0, abs=0.15)  # its far side, which no scan has seen
+    assert points[:, 1].max() == pytest.approx(9.0, abs=0.15)   # and the side the vehicle would pass on
+
+
+def test_a_box_corner_or_a_face_does_not_stand_for_a_circle():
+    from auv_guidance.avoidance import _Frame, _Track
+    from auv_guidance.predictive_avoidance import _whole_circle
+
+    frame = _Frame(0.0, 0.0, np.zeros(2), np.array([1.0, 0.0]), np.array([0.0, 1.0]), 0.0, 1.0)
+    corner = _Track(0)  # a box's corner at (30, 0): its faces run on outside a small circle fitted at the corner
+    faces = np.concatenate((np.column_stack((np.full(40, 30.0), np.linspace(0.0, 4.0, 40))),
+                            np.column_stack((np.linspace(30.0, 34.0, 40), np.zeros(40)))))
+    corner.add(faces, np.zeros(len(faces)))
+    corner.circle = (0.0, 31.0, 1.0, 1.2)
+    corner.sightings = [corner.circle]
+    assert _whole_circle(corner, frame) is None
+    face = _Track(1)  # a 6 m flat face fits a large circle within centimetres, but goes a few degrees round it
+    line = np.column_stack((np.full(60, 30.0), np.linspace(-3.0, 3.0, 60)))
+    face.add(line, np.zeros(len(line)))
+    face.circle = (0.0, 69.6, 0.0, 39.6)
+    face.sightings = [face.circle]
+    assert _whole_circle(face, frame) is None
+    inside = _Track(2)  # and nothing the vehicle is inside of
+    inside.add(faces, np.zeros(len(faces)))
+    inside.circle = (0.0, 0.5, 0.0, 40.0)
+    inside.sightings = [inside.circle]
+    assert _whole_circle(inside, frame) is None
