@@ -49,9 +49,10 @@ CHOICE_BUFFER = 0.5
 AROUND = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)  # the points on a fitted circle
 # a still track stands for its whole fitted circle only when its remembered points lie on it or inside it: this
 # share of them no more than CIRCLE_AGREEMENT (m) outside the circle (a box's corner can fit a small circle for a scan;
-# its faces run on outside it). Inside is a sphere's other slices: the fan at another depth, or pitched, cuts a smaller
-# circle of it, and the circle is the largest fitted (a two-sided test dropped the whole circle of a still sphere
-# approached on a climb or a dive, and left the rule its near side only)
+# its faces run on outside it). Inside are the points of smaller fits: the circle's radius is the largest the recent
+# scans fitted, and the fan at another depth, or pitched, cuts a smaller slice of a sphere. The two-sided test this
+# replaced dropped it in 36-49 % of the plans that keep it now (hard samples 114 and 71, the median point 0.24 and
+# 0.59 m inside the circle), and left the rule the near side only
 CIRCLE_SHARE = 0.9
 CIRCLE_AGREEMENT = 0.25
 # ... and only when they go this far round its centre: a flat face fits a large circle as well as a sphere's near side
