@@ -217,7 +217,7 @@ print(loaded, len(track_prediction.predict_clearances.signatures), result.comple
     assert (loaded, signatures, completed) == ("[1]", "1", "True") and int(latches) >= 1, out.stdout
 
 
-def sphere_seen_on_a_climb(depths) -> tuple[PredictiveAvoidance, object]:
+def sphere_seen_from_depths(depths) -> tuple[PredictiveAvoidance, object]:
     """A 3 m sphere at (30, 6) m, 10 m deep, scanned every 0.5 s by a vehicle heading north at 1 m/s on the leg
     from (0, 0) at each of ``depths`` in turn (the level fan sees the sphere's slice at the vehicle's depth): the
     rule, and the frame at the last scan."""
@@ -238,19 +238,16 @@ def sphere_seen_on_a_climb(depths) -> tuple[PredictiveAvoidance, object]:
     return rule, frame
 
 
-def test_a_still_sphere_stands_for_its_whole_circle_though_its_smaller_slices_lie_inside_it():
-    from auv_guidance.predictive_avoidance import CIRCLE_AGREEMENT, CIRCLE_SHARE, _whole_circle
+def test_a_still_sphere_seen_on_its_near_side_stands_for_its_whole_circle():
+    from auv_guidance.predictive_avoidance import _whole_circle
 
-    # climbing from 8.5 m to the sphere's equator at 10 m: the slices seen first are smaller (r = 1.7-3 m)
-    rule, frame = sphere_seen_on_a_climb(np.linspace(7.6, 10.0, 21))
+    rule, frame = sphere_seen_from_depths(np.full(21, 10.0))  # level, at the sphere's equator
     (track,) = rule._tracks
     assert not track.moving
     circle = _whole_circle(track, frame)
     assert circle is not None
-    north, east, radius = circle
-    assert (north, east, radius) == pytest.approx((30.0, 6.0, 3.0), abs=0.15)
-    inside = radius - np.hypot(track.points[:, 0] - north, track.points[:, 1] - east)
-    assert np.mean(inside > CIRCLE_AGREEMENT) > 1.0 - CIRCLE_SHARE  # the smaller slices: off a two-sided fit
+    assert circle == pytest.approx((30.0, 6.0, 3.0), abs=0.15)
+    assert track.points[:, 0].max() < 31.0  # no scan saw more than its near side
     points, _ = rule._obstacle_points(frame, 100.0)
     assert points[:, 0].max() == pytest.approx(33.0, abs=0.15)  # its far side, which no scan has seen
     assert points[:, 1].max() == pytest.approx(9.0, abs=0.15)   # and the side the vehicle would pass on

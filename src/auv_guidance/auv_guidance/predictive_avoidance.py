@@ -47,12 +47,8 @@ SIDE_MARGIN = 1.0
 # (about the prediction's error 2 s ahead, 0.46-0.76 m at the 90th percentile, hard campaign)
 CHOICE_BUFFER = 0.5
 AROUND = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)  # the points on a fitted circle
-# a still track stands for its whole fitted circle only when its remembered points lie on it or inside it: this
-# share of them no more than CIRCLE_AGREEMENT (m) outside the circle (a box's corner can fit a small circle for a scan;
-# its faces run on outside it). Inside are the points of smaller fits: the circle's radius is the largest the recent
-# scans fitted, and the fan at another depth, or pitched, cuts a smaller slice of a sphere. The two-sided test this
-# replaced dropped it in 36-49 % of the plans that keep it now (hard samples 114 and 71, the median point 0.24 and
-# 0.59 m inside the circle), and left the rule the near side only
+# a still track stands for its whole fitted circle only when its remembered points lie on it: this share of them
+# within CIRCLE_AGREEMENT (m) of the circle (a box's corner can fit a small circle for a scan; its faces do not)
 CIRCLE_SHARE = 0.9
 CIRCLE_AGREEMENT = 0.25
 # ... and only when they go this far round its centre: a flat face fits a large circle as well as a sphere's near side
@@ -113,14 +109,13 @@ class Plan:
 
 def _whole_circle(track, frame: _Frame) -> tuple[float, float, float] | None:
     """(ξ_c, η_c, r) of the circle a still track stands for, of the largest radius fitted, or None: when it has
-    none, when its remembered points do not lie on it or inside it (CIRCLE_SHARE no more than CIRCLE_AGREEMENT
-    outside: not a sphere's or a cylinder's slices), when they go less than CIRCLE_ARC round its centre (a flat face),
-    or when the vehicle is inside it (nothing it could be)."""
+    none, when its remembered points do not lie on it (CIRCLE_SHARE within CIRCLE_AGREEMENT: not a sphere's or a
+    cylinder's slice), or when the vehicle is inside it (nothing it could be)."""
     if track.circle is None or not len(track.points):
         return None
     _, north, east, radius = track.circle
     radius = max((sighting[3] for sighting in track.sightings), default=radius)
-    off = np.hypot(track.points[:, 0] - north, track.points[:, 1] - east) - radius
+    off = np.abs(np.hypot(track.points[:, 0] - north, track.points[:, 1] - east) - radius)
     if np.mean(off <= CIRCLE_AGREEMENT) < CIRCLE_SHARE or math.hypot(frame.north - north, frame.east - east) <= radius:
         return None
     if arc_around(track.points, north, east) < CIRCLE_ARC:
