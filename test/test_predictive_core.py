@@ -271,8 +271,9 @@ def test_a_box_corner_or_a_face_does_not_stand_for_a_circle():
     face.circle = (0.0, 69.6, 0.0, 39.6)
     face.sightings = [face.circle]
     assert _whole_circle(face, frame) is None
-    inside = _Track(2)  # and nothing the vehicle is inside of
-    inside.add(faces, np.zeros(len(faces)))
+    inside = _Track(2)  # and nothing the vehicle is inside of, though its points lie on it all round
+    around = np.linspace(0.0, 2.0 * math.pi, 200, endpoint=False)
+    inside.add(np.column_stack((0.5 + 40.0 * np.cos(around), 40.0 * np.sin(around))), np.zeros(200))
     inside.circle = (0.0, 0.5, 0.0, 40.0)
     inside.sightings = [inside.circle]
     assert _whole_circle(inside, frame) is None
