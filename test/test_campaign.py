@@ -299,6 +299,32 @@ def test_a_pilot_of_the_first_samples_is_the_whole_campaigns_first_and_a_bad_cou
         assert not (tmp_path / "out").exists()
 
 
+def test_a_held_out_draw_and_some_methods_are_chosen_by_flags_and_a_bad_one_is_one_line(tmp_path, capsys):
+    """--seed S: the samples the file would draw with seed S (a held-out set), recorded as the campaign's seed;
+    --methods: some of the file's methods only; a seed out of range, a method not the file's or named twice: exit 2
+    and one line naming the flag before anything is written."""
+    from auv_bringup.campaign import chosen_campaign, parse_args
+
+    path = campaign_file(tmp_path)
+    campaign = load_campaign(path)
+    held_out = chosen_campaign(campaign, parse_args([str(path), "--out", "x", "--seed", "8", "--samples", "1"]))
+    assert (held_out.seed, held_out.samples, held_out.methods) == (8, 1, campaign.methods)
+    assert draw_sample(held_out, 0).scenario == draw_sample(load_campaign(campaign_file(tmp_path, seed=8)),
+                                                            0).scenario
+    assert draw_sample(held_out, 0).scenario != draw_sample(campaign, 0).scenario
+    one = chosen_campaign(campaign, parse_args([str(path), "--out", "x", "--methods", "mpc_smc"]))
+    assert one.methods == ("mpc_smc",) and one.seed == campaign.seed
+    for flag, value, message in (("--seed", "-1", "--seed -1: must be 0 to 2147483647"),
+                                 ("--seed", str(2 ** 31), f"--seed {2 ** 31}: must be 0 to 2147483647"),
+                                 ("--methods", "los_pid", "--methods los_pid: must be some of campaign.yaml's"),
+                                 ("--methods", "mpc_smc,mpc_smc", "--methods mpc_smc,mpc_smc: must be some of"),
+                                 ("--methods", "", "--methods : must be some of")):
+        assert main([str(path), "--out", str(tmp_path / "out"), flag, value]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], lines
+        assert not (tmp_path / "out").exists()
+
+
 def result_row(sample: int, method: str = "los_smc", **values) -> dict:
     return {"sample": sample, "method": method, "status": "ok", "safe_distance_m": 2.0, **values}
 

@@ -2,7 +2,7 @@
 (docs/design.md §15).
 
     auv-campaign CONFIG --out DIR [--params FILE] [--set-file FILE ...] [--against DIR] [--scheduler ADDRESS]
-                 [--workers N] [--samples N] [--resume] [--keep-bags]
+                 [--workers N] [--samples N] [--seed S] [--methods M,...] [--resume] [--keep-bags]
 
 Every sample is written to DIR/samples/ as a plain scenario file; each task runs one sample × method in the
 ``direct`` runtime (the graph's ports and messages without DDS, equal to the graph by test_runtimes) on a Dask
@@ -16,6 +16,9 @@ the paper's avoidance); ``--against DIR`` compares, sample by sample, with anoth
 into DIR (the same samples under another rule or tuning: the sign test of every outcome and cost). ``--samples N``
 runs the first N samples only, the very missions of the whole campaign's first N: a pilot of a change, paired with
 ``--against`` on the samples both have, that the whole campaign into the same DIR with ``--resume`` completes.
+``--seed S`` draws the samples from S instead of the file's seed: a held-out set, for a change judged on missions
+that no earlier change was tuned on (docs/avoidance.md, "Moving contacts"). ``--methods`` runs some of the file's
+methods only (a change to one method's guidance needs only its missions).
 
 Exit codes: 0 done (failed samples are results, and counted in the report), 2 a bad campaign file or flag,
 1 the cluster could not be reached or started.
@@ -33,7 +36,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from auv_bringup.campaign_config import Campaign, CampaignError, load_campaign
+from auv_bringup.campaign_config import MAX_SEED, Campaign, CampaignError, load_campaign
 from auv_bringup.campaign_sampling import Sample, draw_sample, write_sample
 from auv_bringup.scenario import ScenarioError
 
@@ -348,10 +351,36 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="run the campaign's first N samples only: a pilot, the same missions as the whole "
                              "campaign's first N (each sample is drawn from its own index); the whole campaign "
                              "into the same DIR with --resume runs only the rest")
+    parser.add_argument("--seed", type=int, default=None, metavar="S",
+                        help="draw the samples from seed S instead of the file's: a held-out set of missions")
+    parser.add_argument("--methods", default=None, metavar="M,...",
+                        help="run these of the file's methods only (comma-separated)")
     parser.add_argument("--resume", action="store_true", help="skip the missions already in DIR/results.jsonl")
     parser.add_argument("--keep-bags", action="store_true", help="keep every mission's bag (default: the worst "
                                                                   "per method and the failures')")
     return parser.parse_args(argv)
+
+
+def chosen_campaign(campaign: Campaign, args: argparse.Namespace) -> Campaign:
+    """The campaign of the file as the flags narrow or redraw it (--samples, --seed, --methods); CampaignError, one
+    line naming the flag, for a value outside what the file allows."""
+    name = args.config.name
+    if args.samples is not None:
+        if not 1 <= args.samples <= campaign.samples:
+            raise CampaignError(f"--samples {args.samples}: must be 1 to {campaign.samples} (the samples of {name})")
+        campaign = dataclasses.replace(campaign, samples=args.samples)
+    if args.seed is not None:
+        if not 0 <= args.seed <= MAX_SEED:
+            raise CampaignError(f"--seed {args.seed}: must be 0 to {MAX_SEED}")
+        campaign = dataclasses.replace(campaign, seed=args.seed)
+    if args.methods is not None:
+        methods = tuple(m.strip() for m in args.methods.split(","))
+        unknown = [m for m in methods if m not in campaign.methods]
+        if unknown or not methods or len(set(methods)) != len(methods):
+            raise CampaignError(f"--methods {args.methods}: must be some of {name}'s methods, each once "
+                                f"({', '.join(campaign.methods)})")
+        campaign = dataclasses.replace(campaign, methods=methods)
+    return campaign
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -366,12 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.workers < 1:
             raise CampaignError(f"--workers {args.workers}: must be at least 1")
-        campaign = load_campaign(args.config)
-        if args.samples is not None:
-            if not 1 <= args.samples <= campaign.samples:
-                raise CampaignError(f"--samples {args.samples}: must be 1 to {campaign.samples} (the samples of "
-                                    f"{args.config.name})")
-            campaign = dataclasses.replace(campaign, samples=args.samples)
+        campaign = chosen_campaign(load_campaign(args.config), args)
         params = (args.params or DEFAULT_PARAMS).resolve()
         if not params.is_file():
             raise CampaignError(f"--params {params}: no such file")

@@ -31,6 +31,7 @@ from typing import Any
 from auv_bringup.scenario import Scenario, ScenarioError, _Checker, load_scenario, read_yaml_file
 
 METHODS = ("los_pid", "los_smc", "mpc_smc")
+MAX_SEED = 2 ** 31 - 1  # a campaign's seed lies within [0, MAX_SEED]
 REQUIRED = ("name", "base", "methods", "samples", "seed")
 OPTIONAL = ("time_limit", "draw")
 DRAW_KEYS = ("path", "obstacles", "moving", "start", "surge_speed", "uncertainty_scale", "sonar", "current")
@@ -170,7 +171,7 @@ def parse_campaign(data: Any, source: str = "campaign", directory: Path = Path("
     if len(set(methods)) != len(methods):
         raise c.fail("methods", "lists a method twice")
     samples = c.integer("samples", top["samples"], 1, MAX_SAMPLES)
-    seed = c.integer("seed", top["seed"], 0, 2 ** 31 - 1)
+    seed = c.integer("seed", top["seed"], 0, MAX_SEED)
     time_limit = c.number("time_limit", top.get("time_limit", 600.0), positive=True)
     return Campaign(name.strip(), base_file, base, tuple(methods), samples, seed, time_limit,
                     _draws(c, top.get("draw", {})))
