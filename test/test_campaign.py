@@ -325,6 +325,34 @@ def test_a_held_out_draw_and_some_methods_are_chosen_by_flags_and_a_bad_one_is_o
         assert not (tmp_path / "out").exists()
 
 
+def test_a_rows_digest_carries_the_code_so_a_campaign_resumed_after_a_change_reruns(tmp_path):
+    """--resume reuses a row only for the very mission it ran, the code included: a campaign resumed after a
+    change to the rule would otherwise report two rules' rows as one."""
+    from auv_bringup.campaign import _package_roots, code_fingerprint
+
+    package = tmp_path / "auv_guidance"
+    (package / "sub").mkdir(parents=True)
+    (package / "law.py").write_text("GAIN = 0.2\n")
+    (package / "sub" / "rule.py").write_text("MARGIN = 0.4\n")
+    before = code_fingerprint([package])
+    assert code_fingerprint([package]) == before and len(before) == 16
+    (package / "sub" / "rule.py").write_text("MARGIN = 1.0\n")
+    changed = code_fingerprint([package])
+    assert changed != before
+    (package / "sub" / "rule.py").rename(package / "rule.py")  # the same bytes elsewhere: other code
+    assert code_fingerprint([package]) not in (before, changed)
+    sample = draw_sample(load_campaign(campaign_file(tmp_path)), 0)
+    vehicle = Path(__file__).resolve().parents[1] / "config" / "vehicle" / "remus100.yaml"
+    assert (mission_digest(sample, "los_smc", PARAMS_FILE, vehicle, code=before)
+            != mission_digest(sample, "los_smc", PARAMS_FILE, vehicle, code=changed))
+    # by default, the installed packages the missions run: every one of them, with its sources
+    assert [root.name for root in _package_roots()] == ["auv_common", "auv_model", "auv_sim", "auv_sonar",
+                                                        "auv_guidance", "auv_control", "auv_bringup"]
+    assert all((root / "__init__.py").is_file() for root in _package_roots())
+    assert mission_digest(sample, "los_smc", PARAMS_FILE, vehicle) == mission_digest(
+        sample, "los_smc", PARAMS_FILE, vehicle, code=code_fingerprint())
+
+
 def result_row(sample: int, method: str = "los_smc", **values) -> dict:
     return {"sample": sample, "method": method, "status": "ok", "safe_distance_m": 2.0, **values}
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import sys
@@ -109,17 +110,47 @@ def traceback_tail(text: str, limit: int = 1000) -> str:
     return "…\n" + "".join(reversed(kept)) if kept else text[-limit:]
 
 
-def mission_digest(sample: Sample, method: str, params: Path, vehicle: Path, parameter_sets: Sequence[Path] = ()
-                   ) -> str:
+# the packages a mission runs: a change to any of their sources is a change to what a row measured
+MISSION_PACKAGES = ("auv_common", "auv_model", "auv_sim", "auv_sonar", "auv_guidance", "auv_control", "auv_bringup")
+
+
+def code_fingerprint(roots: Sequence[Path] | None = None) -> str:
+    """16 hex digits of every Python source under ``roots`` (default: the installed MISSION_PACKAGES), each with
+    its path relative to its root: two campaigns run with the same code have the same, and a changed rule, law or
+    model another."""
+    import hashlib
+
+    if roots is None:
+        roots = _package_roots()
+    digest = hashlib.sha256()
+    for root in roots:
+        for path in sorted(Path(root).rglob("*.py")):
+            digest.update(f"{Path(root).name}/{path.relative_to(root).as_posix()}\0".encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
+def _package_roots() -> tuple[Path, ...]:
+    import importlib.util
+
+    return tuple(Path(next(iter(importlib.util.find_spec(name).submodule_search_locations)))
+                 for name in MISSION_PACKAGES)
+
+
+def mission_digest(sample: Sample, method: str, params: Path, vehicle: Path, parameter_sets: Sequence[Path] = (),
+                   code: str | None = None) -> str:
     """What a row ran, in 16 hex digits: the sample's scenario and overrides, the method, the params and vehicle
-    files' and the parameter sets' contents. ``--resume`` reuses a row only when it is the same (a changed seed,
-    draw, tuning or set reruns)."""
+    files' and the parameter sets' contents, and the code (``code``: its fingerprint, by default the installed
+    packages'). ``--resume`` reuses a row only when it is the same (a changed seed, draw, tuning, set or code
+    reruns: resumed after a change to the rule, a campaign would otherwise report two rules' rows as one)."""
     import hashlib
 
     text = json.dumps([sample.scenario, [list(o) for o in sample.overrides], method], sort_keys=True)
     digest = hashlib.sha256(text.encode())
     for path in (params, vehicle, *parameter_sets):
         digest.update(Path(path).read_bytes())
+    digest.update((code_fingerprint() if code is None else code).encode())
     return digest.hexdigest()[:16]
 
 
@@ -229,9 +260,10 @@ def run_campaign(campaign: Campaign, out: Path, params: Path, scheduler: str | N
     samples = [draw_sample(campaign, index) for index in range(campaign.samples)]
     paths = {s.index: write_sample(s, sample_dir, params) for s in samples}
     sets = [str(Path(p).resolve()) for p in parameter_sets]
-    digests = {(s.index, m): mission_digest(s, m, params, Path(vehicle), parameter_sets)
+    code = code_fingerprint()
+    digests = {(s.index, m): mission_digest(s, m, params, Path(vehicle), parameter_sets, code)
                for s in samples for m in campaign.methods}
-    # a row is reused only for the very mission it ran: the same scenario, overrides, method, params and vehicle
+    # a row is reused only for the very mission it ran: the same scenario, overrides, method, params, vehicle and code
     done = {key: row for key, row in (_done(log) if resume else {}).items() if row.get("digest") == digests.get(key)}
     todo = [(s, m) for s in samples for m in campaign.methods if (s.index, m) not in done]
     if keep_bags or todo:
