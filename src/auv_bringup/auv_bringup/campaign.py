@@ -17,7 +17,7 @@ into DIR (the same samples under another rule or tuning: the sign test of every 
 runs the first N samples only, the very missions of the whole campaign's first N: a pilot of a change, paired with
 ``--against`` on the samples both have, that the whole campaign into the same DIR with ``--resume`` completes.
 ``--seed S`` draws the samples from S instead of the file's seed: a held-out set, for a change judged on missions
-that no earlier change was tuned on (docs/avoidance.md, "Moving contacts"). ``--methods`` runs some of the file's
+that no earlier change was tuned on (docs/avoidance.md, "What it guarantees"). ``--methods`` runs some of the file's
 methods only (a change to one method's guidance needs only its missions).
 
 Exit codes: 0 done (failed samples are results, and counted in the report), 2 a bad campaign file or flag,
