@@ -38,7 +38,7 @@ from auv_bringup.campaign_report import (
 from auv_bringup.campaign_sampling import _bounding_radius, draw_sample, write_sample
 from auv_bringup.scenario import load_scenario
 
-from conftest import CONFIG, PAPER_RULE_SET, PARAMS_FILE, next_domain_id
+from conftest import CONFIG, PAPER_RULE_SET, PARAMS_FILE, REPO, VEHICLE_FILE, next_domain_id
 
 # a short base (~45 s of simulation): two legs at 5 m depth, its obstacles drawn anew in every sample
 BASE = {"name": "short", "surge_speed": 1.0, "acceptance_radius": 5.0, "safe_distance": 2.0, "max_time": 120.0,
@@ -342,15 +342,15 @@ def test_a_rows_digest_carries_the_code_so_a_campaign_resumed_after_a_change_rer
     (package / "sub" / "rule.py").rename(package / "rule.py")  # the same bytes elsewhere: other code
     assert code_fingerprint([package]) not in (before, changed)
     sample = draw_sample(load_campaign(campaign_file(tmp_path)), 0)
-    vehicle = Path(__file__).resolve().parents[1] / "config" / "vehicle" / "remus100.yaml"
-    assert (mission_digest(sample, "los_smc", PARAMS_FILE, vehicle, code=before)
-            != mission_digest(sample, "los_smc", PARAMS_FILE, vehicle, code=changed))
-    # by default, the installed packages the missions run: every one of them, with its sources
-    assert [root.name for root in _package_roots()] == ["auv_common", "auv_model", "auv_sim", "auv_sonar",
-                                                        "auv_guidance", "auv_control", "auv_bringup"]
+    assert (mission_digest(sample, "los_smc", PARAMS_FILE, VEHICLE_FILE, code=before)
+            != mission_digest(sample, "los_smc", PARAMS_FILE, VEHICLE_FILE, code=changed))
+    # by default, the installed packages the missions run: every package of src/ (a package split off later too),
+    # each with its sources
+    assert sorted(root.name for root in _package_roots()) == sorted(
+        p.name for p in (REPO / "src").iterdir() if (p / "package.xml").is_file())
     assert all((root / "__init__.py").is_file() for root in _package_roots())
-    assert mission_digest(sample, "los_smc", PARAMS_FILE, vehicle) == mission_digest(
-        sample, "los_smc", PARAMS_FILE, vehicle, code=code_fingerprint())
+    assert mission_digest(sample, "los_smc", PARAMS_FILE, VEHICLE_FILE) == mission_digest(
+        sample, "los_smc", PARAMS_FILE, VEHICLE_FILE, code=code_fingerprint())
 
 
 def result_row(sample: int, method: str = "los_smc", **values) -> dict:

@@ -408,7 +408,7 @@ def chosen_campaign(campaign: Campaign, args: argparse.Namespace) -> Campaign:
     if args.methods is not None:
         methods = tuple(m.strip() for m in args.methods.split(","))
         unknown = [m for m in methods if m not in campaign.methods]
-        if unknown or not methods or len(set(methods)) != len(methods):
+        if unknown or len(set(methods)) != len(methods):
             raise CampaignError(f"--methods {args.methods}: must be some of {name}'s methods, each once "
                                 f"({', '.join(campaign.methods)})")
         campaign = dataclasses.replace(campaign, methods=methods)
