@@ -381,7 +381,8 @@ def test_non_finite_messages_injected_at_random_into_the_live_graph_never_reach_
     # LOS+PID up to the turn (40 s, 2,000 steps); MPC+SMC the whole mission, its avoidance too, to be compared
     # with the clean run
     extra = ("--max-time", "40") if method == "los_pid" else ()
-    proc = launch(tmp_path, short_scenario(tmp_path), method, bag, *extra, wait=False, domain=domain)
+    proc = launch(tmp_path, short_scenario(tmp_path), method, bag, *extra, "--allow-foreign-publishers", wait=False,
+                  domain=domain)  # the injector's
     try:
         injector.run_until(proc, topics, rate_hz=40.0, timeout=600.0)
         out, err = proc.communicate(timeout=60)

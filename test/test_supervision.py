@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import signal
 import struct
+import sys
 import time
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from auv_bringup.graph import NODE_NAMES
 from auv_common import interface, qos
 
-from conftest import node_command
+from conftest import PAPER_SCENARIO, PARAMS_FILE, node_command
 
 
 def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_again_when_continued(
@@ -235,3 +236,123 @@ def test_a_node_whose_step_the_loop_moves_past_is_alive_whatever_became_of_its_h
         assert monitor.progress.time_s == 0.52
     finally:
         monitor.close()
+
+
+# -- one graph to a domain (docs/design.md §10) -------------------------------------------------------------------
+
+def paper_params(tmp_path: Path) -> dict:
+    """The checked parameters of the paper's run, as auv-launch plans it (nothing is written)."""
+    from auv_bringup.launch import _arguments
+    from auv_bringup.launch_config import plan_run
+
+    return plan_run(_arguments(["--scenario", str(PAPER_SCENARIO), "--params", str(PARAMS_FILE), "--bag",
+                                str(tmp_path / "run.mcap")])).params
+
+
+def test_each_topic_of_the_graph_names_its_own_publishers_and_an_external_node_may_publish_on_any(tmp_path):
+    from auv_bringup.graph import MONITOR_NODE, expected_endpoints, node_endpoints, own_publishers
+
+    params = paper_params(tmp_path)
+    own = own_publishers(params)
+    assert set(own) == set(expected_endpoints(params)) | {interface.START}  # every topic of the graph
+    for topic, names in own.items():
+        publishing = {node for node in NODE_NAMES if topic in node_endpoints(node, params).publishes}
+        assert names == publishing | ({MONITOR_NODE} if topic == interface.START else set()), topic
+    assert own[interface.ODOMETRY] == {"simulator"} and own[interface.SETPOINT] == {"guidance"}
+    external = own_publishers(params, ["guidance"], view=True)
+    assert all("guidance" in names for names in external.values())  # the user's node: anything of its own
+    assert "viewer" in external[interface.HEARTBEAT] and "viewer" not in own[interface.HEARTBEAT]
+
+
+def test_a_node_of_one_of_the_runs_names_without_the_runs_token_or_a_foreign_publisher_is_another_graph(
+        domain_id, monkeypatch, ros_node, tmp_path):
+    """The monitor's two signs of another graph: a heartbeat of one of the names it started that does not carry
+    the run's token (another launcher's node, one run by hand), and a publisher on the graph's topics that is
+    not the graph's there, or a second one of a name. The run's own heartbeat is progress; a reader is
+    nobody's business."""
+    from nav_msgs.msg import Odometry
+
+    from auv_bringup.graph import own_publishers
+    from auv_bringup.launch_monitor import Monitor
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    own = own_publishers(paper_params(tmp_path))
+
+    def monitor() -> Monitor:
+        return Monitor(launch_id="1-ours", own_nodes=NODE_NAMES, own_publishers=own)
+
+    ours = monitor()
+    try:
+        ours._on_heartbeat("simulator", {interface.HEARTBEAT_LAUNCH: "1-ours", interface.HEARTBEAT_ANSWERED: "20"})
+        assert ours.foreign is None and "simulator" in ours.progress.heard
+        ours._on_heartbeat("guidance", {interface.HEARTBEAT_LAUNCH: "2-theirs", "complete": "True"})
+        assert ours.foreign == "a node 'guidance' that this run did not start is on it (another auv-launch run's)"
+        assert "guidance" not in ours.progress.heard and not ours.progress.complete  # nothing of it is taken
+    finally:
+        ours.close()
+    by_hand = monitor()
+    try:
+        by_hand._on_heartbeat("sonar", {interface.HEARTBEAT_ANSWERED: "0"})
+        assert by_hand.foreign == "a node 'sonar' that this run did not start is on it (started by hand or by " \
+                                  "another tool)"
+    finally:
+        by_hand.close()
+
+    watching = monitor()
+    try:
+        ros_node.node.create_subscription(Odometry, interface.ODOMETRY, lambda msg: None, 10)  # a reader
+        ros_node.spin_for(1.0)
+        watching.spin(0.5)
+        assert watching.look_for_another_graph() is None
+        ros_node.node.create_publisher(Odometry, interface.ODOMETRY, 10)
+        assert ros_node.spin_until(lambda: (watching.spin(0.05), watching.look_for_another_graph())[1], 30.0)
+        assert watching.foreign == f"a node 'test_client' publishes {interface.ODOMETRY}"
+    finally:
+        watching.close()
+
+
+def test_a_second_graph_on_the_domain_is_refused_and_a_publisher_joining_a_run_stops_it(processes, ros_node,
+                                                                                           tmp_path: Path):
+    """Two graphs on one ROS domain take each other's messages: a mission that flies the other run's path, a
+    simulator that seems to stop answering. A launcher started beside a running one refuses before time starts
+    (exit 2, one line naming a node of the other); a publisher that joins a running graph's topics stops it (exit
+    1, one line naming it and the topic), and its bag stays readable up to then. Whichever sees the other first,
+    neither run passes for a clean one."""
+    from nav_msgs.msg import Odometry
+
+    from auv_bringup.bag_reader import BagReader
+
+    launch = [sys.executable, "-m", "auv_bringup.launch", "--scenario", str(PAPER_SCENARIO), "--params",
+              str(PARAMS_FILE)]
+    first = processes.start([*launch, "--method", "los_smc", "--bag", str(tmp_path / "first.mcap"), "--realtime",
+                             "1", "--max-time", "600"], name="first")
+    answered: list[int] = []
+
+    def on_heartbeats(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == interface.HEARTBEAT_PREFIX + "simulator":
+                answered.append(int(next((kv.value for kv in status.values
+                                          if kv.key == interface.HEARTBEAT_ANSWERED), "-1")))
+
+    ros_node.node.create_subscription(DiagnosticArray, interface.HEARTBEAT, on_heartbeats, qos.HEARTBEAT)
+    assert ros_node.spin_until(lambda: bool(answered) and answered[-1] > 0, 120.0), processes.output(first)
+
+    second = processes.start([*launch, "--method", "los_pid", "--bag", str(tmp_path / "second.mcap"),
+                              "--max-time", "30"], name="second")
+    while second.poll() is None and ros_node.spin_until(lambda: second.poll() is not None, 0.5) is False:
+        pass
+    lines = processes.output(second).strip().splitlines()
+    assert second.returncode == 2 and len(lines) == 1, lines
+    assert lines[0].startswith("auv-launch: ROS_DOMAIN_ID ") and " is not free: a node '" in lines[0] and \
+        "that this run did not start is on it (another auv-launch run's)" in lines[0], lines[0]
+
+    if first.poll() is None:  # the second's nodes came and went unseen: a publisher of one's own joins instead
+        publisher = ros_node.node.create_publisher(Odometry, interface.ODOMETRY, 10)
+        assert ros_node.spin_until(lambda: (publisher.publish(Odometry()), first.poll() is not None)[1], 60.0), \
+            processes.output(first)
+    last = processes.output(first).strip().splitlines()[-1]
+    assert first.returncode == 1, processes.output(first)
+    assert " is no longer this run's alone at t = " in last and "publishes /auv/" in last or \
+        "that this run did not start is on it" in last, last
+    with BagReader(tmp_path / "first.mcap") as reader:
+        assert sum(1 for _ in reader.messages([interface.ODOMETRY])) > 0

@@ -140,6 +140,30 @@ def loop_endpoints(node: str, params: Mapping[str, Mapping]) -> Endpoints:
     raise KeyError(node)
 
 
+MONITOR_NODE = "auv_launch_monitor"  # the launcher's own node (auv_bringup.launch_monitor.Monitor)
+
+
+def own_publishers(params: Mapping[str, Mapping], external: Iterable[str] = (),
+                   view: bool = False) -> dict[str, frozenset[str]]:
+    """topic -> the names of this graph's nodes that publish on it, for every topic of the graph: the launcher's
+    monitor (/auv/start) and, with ``view``, the viewer among them. An external node is the user's and may
+    publish anything of its own: it is among the names of every topic. Any other publisher on one of these
+    topics -- another graph's, a bag played into the domain -- or a second one of an own node's name is not this
+    graph's (docs/design.md §10, "One graph to a domain")."""
+    external = set(external)
+    names: dict[str, set[str]] = {i.START: {MONITOR_NODE}}
+    for node in NODE_NAMES:
+        endpoints = loop_endpoints(node, params) if node in external else node_endpoints(node, params)
+        for topic in endpoints.publishes | endpoints.subscribes:
+            names.setdefault(topic, set())
+        for topic in endpoints.publishes:
+            names[topic].add(node)
+    if view:
+        for topic in VIEWER_ENDPOINTS.publishes:
+            names.setdefault(topic, set()).add(VIEWER[0])
+    return {topic: frozenset(own | external) for topic, own in sorted(names.items())}
+
+
 def expected_endpoints(params: Mapping[str, Mapping], external: Iterable[str] = (),
                        view: bool = False) -> dict[str, tuple[int, int]]:
     """topic -> (publishers, subscribers) of the wired graph, the launcher's monitor included, and the viewer

@@ -72,8 +72,10 @@ from auv_bringup.launch_monitor import (
     Monitor,
     answer_keys,
     answer_periods,
+    refuse_another_graph,
     supervise,
     wait_for_endpoints,
+    wait_for_heartbeats,
     wait_for_nodes,
 )
 from auv_bringup.launch_processes import (
@@ -123,6 +125,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--view", type=port_argument, nargs="?", const=0, metavar="PORT",
                         help="serve the running graph to Foxglove on PORT (default: the viewer's port in the params "
                              "file, 8765): the viewer node, docs/design.md §16 (not with --runtime direct)")
+    parser.add_argument("--allow-foreign-publishers", action="store_true",
+                        help="let a publisher that is not the graph's run on its topics (a fault injector, a "
+                             "teleoperation) without stopping the run; a node of another run is refused all the same")
     parser.add_argument("--runtime", choices=RUNTIMES, default="processes",
                         help="processes: one process per node over DDS (the default); composed: every node in one "
                              "process on one executor, over DDS; direct: the nodes' ports in one Python loop without "
@@ -166,7 +171,10 @@ def run(argv: list[str] | None = None, interrupts: Interrupts | None = None) -> 
     tty = sys.stderr.isatty()
     started_wall = time.monotonic()
     monitor = Monitor(answer_topics=graph.monitor_answer_topics(plan.params, plan.external),
-                      external=bool(plan.external), answer_periods=answer_periods(plan))
+                      external=bool(plan.external), answer_periods=answer_periods(plan),
+                      launch_id=env[interface.LAUNCH_ID], own_nodes=processes,
+                      own_publishers=None if args.allow_foreign_publishers else
+                      graph.own_publishers(plan.params, plan.external, bool(plan.view)))
     interrupted: Interrupted | None = None
     outcome = collision = None
     try:
@@ -181,7 +189,10 @@ def run(argv: list[str] | None = None, interrupts: Interrupts | None = None) -> 
                            f"(external) did not join within {args.external_timeout:g} s (--external-timeout); "
                            f"start each as a node of that name with its params file in {work}")
         wait_for_endpoints(monitor, processes, plan.expected, WIRING_TIMEOUT)
+        # and the nodes are this run's: another run's of the same names would have passed the waits above
+        wait_for_heartbeats(monitor, processes, STARTUP_WAIT)
         monitor.spin(0.2)  # discovery seen here is a few packets ahead of matching elsewhere
+        refuse_another_graph(monitor)
         monitor.start_time()
         outcome, collision = supervise(plan, monitor, processes, answers, args.stall_timeout, started_wall, tty)
         # the answers to the last step reach the recorder before their nodes stop: at "mission complete" the

@@ -21,10 +21,11 @@ a loop that has made no progress for as long, ends the run with one line naming 
 from __future__ import annotations
 
 import math
+import os
 import struct
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 from auv_bringup import graph
@@ -44,6 +45,7 @@ from auv_common.interface import NANOSECONDS
 MAX_TIME_REACHED = "max-time reached"  # supervise()'s outcome when the simulator ends the run at its max_time
 INFEASIBLE = "avoidance infeasible"  # supervise()'s outcome when the guidance ends the run: it cannot avoid
 PRESENCE_PERIOD = 0.5  # s (wall): how often the graph is looked at for an external node
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not discovered yet
 SPIN_STEP = 0.05  # s (wall): every spin_once waits at most this long, always the same (see Monitor.spin)
 
 # the CDR encapsulation header's representation identifier -> byte order: plain CDR, big or little endian
@@ -103,12 +105,19 @@ class Monitor:
     """An rclpy node in the launcher: progress, completion and which node stopped answering."""
 
     def __init__(self, answer_topics: Iterable[str] = (), external: bool = False,
-                 answer_periods: dict[str, int] | None = None) -> None:
+                 answer_periods: dict[str, int] | None = None, launch_id: str | None = None,
+                 own_nodes: Iterable[str] = (), own_publishers: Mapping[str, frozenset[str]] | None = None) -> None:
         """``answer_topics``: loop topics to follow the stamps of, for the nodes that send none of our heartbeats
         (external ones: graph.monitor_answer_topics), /clock among them for an external simulator; ``external``:
         also read /diagnostics (an external guidance's "mission complete", an external node's heartbeat);
         ``answer_periods``: in lockstep, node -> the period (ns) of the steps it answers, so that the loop moving
-        past such a step counts as the node's answer (None: real time, where the loop does not wait)."""
+        past such a step counts as the node's answer (None: real time, where the loop does not wait).
+
+        ``launch_id`` (interface.LAUNCH_ID), ``own_nodes`` (the nodes the launcher started) and ``own_publishers``
+        (graph.own_publishers): how another graph on the domain is told from this one (:attr:`foreign`) -- a
+        heartbeat of one of ``own_nodes``' names that does not carry ``launch_id``, or a publisher on one of the
+        graph's topics that is not among its names there, or a second of one name (:meth:`look_for_another_graph`).
+        """
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
@@ -124,6 +133,10 @@ class Monitor:
         self.executor.add_node(self.node)
         self.progress = Progress()
         self.answer_periods = dict(answer_periods or {})
+        self.launch_id = launch_id
+        self.own_nodes = frozenset(own_nodes)
+        self.own_publishers = dict(own_publishers or {})
+        self.foreign: str | None = None  # the first sign of another graph on the domain, in words
         self._start_pub = None
         self.node.create_subscription(DiagnosticArray, interface.HEARTBEAT, self._on_heartbeats, qos.HEARTBEAT)
         if external:
@@ -171,6 +184,13 @@ class Monitor:
                                    {kv.key: kv.value for kv in status.values})
 
     def _on_heartbeat(self, node: str, values: dict) -> None:
+        if node in self.own_nodes and values.get(interface.HEARTBEAT_LAUNCH) != self.launch_id:
+            # a node of one of our names that this run did not start: another launcher's, or one run by hand
+            if self.foreign is None:
+                whose = ("another auv-launch run's" if values.get(interface.HEARTBEAT_LAUNCH) else
+                         "started by hand or by another tool")
+                self.foreign = f"a node '{node}' that this run did not start is on it ({whose})"
+            return
         now = time.monotonic()
         p = self.progress
         p.heard[node] = now
@@ -216,6 +236,26 @@ class Monitor:
         if self._start_pub is None:
             self._start_pub = self.node.create_publisher(Empty, self.interface.START, qos.LATCHED)
         self._start_pub.publish(Empty())
+
+    def look_for_another_graph(self) -> str | None:
+        """:attr:`foreign`, after a look at every publisher on the graph's topics: one whose node is not among the
+        graph's names for that topic (another graph's, a bag played into the domain), or the second of one name
+        there (another graph's node of one of ours), is named. Every other node may listen: a reader changes
+        nothing (``ros2 topic echo``, a Foxglove bridge)."""
+        if self.foreign is None:
+            for topic, names in self.own_publishers.items():
+                seen: set[str] = set()
+                for info in self.node.get_publishers_info_by_topic(topic):
+                    name = info.node_name
+                    if name == UNKNOWN_NODE:  # its node's name not discovered yet (it may be ours): looked at again
+                        continue
+                    if name not in names or name in seen:
+                        self.foreign = f"{'a second' if name in names else 'a'} node '{name}' publishes {topic}"
+                        break
+                    seen.add(name)
+                if self.foreign is not None:
+                    break
+        return self.foreign
 
     def nodes_seen(self) -> set[str]:
         return set(self.node.get_node_names())
@@ -338,8 +378,9 @@ def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], a
                                                     f"(the simulator gave up: {reason})")
                 raise LaunchError(EXIT_FAILURE, f"node '{name}' died (exit code {code}) at t = {p.time_s:.2f} s"
                                                 + (f": {reason}" if reason else ""))
-        if plan.external and time.monotonic() - last_presence > PRESENCE_PERIOD:
+        if time.monotonic() - last_presence > PRESENCE_PERIOD:
             last_presence = time.monotonic()
+            refuse_another_graph(monitor, p.time_s)
             gone = sorted(plan.external - monitor.nodes_seen())
             if gone:
                 raise LaunchError(EXIT_FAILURE, f"external node '{gone[0]}' left the graph at t = {p.time_s:.2f} s")
@@ -377,11 +418,42 @@ def _ended_during_start(processes: dict[str, NodeProcess]) -> bool:
     return "simulator" in processes and processes["simulator"].exit_code() is not None
 
 
+def refuse_another_graph(monitor: Monitor, t_s: float | None = None) -> None:
+    """LaunchError naming another graph on the run's ROS domain, once the monitor has seen one
+    (:meth:`Monitor.look_for_another_graph`): two graphs on one domain take each other's messages -- a vehicle
+    that flies the other run's path, a simulator that seems to stop answering -- so neither run is to be trusted.
+    Before the start (``t_s`` None) exit 2: time has not started; during the run exit 1, at its time."""
+    what = monitor.look_for_another_graph()
+    if what is None:
+        return
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    advice = "give each run a ROS_DOMAIN_ID of its own (export ROS_DOMAIN_ID=N) or stop the other"
+    if t_s is None:
+        raise LaunchError(EXIT_USAGE, f"ROS_DOMAIN_ID {domain} is not free: {what}; {advice}")
+    raise LaunchError(EXIT_FAILURE, f"ROS_DOMAIN_ID {domain} is no longer this run's alone at t = {t_s:.2f} s: {what}; "
+                                    f"the run is stopped, for it may have taken the other's messages; {advice}")
+
+
+def wait_for_heartbeats(monitor: Monitor, processes: dict, timeout: float) -> None:
+    """Until every node the launcher started has sent a heartbeat of this run (Monitor.own_nodes): a node of the
+    same name is not enough, for it may be another run's; LaunchError after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while True:
+        refuse_another_graph(monitor)
+        missing = sorted(monitor.own_nodes - set(monitor.progress.heard))
+        if not missing or _ended_during_start(processes):
+            return
+        if time.monotonic() > deadline:
+            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(missing)} sent no heartbeat within {timeout:g} s")
+        monitor.spin(0.05)
+
+
 def wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, tuple[int, int]],
                        timeout: float) -> None:
     """Until every topic has the publishers and subscribers of ``expected``; LaunchError after ``timeout``."""
     deadline = time.monotonic() + timeout
     while True:
+        refuse_another_graph(monitor)
         missing = [f"{topic} ({p}/{s_})" for topic, (p, s_) in expected.items()
                    if monitor.node.count_publishers(topic) < p or monitor.node.count_subscribers(topic) < s_]
         if not missing or _ended_during_start(processes):
@@ -396,6 +468,7 @@ def wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout: 
     """Until every node of ``names`` is in the graph; LaunchError "node(s) … ``failure``" after ``timeout``."""
     deadline = time.monotonic() + timeout
     while True:
+        refuse_another_graph(monitor)
         missing = names - monitor.nodes_seen()
         if not missing or _ended_during_start(processes):
             return

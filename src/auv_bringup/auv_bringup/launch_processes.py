@@ -8,6 +8,7 @@ process group of its own so that a signal reaches all of it.
 from __future__ import annotations
 
 import os
+import secrets
 import signal
 import subprocess
 import time
@@ -109,10 +110,13 @@ def _probe_writable(path: Path) -> None:
 
 def node_environment(work: Path) -> dict[str, str]:
     """The environment of the nodes: the launcher's, with ``work``/fastdds.xml (auv_bringup.dds_profile) as the
-    Fast DDS profile file unless the user has one, and the launcher's pid (interface.LAUNCHER_PID), with which
-    every node it starts ends (auv_common.node_main.end_with_launcher)."""
+    Fast DDS profile file unless the user has one, the launcher's pid (interface.LAUNCHER_PID), with which every
+    node it starts ends (auv_common.node_main.end_with_launcher), and the run's own token (interface.LAUNCH_ID),
+    which their heartbeats carry: how the launcher's monitor tells its nodes from another run's of the same
+    names on the same domain."""
+    own = {interface.LAUNCHER_PID: str(os.getpid()), interface.LAUNCH_ID: f"{os.getpid()}-{secrets.token_hex(6)}"}
     try:
-        return dds_profile.environment(work) | {interface.LAUNCHER_PID: str(os.getpid())}  # they end with it
+        return dds_profile.environment(work) | own  # they end with it, and say whose they are
     except OSError as exc:
         raise LaunchError(EXIT_USAGE, f"cannot write {work / dds_profile.FILE_NAME}: {exc.strerror}") from None
 

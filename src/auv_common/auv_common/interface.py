@@ -41,6 +41,11 @@ MISSION_COMPLETE = "mission complete"  # the guidance's status message once the 
 HEARTBEAT_PERIOD = 0.5  # s (wall)
 # the environment variable in which auv-launch gives the processes it starts its own pid: they end with it
 LAUNCHER_PID = "AUV_LAUNCHER_PID"
+# the environment variable in which auv-launch gives the processes it starts the run's own token, which their
+# heartbeats carry (HEARTBEAT_LAUNCH): a node of the same name from another run on the same ROS domain -- another
+# launcher's, one started by hand -- is told from the run's own by it (docs/design.md §10, "One graph to a domain")
+LAUNCH_ID = "AUV_LAUNCH_ID"
+HEARTBEAT_LAUNCH = "launch"
 
 # What the recorder records, topic -> message type ("pkg/msg/Type", the bag's schema name): docs/design.md §10's
 # topics plus the LOS references and the unsaturated command, which the report needs.

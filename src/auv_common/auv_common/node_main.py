@@ -236,9 +236,11 @@ def start_heartbeat(node: Node) -> Callable[[], None]:
     name = node.get_name()
     values = getattr(node, "heartbeat_values", tuple)
     parent = launcher_pid()
+    launch = os.environ.get(interface.LAUNCH_ID)
+    own = ((interface.HEARTBEAT_LAUNCH, launch),) if launch else ()  # the run that started it, if one did
 
     def beat() -> None:
-        publisher.publish(heartbeat_message(name, node.get_clock().now().nanoseconds, values()))
+        publisher.publish(heartbeat_message(name, node.get_clock().now().nanoseconds, (*values(), *own)))
 
     def beat_and_watch() -> None:
         if parent is not None and os.getppid() != parent:
