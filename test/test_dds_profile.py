@@ -82,8 +82,12 @@ def test_the_launchers_nodes_get_the_short_heartbeat_and_a_users_own_profile_is_
     # a profile of the user's, under either name, is theirs
     for variable in dds_profile.VARIABLES:
         monkeypatch.setenv(variable, "/theirs.xml")
-        # (and the launcher's pid, with which its nodes end: auv_common.node_main.end_with_launcher)
-        assert node_environment(tmp_path / "other") == dict(os.environ) | {"AUV_LAUNCHER_PID": str(os.getpid())}
+        # (and the launcher's pid, with which its nodes end: auv_common.node_main.end_with_launcher, and the run's
+        # own token, which their heartbeats carry: a new one for every run)
+        env = node_environment(tmp_path / "other")
+        token = env.pop("AUV_LAUNCH_ID")
+        assert env == dict(os.environ) | {"AUV_LAUNCHER_PID": str(os.getpid())}
+        assert token.startswith(f"{os.getpid()}-") and token != node_environment(tmp_path / "again")["AUV_LAUNCH_ID"]
         monkeypatch.delenv(variable)
 
 

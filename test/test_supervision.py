@@ -13,12 +13,13 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 
 from auv_bringup.graph import NODE_NAMES
 from auv_common import interface, qos
 
-from conftest import PAPER_SCENARIO, PARAMS_FILE, node_command
+from conftest import PAPER_SCENARIO, PARAMS_FILE, ClientNode, node_command
 
 
 def test_a_waiting_node_beats_at_its_period_falls_silent_when_stopped_and_beats_again_when_continued(
@@ -311,13 +312,48 @@ def test_a_node_of_one_of_the_runs_names_without_the_runs_token_or_a_foreign_pub
         watching.close()
 
 
+def test_before_the_launcher_starts_a_node_any_publisher_on_its_topics_but_an_external_nodes_is_another_graph(
+        domain_id, monkeypatch, tmp_path):
+    """launch_monitor.look_before_start: none of the run's nodes is up, so a 'simulator' publishing odometry is
+    another graph's (refused, exit 2, before a node of this run could join that graph and stop it) -- unless the
+    user named it --external."""
+    from nav_msgs.msg import Odometry
+
+    from auv_bringup.graph import own_publishers
+    from auv_bringup.launch_errors import EXIT_USAGE, LaunchError
+    from auv_bringup.launch_monitor import Monitor, look_before_start
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    own = own_publishers(paper_params(tmp_path), ["simulator"])
+    other = ClientNode(domain_id, "simulator")
+    other.node.create_publisher(Odometry, interface.ODOMETRY, 10)
+    try:
+        external = Monitor(launch_id="1-ours", own_nodes=set(NODE_NAMES) - {"simulator"}, own_publishers=own)
+        try:
+            look_before_start(external, ["simulator"], 2.0)  # the user's simulator, already up: let be
+        finally:
+            external.close()
+        monitor = Monitor(launch_id="1-ours", own_nodes=NODE_NAMES, own_publishers=own)
+        try:
+            with pytest.raises(LaunchError) as refused:
+                look_before_start(monitor, [], 30.0)
+            assert refused.value.code == EXIT_USAGE
+            assert f"is not free: a node 'simulator' publishes {interface.ODOMETRY}, before this run has started " \
+                   "any; give each run a ROS_DOMAIN_ID of its own" in str(refused.value)
+        finally:
+            monitor.close()
+    finally:
+        other.close()
+
+
 def test_a_second_graph_on_the_domain_is_refused_and_a_publisher_joining_a_run_stops_it(processes, ros_node,
                                                                                            tmp_path: Path):
     """Two graphs on one ROS domain take each other's messages: a mission that flies the other run's path, a
     simulator that seems to stop answering. A launcher started beside a running one refuses before time starts
-    (exit 2, one line naming a node of the other); a publisher that joins a running graph's topics stops it (exit
-    1, one line naming it and the topic), and its bag stays readable up to then. Whichever sees the other first,
-    neither run passes for a clean one."""
+    (exit 2, one line naming a node of the other), as a rule before it starts a node (launch_monitor.
+    look_before_start); a publisher that joins a running graph's topics stops it (exit 1, one line naming it and
+    the topic), and its bag stays readable up to then. Whichever sees the other first, neither run passes for a
+    clean one."""
     from nav_msgs.msg import Odometry
 
     from auv_bringup.bag_reader import BagReader
@@ -343,8 +379,9 @@ def test_a_second_graph_on_the_domain_is_refused_and_a_publisher_joining_a_run_s
         pass
     lines = processes.output(second).strip().splitlines()
     assert second.returncode == 2 and len(lines) == 1, lines
-    assert lines[0].startswith("auv-launch: ROS_DOMAIN_ID ") and " is not free: a node '" in lines[0] and \
-        "that this run did not start is on it (another auv-launch run's)" in lines[0], lines[0]
+    assert lines[0].startswith("auv-launch: ROS_DOMAIN_ID ") and " is not free: a node '" in lines[0] and (
+        "that this run did not start is on it (another auv-launch run's)" in lines[0]
+        or "before this run has started any" in lines[0]), lines[0]  # its heartbeat or its publisher, seen first
 
     if first.poll() is None:  # the second's nodes came and went unseen: a publisher of one's own joins instead
         publisher = ros_node.node.create_publisher(Odometry, interface.ODOMETRY, 10)

@@ -72,6 +72,7 @@ from auv_bringup.launch_monitor import (
     Monitor,
     answer_keys,
     answer_periods,
+    look_before_start,
     refuse_another_graph,
     supervise,
     wait_for_endpoints,
@@ -180,6 +181,7 @@ def run(argv: list[str] | None = None, interrupts: Interrupts | None = None) -> 
     try:
         # all at once; time starts when every endpoint of the loop is discovered (/auv/start), so that no
         # first message is lost to a reader its writer has not matched yet
+        look_before_start(monitor, plan.external)  # a graph already on the domain: refused before a node joins it
         for process in processes.values():
             process.start(env)
         wait_for_nodes(monitor, processes, set(processes), STARTUP_WAIT,

@@ -45,6 +45,9 @@ from auv_common.interface import NANOSECONDS
 MAX_TIME_REACHED = "max-time reached"  # supervise()'s outcome when the simulator ends the run at its max_time
 INFEASIBLE = "avoidance infeasible"  # supervise()'s outcome when the guidance ends the run: it cannot avoid
 PRESENCE_PERIOD = 0.5  # s (wall): how often the graph is looked at for an external node
+# s (wall): how long the launcher looks at its domain before it starts a node -- a heartbeat period, and the
+# discovery of a graph already there (on this host: tens of milliseconds)
+PRE_START_LOOK = interface.HEARTBEAT_PERIOD + 0.2
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not discovered yet
 SPIN_STEP = 0.05  # s (wall): every spin_once waits at most this long, always the same (see Monitor.spin)
 
@@ -237,11 +240,12 @@ class Monitor:
             self._start_pub = self.node.create_publisher(Empty, self.interface.START, qos.LATCHED)
         self._start_pub.publish(Empty())
 
-    def look_for_another_graph(self) -> str | None:
+    def look_for_another_graph(self, external: Iterable[str] | None = None) -> str | None:
         """:attr:`foreign`, after a look at every publisher on the graph's topics: one whose node is not among the
         graph's names for that topic (another graph's, a bag played into the domain), or the second of one name
         there (another graph's node of one of ours), is named. Every other node may listen: a reader changes
-        nothing (``ros2 topic echo``, a Foxglove bridge)."""
+        nothing (``ros2 topic echo``, a Foxglove bridge). Given the ``external`` nodes, the look is the one before
+        the launcher has started a node: then every publisher but theirs is another graph's."""
         if self.foreign is None:
             for topic, names in self.own_publishers.items():
                 seen: set[str] = set()
@@ -249,6 +253,9 @@ class Monitor:
                     name = info.node_name
                     if name == UNKNOWN_NODE:  # its node's name not discovered yet (it may be ours): looked at again
                         continue
+                    if external is not None and name not in external:
+                        self.foreign = f"a node '{name}' publishes {topic}, before this run has started any"
+                        break
                     if name not in names or name in seen:
                         self.foreign = f"{'a second' if name in names else 'a'} node '{name}' publishes {topic}"
                         break
@@ -432,6 +439,19 @@ def refuse_another_graph(monitor: Monitor, t_s: float | None = None) -> None:
         raise LaunchError(EXIT_USAGE, f"ROS_DOMAIN_ID {domain} is not free: {what}; {advice}")
     raise LaunchError(EXIT_FAILURE, f"ROS_DOMAIN_ID {domain} is no longer this run's alone at t = {t_s:.2f} s: {what}; "
                                     f"the run is stopped, for it may have taken the other's messages; {advice}")
+
+
+def look_before_start(monitor: Monitor, external: Iterable[str], seconds: float = PRE_START_LOOK) -> None:
+    """Refuse (exit 2) a domain that holds a graph already, before a node of this run joins it -- and stops that
+    graph's run, which would find a second node of its names: for ``seconds``, a heartbeat of one of the run's
+    names (none of its nodes is up yet, so none carries its token) or any publisher on its topics but an
+    ``external`` node's. A graph discovered later is refused by the waits and the run's own looks."""
+    external = frozenset(external)
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        monitor.spin(SPIN_STEP)
+        if monitor.look_for_another_graph(external) is not None:
+            refuse_another_graph(monitor)
 
 
 def wait_for_heartbeats(monitor: Monitor, processes: dict, timeout: float) -> None:
