@@ -202,7 +202,7 @@ def test_the_monitor_serves_every_subscription_while_others_are_never_empty(doma
         heard = []
         for k in range(4):
             beats.publish(heartbeat_message("guidance", time.time_ns(), ((interface.HEARTBEAT_ANSWERED, k),)))
-            deadline = time.monotonic() + 0.5
+            deadline = time.monotonic() + 1.0  # "within a second"
             while monitor.progress.stamps.get("guidance") != k and time.monotonic() < deadline:
                 monitor.spin(0.05)
             heard.append(monitor.progress.stamps.get("guidance"))
