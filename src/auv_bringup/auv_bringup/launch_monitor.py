@@ -25,7 +25,7 @@ import os
 import struct
 import sys
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 from auv_bringup import graph
@@ -131,7 +131,7 @@ class Monitor:
         self.interface = interface
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("auv_launch_monitor", context=self.context)
+        self.node = rclpy.create_node(graph.MONITOR_NODE, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.progress = Progress()
@@ -388,7 +388,7 @@ def supervise(plan: Plan, monitor: Monitor, processes: dict[str, NodeProcess], a
         if time.monotonic() - last_presence > PRESENCE_PERIOD:
             last_presence = time.monotonic()
             refuse_another_graph(monitor, p.time_s)
-            gone = sorted(plan.external - monitor.nodes_seen())
+            gone = sorted(plan.external - monitor.nodes_seen()) if plan.external else []
             if gone:
                 raise LaunchError(EXIT_FAILURE, f"external node '{gone[0]}' left the graph at t = {p.time_s:.2f} s")
         watched = list(processes) + [name for name in sorted(plan.external) if name in p.heard]
@@ -457,15 +457,8 @@ def look_before_start(monitor: Monitor, external: Iterable[str], seconds: float 
 def wait_for_heartbeats(monitor: Monitor, processes: dict, timeout: float) -> None:
     """Until every node the launcher started has sent a heartbeat of this run (Monitor.own_nodes): a node of the
     same name is not enough, for it may be another run's; LaunchError after ``timeout``."""
-    deadline = time.monotonic() + timeout
-    while True:
-        refuse_another_graph(monitor)
-        missing = sorted(monitor.own_nodes - set(monitor.progress.heard))
-        if not missing or _ended_during_start(processes):
-            return
-        if time.monotonic() > deadline:
-            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(missing)} sent no heartbeat within {timeout:g} s")
-        monitor.spin(0.05)
+    _wait_for_names(monitor, processes, lambda: monitor.own_nodes - set(monitor.progress.heard), timeout,
+                    f"sent no heartbeat within {timeout:g} s", 0.05)
 
 
 def wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, tuple[int, int]],
@@ -486,12 +479,19 @@ def wait_for_endpoints(monitor: Monitor, processes: dict, expected: dict[str, tu
 
 def wait_for_nodes(monitor: Monitor, processes: dict, names: set[str], timeout: float, failure: str) -> None:
     """Until every node of ``names`` is in the graph; LaunchError "node(s) … ``failure``" after ``timeout``."""
+    _wait_for_names(monitor, processes, lambda: names - monitor.nodes_seen(), timeout, failure, 0.1)
+
+
+def _wait_for_names(monitor: Monitor, processes: dict, missing: Callable[[], set[str]], timeout: float,
+                    failure: str, step: float) -> None:
+    """Spin ``step`` at a time until ``missing()`` is empty (or a started node has ended); LaunchError "node(s) …
+    ``failure``" after ``timeout``, and another graph on the domain refused at every pass."""
     deadline = time.monotonic() + timeout
     while True:
         refuse_another_graph(monitor)
-        missing = names - monitor.nodes_seen()
-        if not missing or _ended_during_start(processes):
+        left = missing()
+        if not left or _ended_during_start(processes):
             return
         if time.monotonic() > deadline:
-            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(sorted(missing))} {failure}")
-        monitor.spin(0.1)
+            raise LaunchError(EXIT_FAILURE, f"node(s) {', '.join(sorted(left))} {failure}")
+        monitor.spin(step)
